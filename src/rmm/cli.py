@@ -1,0 +1,48 @@
+"""The `rmm` command. Parses options, calls the layers, prints, sets exit codes; no business logic.
+
+Exit codes: 0 success; 1 an alert (Pc at or above the alert threshold) where a command says so;
+2 bad input (a CDM or config that cannot be used); 3 delivery failure (SMTP); 4 another run holds
+the lock. Heavy imports (matplotlib, scipy.integrate, lxml) stay inside the commands that need them.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from rmm.errors import RmmError
+
+app = typer.Typer(
+    name="rmm",
+    help="Conjunction risk assessment and avoidance maneuver planning from CCSDS CDMs.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+@app.callback()
+def _root() -> None:
+    """Conjunction risk assessment and avoidance maneuver planning from CCSDS CDMs."""
+
+
+def fail(message: str, code: int = 2) -> None:
+    """Print one line on stderr and exit with `code`."""
+    typer.echo(f"rmm: {message}", err=True)
+    raise typer.Exit(code)
+
+
+# Each command group lives in its own module and registers itself on `app`.
+from rmm import cli_commands  # noqa: E402,F401
+
+
+def main() -> None:
+    try:
+        app()
+    except RmmError as exc:
+        typer.echo(f"rmm: {exc.one_line()}", err=True)
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        typer.echo("rmm: interrupted", err=True)
+        sys.exit(130)
