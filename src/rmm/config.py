@@ -1,8 +1,8 @@
 """One settings model, loaded from TOML (`config/default.toml` documents every key and its default).
 
-The defaults live here, in the models, so an installed `rmm` works without the repository's `config/`
-folder; `--config FILE` overlays a TOML file on top of them. Unknown keys and bad values are a
-`ConfigError` naming the file and the key.
+The defaults live here, in the models, so an installed `rmm` works without the repository's
+`config/` folder; `--config FILE` overlays a TOML file on top of them. Unknown keys and bad values
+are a `ConfigError` naming the file and the key.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from rmm.errors import ConfigError
 
@@ -29,7 +29,8 @@ class RiskLevel(Section):
 
 
 class RiskSettings(Section):
-    alert_pc: float = Field(1e-5, ge=0.0, le=1.0, description="Pc at or above which an event alerts")
+    alert_pc: float = Field(
+        1e-5, ge=0.0, le=1.0, description="Pc at or above which an event alerts")
     levels: list[RiskLevel] = Field(
         default_factory=lambda: [
             RiskLevel(name="RED", min_pc=1e-4),
@@ -41,10 +42,45 @@ class RiskSettings(Section):
     primary_radius_m: float = Field(5.0, ge=0.0, description="default radius of object 1")
     secondary_radius_m: float = Field(5.0, ge=0.0, description="default radius of object 2")
 
+    @field_validator("levels")
+    @classmethod
+    def _levels_ordered(cls, levels: list[RiskLevel]) -> list[RiskLevel]:
+        if not levels:
+            raise ValueError("at least one level is needed")
+        names = [lv.name for lv in levels]
+        if len(set(names)) != len(names):
+            raise ValueError(f"level names must be unique, got {names}")
+        pcs = [lv.min_pc for lv in levels]
+        if any(a <= b for a, b in zip(pcs, pcs[1:], strict=False)):
+            raise ValueError(f"levels must be listed highest first (min_pc decreasing), got {pcs}")
+        if pcs[-1] != 0.0:
+            raise ValueError("the last level must have min_pc = 0 so that every Pc gets a level")
+        return levels
+
+    def level_for(self, pc: float | None) -> str | None:
+        """The name of the first level whose min_pc <= pc (None when pc is None)."""
+        if pc is None:
+            return None
+        for lv in self.levels:
+            if lv.min_pc <= pc:
+                return lv.name
+        return self.levels[-1].name
+
+
+class AssessSettings(Section):
+    min_relative_speed_mps: float = Field(
+        1e-6, gt=0.0, description="below this relative speed no 2-D Pc is computed")
+    max_tca_shift_s: float = Field(
+        1.0, gt=0.0, description="a TCA refinement larger than this is reported as a warning")
+    max_pc_difference: float = Field(
+        0.5, gt=0.0,
+        description="relative difference from the CDM's reported Pc above which a warning is given")
+
 
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
+    assess: AssessSettings = AssessSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
@@ -63,6 +99,23 @@ def load_config(path: Path | str | None = None) -> Settings:
     try:
         return Settings.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        key = ".".join(str(p) for p in err["loc"])
-        raise ConfigError(f"{path}: {key}: {err['msg']}") from None
+        raise ConfigError(f"{path}: {_describe(exc)}") from None
+
+
+def _describe(exc: ValidationError) -> str:
+    """The first validation error as `key: reason`, e.g. `risk.levels[0].min_pc: ...`."""
+    errors = exc.errors()
+    err = errors[0]
+    key = ""
+    for part in err["loc"]:
+        key += f"[{part}]" if isinstance(part, int) else (f".{part}" if key else str(part))
+    if err["type"] == "extra_forbidden":
+        reason = "unknown key"
+    elif err["type"] == "missing":
+        reason = "missing key"
+    else:
+        reason = err["msg"].removeprefix("Value error, ")
+        if "input" in err and not isinstance(err["input"], dict | list):
+            reason += f" (got {err['input']!r})"
+    more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
+    return f"{key or '<top level>'}: {reason}{more}"

@@ -1,4 +1,6 @@
-"""Errors a user can cause. The CLI prints each as one line and exits non-zero; a traceback is a bug."""
+"""Errors a user can cause. The CLI prints each as one line and exits non-zero.
+
+A traceback is a bug."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ class RmmError(Exception):
 
 
 class CdmError(RmmError):
-    """A CDM that cannot be read: names the file, the place (line or XPath), the keyword and the reason."""
+    """A CDM that cannot be read: names the file, the place (line/XPath), the key and the reason."""
 
     def __init__(self, reason: str, *, file: str | None = None, line: int | None = None,
                  key: str | None = None, xpath: str | None = None):
@@ -44,7 +46,7 @@ class ConfigError(RmmError):
 
 
 class GeometryError(RmmError):
-    """An encounter whose geometry does not allow the asked computation (e.g. zero relative velocity)."""
+    """An encounter whose geometry does not allow the computation (e.g. zero relative velocity)."""
 
 
 class CovarianceError(RmmError):

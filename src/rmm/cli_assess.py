@@ -1,0 +1,159 @@
+"""`rmm assess FILE...`: assess each CDM, print a table (or JSON Lines), set the exit code.
+
+Exit code: 2 when at least one file could not be assessed (or no Pc could be computed for it),
+else 1 when at least one event is at or above risk.alert_pc, else 0.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from rmm.assess import Assessment, assess_file
+from rmm.cli import app, fail
+from rmm.config import Settings, load_config
+from rmm.errors import ConfigError
+
+EXIT_OK, EXIT_ALERT, EXIT_UNASSESSED = 0, 1, 2
+
+
+def exit_code(results: list[Assessment]) -> int:
+    if any(not a.assessed for a in results):
+        return EXIT_UNASSESSED
+    if any(a.alert for a in results):
+        return EXIT_ALERT
+    return EXIT_OK
+
+
+def run_assess(files: list[Path], settings: Settings, *, hbr: float | None, lenient: bool,
+               emit: Callable[[Assessment], None],
+               after: list[Callable[[Assessment], None]] | None = None) -> int:
+    """Assess each file in turn, hand each result to `emit` then to each `after` hook (e.g. a
+    report writer), and return the exit code. A bad file never stops the others."""
+    results = []
+    for path in files:
+        a = assess_file(path, settings, hbr_override=hbr, lenient=lenient)
+        emit(a)
+        for hook in after or ():
+            hook(a)
+        results.append(a)
+    return exit_code(results)
+
+
+@app.command()
+def assess(
+    files: Annotated[list[Path], typer.Argument(
+        help="CDM files (KVN or XML, CDM 1.0 or 2.0).")],
+    hbr: Annotated[float | None, typer.Option(
+        "--hbr", min=0.0, help="Hard-body radius of the pair [m]; overrides the CDM and config.")
+    ] = None,
+    json_out: Annotated[bool, typer.Option(
+        "--json", help="One JSON object per file (JSON Lines) instead of the table.")] = False,
+    config: Annotated[Path | None, typer.Option(
+        "--config", help="TOML file overlaid on the built-in defaults.")] = None,
+    lenient: Annotated[bool, typer.Option(
+        "--lenient", help="Accept recoverable CDM deviations (reported as warnings).")] = False,
+) -> None:
+    """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max), risk level."""
+    try:
+        settings = load_config(config)
+    except ConfigError as exc:
+        fail(exc.one_line())
+    emit = emit_json if json_out else emit_text
+    raise typer.Exit(run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit))
+
+
+def emit_json(a: Assessment) -> None:
+    typer.echo(json.dumps(a.to_json(), separators=(",", ":")))
+
+
+def emit_text(a: Assessment) -> None:
+    if a.error is not None:
+        typer.echo(f"rmm: {a.file}: {a.error}", err=True)
+        return
+    typer.echo(format_text(a))
+
+
+# ----------------------------------------------------------------------------- plain text table
+
+
+def _pc(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3e}"
+
+
+def _m(x: float | None, unit: str = "m", fmt: str = ".1f") -> str:
+    return "-" if x is None else f"{x:{fmt}} {unit}"
+
+
+def format_text(a: Assessment) -> str:
+    """A plain, aligned table for one assessment (readable in a terminal and in a mail)."""
+    rows: list[tuple[str, str]] = []
+    for o in a.objects:
+        ident = " ".join(x for x in (o.designator, o.name) if x)
+        if o.international_designator:
+            ident += f" ({o.international_designator})"
+        extra = ", ".join(x for x in (
+            o.object_type, o.ref_frame,
+            f"covariance {o.covariance_method}" if o.covariance_method else None,
+            "no covariance" if o.has_covariance is False else None,
+            f"maneuverable {o.maneuverable}" if o.maneuverable else None) if x)
+        rows.append((o.label.capitalize().replace("object", "Object "), f"{ident}  [{extra}]"))
+    shift = "" if a.tca_shift_s is None else f"   (closest approach {a.tca_shift_s:+.4f} s)"
+    rows.append(("TCA", f"{a.tca}{shift}"))
+    miss = _m(a.miss_distance_m)
+    if a.miss_rtn_m is not None:
+        r, t, n = a.miss_rtn_m
+        miss += f"   R {r:.1f}  T {t:.1f}  N {n:.1f} m"
+    if a.miss_distance_reported_m is not None:
+        miss += f"   (CDM {a.miss_distance_reported_m:.1f} m)"
+    rows.append(("Miss distance", miss))
+    rows.append(("Relative speed", _m(a.relative_speed_mps, "m/s")))
+    rows.append(("HBR", f"{_m(a.hbr_m, 'm', 'g')}   (from {a.hbr_source})"))
+    if a.encounter is not None:
+        e = a.encounter
+        rows.append(("Encounter plane", f"sigma major {e.sigma_major_m:.1f} m, minor "
+                     f"{e.sigma_minor_m:.1f} m, angle {e.angle_deg:.1f} deg, "
+                     f"Mahalanobis {e.mahalanobis:.3f}"))
+    p = a.pc
+    rec = f"   <- recommended ({p.recommended_method})" if p.recommended_method else ""
+    rows.append(("Pc foster", _pc(p.foster) + (rec if p.recommended_method == "foster" else "")))
+    rows.append(("Pc chan", _pc(p.chan)))
+    if p.max_method == "alfano":
+        side = "dilution side" if p.dilution_side else "not on the dilution side"
+        k2 = "-" if p.alfano_k2 is None else f"{p.alfano_k2:.3g}"
+        rows.append(("Pc max", f"{_pc(p.max)}   (Alfano, k^2 = {k2}, {side})"))
+    elif p.max_method == "frisbee":
+        rows.append(("Pc max", f"{_pc(p.max)}   (Frisbee, one object without covariance)"
+                     + (rec if p.recommended_method == "frisbee_max" else "")))
+    for name in ("nc3d", "montecarlo"):
+        val = getattr(p, name)
+        if val is not None:
+            rows.append((f"Pc {name}", _pc(val) + (rec if p.recommended_method == name else "")))
+    if p.unavailable_reason:
+        rows.append(("Pc", f"not computed: {p.unavailable_reason}"))
+    if a.pc_reported is not None:
+        rep = _pc(a.pc_reported)
+        if a.pc_reported_method:
+            rep += f" ({a.pc_reported_method})"
+        if a.pc_relative_difference is not None:
+            rep += f"   ours differs by {100 * a.pc_relative_difference:+.1f} %"
+        rows.append(("Pc reported", rep))
+    if a.short_term_valid is not None:
+        rows.append(("2-D valid", "yes" if a.short_term_valid else
+                     "NO: " + ", ".join(a.violations)))
+    rows.append(("Covariance", "repaired" if a.covariance_repaired else "ok"))
+    rows += [("", note) for note in a.covariance_notes]
+    rows += [("Warning", w) for w in a.warnings]
+    if a.risk is None:
+        risk = "UNKNOWN (no Pc)"
+    else:
+        risk = a.risk + (f"   ALERT: Pc >= {a.alert_pc:g}" if a.alert else "")
+    rows.append(("Risk", risk))
+    title = f"{a.file}   MESSAGE_ID {a.message_id}"
+    width = max(len(k) for k, _ in rows)
+    body = "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)
+    return f"{title}\n{body}\n"
