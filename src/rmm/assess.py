@@ -30,7 +30,6 @@ from rmm.config import RiskSettings, Settings
 from rmm.errors import ConfigError, CovarianceError, GeometryError, RmmError
 
 DIAGONAL_KEYS = ("CR_R", "CT_T", "CN_N", "CRDOT_RDOT", "CTDOT_TDOT", "CNDOT_NDOT")
-INERTIAL_FRAMES = ("EME2000", "GCRF", "ICRF", "J2000")
 
 
 # ----------------------------------------------------------------------------- result structure
@@ -316,42 +315,31 @@ def _f(x: Any) -> float | None:
 
 def _clip_pc(x: Any) -> float | None:
     """A maximum-Pc formula can exceed 1 near zero miss (Aida eq. 2 is ∝ 1/l²): clip to [0, 1]."""
-    v = _f(x)
-    return None if v is None else min(max(v, 0.0), 1.0)
+    v = float(np.asarray(x, dtype=float))
+    if math.isnan(v):
+        return None
+    return min(max(v, 0.0), 1.0)
 
 
 def _inertial_states(cdm: Any, a: Assessment) -> tuple[np.ndarray, ...]:
-    """Both states at TCA in one inertial frame [m, m/s]."""
-    from rmm.frames import itrf_to_inertial
+    """Both states at TCA in one inertial frame [m, m/s] (rmm.frames.pair_in_inertial)."""
+    from rmm.frames import ITRF_FRAMES, normalise_frame, pair_in_inertial
 
-    frames = [(s.ref_frame or "").upper() for s in a.objects]
     states = []
     for obj, label in ((cdm.object1, "OBJECT1"), (cdm.object2, "OBJECT2")):
-        x = np.asarray(obj.data.state, dtype=float)
-        if x.shape != (6,) or not np.all(np.isfinite(x)):
+        x = _get(obj.data, "state")
+        x = None if x is None else np.asarray(x, dtype=float)
+        if x is None or x.shape != (6,) or not np.all(np.isfinite(x)):
             raise GeometryError(f"{label}: state vector missing or not finite")
         states.append(x)
-    rot = [f.startswith("ITRF") for f in frames]
-    inertial = [f in INERTIAL_FRAMES for f in frames]
-    for f, is_rot, is_in in zip(frames, rot, inertial, strict=True):
-        if not (is_rot or is_in):
-            raise GeometryError(f"REF_FRAME {f or '<missing>'} is not supported "
-                                f"(EME2000, GCRF or ITRF)")
-    if rot[0] != rot[1]:
-        raise GeometryError(f"objects in different frames ({frames[0]}, {frames[1]}): mixing a "
-                            f"rotating and an inertial frame needs an Earth orientation model")
-    if frames[0] != frames[1]:
-        a.warnings.append(f"objects in different frames ({frames[0]}, {frames[1]}) treated as one "
-                          f"(their offset is tens of milliarcseconds, ~1 m in LEO)")
-    if rot[0]:
-        out = []
-        for x in states:
-            r, v = itrf_to_inertial(x[:3], x[3:])
-            out += [np.asarray(r, dtype=float), np.asarray(v, dtype=float)]
-        a.frame = f"{frames[0]} -> pseudo-inertial at TCA"
-        return tuple(out)
-    a.frame = frames[0]
-    return states[0][:3], states[0][3:], states[1][:3], states[1][3:]
+    f1, f2 = (s.ref_frame or "<missing>" for s in a.objects)
+    r1, v1, r2, v2 = pair_in_inertial(states[0], f1, states[1], f2)
+    n1, n2 = normalise_frame(f1), normalise_frame(f2)
+    if n1 != n2:
+        a.warnings.append(f"objects in different frames ({n1}, {n2}) treated as one "
+                          f"(their offset is tens of milliarcseconds, up to ~1 m in LEO)")
+    a.frame = f"{n1} -> pseudo-inertial at TCA" if n1 in ITRF_FRAMES else n1
+    return r1, v1, r2, v2
 
 
 def _checked_covariance(obj: Any, summary: ObjectSummary, a: Assessment) -> np.ndarray | None:
@@ -405,16 +393,13 @@ def resolve_hbr(cdm: Any, risk: RiskSettings, hbr_override: float | None = None
 
 
 def _encounter2d(miss_xy: np.ndarray, cov_xy: np.ndarray) -> Encounter2D:
-    ev, vec = np.linalg.eigh(cov_xy)
-    major = vec[:, 1]
-    angle = math.degrees(math.atan2(major[1], major[0]))
-    angle = (angle + 90.0) % 180.0 - 90.0  # an axis, not a direction
-    maha = float(np.sqrt(miss_xy @ np.linalg.solve(cov_xy, miss_xy)))
+    from rmm.encounter import mahalanobis_2d, principal_axes
+
+    major, minor, angle = principal_axes(cov_xy)
     return Encounter2D(
         miss_xy_m=miss_xy.tolist(), cov_xy_m2=cov_xy.tolist(),
-        sigma_major_m=float(np.sqrt(max(ev[1], 0.0))),
-        sigma_minor_m=float(np.sqrt(max(ev[0], 0.0))),
-        angle_deg=angle, mahalanobis=maha)
+        sigma_major_m=float(major), sigma_minor_m=float(minor),
+        angle_deg=math.degrees(float(angle)), mahalanobis=float(mahalanobis_2d(miss_xy, cov_xy)))
 
 
 def _compare_reported(a: Assessment, max_diff: float) -> None:

@@ -101,7 +101,7 @@ def format_text(a: Assessment) -> str:
             f"covariance {o.covariance_method}" if o.covariance_method else None,
             "no covariance" if o.has_covariance is False else None,
             f"maneuverable {o.maneuverable}" if o.maneuverable else None) if x)
-        rows.append((o.label.capitalize().replace("object", "Object "), f"{ident}  [{extra}]"))
+        rows.append((f"Object {o.label[-1]}", f"{ident}  [{extra}]"))
     shift = "" if a.tca_shift_s is None else f"   (closest approach {a.tca_shift_s:+.4f} s)"
     rows.append(("TCA", f"{a.tca}{shift}"))
     miss = _m(a.miss_distance_m)
