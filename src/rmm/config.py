@@ -1,4 +1,4 @@
-"""One settings model, loaded from TOML (`config/default.toml` documents every key and its default).
+"""One settings model, loaded from TOML (`config/default.toml` documents every key and default).
 
 The defaults live here, in the models, so an installed `rmm` works without the repository's `config/`
 folder; `--config FILE` overlays a TOML file on top of them. Unknown keys and bad values are a
@@ -29,7 +29,9 @@ class RiskLevel(Section):
 
 
 class RiskSettings(Section):
-    alert_pc: float = Field(1e-5, ge=0.0, le=1.0, description="Pc at or above which an event alerts")
+    alert_pc: float = Field(
+        1e-5, ge=0.0, le=1.0, description="Pc at or above which an event alerts"
+    )
     levels: list[RiskLevel] = Field(
         default_factory=lambda: [
             RiskLevel(name="RED", min_pc=1e-4),

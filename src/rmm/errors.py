@@ -1,4 +1,4 @@
-"""Errors a user can cause. The CLI prints each as one line and exits non-zero; a traceback is a bug."""
+"""Errors a user can cause. The CLI prints each as one line, exits non-zero; a traceback is a bug."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ class RmmError(Exception):
 
 
 class CdmError(RmmError):
-    """A CDM that cannot be read: names the file, the place (line or XPath), the keyword and the reason."""
+    """A CDM that cannot be read: names the file, the place (line or XPath), keyword and reason."""
 
     def __init__(self, reason: str, *, file: str | None = None, line: int | None = None,
                  key: str | None = None, xpath: str | None = None):
