@@ -1,1 +1,3 @@
 """Imports every command module so that each registers its commands on `rmm.cli.app`."""
+
+from rmm import cli_cdm  # noqa: F401

@@ -1,0 +1,88 @@
+"""CCSDS Conjunction Data Messages: read (KVN or XML), validate, write.
+
+    read_cdm(path, *, lenient=False, max_bytes=10_000_000) -> ReadResult
+    parse_cdm(data: bytes, *, name="<input>", lenient=False) -> ReadResult
+    ReadResult.cdm (Cdm), ReadResult.warnings (list of "FILE:LINE: KEY: text")
+    to_kvn(cdm) -> str, to_xml(cdm) -> str
+
+Both encodings go through one token stream and one builder (rmm.cdm.build), so they share every rule
+and message. Every failure is a CdmError "FILE:LINE: KEYWORD: what is wrong".
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from rmm.cdm.build import build
+from rmm.cdm.kvn import lex_kvn
+from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
+from rmm.cdm.write import to_kvn, to_xml
+from rmm.errors import CdmError
+
+__all__ = ["read_cdm", "parse_cdm", "ReadResult", "Cdm", "Header", "Relative", "ObjectSegment",
+           "Metadata", "Data", "to_kvn", "to_xml", "CdmError"]
+
+_BOM = b"\xef\xbb\xbf"
+
+
+@dataclass
+class ReadResult:
+    cdm: Cdm
+    warnings: list[str] = field(default_factory=list)
+    format: str = "kvn"   # "kvn" or "xml": the encoding that was read
+
+
+def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> ReadResult:
+    """Parse a CDM given as bytes (KVN or XML, detected from the first character)."""
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    if data[:3] == _BOM:
+        data = data[3:]
+    head = data.lstrip()[:1]
+    if not head:
+        raise CdmError("empty file" if not data else "file has only blank space", file=name,
+                       line=1)
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise CdmError("binary data (NUL byte), not a CDM", file=name,
+                       line=data.count(b"\n", 0, nul) + 1)
+    warnings: list[str] = []
+    if head == b"<":
+        from rmm.cdm.xml import lex_xml
+
+        tokens = lex_xml(data, name)
+        return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=True),
+                          warnings, "xml")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CdmError(f"not UTF-8 text (byte 0x{data[exc.start]:02x}), not a CDM", file=name,
+                       line=data.count(b"\n", 0, exc.start) + 1) from None
+    tokens = lex_kvn(text, name)
+    return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=False),
+                      warnings, "kvn")
+
+
+def read_cdm(path, *, lenient: bool = False, max_bytes: int = 10_000_000) -> ReadResult:
+    """Read and validate the CDM file at `path`; files over `max_bytes` are refused unread."""
+    name = str(path)
+    try:
+        with open(path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            if size > max_bytes:
+                raise CdmError(f"file is {size} bytes, over the {max_bytes}-byte limit; refused",
+                               file=name)
+            data = f.read(max_bytes + 1)
+    except CdmError:
+        raise
+    except IsADirectoryError:
+        raise CdmError("is a directory, not a CDM file", file=name) from None
+    except FileNotFoundError:
+        raise CdmError("no such file", file=name) from None
+    except OSError as exc:
+        raise CdmError(f"cannot read: {exc.strerror or exc}", file=name) from None
+    if len(data) > max_bytes:
+        raise CdmError(f"file is over the {max_bytes}-byte limit; refused", file=name)
+    return parse_cdm(data, name=name, lenient=lenient)
+

@@ -1,0 +1,72 @@
+"""CDM times: `YYYY-MM-DDThh:mm:ss[.f...][Z]` or day-of-year `YYYY-DDDThh:mm:ss[.f...][Z]`, UTC.
+
+Fractional seconds are kept to the microsecond (rounded half up; digits beyond are read and
+rounded). Returns timezone-aware UTC datetimes. `parse_time` raises ValueError with a short reason;
+the builder turns it into a CdmError naming the key and line.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime, timedelta
+
+_DIGITS = frozenset("0123456789")
+
+
+def _int(text: str, what: str) -> int:
+    if not text or not _DIGITS.issuperset(text):
+        raise ValueError(f"bad {what} {text!r}")
+    return int(text)
+
+
+def parse_time(text: str) -> datetime:
+    """The UTC datetime of a CDM time string (ValueError with a reason if it is not one)."""
+    s = text[:-1] if text.endswith("Z") else text
+    date, sep, clock = s.partition("T")
+    if not sep:
+        raise ValueError(f"not a CDM time {text!r} (expected YYYY-MM-DDThh:mm:ss[.fff])")
+    parts = date.split("-")
+    if len(parts) == 3 and len(parts[0]) == 4 and len(parts[1]) == 2 and len(parts[2]) == 2:
+        year, month, day = (_int(p, "date field") for p in parts)
+        doy = None
+    elif len(parts) == 2 and len(parts[0]) == 4 and len(parts[1]) == 3:
+        year, doy = _int(parts[0], "year"), _int(parts[1], "day of year")
+        month = day = 1
+    else:
+        raise ValueError(f"not a CDM date {date!r} (expected YYYY-MM-DD or YYYY-DDD)")
+    hms, dot, frac = clock.partition(".")
+    hp = hms.split(":")
+    if len(hp) != 3 or not all(len(p) == 2 for p in hp):
+        raise ValueError(f"not a CDM time of day {clock!r} (expected hh:mm:ss[.fff])")
+    hour, minute, second = (_int(p, "time field") for p in hp)
+    micro = 0
+    carry = 0
+    if dot:
+        _int(frac, "fraction of second")
+        digits = (frac + "000000")[:6]
+        micro = int(digits)
+        if len(frac) > 6 and frac[6] >= "5":
+            micro += 1
+            if micro == 1_000_000:
+                micro, carry = 0, 1
+    if second == 60:
+        raise ValueError(f"leap second {clock!r} is not supported")
+    try:
+        dt = datetime(year, month, day, hour, minute, second, micro, tzinfo=UTC)
+    except ValueError as exc:
+        raise ValueError(f"impossible date/time {text!r} ({exc})") from None
+    if doy is not None:
+        days_in_year = 366 if (year % 4 == 0 and (year % 100 != 0 or year % 400 == 0)) else 365
+        if not 1 <= doy <= days_in_year:
+            raise ValueError(f"impossible day of year {doy} in {text!r}")
+        dt += timedelta(days=doy - 1)
+    if carry:
+        dt += timedelta(seconds=1)
+    return dt
+
+
+def format_time(dt: datetime, z: bool = False) -> str:
+    """Calendar form with microseconds, e.g. 2026-12-14T19:50:33.000000 (with a Z when `z`)."""
+    dt = dt.astimezone(UTC) if dt.tzinfo is not None else dt
+    text = (f"{dt.year:04d}-{dt.month:02d}-{dt.day:02d}T{dt.hour:02d}:{dt.minute:02d}:"
+            f"{dt.second:02d}.{dt.microsecond:06d}")
+    return text + "Z" if z else text

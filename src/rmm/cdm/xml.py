@@ -1,0 +1,101 @@
+"""XML lexer (lxml): bytes -> the same tokens as the KVN lexer.
+
+Safe settings: no entity resolution, no DTD loading, no network, no huge trees; any DOCTYPE or
+ENTITY declaration is refused before parsing (entity bombs, external entities, external DTDs). The
+line of a token is the element's sourceline. `<USER_DEFINED parameter="NAME">` becomes
+USER_DEFINED_NAME; the root `<cdm version="1.0">` becomes CCSDS_CDM_VERS.
+"""
+
+from __future__ import annotations
+
+from rmm.errors import CdmError
+
+_parser = None
+
+
+def _get_parser():
+    global _parser
+    if _parser is None:
+        from lxml import etree
+
+        _parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True,
+                                  huge_tree=False, dtd_validation=False, remove_comments=True,
+                                  remove_pis=True, collect_ids=False)
+    return _parser
+
+
+def _line_of(data: bytes, offset: int) -> int:
+    return data.count(b"\n", 0, offset) + 1
+
+
+def _refuse_declarations(data: bytes, name: str) -> None:
+    for marker, what in ((b"<!DOCTYPE", "DOCTYPE"), (b"<!ENTITY", "ENTITY")):
+        at = data.find(marker)
+        if at >= 0:
+            raise CdmError(f"{what} declarations are not allowed in a CDM (refused: entity "
+                           f"expansion and external DTDs/entities are unsafe)", file=name,
+                           line=_line_of(data, at), key=what)
+
+
+def _local(tag: str) -> str:
+    return tag.rpartition("}")[2] if tag[:1] == "{" else tag
+
+
+def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
+    from lxml import etree
+
+    _refuse_declarations(data, name)
+    try:
+        root = etree.fromstring(data, _get_parser())
+    except etree.XMLSyntaxError as exc:
+        line = exc.lineno or (exc.position[0] if exc.position else 1)
+        msg = str(exc.msg or exc).split("\n")[0]
+        raise CdmError(f"not well-formed XML: {msg}", file=name, line=line, key="XML") from None
+    except (ValueError, etree.LxmlError) as exc:
+        raise CdmError(f"not well-formed XML: {exc}", file=name, line=1, key="XML") from None
+    if root.getroottree().docinfo.doctype:
+        raise CdmError("DOCTYPE declarations are not allowed in a CDM", file=name, line=1,
+                       key="DOCTYPE")
+    tag = _local(root.tag)
+    if tag != "cdm":
+        raise CdmError(f"root element is <{tag}>, not <cdm>", file=name, line=root.sourceline,
+                       key=tag)
+    ident = root.get("id")
+    if ident is not None and ident != "CCSDS_CDM_VERS":
+        raise CdmError(f"id={ident!r}, expected id=\"CCSDS_CDM_VERS\"", file=name,
+                       line=root.sourceline, key="cdm")
+    version = root.get("version")
+    if version is None:
+        raise CdmError("missing version attribute on <cdm>", file=name, line=root.sourceline,
+                       key="CCSDS_CDM_VERS")
+    out: list[tuple] = [(0, "CCSDS_CDM_VERS", version.strip(), None, root.sourceline)]
+    _walk(root, out)
+    return out
+
+
+def _walk(parent, out: list) -> None:
+    append = out.append
+    for el in parent:
+        tag = el.tag
+        if not isinstance(tag, str):
+            continue
+        if tag[:1] == "{":
+            tag = _local(tag)
+        if len(el):
+            line = el.sourceline
+            append((2, tag, "", None, line))
+            _walk(el, out)
+            append((3, tag, "", None, line))
+            continue
+        text = el.text
+        if tag == "COMMENT":
+            append((1, "COMMENT", text.strip() if text else "", None, el.sourceline))
+        elif tag == "USER_DEFINED":
+            param = (el.get("parameter") or "").strip()
+            append((0, "USER_DEFINED_" + param, text.strip() if text else "", None,
+                    el.sourceline))
+        elif tag[0].islower():
+            append((2, tag, "", None, el.sourceline))
+            append((3, tag, "", None, el.sourceline))
+        else:
+            append((0, tag, text.strip() if text else "", el.get("units"), el.sourceline))

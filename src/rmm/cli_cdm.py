@@ -1,0 +1,186 @@
+"""`rmm validate`, `rmm show`, `rmm convert`: the CDM commands (exit 2 on bad input)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from datetime import datetime
+from pathlib import Path
+
+import typer
+
+from rmm.cli import app
+from rmm.errors import CdmError, RmmError
+
+LENIENT_HELP = "report unknown keywords, bad enumeration values and incompatible units as " \
+               "warnings instead of errors"
+
+
+def _err(line: str) -> None:
+    typer.echo(line, err=True)
+
+
+def _read(path: Path, lenient: bool):
+    from rmm.cdm import read_cdm
+    from rmm.config import CdmSettings
+
+    result = read_cdm(path, lenient=lenient, max_bytes=CdmSettings().max_file_bytes)
+    for w in result.warnings:
+        _err(f"warning: {w}")
+    return result
+
+
+@app.command()
+def validate(
+    files: list[Path] = typer.Argument(..., help="CDM files (KVN or XML)"),  # noqa: B008
+    lenient: bool = typer.Option(False, "--lenient", help=LENIENT_HELP),
+) -> None:
+    """Check CDM files: exit 0 when all are valid, else one line per bad file on stderr, exit 2."""
+    bad = 0
+    for path in files:
+        try:
+            _read(path, lenient)
+        except RmmError as exc:
+            bad += 1
+            _err(exc.one_line())
+            continue
+        typer.echo(f"{path}: OK")
+    if bad:
+        raise typer.Exit(2)
+
+
+def _fmt_m(v: float | None, unit: str = "m") -> str:
+    return "-" if v is None else f"{v:.3f} {unit}"
+
+
+def summary(cdm, name: str) -> str:
+    """A human summary of the message."""
+    h, r = cdm.header, cdm.relative
+    lines = [f"{name}: CDM {h.version}  id {h.message_id}  from {h.originator}  "
+             f"created {h.creation_date.isoformat().replace('+00:00', 'Z')}",
+             f"  TCA                {r.tca.isoformat().replace('+00:00', 'Z')}",
+             f"  miss distance      {_fmt_m(r.miss_distance)}",
+             f"  relative speed     {_fmt_m(r.relative_speed, 'm/s')}"]
+    if r.relative_position_rtn is not None:
+        p = r.relative_position_rtn
+        lines.append(f"  relative pos RTN   [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m")
+    if r.collision_probability is not None:
+        method = r.collision_probability_method or "method not stated"
+        lines.append(f"  message Pc         {r.collision_probability:.3e} ({method})")
+    hbr = cdm.comment_hbr
+    if hbr is not None:
+        lines.append(f"  HBR (comment)      {hbr:g} m")
+    for label, seg in (("OBJECT1", cdm.object1), ("OBJECT2", cdm.object2)):
+        m, d = seg.metadata, seg.data
+        cov = "6x6 RTN" if d.covariance_rtn is not None else "none"
+        if d.covariance_extra_rows:
+            cov += " + " + "/".join(d.covariance_extra_rows)
+        if d.covariance_xyz is not None:
+            cov += f", XYZ in {m.alt_cov_ref_frame or m.ref_frame}"
+        lines.append(f"  {label}  {m.object_designator} {m.object_name} "
+                     f"({m.international_designator}, {m.object_type or 'type not stated'})")
+        lines.append(f"    frame {m.ref_frame}  covariance {cov} ({m.covariance_method})  "
+                     f"maneuverable {m.maneuverable}" + (f"  HBR {d.hbr:g} m" if d.hbr else ""))
+        s = d.state / 1e3
+        lines.append(f"    r [{s[0]:.3f}, {s[1]:.3f}, {s[2]:.3f}] km   "
+                     f"v [{s[3]:.6f}, {s[4]:.6f}, {s[5]:.6f}] km/s")
+    return "\n".join(lines)
+
+
+def _json_value(v):
+    if isinstance(v, float) and v != v:
+        return None
+    if isinstance(v, datetime):
+        from rmm.cdm.times import format_time
+
+        return format_time(v, z=True)
+    return v
+
+
+def to_json_dict(cdm) -> dict:
+    """`rmm show --json`: CDM keywords as in the standard, values in the standard's units."""
+    from rmm.cdm.write import layout
+
+    out: dict = {}
+    for name, part, comments, entries in layout(cdm):
+        section: dict = {}
+        if part == "H":
+            section["CCSDS_CDM_VERS"] = cdm.header.version
+        section["COMMENT"] = list(comments)
+        for _g, kw, v, _unit in entries:
+            section[kw] = _json_value(v)
+        if part in "HR":
+            out[name] = section
+        else:
+            out.setdefault(name, {})["metadata" if part == "M" else "data"] = section
+    return out
+
+
+@app.command()
+def show(
+    file: Path = typer.Argument(..., help="a CDM file (KVN or XML)"),  # noqa: B008
+    as_json: bool = typer.Option(False, "--json", help="print the message as one JSON object"),
+    lenient: bool = typer.Option(False, "--lenient", help=LENIENT_HELP),
+) -> None:
+    """Print a CDM: a readable summary, or --json with the standard's keywords and units."""
+    try:
+        result = _read(file, lenient)
+    except RmmError as exc:
+        _err(exc.one_line())
+        raise typer.Exit(2) from None
+    if as_json:
+        typer.echo(json.dumps(to_json_dict(result.cdm), indent=2))
+    else:
+        typer.echo(summary(result.cdm, str(file)))
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write `text` to `path` through a temp file in the same folder and os.replace."""
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+@app.command()
+def convert(
+    file: Path = typer.Argument(..., help="a CDM file (KVN or XML)"),  # noqa: B008
+    to: str = typer.Option(..., "--to", help="output encoding: xml or kvn"),
+    out: Path | None = typer.Option(None, "-o", "--out", help="output file (default: stdout)"),  # noqa: B008
+    lenient: bool = typer.Option(False, "--lenient", help=LENIENT_HELP),
+) -> None:
+    """Convert a CDM between KVN and XML (lossless: KVN -> XML -> KVN gives the same model)."""
+    from rmm.cdm import to_kvn, to_xml
+
+    fmt = to.strip().lower()
+    if fmt not in ("xml", "kvn"):
+        _err(f"rmm: --to {to!r}: expected xml or kvn")
+        raise typer.Exit(2)
+    try:
+        result = _read(file, lenient)
+        text = to_xml(result.cdm) if fmt == "xml" else to_kvn(result.cdm)
+        if out is None:
+            sys.stdout.write(text)
+            return
+        if out.exists() and file.exists() and out.resolve() == file.resolve():
+            raise CdmError("refusing to overwrite the input file", file=str(out))
+        try:
+            write_atomic(out, text)
+        except OSError as exc:
+            raise CdmError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
+    except RmmError as exc:
+        _err(exc.one_line())
+        raise typer.Exit(2) from None
+    typer.echo(f"{file} -> {out}", err=True)

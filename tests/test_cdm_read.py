@@ -1,0 +1,106 @@
+"""Reading hand-written CDMs: every value checked against the text of the file (KVN and XML)."""
+
+import re
+from datetime import UTC, datetime
+
+import numpy as np
+import pytest
+
+from cdm_paths import DATA, SKELETON_KVN, SKELETON_XML
+from rmm.cdm import parse_cdm, read_cdm, to_kvn, to_xml
+from rmm.errors import CdmError
+
+
+@pytest.fixture
+def skeleton_kvn() -> bytes:
+    return SKELETON_KVN.read_bytes()
+
+
+@pytest.fixture
+def skeleton_xml() -> bytes:
+    return SKELETON_XML.read_bytes()
+
+
+def test_kvn_values_are_si(skeleton_kvn):
+    cdm = parse_cdm(skeleton_kvn, name="s.kvn").cdm
+    h, r = cdm.header, cdm.relative
+    assert h.version == "1.0" and h.originator == "RMM-TEST" and h.message_id == "RMM_TEST_0001"
+    assert h.creation_date == datetime(2026, 12, 14, 12, tzinfo=UTC)
+    assert h.comment == ["Hand-written test CDM for the rmm reader (not a real event)"]
+    assert r.tca == datetime(2026, 12, 16, 3, 4, 5, 123456, tzinfo=UTC)
+    assert r.miss_distance == 111.803 and r.relative_speed == 12509.596
+    assert np.array_equal(r.relative_position_rtn, [100.0, 0.0, 50.0])
+    assert np.array_equal(r.relative_velocity_rtn, [0.0, -10500.0, 6800.0])
+    assert r.collision_probability == 1.234e-05
+    assert r.collision_probability_method == "FOSTER-1992"
+    assert r.comment == ["HBR = 10 [m]"]
+    assert cdm.comment_hbr == 10.0 and cdm.object1.data.comment_hbr == 10.0
+    m1, d1 = cdm.object1.metadata, cdm.object1.data
+    assert m1.object == "OBJECT1" and m1.object_designator == "99001"
+    assert m1.ref_frame == "EME2000" and m1.maneuverable == "YES"
+    assert cdm.object2.metadata.maneuverable == "N/A"
+    assert np.array_equal(d1.state, [7000e3, 0, 0, 0, 7500.0, 0])
+    assert d1.recommended_od_span == 2.5 * 86400 and d1.obs_used == 118
+    assert d1.mass == 450.0 and d1.hbr is None
+    c = d1.covariance_rtn
+    assert c.shape == (6, 6) and np.array_equal(c, c.T)
+    assert c[0, 0] == 400.0 and c[1, 0] == -150.0 and c[5, 4] == -2.0e-06 and c[5, 5] == 1e-4
+    assert d1.covariance_rtn_9x9 is None
+    assert cdm.object2.data.comment == ["OD of the secondary from the public catalogue"]
+
+
+def test_xml_v2_values(skeleton_xml):
+    res = parse_cdm(skeleton_xml, name="s.xml")
+    cdm = res.cdm
+    assert cdm.header.version == "2.0"
+    assert cdm.header.creation_date == datetime(2026, 12, 14, 12, 0, 0, 500000, tzinfo=UTC)
+    assert cdm.header.message_for is None  # empty optional element
+    r = cdm.relative
+    assert r.miss_distance == pytest.approx(111.803, rel=1e-15)  # 0.111803 km, never 0.11 m
+    assert any("MISS_DISTANCE: unit [km] converted to m" in w for w in res.warnings)
+    assert res.warnings[0].startswith("s.xml:17: MISS_DISTANCE:")
+    assert r.tca.microsecond == 123457  # 7 digits rounded to the microsecond
+    assert r.conjunction_id == "EVT-2026-0042" and r.collision_max_probability == 3.1e-4
+    assert r.approach_angle == 123.4
+    assert cdm.comment_hbr == 12.0  # "HBR = 0.012 [km]"
+    d1, d2 = cdm.object1.data, cdm.object2.data
+    assert cdm.object1.metadata.object_name == "TESTSAT-1 & CO"
+    assert d1.hbr == 5.0 and d2.hbr == 1.0
+    assert d1.apoapsis_altitude == 640.5e3
+    assert d1.covariance_extra_rows == ("CDRG",)
+    m9 = d1.covariance_rtn_9x9
+    assert m9[6, 0] == 0.1 and m9[0, 6] == 0.1 and m9[6, 6] == 1e-3 and m9[7, 7] == 0.0
+    assert np.array_equal(m9[:6, :6], d1.covariance_rtn)
+    assert np.array_equal(d1.covariance_xyz, d1.covariance_rtn)
+    assert d1.user_defined == {"OPS_PRIORITY": "HIGH"}
+    assert d2.covariance_rtn is None and d2.area_pc is None  # NaN -> None
+    assert cdm.object2.metadata.covariance_method == "DEFAULT"
+
+
+@pytest.mark.parametrize("name", ["skeleton_v1.kvn", "skeleton_v2.xml"])
+def test_round_trips_are_exact(name):
+    cdm = read_cdm(DATA / name).cdm
+    via_xml = parse_cdm(to_xml(cdm).encode()).cdm
+    via_kvn = parse_cdm(to_kvn(via_xml).encode()).cdm
+    assert cdm == via_xml == via_kvn
+    assert to_kvn(via_kvn) == to_kvn(cdm)
+
+
+def test_crlf_bom_blank_lines_and_tight_columns(skeleton_kvn):
+    ref = parse_cdm(skeleton_kvn).cdm
+    text = re.sub(r"(?m)^(\w+) +=  *", r"\1=", skeleton_kvn.decode()).replace("\n", "\r\n\r\n")
+    other = parse_cdm(b"\xef\xbb\xbf" + text.encode()).cdm
+    assert other == ref
+
+
+def test_day_of_year_and_z(skeleton_kvn):
+    text = skeleton_kvn.decode().replace("2026-12-16T03:04:05.123456", "2026-350T03:04:05.123456Z")
+    assert parse_cdm(text.encode()).cdm.relative.tca == datetime(2026, 12, 16, 3, 4, 5, 123456,
+                                                                tzinfo=UTC)
+
+
+def test_file_too_big_refused_before_parsing(tmp_path):
+    p = tmp_path / "big.kvn"
+    p.write_bytes(b"CCSDS_CDM_VERS = 1.0\n" + b"COMMENT x\n" * 200)
+    with pytest.raises(CdmError, match="over the 1000-byte limit"):
+        read_cdm(p, max_bytes=1000)
