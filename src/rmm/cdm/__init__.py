@@ -42,11 +42,11 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
     head = data.lstrip()[:1]
     if not head:
         raise CdmError("empty file" if not data else "file has only blank space", file=name,
-                       line=1)
+                       line=1, key="FILE")
     nul = data.find(b"\x00")
     if nul >= 0:
         raise CdmError("binary data (NUL byte), not a CDM", file=name,
-                       line=data.count(b"\n", 0, nul) + 1)
+                       line=data.count(b"\n", 0, nul) + 1, key="FILE")
     warnings: list[str] = []
     if head == b"<":
         from rmm.cdm.xml import lex_xml
@@ -58,7 +58,7 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise CdmError(f"not UTF-8 text (byte 0x{data[exc.start]:02x}), not a CDM", file=name,
-                       line=data.count(b"\n", 0, exc.start) + 1) from None
+                       line=data.count(b"\n", 0, exc.start) + 1, key="FILE") from None
     tokens = lex_kvn(text, name)
     return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=False),
                       warnings, "kvn")
@@ -72,17 +72,17 @@ def read_cdm(path, *, lenient: bool = False, max_bytes: int = 10_000_000) -> Rea
             size = os.fstat(f.fileno()).st_size
             if size > max_bytes:
                 raise CdmError(f"file is {size} bytes, over the {max_bytes}-byte limit; refused",
-                               file=name)
+                               file=name, key="FILE")
             data = f.read(max_bytes + 1)
     except CdmError:
         raise
     except IsADirectoryError:
-        raise CdmError("is a directory, not a CDM file", file=name) from None
+        raise CdmError("is a directory, not a CDM file", file=name, key="FILE") from None
     except FileNotFoundError:
-        raise CdmError("no such file", file=name) from None
+        raise CdmError("no such file", file=name, key="FILE") from None
     except OSError as exc:
-        raise CdmError(f"cannot read: {exc.strerror or exc}", file=name) from None
+        raise CdmError(f"cannot read: {exc.strerror or exc}", file=name, key="FILE") from None
     if len(data) > max_bytes:
-        raise CdmError(f"file is over the {max_bytes}-byte limit; refused", file=name)
+        raise CdmError(f"file is over the {max_bytes}-byte limit; refused", file=name, key="FILE")
     return parse_cdm(data, name=name, lenient=lenient)
 
