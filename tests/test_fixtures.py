@@ -2,8 +2,8 @@
 generation, and the sender's Pc against a 3-D Monte Carlo; plus the real CARA samples' relative
 position reproduced from their states.
 
-The fixtures are read with a tiny independent KVN reader (key = value [unit]) so these checks do
-not depend on rmm.cdm.
+The fixtures are read with a tiny independent KVN/XML reader (key = value [unit]), so most checks do
+not depend on rmm.cdm; test_rmm_cdm_model_agrees_with_states repeats the main one through rmm.cdm.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import importlib.util
 import re
 import sys
 import zlib
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -149,12 +150,59 @@ def test_relative_values_agree_with_states(fixture):
         assert abs(float(text) - float(ours)) <= tol, (stem, key, text, float(ours))
 
 
+def _same_value(a: str, b: str) -> bool:
+    try:
+        return float(a) == float(b)
+    except ValueError:
+        pass
+    try:
+        return datetime.fromisoformat(a) == datetime.fromisoformat(b)
+    except ValueError:
+        return a == b
+
+
 def test_xml_twin_has_identical_content(fixture):
+    # independent readers: every KVN key has the same value in the XML (numbers and times
+    # compared as values: the XML is written by rmm.cdm, which may print 11.66 for 11.660) ...
     stem, kvn = fixture
     xml = read_xml(FIXTURES / f"{stem}.xml")
-    assert xml["top"] == kvn["top"]
-    assert xml["objects"] == kvn["objects"]
+    for ours, theirs in [(kvn["top"], xml["top"])] + list(zip(kvn["objects"], xml["objects"],
+                                                               strict=True)):
+        assert ours.keys() == theirs.keys()
+        bad = [k for k in ours if not _same_value(ours[k], theirs[k])]
+        assert not bad, (stem, bad)
     assert xml["comments"] == kvn["comments"]
+    # ... and rmm.cdm reads both strictly into equal models
+    from rmm.cdm import read_cdm
+
+    a, b = read_cdm(FIXTURES / f"{stem}.kvn"), read_cdm(FIXTURES / f"{stem}.xml")
+    assert not a.warnings and not b.warnings
+    assert a.cdm == b.cdm
+
+
+def test_rmm_cdm_model_agrees_with_states(fixture):
+    # the same consistency through rmm.cdm (SI model): what rmm assess will see
+    from rmm.cdm import read_cdm
+    from rmm.frames import pair_in_inertial
+
+    stem, text = fixture
+    cdm = read_cdm(FIXTURES / f"{stem}.kvn").cdm
+    o1, o2 = cdm.object1, cdm.object2
+    r1, v1, r2, v2 = pair_in_inertial(o1.data.state, o1.metadata.ref_frame, o2.data.state,
+                                      o2.metadata.ref_frame)
+    enc = encounter_geometry(r1, v1, np.eye(3), r2, v2, np.eye(3))
+    rel = cdm.relative
+    top = text["top"]
+    np.testing.assert_allclose(rel.relative_position_rtn, enc.relative_position_rtn, rtol=0,
+                               atol=half_unit(top["RELATIVE_POSITION_R"]) + 1e-6)
+    np.testing.assert_allclose(rel.relative_velocity_rtn, enc.relative_velocity_rtn, rtol=0,
+                               atol=half_unit(top["RELATIVE_VELOCITY_R"]) + 1e-9)
+    assert abs(rel.miss_distance - enc.miss_distance) <= half_unit(top["MISS_DISTANCE"]) + 1e-6
+    assert abs(rel.relative_speed - enc.relative_speed) <= half_unit(top["RELATIVE_SPEED"]) + 1e-9
+    if stem == "leo_high_pc":
+        assert cdm.comment_hbr == 20.0
+    if stem == "cdm2_hbr":
+        assert (o1.data.hbr, o2.data.hbr) == (4.0, 2.5)
 
 
 def test_states_are_real_orbits_and_tca_is_closest_approach(fixture):
@@ -232,7 +280,7 @@ def test_scenarios_are_what_their_names_say():
 
 
 def test_event_history_is_one_event():
-    from datetime import datetime, timedelta
+    from datetime import timedelta
 
     cdms = [read_kvn(FIXTURES / f"leo_event_{k}.kvn") for k in (1, 2, 3)]
     t = [datetime.fromisoformat(c["top"]["TCA"]) for c in cdms]
