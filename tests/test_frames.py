@@ -164,8 +164,8 @@ def test_state_in_inertial_passthrough(frame):
     np.testing.assert_array_equal(v, s[3:])
 
 
-@pytest.mark.parametrize("frame", ["ITRF", "ITRF93", "ITRF-93", "ITRF2000", "ITRF2008",
-                                   "ITRF2014", "ITRF2020"])
+@pytest.mark.parametrize("frame", ["ITRF", "ITRF93", "ITRF-93", "ITRF-97", "ITRF2000",
+                                   "ITRF2005", "ITRF2008", "ITRF2014", "ITRF2020", "itrf"])
 def test_state_in_inertial_itrf(frame):
     s = np.array([7e6, 0.0, 0.0, 0.0, 7.5e3, 0.0])
     r, v = state_in_inertial(s, frame)
@@ -174,8 +174,9 @@ def test_state_in_inertial_itrf(frame):
 
 def test_unsupported_frame_and_mixed_pair():
     s = np.array([7e6, 0.0, 0.0, 0.0, 7.5e3, 0.0])
-    with pytest.raises(GeometryError, match="unsupported REF_FRAME"):
-        state_in_inertial(s, "TOD")
+    for frame in ("TOD", "TEME", "", "ITRF1999"):
+        with pytest.raises(GeometryError, match="unsupported REF_FRAME"):
+            state_in_inertial(s, frame)
     with pytest.raises(GeometryError, match="different kinds of frame"):
         pair_in_inertial(s, "ITRF", s, "EME2000")
     out = pair_in_inertial(s, "ITRF", s, "ITRF2014")

@@ -23,7 +23,9 @@ from rmm.constants import OMEGA_EARTH
 from rmm.errors import GeometryError
 
 INERTIAL_FRAMES = ("EME2000", "GCRF", "ICRF")
-ITRF_FRAMES = ("ITRF", "ITRF93", "ITRF-93", "ITRF2000", "ITRF2008", "ITRF2014", "ITRF2020")
+# every ITRF realisation is Earth-fixed; at this level they are one frame
+ITRF_FRAMES = ("ITRF", "ITRF93", "ITRF-93", "ITRF97", "ITRF-97", "ITRF2000", "ITRF2005",
+               "ITRF2008", "ITRF2014", "ITRF2020")
 
 
 def _unit(x: np.ndarray, what: str) -> np.ndarray:
@@ -108,9 +110,10 @@ def normalise_frame(ref_frame: str) -> str:
 def state_in_inertial(state6, ref_frame: str) -> tuple[np.ndarray, np.ndarray]:
     """(r, v) inertial [m, m/s] from a (..., 6) state [m, m/s] given in `ref_frame`.
 
-    EME2000/GCRF/ICRF are returned as given (the three differ by a constant rotation of < 0.1",
-    irrelevant to relative geometry when both objects use the same frame); ITRF variants are
-    converted with itrf_to_inertial.
+    EME2000/GCRF/ICRF are returned as given (they differ by a constant frame bias of ~23 mas,
+    irrelevant to relative geometry when both objects use the same frame, ~0.8 m in LEO when they
+    are mixed); ITRF variants are converted with itrf_to_inertial. TEME/TOD/MOD and anything else
+    are a GeometryError.
     """
     state = np.asarray(state6, dtype=float)
     if state.shape[-1] != 6:
