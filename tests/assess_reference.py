@@ -70,6 +70,16 @@ def dblquad_pc(miss, cov, hbr):
     return val
 
 
+def clip_cov2(cov, hbr):
+    """Eigenvalue clipping at (1e-4·HBR)² (the contract of rmm.risk.maxpc.repair_cov2)."""
+    w, v = np.linalg.eigh(np.asarray(cov, float))
+    floor = (1e-4 * hbr) ** 2
+    if w[0] >= floor:
+        return np.asarray(cov, float)
+    w = np.maximum(w, floor)
+    return (v * w) @ v.T
+
+
 def reference_pc_for_cdm(cdm, hbr):
     o1, o2 = cdm.object1, cdm.object2
     cov1 = _cov_or_none(o1.data.covariance_rtn)
@@ -77,6 +87,7 @@ def reference_pc_for_cdm(cdm, hbr):
     miss, cov, dist, speed = reference_geometry(
         o1.data.state, str(o1.metadata.ref_frame), cov1,
         o2.data.state, str(o2.metadata.ref_frame), cov2)
+    cov = clip_cov2(cov, hbr)
     return dblquad_pc(miss, cov, hbr), miss, cov, dist, speed
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -71,7 +72,10 @@ def test_synthetic_pc_against_rtn_route_and_dblquad(miss_r, miss_n, angle_deg, d
     maha = math.sqrt(miss @ np.linalg.solve(cov, miss))
     assert abs(a.encounter.mahalanobis - maha) < 1e-7 * max(maha, 1.0)
     assert a.pc.recommended == a.pc.foster and a.pc.recommended_method == "foster"
-    assert a.pc.chan == pytest.approx(ref, rel=0.05, abs=1e-15)
+    # Chan: a cross-check within the bias bound documented by rmm.risk.pc2d.chan
+    ratio, l2 = 15.0 / a.encounter.sigma_minor_m, maha**2
+    if ratio <= 0.3:
+        assert _rel(a.pc.chan, ref) <= 0.15 * ratio**2 * (1 + l2) + 1e-6
     assert a.pc.max >= a.pc.foster * (1 - 1e-9)
     dr, dv = s2[:3] - s1[:3], s2[3:] - s1[3:]
     assert a.tca_shift_s == pytest.approx(-dr @ dv / (dv @ dv), rel=1e-9, abs=1e-12)
@@ -267,29 +271,55 @@ def test_fixture_pc_against_independent_route(path):
         assert abs(a.miss_distance_m - cdm.relative.miss_distance) < 1.0 + 1e-3 * a.miss_distance_m
 
 
+def _sender_hbr(cdm):
+    """The sender's HBR when a fixture's header comment names it ("... hard-body radius 10.0 m")."""
+    for c in list(cdm.header.comment) + list(cdm.relative.comment):
+        m = re.search(r"hard-body radius ([0-9.]+) m", c)
+        if m:
+            return float(m.group(1))
+    return None
+
+
 @needs_fixtures
 def test_fixture_reported_pc_agrees_where_same_hbr():
     rows = []
     for path in FIXTURE_FILES:
         a = assess_file(path, SETTINGS)
-        if a.error or a.pc_reported is None or a.pc.foster is None or a.pc_reported < 1e-12:
+        if a.error or a.pc_reported is None or a.pc.foster is None:
             continue
-        rows.append((path.name, a.hbr_source, a.pc.foster, a.pc_reported))
-        if a.hbr_source in ("cdm_hbr", "cdm_comment"):
-            assert _rel(a.pc.foster, a.pc_reported) < 0.05, (path.name, a.pc.foster, a.pc_reported)
-    print("\nfixture       hbr_source   foster      reported")
+        sender = _sender_hbr(_read(path))
+        rows.append((path.name, a.hbr_m, a.hbr_source, sender, a.pc.foster, a.pc_reported))
+        if sender is not None and abs(sender - a.hbr_m) < 1e-9 and a.pc_reported > 1e-12:
+            # the sender refined the TCA and integrated with dblquad; 5 significant digits written
+            assert _rel(a.pc.foster, a.pc_reported) < 0.01, (path.name, a.pc.foster, a.pc_reported)
+    print("\nfixture                     hbr  source       sender hbr  foster      reported")
     for r in rows:
-        print(f"{r[0]:28s} {r[1]:12s} {r[2]:.4e}  {r[3]:.4e}")
+        print(f"{r[0]:27s} {r[1]:4g} {r[2]:12s} {r[3]!s:11s} {r[4]:.4e}  {r[5]:.4e}")
+    assert rows
 
 
 @needs_fixtures
-def test_fixture_itrf_and_eme2000_agree():
-    itrf, eme = FIXTURES / "leo_itrf.kvn", FIXTURES / "leo_eme2000.kvn"
-    if not (itrf.exists() and eme.exists()):
-        pytest.skip("leo_itrf/leo_eme2000 fixtures not present")
-    a, b = assess_file(itrf, SETTINGS), assess_file(eme, SETTINGS)
-    assert a.error is None and b.error is None
-    assert _rel(a.pc.foster, b.pc.foster) < 1e-3
+def test_fixture_itrf_and_its_eme2000_twin_agree():
+    """leo_itrf read as given, and the same encounter with both states converted by hand to the
+    (pseudo-)inertial frame and labelled EME2000: the same Pc and geometry."""
+    path = FIXTURES / "leo_itrf.kvn"
+    if not path.exists():
+        pytest.skip("leo_itrf fixture not present")
+    itrf = _read(path)
+    twin = itrf.model_copy(deep=True)
+    w = 7.2921158553e-5
+    for seg in (twin.object1, twin.object2):
+        x = np.array(seg.data.state, float)
+        x[3:] += np.array([-w * x[1], w * x[0], 0.0])
+        seg.data.state = x
+        seg.metadata.ref_frame = "EME2000"
+    a = assess_cdm(itrf, settings=SETTINGS)
+    b = assess_cdm(twin, settings=SETTINGS)
+    assert a.error is None and b.error is None, (a.error, b.error)
+    assert a.frame.startswith("ITRF") and b.frame == "EME2000"
+    assert _rel(a.pc.foster, b.pc.foster) < 1e-9
+    assert _rel(a.miss_distance_m, b.miss_distance_m) < 1e-9
+    assert a.pc_reported and _rel(a.pc.foster, a.pc_reported) < 0.01
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -354,6 +384,12 @@ def test_cli_exit_codes_and_json_fields():
 SAMPLE_FILES = sorted(SAMPLES.glob("*.cdm")) if SAMPLES.is_dir() else []
 
 
+# The SingleCov samples give no HBR; every one of their 12 non-zero COLLISION_PROBABILITY values
+# is reproduced by a hard-body radius of 69.9-70.2 m (found by solving foster = reported per file,
+# the spread being the rounding of the states to 0.1 m and 0.1 mm/s): CARA used 70 m.
+SINGLECOV_SENDER_HBR = 70.0
+
+
 @pytest.mark.skipif(not SAMPLE_FILES, reason=f"CARA samples not found at {SAMPLES}")
 def test_cara_samples_never_crash_and_compare_with_reported_pc():
     rows = []
@@ -361,28 +397,33 @@ def test_cara_samples_never_crash_and_compare_with_reported_pc():
         a = assess_file(path, SETTINGS, lenient=True)
         assert a.error is None or not a.error.startswith("internal error"), (path.name, a.error)
         json.dumps(a.to_json(), allow_nan=False)
-        ref = None
         if a.error is None and a.pc.foster is not None:
             ref = reference_pc_for_cdm(_read_lenient(path), a.hbr_m)[0]
             # our 2-D Pc against the independent route, whatever the sender said
             assert _rel(a.pc.foster, ref) < 1e-5 or abs(a.pc.foster - ref) < 1e-200, path.name
-        rows.append((path.name, a, ref))
-    print("\nCARA sample                               hbr     src          foster      "
-          "reported    rel.diff  risk    note")
-    agree = compared = 0
-    for name, a, _ref in rows:
-        rep = a.pc_reported
-        diff = a.pc_relative_difference
-        note = a.error or (a.pc.unavailable_reason or "")
-        if a.covariance_repaired:
-            note += " repaired"
-        if rep is not None and rep > 1e-10 and a.pc.foster is not None:
-            compared += 1
-            agree += abs(diff) < 0.05
-        print(f"{name:40s} {a.hbr_m if a.hbr_m is not None else float('nan'):6.1f}  "
-              f"{a.hbr_source or '-':12s} {_e(a.pc.foster)}  {_e(rep)}  "
-              f"{'' if diff is None else f'{diff:+.2%}':>9s}  {a.risk or '-':7s} {note[:60]}")
-    print(f"reported Pc > 1e-10 compared: {compared}, within 5 %: {agree}")
+        s = None
+        if path.name.startswith("SingleCov"):
+            s = assess_file(path, SETTINGS, hbr_override=SINGLECOV_SENDER_HBR, lenient=True)
+            if s.pc_reported:
+                # loose: the states are rounded, and Pc ~ 1e-99 amplifies that
+                assert abs(s.pc_relative_difference) < 0.1, (path.name, s.pc.foster, s.pc_reported)
+            elif s.pc_reported == 0.0:
+                assert s.pc.foster < 1e-300
+        rows.append((path.name, a, s))
+    print("\nCARA sample                          HBR m (source)     foster     reported   rel.diff"
+          "   foster@70m  rel.diff  risk    notes")
+    for name, a, s in rows:
+        notes = "; ".join(filter(None, [a.error, a.pc.unavailable_reason,
+                                        "repaired" if a.covariance_repaired else None,
+                                        *(n[:40] for n in a.covariance_notes)]))
+        hbr = "-" if a.hbr_m is None else f"{a.hbr_m:g} ({a.hbr_source})"
+        print(f"{name[:36]:36s} {hbr:18s} {_e(a.pc.foster)} {_e(a.pc_reported)} "
+              f"{_pct(a.pc_relative_difference)} {_e(s.pc.foster if s else None)} "
+              f"{_pct(s.pc_relative_difference if s else None)}  {a.risk or '-':7s} {notes}")
+
+
+def _pct(x):
+    return f"{'-':>9s}" if x is None else f"{x:+9.2%}"
 
 
 def _read_lenient(path):
@@ -392,4 +433,4 @@ def _read_lenient(path):
 
 
 def _e(x):
-    return "     -    " if x is None else f"{x:.4e}"
+    return f"{'-':>10s}" if x is None else f"{x:.4e}"
