@@ -73,7 +73,8 @@ def emit_json(a: Assessment) -> None:
 
 def emit_text(a: Assessment) -> None:
     if a.error is not None:
-        typer.echo(f"rmm: {a.file}: {a.error}", err=True)
+        where = "" if a.error.startswith(str(a.file)) else f"{a.file}: "
+        typer.echo(f"rmm: {where}{a.error}", err=True)
         return
     typer.echo(format_text(a))
 
@@ -111,7 +112,9 @@ def format_text(a: Assessment) -> str:
     if a.miss_distance_reported_m is not None:
         miss += f"   (CDM {a.miss_distance_reported_m:.1f} m)"
     rows.append(("Miss distance", miss))
-    rows.append(("Relative speed", _m(a.relative_speed_mps, "m/s")))
+    speed = a.relative_speed_mps
+    rows.append(("Relative speed", _m(speed, "m/s", ".1f" if speed is None or speed >= 100 else
+                                      ".4g")))
     rows.append(("HBR", f"{_m(a.hbr_m, 'm', 'g')}   (from {a.hbr_source})"))
     if a.encounter is not None:
         e = a.encounter
