@@ -31,7 +31,7 @@ from rmm.cdm.keywords import (
     scalar_specs,
 )
 from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
-from rmm.cdm.times import parse_time
+from rmm.cdm.times import fast_time, parse_time
 from rmm.cdm.units import convert_factor, describe, normalise
 from rmm.errors import CdmError
 
@@ -77,6 +77,25 @@ _ALL9 = COV_KEYS + ROW_KEYS["CDRG"] + ROW_KEYS["CSRP"] + ROW_KEYS["CTHR"]
 _I9, _J9 = _cov_index(_ALL9, 45, 9)
 
 
+def _fast_entry(spec):
+    """(code, part, attr, unit, factor, v2) for the builder's inline path; code 0 = slow path."""
+    if spec.type == "float":
+        array = spec.index >= 0 or spec.group in ("cov", "cov9", "xyz")
+        code, attr = (2, spec.keyword) if array else (1, spec.attr)
+    elif spec.type == "str":
+        code, attr = 3, spec.attr
+    elif spec.type == "time":
+        code, attr = 4, spec.attr
+    elif spec.type == "int":
+        code, attr = 5, spec.attr
+    else:
+        code, attr = 6, spec.attr
+    return (code, spec.part, attr, spec.unit, spec.factor, spec.v2, ENUMS.get(spec.type))
+
+
+FAST = {kw: _fast_entry(spec) for kw, spec in SPECS.items()}
+
+
 class _Part:
     """Values of one section while it is being read."""
 
@@ -95,7 +114,9 @@ class _Part:
 
 
 class Builder:
-    def __init__(self, name: str, lenient: bool, warnings: list[str], xml: bool):
+    def __init__(self, name: str, lenient: bool, warnings: list[str], xml: bool,
+                 inline: bool = True):
+        self.inline = inline
         self.name = name
         self.lenient = lenient
         self.warnings = warnings
@@ -108,6 +129,7 @@ class Builder:
         self.pending: list[str] = []
         self.last_line = 1
         self.user_defined: list[dict] = [{}, {}]
+        self.cur: dict[str, _Part] = {}   # the parts a keyword may go to without a transition
 
     # -- messages -------------------------------------------------------------------------------
     def error(self, line: int | None, key: str | None, reason: str):
@@ -124,18 +146,80 @@ class Builder:
 
     # -- the stream -----------------------------------------------------------------------------
     def run(self, tokens) -> Cdm:
+        """Consume the tokens. The common case (a known keyword, in its section, first seen, in the
+        standard unit, a plain number / text / calendar time) is handled inline; everything else,
+        including every error and warning, goes through `key`, the reference path."""
         key = self.key
-        for tok in tokens:
-            kind = tok[0]
+        xml = self.xml
+        v1 = False
+        cur = self.cur
+        fast_get = FAST.get if self.inline else {}.get
+        pending = self.pending
+        last = self.last
+        last_line = 1
+        for kind, kw, value, unit, line in tokens:
             if kind == 0:
-                key(tok[1], tok[2], tok[3], tok[4])
+                last_line = line
+                f = fast_get(kw)
+                if f is not None and value and not pending:
+                    code, pc, attr, std, factor, v2, allowed = f
+                    part = cur.get(pc)
+                    if (part is not None and kw not in part.seen
+                            and (unit is None or unit == std) and not (v2 and v1)):
+                        if code <= 2:
+                            try:
+                                v = float(value)
+                            except ValueError:
+                                v = None
+                            if v is not None and v - v == 0.0 and "_" not in value:
+                                if factor != 1.0:
+                                    part.raw[kw] = value
+                                    v *= factor
+                                if code == 1:
+                                    part.vals[attr] = v
+                                else:
+                                    part.arr[attr] = v
+                                part.seen[kw] = line
+                                last = part
+                                continue
+                        elif code == 3 or code == 6:
+                            if (not xml or not _BAD_CHARS.search(value)) and (
+                                    code == 3 or value.upper() in allowed):
+                                part.vals[attr] = value
+                                part.seen[kw] = line
+                                last = part
+                                continue
+                        elif code == 4:
+                            t = fast_time(value)
+                            if t is not None:
+                                part.vals[attr] = t
+                                part.seen[kw] = line
+                                last = part
+                                continue
+                        elif "_" not in value and value[-1:].isdigit():
+                            try:
+                                part.vals[attr] = int(value)
+                                part.seen[kw] = line
+                                last = part
+                                continue
+                            except ValueError:
+                                pass
+                self.last = last
+                key(kw, value, unit, line)
+                last = self.last
+                cur = self.cur
+                pending = self.pending
+                v1 = self.version == "1.0"
             elif kind == 1:
-                self.pending.append(tok[2])
-                self.last_line = tok[4]
+                pending.append(value)
+                last_line = line
             elif kind == 3:
-                self.flush(self.last)
-            elif kind == 2 and tok[1] not in CONTAINERS:
-                self.complain(tok[4], tok[1], "unexpected element with child elements")
+                self.flush(last)
+                pending = self.pending
+            elif kind == 2 and kw not in CONTAINERS:
+                self.complain(line, kw, "unexpected element with child elements")
+        self.last = last
+        self.last_line = last_line
         return self.finish()
 
     def flush(self, part: _Part | None) -> None:
@@ -150,6 +234,7 @@ class Builder:
                 self.error(line, kw, "header keyword after the header")
             if self.header is None:
                 self.header = _Part("H", "header", line)
+                self.cur = {"H": self.header}
             return self.header
         if code == "R":
             if self.segments:
@@ -157,6 +242,7 @@ class Builder:
                                      f"{self.segments[-1][0].label.split()[0]} segment")
             if self.relative is None:
                 self.relative = _Part("R", "relative metadata/data", line)
+                self.cur = {"R": self.relative}
             return self.relative
         if kw == "OBJECT":
             return self.new_segment(value, line)
@@ -179,6 +265,7 @@ class Builder:
         meta = _Part("M", f"{which} metadata", line)
         data = _Part("D", f"{which} data", line)
         self.segments.append((meta, data))
+        self.cur = {"M": meta, "D": data}
         return meta
 
     def key(self, kw: str, value: str, unit: str | None, line: int) -> None:
@@ -291,6 +378,7 @@ class Builder:
                 self.error(line, kw, f"unsupported version {value!r} (expected 1.0 or 2.0)")
             self.version = value
             self.header = _Part("H", "header", line)
+            self.cur = {"H": self.header}
             self.flush(self.header)
             self.last = self.header
             return
@@ -430,8 +518,11 @@ def _clip(text: str) -> str:
     return text or "?"
 
 
-def build(tokens, *, name: str, lenient: bool, warnings: list[str], xml: bool) -> Cdm:
-    return Builder(name, lenient, warnings, xml).run(tokens)
+def build(tokens, *, name: str, lenient: bool, warnings: list[str], xml: bool,
+          inline: bool = True) -> Cdm:
+    """The Cdm of a token stream. inline=False sends every keyword through the reference path
+    (the tests check both give the same model, errors and warnings)."""
+    return Builder(name, lenient, warnings, xml, inline).run(tokens)
 
 
 __all__ = ["build", "comment_hbr", "PART_NAMES", "T"]

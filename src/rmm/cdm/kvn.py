@@ -2,43 +2,51 @@
 lines.
 
 Handles CRLF, a BOM (stripped by the caller), wide key columns, `KEY =value` without a space,
-trailing blanks. A unit is a trailing `[...]`; an unterminated `[` is reported by the builder as a
-bad unit.
+trailing blanks. A unit is a trailing `[...]`; an unterminated `[` is passed on as a unit starting
+with `[`, which the builder reports. Control characters (other than tab and line ends) are refused.
 """
 
 from __future__ import annotations
 
+import re
+
 from rmm.errors import CdmError
+
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\x85\u2028\u2029]")
 
 
 def lex_kvn(text: str, name: str = "<input>") -> list[tuple]:
+    bad = _CONTROL.search(text)
+    if bad:
+        raise CdmError(f"control character {ord(bad.group()):#04x} in the text, not a CDM",
+                       file=name, line=text.count("\n", 0, bad.start()) + 1, key="FILE")
     out: list[tuple] = []
     append = out.append
     lineno = 0
     for raw in text.splitlines():
         lineno += 1
+        key, eq, rest = raw.partition("=")
+        if eq:
+            key = key.strip()
+            if key[:7] == "COMMENT" and (len(key) == 7 or key[7] in " \t"):
+                append((1, "COMMENT", raw.strip()[7:].strip(), None, lineno))
+                continue
+            value, lb, unit = rest.partition("[")
+            if lb:
+                unit = unit.rstrip()
+                if unit[-1:] == "]":
+                    append((0, key, value.strip(), unit[:-1].strip(), lineno))
+                else:
+                    append((0, key, value.strip(), "[" + unit.strip(), lineno))
+            else:
+                append((0, key, rest.strip(), None, lineno))
+            continue
         line = raw.strip()
         if not line:
             continue
         if line[:7] == "COMMENT" and (len(line) == 7 or line[7] in " \t"):
-            append((1, "COMMENT", line[8:].strip(), None, lineno))
+            append((1, "COMMENT", line[7:].strip(), None, lineno))
             continue
-        key, eq, rest = line.partition("=")
-        if not eq:
-            word = line.split()[0][:40]
-            word = "".join(c if c.isprintable() else "?" for c in word)
-            raise CdmError("line is not `KEYWORD = value [unit]`", file=name, line=lineno,
-                           key=word)
-        key = key.rstrip()
-        if rest[-1:] == "]":
-            value, _, unit = rest[:-1].rpartition("[")
-            if not _:
-                append((0, key, rest.strip(), None, lineno))
-                continue
-            append((0, key, value.strip(), unit.strip(), lineno))
-        elif "[" in rest:
-            value, _, unit = rest.partition("[")
-            append((0, key, value.strip(), "[" + unit.strip(), lineno))
-        else:
-            append((0, key, rest.strip(), None, lineno))
+        word = "".join(c if c.isprintable() else "?" for c in line.split()[0][:40])
+        raise CdmError("line is not `KEYWORD = value [unit]`", file=name, line=lineno, key=word)
     return out

@@ -18,6 +18,23 @@ def _int(text: str, what: str) -> int:
     return int(text)
 
 
+def fast_time(text: str) -> datetime | None:
+    """The common calendar form `YYYY-MM-DDThh:mm:ss[.ffffff][Z]` via the C parser, or None when
+    the text is anything else (then `parse_time` decides, with its error messages)."""
+    if text[-1:] == "Z":
+        text = text[:-1]
+    n = len(text)
+    if (n == 19 or 21 <= n <= 26 and text[19] == ".") and text[10] == "T" and text[4] == "-" \
+            and text[7] == "-" and text[13] == ":" and text[16] == ":" and text.isascii() \
+            and text[:4].isdigit():
+        try:
+            dt = datetime.fromisoformat(text)
+        except ValueError:
+            return None
+        return dt.replace(tzinfo=UTC) if dt.tzinfo is None else None
+    return None
+
+
 def parse_time(text: str) -> datetime:
     """The UTC datetime of a CDM time string (ValueError with a reason if it is not one)."""
     s = text[:-1] if text.endswith("Z") else text
