@@ -104,3 +104,39 @@ def test_file_too_big_refused_before_parsing(tmp_path):
     p.write_bytes(b"CCSDS_CDM_VERS = 1.0\n" + b"COMMENT x\n" * 200)
     with pytest.raises(CdmError, match="over the 1000-byte limit"):
         read_cdm(p, max_bytes=1000)
+
+
+def test_xml_comments_stay_in_their_section(skeleton_xml):
+    text = skeleton_xml.decode()
+    text = text.replace("      </metadata>\n      <data>\n        <odParameters>",
+                        "        <COMMENT>end of meta</COMMENT>\n      </metadata>\n      <data>\n"
+                        "        <COMMENT>start of data</COMMENT>\n        <odParameters>", 1)
+    text = text.replace("    </relativeMetadataData>",
+                        "      <COMMENT>end of relative</COMMENT>\n    </relativeMetadataData>")
+    text = text.replace("      </data>\n    </segment>",
+                        "        <COMMENT>end of data 1</COMMENT>\n      </data>\n"
+                        "    </segment>", 1)
+    cdm = parse_cdm(text.encode()).cdm
+    assert cdm.relative.comment == ["HBR = 0.012 [km]", "end of relative"]
+    assert cdm.object1.metadata.comment == ["primary", "end of meta"]
+    assert cdm.object1.data.comment == ["start of data", "end of data 1"]
+    assert cdm.object2.metadata.comment == []
+    again = parse_cdm(to_kvn(cdm).encode()).cdm
+    assert again == cdm and parse_cdm(to_xml(again).encode()).cdm == cdm
+
+
+def test_kvn_comments_before_object_close_the_section_before(skeleton_kvn):
+    cdm = parse_cdm(skeleton_kvn).cdm
+    assert cdm.relative.comment == ["HBR = 10 [m]"]  # written just before OBJECT = OBJECT1
+    assert cdm.object2.data.comment == ["OD of the secondary from the public catalogue"]
+
+
+def test_model_equality_sees_differences(skeleton_kvn):
+    a = parse_cdm(skeleton_kvn).cdm
+    b = parse_cdm(skeleton_kvn).cdm
+    assert a == b
+    b.object2.data.covariance_rtn[5, 5] += 1e-12
+    assert a != b
+    c = parse_cdm(skeleton_kvn.replace(b"OBS_USED                            = 118",
+                                       b"OBS_USED                            = 117")).cdm
+    assert a != c

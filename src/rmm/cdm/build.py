@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+from itertools import repeat
 
 import numpy as np
 
@@ -62,19 +63,18 @@ def comment_hbr(comments: list[str]) -> float | None:
     return None
 
 
-def _cov_index(keys: list[str], n: int, axes_rows: int):
-    """Index arrays (i, j) of lower-triangle keys listed row by row."""
-    ii, jj = [], []
-    for i in range(axes_rows):
-        for j in range(i + 1):
-            ii.append(i)
-            jj.append(j)
-    return np.array(ii[: len(keys)]), np.array(jj[: len(keys)])
-
-
-_I6, _J6 = _cov_index(COV_KEYS, 21, 6)
 _ALL9 = COV_KEYS + ROW_KEYS["CDRG"] + ROW_KEYS["CSRP"] + ROW_KEYS["CTHR"]
-_I9, _J9 = _cov_index(_ALL9, 45, 9)
+_ALL_ROW_KEYS = frozenset(_ALL9[21:])
+
+
+def _sym_index(n: int) -> np.ndarray:
+    """(n, n) positions in the row-by-row lower-triangle list: m = np.array(values)[index]."""
+    return np.array([[max(i, j) * (max(i, j) + 1) // 2 + min(i, j) for j in range(n)]
+                     for i in range(n)])
+
+
+_SYM6 = _sym_index(6)
+_SYM9 = _sym_index(9)
 
 
 def _fast_entry(spec):
@@ -211,7 +211,7 @@ class Builder:
                 pending = self.pending
                 v1 = self.version == "1.0"
             elif kind == 1:
-                pending.append(value)
+                pending.append((value, unit))
                 last_line = line
             elif kind == 3:
                 self.flush(last)
@@ -223,9 +223,23 @@ class Builder:
         return self.finish()
 
     def flush(self, part: _Part | None) -> None:
+        """Pending comments to `part` (end of the file or of an XML section)."""
         if self.pending and part is not None:
-            part.comment.extend(self.pending)
+            part.comment.extend(text for text, _hint in self.pending)
             self.pending = []
+
+    def flush_for_key(self, kw: str, part: _Part) -> None:
+        """Pending comments before keyword `kw` of `part`: a comment with a section hint (XML: the
+        section that holds it) goes to `part` if it is that section, else to the section before;
+        without a hint (KVN) to `part`, except before OBJECT, where it closes the section before."""
+        last = self.last or part
+        for text, hint in self.pending:
+            if hint is None:
+                target = last if kw == "OBJECT" else part
+            else:
+                target = part if hint == part.code else last
+            target.comment.append(text)
+        self.pending = []
 
     def part_for(self, spec, kw: str, value: str, line: int) -> _Part:
         code = spec.part
@@ -278,9 +292,7 @@ class Builder:
             self.error(line, VERSION_KEY, f"must be the first keyword (found {kw})")
         part = self.part_for(spec, kw, value, line)
         if self.pending:
-            if kw == "OBJECT" and not self.xml:
-                self.flush(self.last)
-            self.flush(part)
+            self.flush_for_key(kw, part)
         self.last = part
         first = part.seen.get(kw)
         if first is not None:
@@ -399,7 +411,8 @@ class Builder:
                 self.error(line, kw, "bad USER_DEFINED name or value")
             data.seen[kw] = line
             self.user_defined[len(self.segments) - 1][name] = value
-            self.flush(data)
+            if self.pending:
+                self.flush_for_key(kw, data)
             self.last = data
             return
         self.complain(line, _clip(kw), "unknown keyword", "; ignored")
@@ -443,60 +456,53 @@ class Builder:
                 self.error(part.line, s.keyword, f"mandatory keyword missing from {part.label}")
 
     def vector(self, part: _Part, keys: list[str]):
-        arr = part.arr
-        got = [arr.get(k) for k in keys]
-        if got[0] is None and got[1] is None and got[2] is None:
+        got = list(map(part.arr.get, keys))
+        if got.count(None) == len(got):
             return None
-        for k, v in zip(keys, got, strict=True):
-            if v is None:
-                self.error(part.line, k, f"missing from {part.label} "
-                                         f"(the other components of the vector are given)")
+        if None in got:
+            k = keys[got.index(None)]
+            self.error(part.line, k, f"missing from {part.label} "
+                                     f"(the other components of the vector are given)")
         return np.array(got)
 
     def matrix(self, part: _Part, keys: list[str], what: str, required: bool):
-        arr = part.arr
-        got = [arr.get(k) for k in keys]
-        if not required and all(v is None for v in got):
+        got = list(map(part.arr.get, keys))
+        if not required and got.count(None) == len(got):
             return None
-        for k, v in zip(keys, got, strict=True):
-            if v is None:
-                self.error(part.line, k, f"{what} keyword missing from {part.label}")
-        m = np.zeros((6, 6))
-        m[_I6, _J6] = got
-        m[_J6, _I6] = got
-        return m
+        if None in got:
+            k = keys[got.index(None)]
+            self.error(part.line, k, f"{what} keyword missing from {part.label}")
+        return np.array(got)[_SYM6]
 
     def segment(self, i: int, meta: _Part, data: _Part, rel_comments: list[str]):
         self.check_mandatory(meta, "M")
         self.check_mandatory(data, "D")
         arr = data.arr
-        state = [arr.get(k) for k in STATE_KEYS]
-        for k, v in zip(STATE_KEYS, state, strict=True):
-            if v is None:
-                self.error(data.line, k, f"state vector keyword missing from {data.label}")
+        state = list(map(arr.get, STATE_KEYS))
+        if None in state:
+            k = STATE_KEYS[state.index(None)]
+            self.error(data.line, k, f"state vector keyword missing from {data.label}")
         dvals = dict(data.vals)
         dvals["state"] = np.array(state)
         dvals["comment"] = data.comment
         cov = self.matrix(data, COV_KEYS, "covariance", self.version == "1.0")
         dvals["covariance_rtn"] = cov
-        rows = []
-        for row in EXTRA_ROWS:
-            keys = ROW_KEYS[row]
-            if any(k in arr for k in keys):
-                for k in keys:
-                    if k not in arr:
-                        self.error(data.line, k, f"covariance keyword missing from {data.label} "
-                                                 f"(row {row} is partly given)")
-                rows.append(row)
-        if rows:
+        keys_given = arr.keys()
+        if not keys_given.isdisjoint(_ALL_ROW_KEYS):
+            rows = []
+            for row in EXTRA_ROWS:
+                keys = ROW_KEYS[row]
+                if not keys_given.isdisjoint(keys):
+                    for k in keys:
+                        if k not in arr:
+                            self.error(data.line, k, f"covariance keyword missing from "
+                                                     f"{data.label} (row {row} is partly given)")
+                    rows.append(row)
             if cov is None:
                 self.error(data.line, "CR_R", f"covariance keyword missing from {data.label} "
                                               f"(the {rows[0]} row needs the 6x6 covariance)")
-            m9 = np.zeros((9, 9))
-            got = [arr.get(k, 0.0) for k in _ALL9]
-            m9[_I9, _J9] = got
-            m9[_J9, _I9] = got
-            dvals["covariance_rtn_9x9"] = m9
+            got = list(map(arr.get, _ALL9, repeat(0.0, len(_ALL9))))
+            dvals["covariance_rtn_9x9"] = np.array(got)[_SYM9]
             dvals["covariance_extra_rows"] = tuple(rows)
         alt = (meta.vals.get("alt_cov_type") or "").upper()
         dvals["covariance_xyz"] = self.matrix(data, XYZ_KEYS, "XYZ covariance", alt == "XYZ")

@@ -3,7 +3,9 @@
 Safe settings: no entity resolution, no DTD loading, no network, no huge trees; any DOCTYPE or
 ENTITY declaration is refused before parsing (entity bombs, external entities, external DTDs). The
 line of a token is the element's sourceline. `<USER_DEFINED parameter="NAME">` becomes
-USER_DEFINED_NAME; the root `<cdm version="1.0">` becomes CCSDS_CDM_VERS.
+USER_DEFINED_NAME; the root `<cdm version="1.0">` becomes CCSDS_CDM_VERS. Elements are read flat,
+in document order: a container (lower-case name) gives a SECTION_START token, and a COMMENT token
+carries, in its unit field, the code of the section holding it (H, R, M, D) for the builder.
 """
 
 from __future__ import annotations
@@ -69,33 +71,33 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
         raise CdmError("missing version attribute on <cdm>", file=name, line=root.sourceline,
                        key="CCSDS_CDM_VERS")
     out: list[tuple] = [(0, "CCSDS_CDM_VERS", version.strip(), None, root.sourceline)]
-    _walk(root, out)
+    append = out.append
+    hint = None
+    it = root.iter()
+    next(it)  # the root itself
+    for el in it:
+        tag = el.tag
+        if tag[:1] == "{":
+            tag = _local(tag)
+        if tag[0].islower():  # a container (header, segment, stateVector, ...)
+            h = _HINT.get(tag)
+            if h is not None:
+                hint = h
+            append((2, tag, "", None, el.sourceline))
+            continue
+        text = el.text
+        text = text.strip() if text else ""
+        if tag == "COMMENT":
+            append((1, "COMMENT", text, hint, el.sourceline))
+        elif not text and len(el):
+            append((2, tag, "", None, el.sourceline))  # a keyword element with children
+        elif tag == "USER_DEFINED":
+            param = (el.get("parameter") or "").strip()
+            append((0, "USER_DEFINED_" + param, text, None, el.sourceline))
+        else:
+            append((0, tag, text, el.get("units"), el.sourceline))
     return out
 
 
-def _walk(parent, out: list) -> None:
-    append = out.append
-    for el in parent:
-        tag = el.tag
-        if not isinstance(tag, str):
-            continue
-        if tag[:1] == "{":
-            tag = _local(tag)
-        if len(el):
-            line = el.sourceline
-            append((2, tag, "", None, line))
-            _walk(el, out)
-            append((3, tag, "", None, line))
-            continue
-        text = el.text
-        if tag == "COMMENT":
-            append((1, "COMMENT", text.strip() if text else "", None, el.sourceline))
-        elif tag == "USER_DEFINED":
-            param = (el.get("parameter") or "").strip()
-            append((0, "USER_DEFINED_" + param, text.strip() if text else "", None,
-                    el.sourceline))
-        elif tag[0].islower():
-            append((2, tag, "", None, el.sourceline))
-            append((3, tag, "", None, el.sourceline))
-        else:
-            append((0, tag, text.strip() if text else "", el.get("units"), el.sourceline))
+# the section a COMMENT belongs to, by the container it is in
+_HINT = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D"}
