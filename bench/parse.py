@@ -26,10 +26,13 @@ from rmm.cdm import read_cdm, to_xml  # noqa: E402
 def inputs() -> tuple[list[tuple[Path, bool]], list[tuple[Path, bool]]]:
     kvn, xml = [], []
     folders = [ROOT / "tests" / "data" / "cdm", ROOT / "fixtures" / "cdm",
-               ROOT.parent / "shared" / "cdm-samples"]
+               ROOT.parent / "shared" / "cdm-samples",          # beside the clone (CI)
+               ROOT.parent.parent / "shared" / "cdm-samples"]   # from a worktree /work/wt/<name>
+    seen = set()
     for folder in folders:
-        if not folder.is_dir():
+        if not folder.is_dir() or folder.resolve() in seen:
             continue
+        seen.add(folder.resolve())
         lenient = folder.name == "cdm-samples"
         for p in sorted(folder.iterdir()):
             if p.suffix in (".kvn", ".cdm", ".txt"):

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cdm_paths import SAMPLES, SKELETON_KVN, SKELETON_XML
-from rmm.cdm import parse_cdm, to_xml
+from rmm.cdm import parse_cdm, to_kvn, to_xml
 from rmm.cdm.build import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.xml import lex_xml
@@ -75,6 +75,10 @@ def check(data: bytes) -> None:
         a = outcome(data, lenient, True)
         b = outcome(data, lenient, False)
         assert a[0] == b[0] and a[1] == b[1] and a[2] == b[2], (a[1], b[1])
+        if a[0] == "ok":  # whatever is accepted must also survive both writers
+            cdm = a[1]
+            assert parse_cdm(to_kvn(cdm).encode(), lenient=lenient).cdm == cdm
+            assert parse_cdm(to_xml(cdm).encode(), lenient=lenient).cdm == cdm
 
 
 @pytest.mark.parametrize("seed", range(8))

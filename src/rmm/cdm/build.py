@@ -90,7 +90,8 @@ def _fast_entry(spec):
         code, attr = 5, spec.attr
     else:
         code, attr = 6, spec.attr
-    return (code, spec.part, attr, spec.unit, spec.factor, spec.v2, ENUMS.get(spec.type))
+    nan_ok = code in (1, 5) and not spec.mandatory   # optional numbers may be sent as NaN
+    return (code, spec.part, attr, spec.unit, spec.factor, spec.v2, ENUMS.get(spec.type), nan_ok)
 
 
 FAST = {kw: _fast_entry(spec) for kw, spec in SPECS.items()}
@@ -150,7 +151,6 @@ class Builder:
         standard unit, a plain number / text / calendar time) is handled inline; everything else,
         including every error and warning, goes through `key`, the reference path."""
         key = self.key
-        xml = self.xml
         v1 = False
         cur = self.cur
         fast_get = FAST.get if self.inline else {}.get
@@ -162,7 +162,7 @@ class Builder:
                 last_line = line
                 f = fast_get(kw)
                 if f is not None and value and not pending:
-                    code, pc, attr, std, factor, v2, allowed = f
+                    code, pc, attr, std, factor, v2, allowed, nan_ok = f
                     part = cur.get(pc)
                     if (part is not None and kw not in part.seen
                             and (unit is None or unit == std) and not (v2 and v1)):
@@ -171,6 +171,11 @@ class Builder:
                                 v = float(value)
                             except ValueError:
                                 v = None
+                            if v != v and nan_ok:
+                                part.nan.add(kw)
+                                part.seen[kw] = line
+                                last = part
+                                continue
                             if v is not None and v - v == 0.0 and "_" not in value:
                                 if factor != 1.0:
                                     part.raw[kw] = value
@@ -183,7 +188,7 @@ class Builder:
                                 last = part
                                 continue
                         elif code == 3 or code == 6:
-                            if (not xml or not _BAD_CHARS.search(value)) and (
+                            if (value.isprintable() or not _BAD_CHARS.search(value)) and (
                                     code == 3 or value.upper() in allowed):
                                 part.vals[attr] = value
                                 part.seen[kw] = line
@@ -196,6 +201,11 @@ class Builder:
                                 part.seen[kw] = line
                                 last = part
                                 continue
+                        elif value == "NaN" and nan_ok:
+                            part.nan.add(kw)
+                            part.seen[kw] = line
+                            last = part
+                            continue
                         elif "_" not in value and value[-1:].isdigit():
                             try:
                                 part.vals[attr] = int(value)
@@ -314,7 +324,7 @@ class Builder:
             else:
                 self.complain(line, kw, f"unit [{unit}] given for a keyword without unit")
         if typ == "str":
-            if _BAD_CHARS.search(value):
+            if not value.isprintable() and _BAD_CHARS.search(value):
                 self.error(line, kw, "control character or line break in the value")
             part.vals[spec.attr] = value
         elif typ == "time":
@@ -336,7 +346,7 @@ class Builder:
             allowed = ENUMS[typ]
             if value.upper() not in allowed:
                 self.complain(line, kw, f"{value!r} is not one of {', '.join(sorted(allowed))}")
-            if _BAD_CHARS.search(value):
+            if not value.isprintable() and _BAD_CHARS.search(value):
                 self.error(line, kw, "control character or line break in the value")
             part.vals[spec.attr] = value
 
@@ -407,7 +417,8 @@ class Builder:
             name = kw[13:]
             if kw in data.seen:
                 self.error(line, kw, f"duplicate keyword (first at line {data.seen[kw]})")
-            if _BAD_CHARS.search(value) or not name.replace("_", "").isalnum():
+            if (not value.isprintable() and _BAD_CHARS.search(value)
+                    or not name.replace("_", "").isalnum()):
                 self.error(line, kw, "bad USER_DEFINED name or value")
             data.seen[kw] = line
             self.user_defined[len(self.segments) - 1][name] = value

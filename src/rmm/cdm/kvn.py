@@ -13,10 +13,15 @@ import re
 from rmm.errors import CdmError
 
 _CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\x85\u2028\u2029]")
+_PLAIN = bytes(range(0x20, 0x7F)) + b"\t\n\r"
 
 
 def lex_kvn(text: str, name: str = "<input>") -> list[tuple]:
-    bad = _CONTROL.search(text)
+    # plain ASCII text is checked with one bytes.translate (a regex over the text is much slower)
+    if text.isascii() and not text.encode().translate(None, _PLAIN):
+        bad = None
+    else:
+        bad = _CONTROL.search(text)
     if bad:
         raise CdmError(f"control character {ord(bad.group()):#04x} in the text, not a CDM",
                        file=name, line=text.count("\n", 0, bad.start()) + 1, key="FILE")

@@ -88,7 +88,11 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
         text = el.text
         text = text.strip() if text else ""
         if tag == "COMMENT":
-            append((1, "COMMENT", text, hint, el.sourceline))
+            if "\n" in text:  # one comment per line, as KVN can only hold
+                for part in text.splitlines():
+                    append((1, "COMMENT", part.strip(), hint, el.sourceline))
+            else:
+                append((1, "COMMENT", text, hint, el.sourceline))
         elif not text and len(el):
             append((2, tag, "", None, el.sourceline))  # a keyword element with children
         elif tag == "USER_DEFINED":
