@@ -12,6 +12,7 @@ machine is shared: numbers are noisy; the median over many runs is reported.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -42,15 +43,19 @@ def inputs() -> tuple[list[tuple[Path, bool]], list[tuple[Path, bool]]]:
     return kvn, xml
 
 
-def per_file_us(files: list[tuple[Path, bool]], fn, runs: int) -> float:
-    """Median over `runs` of the mean time per file of one pass over all files."""
-    times = []
+def per_file_us(files: list[tuple[Path, bool]], fn, runs: int) -> tuple[float, float]:
+    """(CPU, wall) medians over `runs` of the mean time per file of one pass over all files.
+
+    CPU time (time.process_time) is what this process used; on a machine shared with other jobs
+    it is much steadier than wall-clock time, which also counts the time others had the CPU."""
+    cpu, wall = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         for p, lenient in files:
             fn(p, lenient)
-        times.append((time.perf_counter() - t0) / len(files) * 1e6)
-    return statistics.median(times)
+        cpu.append((time.process_time() - c0) / len(files) * 1e6)
+        wall.append((time.perf_counter() - t0) / len(files) * 1e6)
+    return statistics.median(cpu), statistics.median(wall)
 
 
 def dict_split(p: Path, _lenient: bool) -> dict:
@@ -93,15 +98,14 @@ def main() -> None:
         ("XML  read_cdm -> model", len(xml), per_file_us(xml, parse, args.runs)),
         ("XML  baseline lxml parse only", len(xml), per_file_us(xml, lxml_only, args.runs)),
     ]
-    print(f"{'what':<32}{'files':>7}{'us/file':>12}")
-    for name, n, us in rows:
-        print(f"{name:<32}{n:>7}{us:>12.1f}")
-    print(f"KVN model / dict split: {rows[0][2] / rows[1][2]:.1f}x   "
-          f"XML model / lxml only: {rows[2][2] / rows[3][2]:.1f}x   (median of {args.runs} runs; "
-          f"shared machine, noisy)")
-    print(f"RESULT parse_kvn_us_per_file {rows[0][2]:.1f} us")
-    print(f"RESULT parse_xml_us_per_file {rows[2][2]:.1f} us")
-
+    print(f"{'what':<32}{'files':>7}{'CPU us/file':>14}{'wall us/file':>14}")
+    for name, n, (cpu, wall) in rows:
+        print(f"{name:<32}{n:>7}{cpu:>14.1f}{wall:>14.1f}")
+    print(f"KVN model / dict split: {rows[0][2][0] / rows[1][2][0]:.1f}x   "
+          f"XML model / lxml only: {rows[2][2][0] / rows[3][2][0]:.1f}x   (CPU time, median of "
+          f"{args.runs} runs; shared machine, noisy; load average {os.getloadavg()[0]:.1f})")
+    print(f"RESULT parse_kvn_us_per_file {rows[0][2][0]:.1f} us")
+    print(f"RESULT parse_xml_us_per_file {rows[2][2][0]:.1f} us")
 
 if __name__ == "__main__":
     main()

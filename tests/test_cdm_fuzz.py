@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from cdm_paths import SAMPLES, SKELETON_KVN, SKELETON_XML
 from rmm.cdm import parse_cdm, to_kvn, to_xml
-from rmm.cdm.build import build
+from rmm.cdm.builder import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.xml import lex_xml
 from rmm.errors import CdmError

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rmm.cdm import parse_cdm, to_kvn, to_xml
-from rmm.cdm.build import build
+from rmm.cdm.builder import build
 from rmm.cdm.keywords import ENUMS, EXTRA_ROWS, ROW_KEYS, SPECS, XYZ_KEYS
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.times import format_time

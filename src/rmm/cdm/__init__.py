@@ -5,8 +5,8 @@
     ReadResult.cdm (Cdm), ReadResult.warnings (list of "FILE:LINE: KEY: text")
     to_kvn(cdm) -> str, to_xml(cdm) -> str
 
-Both encodings go through one token stream and one builder (rmm.cdm.build), so they share every rule
-and message. Every failure is a CdmError "FILE:LINE: KEYWORD: what is wrong".
+Both encodings go through one token stream and one builder (rmm.cdm.builder), so they share every
+rule and message. Every failure is a CdmError "FILE:LINE: KEYWORD: what is wrong".
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from rmm.cdm.build import build
+from rmm.cdm.builder import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
 from rmm.cdm.write import to_kvn, to_xml

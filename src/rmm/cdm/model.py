@@ -151,6 +151,6 @@ for _m in (ObjectSegment, Cdm):
 
 
 def _own_hbr(comments: list[str]) -> float | None:
-    from rmm.cdm.build import comment_hbr
+    from rmm.cdm.builder import comment_hbr
 
     return comment_hbr(comments)
