@@ -38,6 +38,8 @@ Numerics of `foster` (target: 1e-10 relative or better, including Pc down to ~1e
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 
 import numpy as np
@@ -48,6 +50,24 @@ from rmm.errors import CovarianceError, GeometryError
 __all__ = ["foster", "chan", "invalid_reason", "principal_axes", "negative_variance"]
 
 _CHUNK = 8192
+# numpy releases the GIL inside ufunc loops, so large batches run their chunks on a small thread
+# pool (RMM_THREADS=1 disables it); results do not depend on the number of threads.
+_THREADS = max(1, int(os.environ.get("RMM_THREADS", min(2, os.cpu_count() or 1))))
+_POOL: ThreadPoolExecutor | None = None
+_PARALLEL_MIN = 4 * _CHUNK
+
+
+def _run(tasks, n):
+    """Run zero-argument callables (each writes its own disjoint slice of the outputs)."""
+    global _POOL
+    if _THREADS == 1 or n < _PARALLEL_MIN or len(tasks) < 2:
+        for t in tasks:
+            t()
+        return
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=_THREADS, thread_name_prefix="rmm-pc2d")
+    for f in [_POOL.submit(t) for t in tasks]:
+        f.result()
 _SQRT2PI = math.sqrt(2.0 * math.pi)
 
 # ---------------------------------------------------------------------------------------------
@@ -89,24 +109,32 @@ def _two_prod(a, b):
     return p, e
 
 
-def _principal(cov):
-    """Eigen-decomposition of symmetric 2x2 arrays (n,2,2): (lam1 >= lam2, cos, sin) of the
-    major axis. lam2 = det/lam1 with an error-free determinant, so it keeps full relative accuracy
-    for thin ellipses (the input matrix is taken as exact)."""
-    c11 = cov[:, 0, 0]
-    c22 = cov[:, 1, 1]
-    c12 = 0.5 * (cov[:, 0, 1] + cov[:, 1, 0])
+def _eig2(c11, c22, c12):
+    """Eigen-decomposition of symmetric 2x2 matrices given by their entries (arrays):
+    (lam1 >= lam2, ux, uy) with (ux, uy) the unit eigenvector of lam1 (the major axis).
+    lam2 = det/lam1 with an error-free determinant, so it keeps full relative accuracy for thin
+    ellipses (the input matrix is taken as exact); the eigenvector uses the cancellation-free
+    form (lam1 - c22, c12) or (c12, lam1 - c11), whichever is larger."""
     p1, e1 = _two_prod(c11, c22)
     p2, e2 = _two_prod(c12, c12)
     det = (p1 - p2) + (e1 - e2)
-    half_diff = 0.5 * (c11 - c22)
-    rad = np.hypot(half_diff, c12)
-    mean = 0.5 * (c11 + c22)
-    lam1 = mean + rad
+    hd = 0.5 * (c11 - c22)
+    rad = np.sqrt(hd * hd + c12 * c12)
+    lam1 = 0.5 * (c11 + c22) + rad
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam2 = np.where(lam1 > 0, det / np.where(lam1 > 0, lam1, 1.0), mean - rad)
-    ang = 0.5 * np.arctan2(c12, half_diff)
-    return lam1, lam2, np.cos(ang), np.sin(ang)
+        lam2 = np.where(lam1 > 0, det / np.where(lam1 > 0, lam1, 1.0), lam1 - 2.0 * rad)
+        t = rad + np.abs(hd)
+        t = np.where(t > 0, t, 1.0)  # isotropic: any axis, (1, 0)
+        inv = 1.0 / np.sqrt(t * t + c12 * c12)
+        pos = hd >= 0
+        ux = np.where(pos, t, c12) * inv
+        uy = np.where(pos, c12, t) * inv
+    return lam1, lam2, ux, uy
+
+
+def _principal(cov):
+    """_eig2 of (n, 2, 2) arrays (the off-diagonal averaged)."""
+    return _eig2(cov[:, 0, 0], cov[:, 1, 1], 0.5 * (cov[:, 0, 1] + cov[:, 1, 0]))
 
 
 def principal_axes(cov_xy):
@@ -132,19 +160,6 @@ def negative_variance(cov_xy):
     return (cov[..., 0, 0] < 0) | (cov[..., 1, 1] < 0)
 
 
-def _reasons(miss, cov, r, lam2, lam1):
-    """Per case: 0 valid, 1 non-finite, 2 negative HBR, 3 bad covariance."""
-    code = np.zeros(r.shape, dtype=np.int8)
-    finite = np.isfinite(miss).all(-1) & np.isfinite(cov).all((-1, -2)) & ~np.isnan(r)
-    scale = np.abs(cov).max((-1, -2))
-    asym = np.abs(cov[:, 0, 1] - cov[:, 1, 0]) > 1e-9 * scale
-    badcov = asym | ~(lam2 >= -1e-14 * np.abs(lam1)) | (cov[:, 0, 0] < 0) | (cov[:, 1, 1] < 0)
-    code[badcov] = 3
-    code[r < 0] = 2
-    code[~finite] = 1
-    return code
-
-
 _REASON_TEXT = {
     1: "non-finite miss, covariance or HBR",
     2: "negative hard-body radius",
@@ -152,11 +167,62 @@ _REASON_TEXT = {
 }
 
 
+def _prepare_chunk(miss, cov, r):
+    """Principal-frame quantities and validity code of one chunk (flat arrays).
+
+    code: 0 valid, 1 non-finite, 2 negative HBR, 3 covariance not symmetric PSD."""
+    m0, m1 = miss[:, 0], miss[:, 1]
+    c11, c22, c01, c10 = cov[:, 0, 0], cov[:, 1, 1], cov[:, 0, 1], cov[:, 1, 0]
+    lam1, lam2, ux, uy = _eig2(c11, c22, 0.5 * (c01 + c10))
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.isfinite(m0 + m1 + c11 + c22 + c01 + c10) & ~np.isnan(r)
+        badcov = ((np.abs(c01 - c10) > 1e-9 * (np.abs(c11) + np.abs(c22)))
+                  | ~(lam2 >= -1e-14 * lam1) | (c11 < 0) | (c22 < 0))
+    code = np.where(finite, np.where(r < 0, 2, np.where(badcov, 3, 0)), 1).astype(np.int8)
+    s1 = np.sqrt(np.maximum(lam1, 0.0))
+    s2 = np.sqrt(np.maximum(lam2, 0.0))
+    # miss in principal axes; signs do not matter (the disk is symmetric)
+    mx = np.abs(ux * m0 + uy * m1)
+    my = np.abs(ux * m1 - uy * m0)
+    return s1, s2, mx, my, code
+
+
+def _prepare_stack(miss_xy, cov_xy, hbr, classify=False):
+    """Validated principal-frame quantities for all cases, computed in chunks: a (5, n) array with
+    rows s1 >= s2, |mx|, |my|, R (one gather per batch later), the validity codes, the shape
+    (and the method class per case when `classify`)."""
+    miss, cov, r, shape = _as_inputs(miss_xy, cov_xy, hbr)
+    n = r.size
+    stack = np.empty((5, n))
+    stack[4] = r
+    code = np.empty(n, dtype=np.int8)
+    cls = np.empty(n, dtype=np.int8) if classify else None
+
+    def task(a, b):
+        with np.errstate(all="ignore"):
+            out = _prepare_chunk(miss[a:b], cov[a:b], r[a:b])
+            stack[0, a:b], stack[1, a:b], stack[2, a:b], stack[3, a:b], code[a:b] = out
+            if classify:
+                cls[a:b] = _classify(*stack[:, a:b], code[a:b])
+
+    _run([lambda a=a: task(a, min(n, a + _CHUNK)) for a in range(0, n, _CHUNK)], n)
+    if shape == () and code[0] != 0:
+        _raise_scalar(code)
+    if classify:
+        return stack, code, shape, cls
+    return stack, code, shape
+
+
+def _prepare(miss_xy, cov_xy, hbr):
+    """(s1, s2, mx, my, r, code, shape) as flat arrays (see _prepare_stack)."""
+    stack, code, shape = _prepare_stack(miss_xy, cov_xy, hbr)
+    return stack[0], stack[1], stack[2], stack[3], stack[4], code, shape
+
+
 def invalid_reason(miss_xy, cov_xy, hbr):
     """Array of str ('' when valid) saying why a case gives NaN in `foster`/`chan`."""
     miss, cov, r, shape = _as_inputs(miss_xy, cov_xy, hbr)
-    lam1, lam2, _, _ = _principal(cov)
-    code = _reasons(miss, cov, r, lam2, lam1)
+    code = _prepare_chunk(miss, cov, r)[4]
     out = np.array([_REASON_TEXT.get(int(k), "") for k in code], dtype=object)
     return out.reshape(shape)
 
@@ -168,101 +234,173 @@ def _raise_scalar(code):
     raise GeometryError(_REASON_TEXT[k])
 
 
-def _prepare(miss_xy, cov_xy, hbr):
-    """Validated principal-frame quantities for all cases (flat arrays)."""
-    miss, cov, r, shape = _as_inputs(miss_xy, cov_xy, hbr)
-    lam1, lam2, c, s = _principal(cov)
-    code = _reasons(miss, cov, r, lam2, lam1)
-    if shape == () and code[0] != 0:
-        _raise_scalar(code)
-    lam2 = np.maximum(lam2, 0.0)
-    s1 = np.sqrt(np.maximum(lam1, 0.0))
-    s2 = np.sqrt(lam2)
-    # miss in principal axes; signs do not matter (the disk is symmetric)
-    mx = np.abs(c * miss[:, 0] + s * miss[:, 1])
-    my = np.abs(-s * miss[:, 0] + c * miss[:, 1])
-    return s1, s2, mx, my, r, code, shape
-
-
 # ---------------------------------------------------------------------------------------------
 # series (small HBR / sigma_minor)
+#
+# Principal axes (s1 >= s2), miss (mx, my), R. Factoring exp(-r^2/(2 s2^2)) out of the integrand
+# of Aida eq. 1 leaves exp(u x^2 + a x + b y) (scaled by R: u = z - R^2/(2 s1^2) >= 0,
+# a = R mx/s1^2, b = R my/s2^2, z = R^2/(2 s2^2)), whose circle averages D_n (coefficients of
+# s^(2n), s = r/R) are all >= 0. Then
+#     Pc = exp(-l^2/2) R^2/(2 s1 s2) sum_n D_n K_n(z),   K_n(z) = int_0^1 t^n e^(-z t) dt.
+# Their generating function sum_n n! D_n t^n = (1-ut)^(-1/2) exp(a^2 t/(4(1-ut)) + b^2 t/4)
+# satisfies a first-order ODE, whence the recurrence for E_n = D_n (n!)^2
+#     E_{n+1} = (c0 + 2un) E_n + n (c1 - u^2 (n-1)) E_{n-1} + n (n-1) c2 E_{n-2},
+#     c0 = u/2 + (a^2 + b^2)/4, c1 = -u^2/2 - u b^2/2, c2 = u^2 b^2/4.
+# A-priori truncation bound (relative; all terms positive, K_n <= K_0, Hoelder on the circle
+# averages): sum_{n>N} D_n K_n / K_0 <= <cos^(2N+2)> sum_{p>=2N+2} [s^p] exp(u s^2 + rho s),
+# rho = sqrt(a^2 + b^2), and by Cauchy's estimate for positive coefficients, for any q > 1,
+#     sum_{p>=M} [s^p] f <= f(q) q^-M / (1 - 1/q),   M = 2N + 2,
+# evaluated at the saddle point 2 u q^2 + rho q = M. The order N per case comes from a table over
+# cells of (log u, log rho) evaluated at each cell's upper corner (the bound grows with both).
 
-_SERIES_TOL = 1e-14
-_SERIES_ORDERS = (8, 14, 22, 32, 44)
+_SERIES_TOL = 1e-13
+_SERIES_ORDERS = (2, 3, 4, 5, 6, 8, 10, 12, 15, 18, 22, 27, 33, 40, 50)
 _Z_MAX = 12.0
+_N_SERIES = len(_SERIES_ORDERS)
+# special classes after the series orders
+_C_QUAD, _C_ZERO, _C_INF, _C_DEGEN, _C_BAD = range(_N_SERIES, _N_SERIES + 5)
+_TAB_LO = -9.0  # log10 of the smallest cell corner
+_TAB_STEP = 0.05
+_TAB_HI_U = math.log10(_Z_MAX)
+_TAB_HI_R = 2.0
 
 
-def _w_limit(n, tol=_SERIES_TOL):
-    """Largest w with sum_{k>n} w^k/k! <= tol (bisection on the tail bound)."""
-    lo, hi = 0.0, float(n)
-    for _ in range(200):
-        w = 0.5 * (lo + hi)
-        term = math.exp((n + 1) * math.log(w) - math.lgamma(n + 2)) if w > 0 else 0.0
-        tail = term / max(1e-300, 1.0 - w / (n + 2))
-        if tail <= tol and w < n + 2:
-            lo = w
-        else:
-            hi = w
-    return lo
+def _log_tail_bound(n, u, rho):
+    """log of the truncation bound after the n-th term (arrays u, rho >= 0)."""
+    m = 2 * n + 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = np.sqrt(rho * rho + 8.0 * u * m)
+        q = 2.0 * m / np.maximum(disc + rho, 1e-300)  # positive root, cancellation-free
+        q = np.maximum(q, 1.0 + 1e-9)
+        lcos = math.lgamma(2 * m / 2 + 1) - 2 * math.lgamma(m / 2 + 1) - m / 2 * math.log(4.0)
+        return lcos + u * q * q + rho * q - m * np.log(q) - np.log1p(-1.0 / q)
 
 
-_W_LIMITS = tuple(_w_limit(n) for n in _SERIES_ORDERS)
+def _order_table():
+    """int8 table [iu, ir] -> series class, with a last row/column meaning 'quadrature'."""
+    gu = 10.0 ** np.arange(_TAB_LO, _TAB_HI_U + _TAB_STEP, _TAB_STEP)
+    gr = 10.0 ** np.arange(_TAB_LO, _TAB_HI_R + _TAB_STEP, _TAB_STEP)
+    uu, rr = np.meshgrid(gu, gr, indexing="ij")
+    tab = np.full((gu.size + 1, gr.size + 1), _C_QUAD, dtype=np.int8)
+    inner = tab[:-1, :-1]
+    for i in range(_N_SERIES - 1, -1, -1):
+        ok = _log_tail_bound(_SERIES_ORDERS[i], uu, rr) <= math.log(_SERIES_TOL)
+        inner[ok] = i
+    return tab
+
+
+_ORDER_TABLE = _order_table()
 
 
 def _kn_top(n, z):
-    """K_n(z) = int_0^1 t^n exp(-z t) dt for z >= 0 (top of the downward recurrence)."""
+    """K_n(z) = int_0^1 t^n exp(-z t) dt, z >= 0 (the top of the downward recurrence)."""
     out = np.empty_like(z)
-    small = z <= 0.5
+    small = z <= 1.0
     zs = z[small]
-    term = np.full_like(zs, 1.0 / (n + 1))
-    acc = term.copy()
-    for k in range(1, 14):  # ratio <= 0.5/(n+2): ample
-        term = term * zs / (n + 1 + k)
-        acc += term
-    out[small] = np.exp(-zs) * acc
-    zb = z[~small]
-    out[~small] = np.exp(special.gammaln(n + 1) - (n + 1) * np.log(zb)) * special.gammainc(
-        n + 1, zb
-    )
+    if zs.size:
+        q = float(zs.max()) / (n + 2)
+        terms = 1 if q <= 0 else int(min(80, max(1, math.ceil(-38.0 / math.log(q)))))
+        term = np.full_like(zs, 1.0 / (n + 1))
+        acc = term.copy()
+        for k in range(1, terms + 1):
+            term *= zs * (1.0 / (n + 1 + k))
+            acc += term
+        out[small] = np.exp(-zs) * acc
+    if zs.size < z.size:
+        zb = z[~small]
+        out[~small] = np.exp(special.gammaln(n + 1) - (n + 1) * np.log(zb)) * special.gammainc(
+            n + 1, zb)
     return out
 
 
+@cache
+def _fact_consts(n):
+    """1/(k!)^2 and 1/(k! (k-1)!) for k = 0..n."""
+    inv_sq = [1.0 / math.factorial(k) ** 2 for k in range(n + 1)]
+    inv_mix = [0.0] + [1.0 / (math.factorial(k) * math.factorial(k - 1)) for k in range(1, n + 1)]
+    return inv_sq, inv_mix
+
+
 def _series(n, s1, s2, mx, my, r):
-    """log Pc by the positive series with n+1 terms (module docstring)."""
+    """Pc by the positive series with n+1 terms (see above)."""
     inv1 = 1.0 / (s1 * s1)
     inv2 = 1.0 / (s2 * s2)
     r2 = r * r
     z = 0.5 * r2 * inv2
-    u = z - 0.5 * r2 * inv1
-    a2 = r2 * (mx * inv1) ** 2
-    b2 = r2 * (my * inv2) ** 2
-    c0 = 0.5 * u + 0.25 * (a2 + b2)
-    beta = 0.25 * b2
-    c1 = -0.5 * u * u - 2.0 * u * beta
-    c2 = beta * u * u
+    u = np.maximum(z - 0.5 * r2 * inv1, 0.0)
+    ax = mx * inv1
+    by = my * inv2
+    a2 = r2 * ax * ax
+    beta = 0.25 * r2 * by * by
+    c0 = 0.5 * u + 0.25 * a2 + beta
     uu = u * u
-    # K_n downward
-    kn = [None] * (n + 1)
-    kn[n] = _kn_top(n, z)
+    c1 = -0.5 * uu - 2.0 * u * beta
+    c2 = beta * uu
+    u2 = 2.0 * u
+    inv_sq, inv_mix = _fact_consts(n)
+    # Kt_k = K_k / (k!)^2, downward: Kt_{k-1} = k z Kt_k + e^-z / (k! (k-1)!)
+    kt = [None] * (n + 1)
+    kt[n] = _kn_top(n, z) * inv_sq[n]
     ez = np.exp(-z)
     for k in range(n, 0, -1):
-        kn[k - 1] = (z * kn[k] + ez) / k
-    # D_n upward: (n+1)^2 D_{n+1} = (2un + c0) D_n + (c1 - u^2 (n-1)) D_{n-1}/n + c2 D_{n-2}/(n(n-1))
-    d_prev2 = np.zeros_like(z)
-    d_prev = np.zeros_like(z)
-    d = np.ones_like(z)
-    total = kn[0].copy()
-    for k in range(0, n):
-        nxt = (2.0 * u * k + c0) * d
+        t = kt[k] * z
+        t *= k
+        t += ez * inv_mix[k]
+        kt[k - 1] = t
+    # E_k = D_k (k!)^2 upward
+    e_prev2 = None
+    e_prev = None
+    e = np.ones_like(z)
+    total = kt[0].copy()
+    for k in range(n):
+        nxt = u2 * k
+        nxt += c0
+        nxt *= e
         if k >= 1:
-            nxt += (c1 - uu * (k - 1)) * d_prev / k
+            t = uu * (k - 1)
+            np.subtract(c1, t, out=t)
+            t *= e_prev
+            t *= k
+            nxt += t
         if k >= 2:
-            nxt += c2 * d_prev2 / (k * (k - 1))
-        nxt /= (k + 1) ** 2
-        d_prev2, d_prev, d = d_prev, d, nxt
-        total += d * kn[k + 1]
-    l2 = (mx * mx) * inv1 + (my * my) * inv2
-    return -0.5 * l2 + np.log(0.5 * r2 / (s1 * s2)) + np.log(total)
+            t = c2 * e_prev2
+            t *= k * (k - 1)
+            nxt += t
+        e_prev2, e_prev, e = e_prev, e, nxt
+        nxt = nxt * kt[k + 1]
+        total += nxt
+    l2 = mx * ax + my * by
+    pc = np.exp(-0.5 * l2) * (0.5 * r2 / (s1 * s2)) * total
+    low = ~(pc > 1e-280)
+    if low.any():  # log space against underflow of exp(-l^2/2) alone
+        pc[low] = np.exp(-0.5 * l2[low] + np.log(0.5 * r2[low] / (s1[low] * s2[low]))
+                         + np.log(total[low]))
+    return pc
+
+
+def _classify(s1, s2, mx, my, r, code):
+    """Method class per case: series order index, or one of the special classes."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv1 = 1.0 / (s1 * s1)
+        inv2 = 1.0 / (s2 * s2)
+        r2 = r * r
+        z = 0.5 * r2 * inv2
+        u = np.maximum(z - 0.5 * r2 * inv1, 0.0)
+        ax = mx * inv1
+        by = my * inv2
+        rho = r * np.sqrt(ax * ax + by * by)
+        nu, nr = _ORDER_TABLE.shape
+        iu = np.ceil((np.log10(u) - _TAB_LO) / _TAB_STEP)
+        ir = np.ceil((np.log10(rho) - _TAB_LO) / _TAB_STEP)
+        iu = np.clip(np.nan_to_num(iu, nan=nu - 1.0, neginf=0.0), 0, nu - 1).astype(np.intp)
+        ir = np.clip(np.nan_to_num(ir, nan=nr - 1.0, neginf=0.0), 0, nr - 1).astype(np.intp)
+        cls = _ORDER_TABLE[iu, ir]
+        cls[~(z <= _Z_MAX)] = _C_QUAD
+        cls[~(s2 > 0)] = _C_DEGEN
+        cls[np.isposinf(r)] = _C_INF
+        cls[r == 0] = _C_ZERO
+        cls[code != 0] = _C_BAD
+    return cls
 
 
 # ---------------------------------------------------------------------------------------------
@@ -357,43 +495,34 @@ def _degenerate(s1, s2, mx, my, r):
     return np.where(inside, np.where(s1 > 0, line, point.astype(float)), 0.0)
 
 
-def _classify(s1, s2, mx, my, r):
-    """Series order index per case (len(_SERIES_ORDERS) = quadrature)."""
-    inv1 = 1.0 / (s1 * s1)
-    inv2 = 1.0 / (s2 * s2)
-    z = 0.5 * r * r * inv2
-    u = z - 0.5 * r * r * inv1
-    w = u + r * np.hypot(mx * inv1, my * inv2)
-    cls = np.full(r.shape, len(_SERIES_ORDERS), dtype=np.int8)
-    for i in range(len(_SERIES_ORDERS) - 1, -1, -1):
-        cls[(w <= _W_LIMITS[i]) & (z <= _Z_MAX)] = i
-    return cls
+def _foster_stack(stack, code, cls):
+    """foster on prepared cases (stack rows s1, s2, mx, my, R; see _prepare_stack)."""
+    n = code.size
+    order = np.argsort(cls, kind="stable")
+    counts = np.bincount(cls, minlength=_C_BAD + 1)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    pc = np.empty(n)
 
+    def task(c, j):
+        with np.errstate(all="ignore"):
+            if c <= _C_DEGEN:
+                g = np.take(stack, j, axis=1)
+            if c < _N_SERIES:
+                pc[j] = np.minimum(_series(_SERIES_ORDERS[c], *g), 1.0)
+            elif c == _C_QUAD:
+                pc[j] = np.minimum(np.exp(_quad(*g)), 1.0)
+            elif c == _C_DEGEN:
+                pc[j] = _degenerate(*g)
+            else:
+                pc[j] = {_C_ZERO: 0.0, _C_INF: 1.0, _C_BAD: np.nan}[c]
 
-def _foster_flat(s1, s2, mx, my, r, code):
-    pc = np.full(r.shape, np.nan)
-    ok = code == 0
-    zero = ok & (r == 0)
-    pc[zero] = 0.0
-    inf = ok & np.isposinf(r)
-    pc[inf] = 1.0
-    degen = ok & ~zero & ~inf & ~(s2 > 0)
-    if degen.any():
-        pc[degen] = _degenerate(s1[degen], s2[degen], mx[degen], my[degen], r[degen])
-    work = np.flatnonzero(ok & ~zero & ~inf & ~degen)
-    if work.size == 0:
-        return pc
-    with np.errstate(over="ignore", under="ignore"):
-        cls = _classify(s1[work], s2[work], mx[work], my[work], r[work])
-        for i in range(len(_SERIES_ORDERS) + 1):
-            idx = work[cls == i]
-            for start in range(0, idx.size, _CHUNK):
-                j = idx[start:start + _CHUNK]
-                if i < len(_SERIES_ORDERS):
-                    lp = _series(_SERIES_ORDERS[i], s1[j], s2[j], mx[j], my[j], r[j])
-                else:
-                    lp = _quad(s1[j], s2[j], mx[j], my[j], r[j])
-                pc[j] = np.minimum(np.exp(lp), 1.0)
+    tasks = []
+    for c in range(_C_BAD + 1):
+        step = _CHUNK if c != _C_QUAD else 1024  # (chunk, nodes) arrays in the quadrature
+        for a in range(starts[c], starts[c + 1], step):
+            j = order[a:min(a + step, starts[c + 1])]
+            tasks.append(lambda c=c, j=j: task(c, j))
+    _run(tasks, n)
     return pc
 
 
@@ -409,8 +538,8 @@ def foster(miss_xy, cov_xy, hbr):
     sigma, any miss; Pc below ~1e-300 loses relative accuracy (subnormal numbers) and underflows
     to 0 below ~5e-324.
     """
-    s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
-    return _foster_flat(s1, s2, mx, my, r, code).reshape(shape)
+    stack, code, shape, cls = _prepare_stack(miss_xy, cov_xy, hbr, classify=True)
+    return _foster_stack(stack, code, cls).reshape(shape)
 
 
 def chan(miss_xy, cov_xy, hbr):
