@@ -127,3 +127,28 @@ def test_beyond_domain_huge_disk():
             cases.append((_tiny_miss(u, 100.0, 0.01, r, d), cov, r, f"ang={ang} dir={d}"))
         cases.append((u @ np.array([0.6 * r, 0.8 * r]), cov, r, f"ang={ang} edge"))
     _check(cases, "beyond domain")
+
+
+def test_series_and_quadrature_agree():
+    """The two internal algorithms (positive series with its a-priori order, windowed
+    Gauss-Legendre) are independent of each other; where both apply they must agree. Checked on
+    many more cases than the nested-quad reference can afford."""
+    from rmm.risk.pc2d import _quad, _series
+
+    rng = np.random.default_rng(4)
+    n = 20000
+    s1 = 10 ** rng.uniform(0, 4, n)
+    s2 = s1 / 10 ** rng.uniform(0, 4, n)
+    r = s2 * 10 ** rng.uniform(-3, 0.1, n)
+    lm = rng.uniform(0, 8, n)
+    ph = rng.uniform(0, 2 * np.pi, n)
+    mx, my = np.abs(lm * s1 * np.cos(ph)), np.abs(lm * s2 * np.sin(ph))
+    # keep cases the largest series order covers (w = u + rho well inside its bound)
+    u = 0.5 * r**2 * (1 / s2**2 - 1 / s1**2)
+    rho = r * np.hypot(mx / s1**2, my / s2**2)
+    keep = u + rho < 4.0
+    a = _series(50, s1[keep], s2[keep], mx[keep], my[keep], r[keep])
+    b = np.exp(_quad(s1[keep], s2[keep], mx[keep], my[keep], r[keep]))
+    rel = np.abs(a / b - 1)
+    print(f"\nseries vs quadrature: {keep.sum()} cases, worst relative difference {rel.max():.2e}")
+    assert rel.max() < 1e-11

@@ -418,8 +418,25 @@ def _gl(n):
     return x, w
 
 
+def _log_f_narrow(h, tm):
+    """log int_{tm-h}^{tm+h} phi(t) dt for h max(1, |tm|) < 0.05, by the midpoint expansion
+    phi(tm + s) / phi(tm) = sum_k He_k(tm) (-s)^k / k!  (no cancellation for narrow chords)."""
+    tm = np.asarray(tm, dtype=float)
+    he_prev, he = np.ones_like(tm), tm  # He_0, He_1
+    g = np.ones_like(tm)
+    h2 = h * h
+    hp = np.ones_like(h)
+    for k in range(1, 12):  # He_{k+1} = x He_k - k He_{k-1}
+        he_prev, he = he, tm * he - k * he_prev
+        if k % 2 == 1:  # he is now He_{k+1}, even order
+            hp = hp * h2
+            g += he * hp / math.factorial(k + 2)
+    return np.log(2.0 * h) - 0.5 * tm * tm - 0.5 * math.log(2.0 * math.pi) + np.log(g)
+
+
 def _log_f(c, mx, s1):
-    """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord)."""
+    """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord),
+    in a form without cancellation: a midpoint expansion for narrow chords, log-space for tails."""
     t1 = (c - mx) / s1
     t2 = (-c - mx) / s1
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -430,6 +447,11 @@ def _log_f(c, mx, s1):
             a = special.log_ndtr(t1[deep])
             b = special.log_ndtr(t2[deep])
             out[deep] = a + np.log(-np.expm1(b - a))
+        h = np.broadcast_to(c / s1, out.shape)
+        tm = np.broadcast_to(-mx / s1, out.shape)
+        narrow = (h * np.maximum(1.0, np.abs(tm)) < 0.05) & (h > 0)
+        if narrow.any():
+            out[narrow] = _log_f_narrow(h[narrow], tm[narrow])
     return out
 
 
