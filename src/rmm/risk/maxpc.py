@@ -10,11 +10,11 @@ Model:  the short-term-encounter 2-D Pc of `rmm.risk.pc2d.foster` (Aida eq. 1). 
 Inputs broadcast over leading batch axes exactly as in `foster`; invalid cases give NaN (a
 single invalid case raises `GeometryError`/`CovarianceError`).
 
-Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 25-point grid
-spanning every plausible optimum, then 48 golden-section iterations inside the bracket around the
-best grid point (relative bracket 1e-10 in k, so Pc at the maximum is exact to ~1e-16 relative
-beyond the accuracy of `foster`). Pc(k) is unimodal in practice; the grid protects against a
-poor bracket.
+Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 20-point grid
+spanning every plausible optimum, then 40 golden-section iterations inside the bracket around the
+best grid point (bracket ~1e-8 in log k, so Pc at the maximum is exact to ~1e-15 relative beyond
+the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in practice; the grid protects
+against a poor bracket. Cost: ~60 `foster` evaluations per case.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ __all__ = [
     "l2",
 ]
 
-_N_GRID = 25
-_N_GOLDEN = 48
+_N_GRID = 20
+_N_GOLDEN = 40
 _INVPHI = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -54,6 +54,11 @@ class MaxPc(NamedTuple):
                    artefact of poor knowledge ("dilution region") rather than a safe event.
     pc_approx:     Aida eq. 2, the small-HBR maximum R^2 / (e sqrt(det C) l^2) (clipped to 1).
     k2_approx:     Aida eq. 3, l^2 / 2.
+
+    Eq. 2/3 assume the density is constant over the disk at the optimum, i.e. HBR << k sigma_minor
+    = l sigma_minor / sqrt(2); for misses close to the ellipse centre (small l) that fails even for
+    small HBR/sigma: measured pc / pc_approx from 0.17 to 8.5 on the bench/pc2d.py encounters with
+    HBR < 0.1 sigma_minor (and any value up to 1/pc_approx when the miss is inside the disk).
     """
 
     pc: np.ndarray

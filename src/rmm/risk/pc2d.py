@@ -10,29 +10,38 @@ Model:  Aida eq. 1: the relative position at TCA in the B-plane is Gaussian with
         short-term-encounter assumptions; whether they hold is not checked here).
 
 Every function broadcasts over leading batch axes: miss (..., 2), cov (..., 2, 2), hbr (...)
-(a scalar hbr broadcasts). Invalid cases (non-finite values, negative HBR, a covariance that is not
-symmetric positive semi-definite) give NaN in the result; `invalid_reason` says why. When every
-input is a single case (0-d result) an invalid case raises instead (`GeometryError` for the
-geometry, `CovarianceError` for the covariance), so scalar misuse cannot pass silently. Inputs
-with wrong trailing shapes always raise `GeometryError`.
+(a scalar hbr broadcasts). Invalid cases give NaN in the result and `invalid_reason` says why:
+non-finite values, negative HBR, a covariance that is not positive semi-definite (eigenvalue below
+-1e-14 of the largest, or a negative variance) or not symmetric (|c12 - c21| > 1e-9 (|c11| + |c22|);
+smaller asymmetry is averaged away). When the inputs describe a single case (0-d result) an
+invalid case raises instead (`GeometryError` for miss/HBR, `CovarianceError` for the covariance),
+so scalar misuse cannot pass silently. Wrong trailing shapes always raise. A singular (rank-one or
+zero) covariance is valid: the Gaussian then lives on a line (or a point).
 
-Numerics of `foster` (target: 1e-10 relative or better, including Pc down to ~1e-300):
-  * principal axes of the 2x2 covariance from a closed form whose determinant is computed with an
-    error-free product (so thin ellipses, sigma ratio 1e4, keep their small eigenvalue);
-  * common case (HBR small against the minor sigma): an exact series of positive terms,
-        Pc = exp(-l^2/2) R^2/(2 s1 s2) * sum_n D_n K_n(z),
-    from factoring exp(-r^2/(2 s2^2)) out of the integrand (Serra et al. 2016 / Garcia-Pelayo
-    style); D_n are the circle-averaged Taylor coefficients of the remaining (positive) factor,
-    obtained from a three-term recurrence of their generating function
-        sum C_n t^n = (1 - u t)^(-1/2) exp(a^2 t / (4 (1 - u t)) + b^2 t / 4),  D_n = C_n / n!,
-    and K_n(z) = int_0^1 t^n exp(-z t) dt (stable downward recurrence). The number of terms is
-    chosen per case from the a-priori bound  rel. truncation error <= sum_{k>N} w^k / k!,
-    w = u + sqrt(a^2 + b^2) (scaled by R);
-  * all other cases: a 1-D integral along the minor axis of Gaussian x [Phi(upper chord) -
-    Phi(lower chord)] (exact inner integral), restricted to where the integrand has mass (two
-    zoom passes that use the log-concavity of the marginal, Prekopa), with y = R sin(theta)
-    removing the square-root end-point singularity, and Gauss-Legendre in theta; evaluated in log
-    space so tiny Pc keep their relative accuracy.
+Numerics of `foster` (target 1e-10 relative or better, Pc down to ~1e-300 included):
+  * principal axes of the 2x2 covariance in closed form, the determinant with an error-free
+    product, so thin ellipses (sigma ratio 1e4) keep their small eigenvalue to full precision;
+  * common case (HBR not large against sigma_minor): an exact series of positive terms,
+        Pc = exp(-l^2/2) R^2/(2 s1 s2) * sum_n D_n K_n(z)
+    (factoring exp(-r^2/(2 s2^2)) out of the integrand, in the spirit of Serra et al. 2016 /
+    Garcia-Pelayo & Hernando-Ayuso 2016), with a three-term recurrence for the D_n and a stable
+    downward one for K_n; the number of terms per case comes from an a-priori saddle-point bound on
+    the (positive) tail, tolerance 1e-13 relative (details above `_series`);
+  * all other cases (HBR >~ sigma_minor with a far miss, or z = R^2/(2 s2^2) > 12): the 1-D
+    integral along the minor axis of Gaussian x [Phi(upper chord) - Phi(lower chord)] (exact inner
+    integral, cancellation-free for narrow chords and deep tails), restricted to where the
+    integrand has mass (two zoom passes relying on the log-concavity of that marginal, Prekopa),
+    y = R sin(theta) removing the square-root end-point singularity, 64-point Gauss-Legendre in
+    theta, summed in log space so tiny Pc keep their relative accuracy.
+  Cases are grouped by method/order with boolean masks and evaluated in chunks (a small thread
+  pool for large batches); no Python loop over cases.
+Measured (tests/test_against_dblquad.py, nested adaptive quadrature in two orders): worst relative
+error 1.1e-11 over 500 random cases (sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor, Mahalanobis
+0-10) and 6.4e-12 over 132 adversarial ones (thin ellipses, HBR 1e-3 / 1e3 sigma, miss at the
+centre, inside, on the edge, Pc = 1e-200). Conditioning: rotating the miss into the principal
+axes costs ~eps |m| in the minor component, i.e. a relative error ~ eps l |m| / sigma_minor that
+no double-precision method avoids (one ulp of the input does as much); it reaches ~1e-9 only for
+HBR ~ 1e7 sigma_minor on rotated 1e4 ellipses with Pc ~ 1e-200.
 """
 
 from __future__ import annotations
@@ -556,9 +565,11 @@ def foster(miss_xy, cov_xy, hbr):
     miss (..., 2) [m], cov (..., 2, 2) [m^2] symmetric positive semi-definite (repair it first with
     `rmm.risk.maxpc.repair_cov2` if needed), hbr (...) [m] >= 0. Returns Pc (...), in [0, 1];
     HBR = 0 gives 0, HBR = inf gives 1; NaN for invalid cases (raises for a single invalid case).
-    Accuracy: ~1e-12 relative typically, <= 1e-10 over sigma ratios up to 1e4, HBR from 1e-3 to 1e3
-    sigma, any miss; Pc below ~1e-300 loses relative accuracy (subnormal numbers) and underflows
-    to 0 below ~5e-324.
+    Accuracy: ~1e-14 relative typically, <= ~1e-11 over sigma ratios up to 1e4, HBR from 1e-3 to
+    1e3 sigma, any miss (see the module docstring for the measured figures and the conditioning
+    limit); Pc near 1 has the same relative accuracy (so 1 - Pc only to ~1e-13 absolute); Pc below
+    ~1e-300 loses relative accuracy (subnormal numbers) and underflows to 0 below ~5e-324.
+    Throughput: ~3e6 Pc/s of CPU time for realistic encounters (bench/pc2d.py).
     """
     stack, code, shape, cls = _prepare_stack(miss_xy, cov_xy, hbr, classify=True)
     return _foster_stack(stack, code, cls).reshape(shape)
