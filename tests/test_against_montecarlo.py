@@ -215,3 +215,15 @@ def test_edge_cases_and_shapes():
         foster([1.0, 1.0, 1.0], cov, 1.0)
     with pytest.raises(CovarianceError):
         chan([1.0, 1.0], np.array([[-1.0, 0.0], [0.0, 1.0]]), 1.0)
+
+
+def test_batch_independent_of_threads_and_chunks(monkeypatch):
+    """A case gets the same Pc alone, in a large batch, and with threads on or off."""
+    import rmm.risk.pc2d as pc2d
+
+    miss, cov, r = _cases_for_max(60000, 12)
+    full = foster(miss, cov, r)
+    monkeypatch.setattr(pc2d, "_THREADS", 1)
+    assert np.array_equal(foster(miss, cov, r), full)
+    for i in range(0, 60000, 6007):
+        assert foster(miss[i], cov[i], r[i]) == full[i]

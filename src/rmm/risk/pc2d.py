@@ -63,18 +63,20 @@ _CHUNK = 8192
 # pool (RMM_THREADS=1 disables it); results do not depend on the number of threads.
 _THREADS = max(1, int(os.environ.get("RMM_THREADS", min(2, os.cpu_count() or 1))))
 _POOL: ThreadPoolExecutor | None = None
+_POOL_PID = 0
 _PARALLEL_MIN = 4 * _CHUNK
 
 
 def _run(tasks, n):
     """Run zero-argument callables (each writes its own disjoint slice of the outputs)."""
-    global _POOL
+    global _POOL, _POOL_PID
     if _THREADS == 1 or n < _PARALLEL_MIN or len(tasks) < 2:
         for t in tasks:
             t()
         return
-    if _POOL is None:
+    if _POOL is None or _POOL_PID != os.getpid():  # a forked child has no pool threads
         _POOL = ThreadPoolExecutor(max_workers=_THREADS, thread_name_prefix="rmm-pc2d")
+        _POOL_PID = os.getpid()
     for f in [_POOL.submit(t) for t in tasks]:
         f.result()
 _SQRT2PI = math.sqrt(2.0 * math.pi)
