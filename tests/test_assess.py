@@ -434,3 +434,45 @@ def _read_lenient(path):
 
 def _e(x):
     return f"{'-':>10s}" if x is None else f"{x:.4e}"
+
+
+def test_exit_code_rules():
+    from rmm.assess import PcResult
+    from rmm.cli_assess import exit_code
+
+    ok = Assessment(pc=PcResult(recommended=1e-7), alert=False)
+    alert = Assessment(pc=PcResult(recommended=1e-3), alert=True)
+    bad = Assessment(error="x: broken")
+    no_pc = Assessment(pc=PcResult(unavailable_reason="zero relative speed"))
+    assert exit_code([ok]) == 0
+    assert exit_code([ok, alert]) == 1
+    assert exit_code([alert, bad]) == 2  # "could not assess" wins over "alert"
+    assert exit_code([ok, no_pc]) == 2
+
+
+@needs_fixtures
+def test_assess_path_keeps_heavy_modules_off():
+    code = (
+        "import sys\n"
+        "sys.argv = ['rmm', 'assess', '--json', sys.argv[1]]\n"
+        "from rmm.cli import main\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "heavy = [m for m in ('matplotlib', 'scipy.integrate', 'scipy.stats', 'lxml')\n"
+        "         if m in sys.modules]\n"
+        "print('HEAVY', heavy, file=sys.stderr)\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code, str(FIXTURES / "leo_head_on.kvn")],
+                       capture_output=True, text=True, timeout=60)
+    assert "HEAVY []" in p.stderr, p.stderr
+    assert json.loads(p.stdout.splitlines()[0])["error"] is None
+
+
+def test_cli_lenient_is_passed_to_the_reader(tmp_path):
+    if not SAMPLE_FILES:
+        pytest.skip(f"CARA samples not found at {SAMPLES}")
+    # the SingleCov samples carry an unterminated unit bracket: refused strictly, read leniently
+    path = SAMPLES / "SingleCovTestCase1-12.cdm"
+    strict = json.loads(_rmm("--json", path).stdout)
+    lenient = json.loads(_rmm("--json", "--lenient", path).stdout)
+    assert strict["error"] is not None
+    assert lenient["error"] is None and lenient["warnings"]

@@ -145,7 +145,10 @@ def format_text(a: Assessment) -> str:
         if a.pc_relative_difference is not None:
             rep += f"   ours differs by {100 * a.pc_relative_difference:+.1f} %"
         rows.append(("Pc reported", rep))
-    if a.short_term_valid is not None:
+    if a.short_term_valid is None:
+        if a.pc.foster is not None:
+            rows.append(("2-D valid", "not checked (short-term encounter assumed)"))
+    else:
         rows.append(("2-D valid", "yes" if a.short_term_valid else
                      "NO: " + ", ".join(a.violations)))
     rows.append(("Covariance", "repaired" if a.covariance_repaired else "ok"))
