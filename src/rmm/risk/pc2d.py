@@ -199,22 +199,24 @@ def _prepare_chunk(miss, cov, r):
 
 
 def _prepare_stack(miss_xy, cov_xy, hbr, classify=False):
-    """Validated principal-frame quantities for all cases, computed in chunks: a (5, n) array with
-    rows s1 >= s2, |mx|, |my|, R (one gather per batch later), the validity codes, the shape
+    """Validated principal-frame quantities for all cases, computed in chunks: an (n, 5) array with
+    columns s1 >= s2, |mx|, |my|, R (one gather per batch later), the validity codes, the shape
     (and the method class per case when `classify`)."""
     miss, cov, r, shape = _as_inputs(miss_xy, cov_xy, hbr)
     n = r.size
-    stack = np.empty((5, n))
-    stack[4] = r
+    stack = np.empty((n, 5))  # row-major: one contiguous row per case to gather
+    stack[:, 4] = r
     code = np.empty(n, dtype=np.int8)
     cls = np.empty(n, dtype=np.int8) if classify else None
 
     def task(a, b):
         with np.errstate(all="ignore"):
             out = _prepare_chunk(miss[a:b], cov[a:b], r[a:b])
-            stack[0, a:b], stack[1, a:b], stack[2, a:b], stack[3, a:b], code[a:b] = out
+            for k in range(4):
+                stack[a:b, k] = out[k]
+            code[a:b] = out[4]
             if classify:
-                cls[a:b] = _classify(*stack[:, a:b], code[a:b])
+                cls[a:b] = _classify(*out[:4], r[a:b], code[a:b])
 
     _run([lambda a=a: task(a, min(n, a + _CHUNK)) for a in range(0, n, _CHUNK)], n)
     if shape == () and code[0] != 0:
@@ -227,7 +229,8 @@ def _prepare_stack(miss_xy, cov_xy, hbr, classify=False):
 def _prepare(miss_xy, cov_xy, hbr):
     """(s1, s2, mx, my, r, code, shape) as flat arrays (see _prepare_stack)."""
     stack, code, shape = _prepare_stack(miss_xy, cov_xy, hbr)
-    return stack[0], stack[1], stack[2], stack[3], stack[4], code, shape
+    s = np.ascontiguousarray(stack.T)
+    return s[0], s[1], s[2], s[3], s[4], code, shape
 
 
 def invalid_reason(miss_xy, cov_xy, hbr):
@@ -309,8 +312,13 @@ def _kn_top(n, z):
     small = z <= 1.0
     zs = z[small]
     if zs.size:
-        q = float(zs.max()) / (n + 2)
-        terms = 1 if q <= 0 else int(min(80, max(1, math.ceil(-38.0 / math.log(q)))))
+        zmax = float(zs.max())
+        terms = 1
+        if zmax > 0:  # smallest M with zmax^M (n+1)! / (n+M+1)! < 1e-17
+            lz = math.log(zmax)
+            while terms < 80 and (terms * lz + math.lgamma(n + 2) - math.lgamma(n + terms + 2)
+                                  > -39.2):
+                terms += 1
         term = np.full_like(zs, 1.0 / (n + 1))
         acc = term.copy()
         for k in range(1, terms + 1):
@@ -358,28 +366,30 @@ def _series(n, s1, s2, mx, my, r):
         t *= k
         t += ez * inv_mix[k]
         kt[k - 1] = t
-    # E_k = D_k (k!)^2 upward
+    # E_k = D_k (k!)^2 upward: E_{k+1} = A_k E_k + B_k E_{k-1} + k (k-1) c2 E_{k-2} with
+    # A_k = c0 + 2uk and B_k = k (c1 - u^2 (k-1)) updated incrementally
     e_prev2 = None
     e_prev = None
     e = np.ones_like(z)
     total = kt[0].copy()
+    a_k = c0.copy()
+    b_k = c1.copy()  # B_1
+    d_k = c1 - 2.0 * uu  # B_{k+1} - B_k at k = 1
+    uu2 = 2.0 * uu
     for k in range(n):
-        nxt = u2 * k
-        nxt += c0
-        nxt *= e
+        nxt = a_k * e
         if k >= 1:
-            t = uu * (k - 1)
-            np.subtract(c1, t, out=t)
-            t *= e_prev
-            t *= k
+            t = b_k * e_prev
             nxt += t
+            b_k += d_k
+            d_k -= uu2
         if k >= 2:
             t = c2 * e_prev2
             t *= k * (k - 1)
             nxt += t
+        a_k += u2
         e_prev2, e_prev, e = e_prev, e, nxt
-        nxt = nxt * kt[k + 1]
-        total += nxt
+        total += nxt * kt[k + 1]
     l2 = mx * ax + my * by
     pc = np.exp(-0.5 * l2) * (0.5 * r2 / (s1 * s2)) * total
     low = ~(pc > 1e-280)
@@ -529,7 +539,7 @@ def _degenerate(s1, s2, mx, my, r):
 
 
 def _foster_stack(stack, code, cls):
-    """foster on prepared cases (stack rows s1, s2, mx, my, R; see _prepare_stack)."""
+    """foster on prepared cases (stack columns s1, s2, mx, my, R; see _prepare_stack)."""
     n = code.size
     order = np.argsort(cls, kind="stable")
     counts = np.bincount(cls, minlength=_C_BAD + 1)
@@ -539,7 +549,7 @@ def _foster_stack(stack, code, cls):
     def task(c, j):
         with np.errstate(all="ignore"):
             if c <= _C_DEGEN:
-                g = np.take(stack, j, axis=1)
+                g = np.take(stack, j, axis=0).T
             if c < _N_SERIES:
                 pc[j] = np.minimum(_series(_SERIES_ORDERS[c], *g), 1.0)
             elif c == _C_QUAD:
