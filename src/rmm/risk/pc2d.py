@@ -52,7 +52,6 @@ from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 
 import numpy as np
-from scipy import special
 
 from rmm.errors import CovarianceError, GeometryError
 
@@ -306,29 +305,44 @@ def _order_table():
 _ORDER_TABLE = _order_table()
 
 
+def _kn_series(n, z):
+    """K_n(z) = e^-z sum_k z^k n! / (n+k+1)!, for 0 <= z < n + 1 (all terms positive)."""
+    zmax = float(z.max())
+    terms = 1
+    if zmax > 0:  # smallest M with zmax^M (n+1)! / (n+M+1)! < 1e-17
+        lz = math.log(zmax)
+        while terms < 120 and (terms * lz + math.lgamma(n + 2) - math.lgamma(n + terms + 2)
+                               > -39.2):
+            terms += 1
+    term = np.full_like(z, 1.0 / (n + 1))
+    acc = term.copy()
+    for k in range(1, terms + 1):
+        term *= z * (1.0 / (n + 1 + k))
+        acc += term
+    return np.exp(-z) * acc
+
+
 def _kn_top(n, z):
-    """K_n(z) = int_0^1 t^n exp(-z t) dt, z >= 0 (the top of the downward recurrence)."""
+    """K_n(z) = int_0^1 t^n exp(-z t) dt, z >= 0 (the top of the downward recurrence).
+
+    Series for z < n (split at z = 1 so that the many tiny-z cases need few terms); for z >= n
+    the upward recurrence K_k = (k K_{k-1} - e^-z) / z from K_0 = (1 - e^-z) / z, stable there
+    (errors multiply by k/z <= 1)."""
     out = np.empty_like(z)
-    small = z <= 1.0
-    zs = z[small]
-    if zs.size:
-        zmax = float(zs.max())
-        terms = 1
-        if zmax > 0:  # smallest M with zmax^M (n+1)! / (n+M+1)! < 1e-17
-            lz = math.log(zmax)
-            while terms < 80 and (terms * lz + math.lgamma(n + 2) - math.lgamma(n + terms + 2)
-                                  > -39.2):
-                terms += 1
-        term = np.full_like(zs, 1.0 / (n + 1))
-        acc = term.copy()
-        for k in range(1, terms + 1):
-            term *= zs * (1.0 / (n + 1 + k))
-            acc += term
-        out[small] = np.exp(-zs) * acc
-    if zs.size < z.size:
-        zb = z[~small]
-        out[~small] = np.exp(special.gammaln(n + 1) - (n + 1) * np.log(zb)) * special.gammainc(
-            n + 1, zb)
+    low = z <= min(1.0, n)
+    mid = ~low & (z < n)
+    up = ~low & ~mid
+    if low.any():
+        out[low] = _kn_series(n, z[low])
+    if mid.any():
+        out[mid] = _kn_series(n, z[mid])
+    if up.any():
+        zu = z[up]
+        ez = np.exp(-zu)
+        k_val = -np.expm1(-zu) / zu
+        for k in range(1, n + 1):
+            k_val = (k * k_val - ez) / zu
+        out[up] = k_val
     return out
 
 
@@ -458,6 +472,8 @@ def _log_f_narrow(h, tm):
 def _log_f(c, mx, s1):
     """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord),
     in a form without cancellation: a midpoint expansion for narrow chords, log-space for tails."""
+    from scipy import special  # lazy: keeps `import rmm.risk` light for the CLI
+
     t1 = (c - mx) / s1
     t2 = (-c - mx) / s1
     with np.errstate(divide="ignore", invalid="ignore"):
