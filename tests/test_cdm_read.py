@@ -140,3 +140,17 @@ def test_model_equality_sees_differences(skeleton_kvn):
     c = parse_cdm(skeleton_kvn.replace(b"OBS_USED                            = 118",
                                        b"OBS_USED                            = 117")).cdm
     assert a != c
+
+
+FIXTURES = sorted((DATA.parents[2] / "fixtures" / "cdm").glob("*.kvn")) + sorted(
+    (DATA.parents[2] / "fixtures" / "cdm").glob("*.xml"))
+
+
+@pytest.mark.skipif(not FIXTURES, reason="no scenario fixtures in fixtures/cdm")
+@pytest.mark.parametrize("path", FIXTURES, ids=lambda p: p.name)
+def test_scenario_fixtures_read_strict_and_round_trip(path):
+    res = read_cdm(path)
+    assert res.warnings == []
+    cdm = res.cdm
+    assert parse_cdm(to_xml(cdm).encode()).cdm == cdm
+    assert parse_cdm(to_kvn(cdm).encode()).cdm == cdm

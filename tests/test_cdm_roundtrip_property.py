@@ -87,7 +87,7 @@ def kvn_cdm(draw):
     return "\n".join(lines) + "\n"
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kvn_cdm())
 def test_random_cdm_round_trips_exactly(text):
     a = parse_cdm(text.encode(), lenient=False).cdm

@@ -74,7 +74,12 @@ def summary(cdm, name: str) -> str:
         lines.append(f"  HBR (comment)      {hbr:g} m")
     for label, seg in (("OBJECT1", cdm.object1), ("OBJECT2", cdm.object2)):
         m, d = seg.metadata, seg.data
-        cov = "6x6 RTN" if d.covariance_rtn is not None else "none"
+        if d.covariance_rtn is None:
+            cov = "none"
+        elif not d.covariance_rtn.any():
+            cov = "6x6 RTN, all zero"
+        else:
+            cov = "6x6 RTN"
         if d.covariance_extra_rows:
             cov += " + " + "/".join(d.covariance_extra_rows)
         if d.covariance_xyz is not None:
