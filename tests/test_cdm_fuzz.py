@@ -20,6 +20,8 @@ if SAMPLES.is_dir():
     for p in sorted(SAMPLES.glob("*.cdm"))[::6]:
         SEEDS.append(p.read_bytes())
 SEEDS.append(to_xml(parse_cdm(SEEDS[0]).cdm).encode())
+for p in sorted((SKELETON_KVN.parents[3] / "fixtures" / "cdm").glob("cdm2_*"))[:2]:
+    SEEDS.append(p.read_bytes())  # the scenario generator's CDM 2.0 fixtures, when present
 SPECIAL = [b"=", b"[", b"]", b"\n", b"\r\n", b"<", b">", b"&", b"\x00", b"\xff", b"NaN", b"inf",
            b"COMMENT ", b"OBJECT = OBJECT2\n", b"<!DOCTYPE x>", b"]]>", b"&amp;", b"1e999",
            b"-", b"_", b"\xef\xbb\xbf", b"</segment>", b"<segment>", b"units=\"km\"", b" "]

@@ -78,23 +78,25 @@ _SYM9 = _sym_index(9)
 
 
 def _fast_entry(spec):
-    """(code, part, attr, unit, factor, v2) for the builder's inline path; code 0 = slow path."""
+    """(code, part, attr, unit, factor, nan_ok, allowed) for the builder's inline path.
+
+    code: 1 number, 2 number with a unit factor (km, d, ...), 3 number in an array (state,
+    covariance, relative vector), 4 the same with a factor, 5 text, 6 enumeration, 7 time,
+    8 integer. Array numbers are stored under their keyword, the others under their attribute."""
+    array = spec.index >= 0 or spec.group in ("cov", "cov9", "xyz")
     if spec.type == "float":
-        array = spec.index >= 0 or spec.group in ("cov", "cov9", "xyz")
-        code, attr = (2, spec.keyword) if array else (1, spec.attr)
-    elif spec.type == "str":
-        code, attr = 3, spec.attr
-    elif spec.type == "time":
-        code, attr = 4, spec.attr
-    elif spec.type == "int":
-        code, attr = 5, spec.attr
+        code = (3 if array else 1) + (spec.factor != 1.0)
     else:
-        code, attr = 6, spec.attr
-    nan_ok = code in (1, 5) and not spec.mandatory   # optional numbers may be sent as NaN
-    return (code, spec.part, attr, spec.unit, spec.factor, spec.v2, ENUMS.get(spec.type), nan_ok)
+        code = {"str": 5, "time": 7, "int": 8}.get(spec.type, 6)
+    nan_ok = code in (1, 2, 8) and not spec.mandatory   # optional numbers may be sent as NaN
+    return (code, spec.part, spec.keyword if array else spec.attr, spec.unit, spec.factor,
+            nan_ok, ENUMS.get(spec.type))
 
 
+# the inline tables: for a 1.0 message the CDM 2.0 keywords take the reference path (a warning
+# or an error); before the version is known, every keyword does
 FAST = {kw: _fast_entry(spec) for kw, spec in SPECS.items()}
+FAST_V1 = {kw: e for kw, e in FAST.items() if not SPECS[kw].v2}
 
 
 class _Part:
@@ -151,9 +153,9 @@ class Builder:
         standard unit, a plain number / text / calendar time) is handled inline; everything else,
         including every error and warning, goes through `key`, the reference path."""
         key = self.key
-        v1 = False
         cur = self.cur
-        fast_get = FAST.get if self.inline else {}.get
+        table = {} if not self.inline else FAST_V1 if self.version == "1.0" else FAST
+        fast_get = table.get
         pending = self.pending
         last = self.last
         last_line = 1
@@ -161,65 +163,72 @@ class Builder:
             if kind == 0:
                 last_line = line
                 f = fast_get(kw)
-                if f is not None and value and not pending:
-                    code, pc, attr, std, factor, v2, allowed, nan_ok = f
-                    part = cur.get(pc)
-                    if (part is not None and kw not in part.seen
-                            and (unit is None or unit == std) and not (v2 and v1)):
-                        if code <= 2:
-                            try:
-                                v = float(value)
-                            except ValueError:
-                                v = None
-                            if v != v and nan_ok:
+                if f is not None and not pending:
+                    part = cur.get(f[1])
+                    if part is not None and (unit is None or unit == f[3]):
+                        seen = part.seen
+                        if kw not in seen:
+                            code = f[0]
+                            if code <= 4:
+                                try:
+                                    v = float(value)
+                                except ValueError:
+                                    v = None
+                                if v is not None and v - v == 0.0 and "_" not in value:
+                                    if code == 3:
+                                        part.arr[f[2]] = v
+                                    elif code == 1:
+                                        part.vals[f[2]] = v
+                                    else:
+                                        part.raw[kw] = value
+                                        (part.arr if code == 4 else part.vals)[f[2]] = v * f[4]
+                                    seen[kw] = line
+                                    last = part
+                                    continue
+                                if v != v and f[5]:
+                                    part.nan.add(kw)
+                                    seen[kw] = line
+                                    last = part
+                                    continue
+                            elif code == 5:
+                                if value and (value.isprintable() or not _BAD_CHARS.search(value)):
+                                    part.vals[f[2]] = value
+                                    seen[kw] = line
+                                    last = part
+                                    continue
+                            elif code == 7:
+                                t = fast_time(value)
+                                if t is not None:
+                                    part.vals[f[2]] = t
+                                    seen[kw] = line
+                                    last = part
+                                    continue
+                            elif code == 6:
+                                if value.upper() in f[6] and value.isprintable():
+                                    part.vals[f[2]] = value
+                                    seen[kw] = line
+                                    last = part
+                                    continue
+                            elif value == "NaN":
                                 part.nan.add(kw)
-                                part.seen[kw] = line
+                                seen[kw] = line
                                 last = part
                                 continue
-                            if v is not None and v - v == 0.0 and "_" not in value:
-                                if factor != 1.0:
-                                    part.raw[kw] = value
-                                    v *= factor
-                                if code == 1:
-                                    part.vals[attr] = v
-                                else:
-                                    part.arr[attr] = v
-                                part.seen[kw] = line
-                                last = part
-                                continue
-                        elif code == 3 or code == 6:
-                            if (value.isprintable() or not _BAD_CHARS.search(value)) and (
-                                    code == 3 or value.upper() in allowed):
-                                part.vals[attr] = value
-                                part.seen[kw] = line
-                                last = part
-                                continue
-                        elif code == 4:
-                            t = fast_time(value)
-                            if t is not None:
-                                part.vals[attr] = t
-                                part.seen[kw] = line
-                                last = part
-                                continue
-                        elif value == "NaN" and nan_ok:
-                            part.nan.add(kw)
-                            part.seen[kw] = line
-                            last = part
-                            continue
-                        elif "_" not in value and value[-1:].isdigit():
-                            try:
-                                part.vals[attr] = int(value)
-                                part.seen[kw] = line
-                                last = part
-                                continue
-                            except ValueError:
-                                pass
+                            elif "_" not in value and value[-1:].isdigit():
+                                try:
+                                    part.vals[f[2]] = int(value)
+                                    seen[kw] = line
+                                    last = part
+                                    continue
+                                except ValueError:
+                                    pass
                 self.last = last
                 key(kw, value, unit, line)
                 last = self.last
                 cur = self.cur
                 pending = self.pending
-                v1 = self.version == "1.0"
+                if self.inline:
+                    fast_get = (FAST_V1 if self.version == "1.0" else FAST).get
             elif kind == 1:
                 pending.append((value, unit))
                 last_line = line
