@@ -263,6 +263,13 @@ def test_fixture_pc_against_independent_route(path):
     assert _rel(a.pc.foster, ref) < 1e-5 or abs(a.pc.foster - ref) < 1e-300
     assert _rel(a.miss_distance_m, dist) < 1e-8
     assert _rel(a.relative_speed_mps, speed) < 1e-10
+    # plane axes differ between the routes; the invariants of miss and covariance must not
+    cov_ours = np.array(a.encounter.cov_xy_m2)
+    assert _rel(np.linalg.det(cov_ours), np.linalg.det(cov)) < 1e-8
+    assert _rel(np.trace(cov_ours), np.trace(cov)) < 1e-9
+    assert _rel(np.hypot(*a.encounter.miss_xy_m), np.hypot(*miss)) < 1e-9
+    maha = math.sqrt(miss @ np.linalg.solve(cov, miss))
+    assert abs(a.encounter.mahalanobis - maha) < 1e-7 * max(maha, 1.0)
     d = a.to_json()
     assert JSON_KEYS <= set(d) and PC_KEYS <= set(d["pc"])
     json.dumps(d, allow_nan=False)
