@@ -1,1 +1,2 @@
 """Imports every command module so that each registers its commands on `rmm.cli.app`."""
+from rmm import cli_batch  # noqa: F401

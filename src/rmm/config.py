@@ -42,9 +42,16 @@ class RiskSettings(Section):
     secondary_radius_m: float = Field(5.0, ge=0.0, description="default radius of object 2")
 
 
+class BatchSettings(Section):
+    event_tca_tolerance_s: float = Field(
+        300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
+    )
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
+    batch: BatchSettings = BatchSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:

@@ -1,0 +1,103 @@
+"""`rmm batch` (an inbox under cron) and `rmm regress` (CI regression over fixture CDMs)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+
+from rmm.cli import app, fail
+
+
+def _progress_printer(total_hint: int | None, as_json: bool):
+    """A per-result callback: JSON lines, a plain log line, or nothing (tty progress bar)."""
+    if as_json:
+        return lambda r: print(json.dumps(r, sort_keys=True), flush=True)
+
+    def log(result: dict) -> None:
+        if result.get("error"):
+            print(f"error  {result['file']}: {result['error']}", file=sys.stderr, flush=True)
+        else:
+            pc = (result.get("pc") or {}).get("recommended")
+            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            tag = "ALERT" if result.get("alert") else "ok   "
+            print(f"{tag}  {result['file']}  {result.get('message_id')}  Pc={pc_text}", flush=True)
+
+    return log
+
+
+@app.command()
+def batch(
+    inbox: Path = typer.Argument(..., help="folder of incoming CDMs (searched recursively)"),
+    out: Path = typer.Option(..., "--out", help="output folder (results, reports, state)"),
+    state: Path = typer.Option(None, "--state", help="SQLite state file [default: OUT/rmm-state.sqlite]"),
+    workers: int = typer.Option(1, "--workers", min=1, help="worker processes"),
+    config: Path = typer.Option(None, "--config", help="TOML config file"),
+    wait: bool = typer.Option(False, "--wait", help="wait for another run's lock instead of exiting"),
+    as_json: bool = typer.Option(False, "--json", help="one JSON line per processed file"),
+) -> None:
+    """Assess every CDM in INBOX not processed before; write reports for alerts.
+
+    Exit code 0: all good; 1: at least one alert; 2: at least one file could not be assessed;
+    3: a summary could not be delivered; 4: another run holds the lock.
+    """
+    from rmm.config import load_config
+    from rmm.pipeline import run_batch
+
+    settings = load_config(config)  # fail early, with one line, on a bad config
+    summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
+                        wait=wait, on_result=_progress_printer(None, as_json),
+                        event_tolerance_s=settings.batch.event_tca_tolerance_s)
+    if not as_json:
+        typer.echo(
+            f"found {summary.found}  processed {summary.processed}  alerts {summary.alerts}  "
+            f"errors {summary.errors}  skipped {summary.skipped}"
+        )
+    if summary.errors:
+        raise typer.Exit(2)
+    if summary.alerts:
+        raise typer.Exit(1)
+
+
+@app.command()
+def regress(
+    fixtures: Path = typer.Argument(..., help="folder of CDMs to assess"),
+    baseline: Path = typer.Option(..., "--baseline", help="baseline JSON file"),
+    update: bool = typer.Option(False, "--update", help="rewrite the baseline with current results"),
+    rtol: float = typer.Option(1e-6, "--rtol", help="relative tolerance for numbers"),
+    config: Path = typer.Option(None, "--config", help="TOML config file"),
+) -> None:
+    """Assess every CDM under FIXTURES and compare key results with a baseline.
+
+    Exit code 0: no change beyond tolerance; 1: changes (a diff table is printed).
+    """
+    from rmm.config import load_config
+    from rmm.pipeline import assess_path, atomic_write_text
+    from rmm.regress import baseline_text, collect, compare, load_baseline
+
+    if not fixtures.is_dir():
+        fail(f"{fixtures}: not a directory")
+    load_config(config)
+    current = collect(fixtures, lambda p: assess_path(str(p), str(config) if config else None))
+    if update:
+        atomic_write_text(baseline, baseline_text(current))
+        typer.echo(f"baseline {baseline}: {len(current)} CDMs written")
+        return
+    diffs = compare(load_baseline(baseline), current, rtol)
+    if not diffs:
+        typer.echo(f"{len(current)} CDMs: no change beyond rtol={rtol:g}")
+        return
+    width = max(len(d.file) for d in diffs)
+    typer.echo(f"{'file':<{width}}  {'field':<22} {'baseline':>24} {'current':>24}")
+    for d in diffs:
+        typer.echo(f"{d.file:<{width}}  {d.field:<22} {_fmt(d.baseline):>24} {_fmt(d.current):>24}")
+    typer.echo(f"{len(diffs)} difference(s) in {len({d.file for d in diffs})} of {len(current)} CDMs")
+    raise typer.Exit(1)
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.10g}"
+    return json.dumps(value) if not isinstance(value, str) else value

@@ -1,0 +1,217 @@
+"""`rmm batch` and `rmm regress`: the hard parts done for real (processes, locks, SIGKILL)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rmm.errors import RmmError
+from rmm.pipeline import LockedError, RunLock, find_cdm_files, run_batch
+from rmm.regress import compare, key_results
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURES = ROOT / "fixtures" / "cdm"
+GOOD = ["leo_head_on.kvn", "leo_high_pc.kvn", "leo_zero_pc.xml", "geo_slow.kvn"]
+
+
+def rmm(*args, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rmm", *map(str, args)], capture_output=True,
+                          text=True, **kw)
+
+
+def tree_digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def with_message_id(text: str, new_id: str) -> str:
+    """The same CDM (KVN) under another MESSAGE_ID: different bytes, same physics."""
+    lines = text.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.lstrip().startswith("MESSAGE_ID"):
+            lines[i] = f"MESSAGE_ID = {new_id}\n"
+            return "".join(lines)
+    raise AssertionError("no MESSAGE_ID line")
+
+
+@pytest.fixture
+def inbox(tmp_path: Path) -> Path:
+    box = tmp_path / "inbox"
+    (box / "sub").mkdir(parents=True)
+    for name in GOOD:
+        (box / name).write_bytes((FIXTURES / name).read_bytes())
+    # a duplicate under another name, deeper down: same bytes, must be skipped
+    (box / "sub" / "copy_of_head_on.kvn").write_bytes((FIXTURES / "leo_head_on.kvn").read_bytes())
+    (box / "sub" / "broken.kvn").write_text("CCSDS_CDM_VERS = 1.0\nCREATION_DATE = nonsense\n")
+    (box / ".hidden.kvn").write_text("ignored")
+    (box / "notes.md").write_text("not a CDM")
+    return box
+
+
+def test_find_cdm_files_recursive_and_ignores_hidden(inbox: Path):
+    names = [p.name for p in find_cdm_files(inbox)]
+    assert "broken.kvn" in names and "copy_of_head_on.kvn" in names
+    assert ".hidden.kvn" not in names and "notes.md" not in names
+    with pytest.raises(RmmError):
+        find_cdm_files(inbox / "nope")
+
+
+def test_batch_good_bad_duplicate_then_rerun(inbox: Path, tmp_path: Path):
+    before = tree_digest(inbox)
+    out = tmp_path / "out"
+    proc = rmm("batch", inbox, "--out", out)
+    assert proc.returncode == 2, proc.stderr  # the broken file is an error; the run went on
+    assert "Traceback" not in proc.stderr
+    assert "broken.kvn" in proc.stderr and proc.stderr.count("\n") >= 1
+    last = proc.stdout.strip().splitlines()[-1]
+    assert "processed 5" in last and "errors 1" in last and "skipped 1" in last, last
+    assert tree_digest(inbox) == before  # inputs never modified, moved or deleted
+
+    db = sqlite3.connect(out / "rmm-state.sqlite")
+    rows = db.execute("SELECT status, path FROM files").fetchall()
+    assert len(rows) == 5
+    assert sum(s == "error" for s, _ in rows) == 1
+    assert len(list((out / "results").glob("*.json"))) == 5
+
+    again = rmm("batch", inbox, "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert "processed 0" in again.stdout and "skipped 6" in again.stdout
+
+    # a renamed file is not redone; a changed one is
+    (inbox / "leo_head_on.kvn").rename(inbox / "renamed.kvn")
+    changed = with_message_id((FIXTURES / "leo_head_on.kvn").read_text(), "CHANGED-1")
+    (inbox / "sub" / "changed.kvn").write_text(changed)
+    third = rmm("batch", inbox, "--out", out, "--json")
+    lines = [json.loads(x) for x in third.stdout.splitlines() if x.strip()]
+    assert [r["message_id"] for r in lines] == ["CHANGED-1"]
+
+
+def test_parallel_results_identical_to_serial(inbox: Path, tmp_path: Path):
+    serial = run_batch(inbox, tmp_path / "serial", workers=1)
+    parallel = run_batch(inbox, tmp_path / "parallel", workers=2)
+
+    def strip(results):
+        return [{k: v for k, v in r.items() if k not in ("processed_at",)} for r in results]
+
+    assert strip(serial.results) == strip(parallel.results)
+    assert (serial.processed, serial.errors, serial.skipped) == (5, 1, 1)
+
+
+def test_lock_refuses_second_run(tmp_path: Path):
+    lock = tmp_path / "state.sqlite.lock"
+    with RunLock(lock):
+        with pytest.raises(LockedError):
+            with RunLock(lock):
+                pass
+        # another process sees the lock too, and its exit code says so
+        inbox = tmp_path / "inbox"
+        inbox.mkdir()
+        proc = rmm("batch", inbox, "--out", tmp_path, "--state", tmp_path / "state.sqlite")
+        assert proc.returncode == 4
+        assert "lock" in proc.stderr and "Traceback" not in proc.stderr
+    with RunLock(lock):  # released
+        pass
+
+
+def many_cdms(folder: Path, n: int) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    text = (FIXTURES / "leo_head_on.kvn").read_text()
+    for i in range(n):
+        (folder / f"cdm_{i:04d}.kvn").write_text(with_message_id(text, f"MANY-{i:04d}"))
+
+
+def test_two_batches_at_once_process_each_file_once(tmp_path: Path):
+    inbox, out = tmp_path / "inbox", tmp_path / "out"
+    many_cdms(inbox, 40)
+    cmd = [sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out), "--wait", "--json"]
+    a = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    b = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out_a, _ = a.communicate(timeout=300)
+    out_b, _ = b.communicate(timeout=300)
+    ids = [json.loads(x)["message_id"] for x in (out_a + out_b).splitlines() if x.strip()]
+    assert sorted(ids) == sorted(f"MANY-{i:04d}" for i in range(40))  # exactly once overall
+
+
+def test_sigkill_mid_run_then_rerun_completes_exactly_once(tmp_path: Path):
+    inbox, out = tmp_path / "inbox", tmp_path / "out"
+    n = 120
+    many_cdms(inbox, n)
+    proc = subprocess.Popen([sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    results = out / "results"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if results.is_dir() and len(list(results.glob("*.json"))) >= 10:
+            break
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    for f in results.glob("*.json"):  # nothing half-written is visible
+        json.loads(f.read_text())
+    done_before = sqlite3.connect(out / "rmm-state.sqlite").execute(
+        "SELECT COUNT(*) FROM files").fetchone()[0]
+    assert done_before < n, "the run finished before it was killed; make it longer"
+
+    rerun = rmm("batch", inbox, "--out", out)
+    assert rerun.returncode == 0, rerun.stderr
+    db = sqlite3.connect(out / "rmm-state.sqlite")
+    assert db.execute("SELECT COUNT(*), COUNT(DISTINCT hash) FROM files").fetchone() == (n, n)
+    assert len(list(results.glob("*.json"))) == n
+    assert not [p for p in out.rglob("*.tmp")], "stale temp files left behind"
+
+
+def test_events_grouped_for_history(tmp_path: Path):
+    inbox, out = tmp_path / "inbox", tmp_path / "out"
+    inbox.mkdir()
+    for i in (1, 2, 3):
+        name = f"leo_event_{i}.kvn"
+        (inbox / name).write_bytes((FIXTURES / name).read_bytes())
+    summary = run_batch(inbox, out)
+    keys = {r["event_key"] for r in summary.results}
+    assert len(keys) == 1 and None not in keys
+
+
+def test_regress_compare_detects_changes():
+    base = {"a.kvn": {"pc.foster": 1e-4, "short_term_valid": True},
+            "b.kvn": {"pc.foster": 2e-3}}
+    same = {"a.kvn": {"pc.foster": 1e-4 * (1 + 1e-9), "short_term_valid": True},
+            "b.kvn": {"pc.foster": 2e-3}}
+    assert compare(base, same, rtol=1e-6) == []
+    moved = {"a.kvn": {"pc.foster": 1.1e-4, "short_term_valid": False}}
+    diffs = compare(base, moved, rtol=1e-6)
+    assert {(d.file, d.field) for d in diffs} == {
+        ("a.kvn", "pc.foster"), ("a.kvn", "short_term_valid"), ("b.kvn", "(file)")}
+    assert key_results({"pc": {"foster": 1.0}, "miss_distance_m": 3.0, "x": 1}) == {
+        "pc.foster": 1.0, "miss_distance_m": 3.0}
+
+
+def test_regress_cli_update_then_check_then_detect(tmp_path: Path):
+    fixtures = tmp_path / "fx"
+    fixtures.mkdir()
+    for name in GOOD[:2]:
+        (fixtures / name).write_bytes((FIXTURES / name).read_bytes())
+    baseline = tmp_path / "baseline.json"
+    assert rmm("regress", fixtures, "--baseline", baseline, "--update").returncode == 0
+    ok = rmm("regress", fixtures, "--baseline", baseline)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    data = json.loads(baseline.read_text())
+    first = next(iter(data["results"]))
+    data["results"][first]["pc.foster"] *= 1.5
+    baseline.write_text(json.dumps(data))
+    bad = rmm("regress", fixtures, "--baseline", baseline)
+    assert bad.returncode == 1 and "pc.foster" in bad.stdout and first in bad.stdout
+
+
+def test_regress_committed_baseline_matches_fixtures():
+    """The project's own regression check over fixtures/cdm/ (the CI regression gate)."""
+    proc = rmm("regress", FIXTURES, "--baseline", ROOT / "tests" / "regress_baseline.json")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
