@@ -303,7 +303,7 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
         store = StateStore(state_path)
         try:
             items, summary.found, summary.skipped = plan(Path(inbox), store)
-            for item, result in zip(items, _assess_all(items, config_path, workers)):
+            for item, result in zip(items, _assess_all(items, config_path, workers), strict=True):
                 _finish(item, result, store, out, summary, write_outputs, event_tolerance_s)
                 if on_result:
                     on_result(result)
