@@ -1,0 +1,85 @@
+"""Benchmark: `rmm batch` over 10,000 CDMs (assess only), fresh processes, 1 and 2 workers.
+
+The CDMs are made from the fixture scenarios (KVN) with object 2's position perturbed by up to a
+few hundred metres and a unique MESSAGE_ID, so every file is new to the state store.
+
+    python bench/batch.py [--n 10000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURES = ROOT / "fixtures" / "cdm"
+STATE_LINE = re.compile(r"^(\s*[XYZ]\s*=\s*)([-+0-9.eE]+)(.*)$")
+
+
+def perturbed(text: str, rng: random.Random, message_id: str) -> str:
+    """`text` with a new MESSAGE_ID and object 2's X/Y/Z moved by up to ±0.3 km."""
+    out, in_object2 = [], False
+    for line in text.splitlines():
+        key = line.split("=", 1)[0].strip()
+        if key == "MESSAGE_ID":
+            line = f"MESSAGE_ID = {message_id}"
+        elif key == "OBJECT":
+            in_object2 = "OBJECT2" in line
+        elif in_object2 and (m := STATE_LINE.match(line)):
+            line = f"{m.group(1)}{float(m.group(2)) + rng.uniform(-0.3, 0.3):.6f}{m.group(3)}"
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def make_inbox(folder: Path, n: int) -> None:
+    rng = random.Random(12345)
+    sources = sorted(p for p in FIXTURES.glob("*.kvn"))
+    texts = [p.read_text() for p in sources]
+    for i in range(n):
+        sub = folder / f"{i // 1000:02d}"
+        sub.mkdir(parents=True, exist_ok=True)
+        (sub / f"cdm_{i:05d}.kvn").write_text(perturbed(texts[i % len(texts)], rng, f"BENCH-{i:05d}"))
+
+
+def run(inbox: Path, out: Path, workers: int) -> float:
+    shutil.rmtree(out, ignore_errors=True)
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out),
+                           "--workers", str(workers)], capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    if proc.returncode not in (0, 1):
+        sys.exit(f"rmm batch failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--n", type=int, default=10_000)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        inbox, out = Path(tmp) / "inbox", Path(tmp) / "out"
+        make_inbox(inbox, args.n)
+        serial = run(inbox, out, 1)
+        parallel = run(inbox, out, 2)
+        rerun_start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out)],
+                       capture_output=True)
+        rerun = time.perf_counter() - rerun_start
+    print(f"{'case':<34}{'wall s':>10}{'files/s':>12}")
+    print(f"{'batch, 1 worker (baseline)':<34}{serial:>10.2f}{args.n / serial:>12.0f}")
+    print(f"{'batch, 2 workers':<34}{parallel:>10.2f}{args.n / parallel:>12.0f}")
+    print(f"{'rerun, all skipped':<34}{rerun:>10.2f}{args.n / rerun:>12.0f}")
+    print(f"speed-up of 2 workers over 1: {serial / parallel:.2f}x")
+    print(f"RESULT batch_10k_2workers_s {parallel:.2f} s")
+    print(f"RESULT batch_files_per_s {args.n / parallel:.0f} 1/s")
+
+
+if __name__ == "__main__":
+    main()
