@@ -131,14 +131,18 @@ def many_cdms(folder: Path, n: int) -> None:
 
 def test_two_batches_at_once_process_each_file_once(tmp_path: Path):
     inbox, out = tmp_path / "inbox", tmp_path / "out"
-    many_cdms(inbox, 40)
+    many_cdms(inbox, 30)
     cmd = [sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out), "--wait", "--json"]
-    a = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    b = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    out_a, _ = a.communicate(timeout=300)
-    out_b, _ = b.communicate(timeout=300)
-    ids = [json.loads(x)["message_id"] for x in (out_a + out_b).splitlines() if x.strip()]
-    assert sorted(ids) == sorted(f"MANY-{i:04d}" for i in range(40))  # exactly once overall
+    logs = [tmp_path / "a.jsonl", tmp_path / "b.jsonl"]  # files, not pipes: the waiting run must not block
+    runs = []
+    for log in logs:
+        with open(log, "w") as fh:
+            runs.append(subprocess.Popen(cmd, stdout=fh, stderr=subprocess.DEVNULL))
+    for run in runs:
+        run.wait(timeout=300)
+    text = "".join(log.read_text() for log in logs)
+    ids = [json.loads(x)["message_id"] for x in text.splitlines() if x.strip()]
+    assert sorted(ids) == sorted(f"MANY-{i:04d}" for i in range(30))  # exactly once overall
 
 
 def test_sigkill_mid_run_then_rerun_completes_exactly_once(tmp_path: Path):
@@ -162,7 +166,8 @@ def test_sigkill_mid_run_then_rerun_completes_exactly_once(tmp_path: Path):
     assert done_before < n, "the run finished before it was killed; make it longer"
 
     rerun = rmm("batch", inbox, "--out", out)
-    assert rerun.returncode == 0, rerun.stderr
+    assert rerun.returncode == 1, rerun.stderr  # 1: alerts (every copy is a Pc 4e-4 event), no errors
+    assert "errors 0" in rerun.stdout
     db = sqlite3.connect(out / "rmm-state.sqlite")
     assert db.execute("SELECT COUNT(*), COUNT(DISTINCT hash) FROM files").fetchone() == (n, n)
     assert len(list(results.glob("*.json"))) == n

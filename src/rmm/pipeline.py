@@ -265,11 +265,18 @@ def event_key_for(result: dict, store: StateStore, tolerance_s: float) -> str | 
         return None
     if result.get("conjunction_id"):
         return f"cid:{result['conjunction_id']}"
-    o1, o2, tca = result.get("object1"), result.get("object2"), result.get("tca")
+    o1, o2 = object_ids(result)
+    tca = result.get("tca")
     if not (o1 and o2 and tca):
         return None
     known = store.find_event(o1, o2, parse_time(tca), tolerance_s)
     return known or f"pair:{o1}|{o2}|{tca}"
+
+
+def object_ids(result: dict) -> tuple[str | None, str | None]:
+    """Designators (else names) of object 1 and object 2 of an assessment."""
+    objects = result.get("objects") or [{}, {}]
+    return tuple((o.get("designator") or o.get("name")) for o in objects[:2])
 
 
 def plan(inbox: Path, store: StateStore) -> tuple[list[WorkItem], int, int]:

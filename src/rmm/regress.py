@@ -59,8 +59,14 @@ def collect(fixtures: Path, assess) -> dict[str, dict]:
     from rmm.pipeline import find_cdm_files
 
     fixtures = Path(fixtures)
-    return {p.relative_to(fixtures).as_posix(): key_results(assess(p))
-            for p in find_cdm_files(fixtures)}
+    results = {}
+    for path in find_cdm_files(fixtures):
+        name = path.relative_to(fixtures).as_posix()
+        picked = key_results(assess(path))
+        if picked.get("error"):  # the message names the file as given: make it location-free
+            picked["error"] = picked["error"].replace(str(path), name)
+        results[name] = picked
+    return results
 
 
 def same(a, b, rtol: float, atol: float) -> bool:
