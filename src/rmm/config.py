@@ -78,10 +78,17 @@ class AssessSettings(Section):
         description="relative difference from the CDM's reported Pc above which a warning is given")
 
 
+class BatchSettings(Section):
+    event_tca_tolerance_s: float = Field(
+        300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
+    )
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
+    batch: BatchSettings = BatchSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
