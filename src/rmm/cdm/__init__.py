@@ -37,6 +37,8 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
     """Parse a CDM given as bytes (KVN or XML, detected from the first character)."""
     if isinstance(data, str):
         data = data.encode("utf-8")
+    elif not isinstance(data, bytes):
+        data = bytes(data)  # bytearray, memoryview
     if data[:3] == _BOM:
         data = data[3:]
     head = data.lstrip()[:1]

@@ -486,9 +486,9 @@ class Builder:
         return np.array(got)
 
     def matrix(self, part: _Part, keys: list[str], what: str, required: bool):
-        got = list(map(part.arr.get, keys))
-        if not required and got.count(None) == len(got):
+        if not required and part.arr.keys().isdisjoint(keys):
             return None
+        got = list(map(part.arr.get, keys))
         if None in got:
             k = keys[got.index(None)]
             self.error(part.line, k, f"{what} keyword missing from {part.label}")

@@ -10,20 +10,23 @@ carries, in its unit field, the code of the section holding it (H, R, M, D) for 
 
 from __future__ import annotations
 
+import threading
+
 from rmm.errors import CdmError
 
-_parser = None
+_local_state = threading.local()  # one parser per thread: an lxml parser is not thread-safe
 
 
 def _get_parser():
-    global _parser
-    if _parser is None:
+    parser = getattr(_local_state, "parser", None)
+    if parser is None:
         from lxml import etree
 
-        _parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True,
-                                  huge_tree=False, dtd_validation=False, remove_comments=True,
-                                  remove_pis=True, collect_ids=False)
-    return _parser
+        parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True,
+                                 huge_tree=False, dtd_validation=False, remove_comments=True,
+                                 remove_pis=True, collect_ids=False)
+        _local_state.parser = parser
+    return parser
 
 
 def _line_of(data: bytes, offset: int) -> int:
