@@ -64,6 +64,7 @@ def test_units():
     assert convert_factor("m", "m/s") is None
     assert convert_factor("furlong", "m") is None
     assert normalise("m ^2") == "m**2"
+    assert normalise("KM") == "km" and normalise("M/S") == "m/s"
     assert describe("m/s") == "a speed (standard m/s)"
 
 

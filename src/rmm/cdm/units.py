@@ -51,11 +51,17 @@ DIMENSION_NAMES = {
 }
 
 
+_BY_LOWER = {u.lower(): u for u in UNITS}
+
+
 def normalise(unit: str) -> str:
-    """Unit text as written, with spaces removed and `^` read as `**`."""
+    """Unit text as written, with spaces removed, `^` read as `**` and the case of a known unit
+    restored (`KM` is km)."""
     unit = unit.replace(" ", "")
     if "^" in unit:
         unit = unit.replace("^", "**")
+    if unit not in UNITS:
+        unit = _BY_LOWER.get(unit.lower(), unit)
     return unit
 
 
