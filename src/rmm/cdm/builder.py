@@ -328,8 +328,8 @@ class Builder:
             self.float_key(spec, part, kw, value, unit, line)
             return
         if unit:
-            if typ == "str" and not self.xml:
-                value = f"{value} [{unit}]"
+            if typ == "str" and not self.xml:  # KVN text with brackets, e.g. "SAT [A]"
+                value = f"{value} {unit}" if unit[:1] == "[" else f"{value} [{unit}]"
             else:
                 self.complain(line, kw, f"unit [{unit}] given for a keyword without unit")
         if typ == "str":
