@@ -73,6 +73,10 @@ def test_xml_v2_values(skeleton_xml):
     assert np.array_equal(m9[:6, :6], d1.covariance_rtn)
     assert np.array_equal(d1.covariance_xyz, d1.covariance_rtn)
     assert d1.user_defined == {"OPS_PRIORITY": "HIGH"}
+    # one attribute per array keyword too (SI)
+    assert r.relative_position_n == 50.0 and d1.x == 7000e3 and d1.y_dot == 7500.0
+    assert d1.ct_r == -150.0 and d1.cdrg_drg == 1e-3 and d1.csrp_r is None and d1.cx_x == 400.0
+    assert d2.cr_r is None
     assert d2.covariance_rtn is None and d2.area_pc is None  # NaN -> None
     assert cdm.object2.metadata.covariance_method == "DEFAULT"
 

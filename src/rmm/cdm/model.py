@@ -154,3 +154,35 @@ def _own_hbr(comments: list[str]) -> float | None:
     from rmm.cdm.builder import comment_hbr
 
     return comment_hbr(comments)
+
+
+def _element(field: str, index, row: str | None = None):
+    def get(self):
+        arr = getattr(self, field)
+        if arr is None or (row is not None and row not in self.covariance_extra_rows):
+            return None
+        return float(arr[index])
+    return property(get, doc=f"{field}[{index}] (SI), read-only")
+
+
+def _add_keyword_properties() -> None:
+    """One read-only snake_case attribute per array keyword too: relative.relative_position_r,
+    data.x (m), data.x_dot (m/s), data.cr_r, data.cdrg_r, data.cx_x, ... (SI, None if absent)."""
+    from rmm.cdm.keywords import COV_KEYS, RELSV_KEYS, ROW_KEYS, STATE_KEYS, XYZ_KEYS
+
+    tri = [(i, j) for i in range(9) for j in range(i + 1)]
+    for k, kw in enumerate(RELSV_KEYS):
+        field = "relative_position_rtn" if k < 3 else "relative_velocity_rtn"
+        setattr(Relative, kw.lower(), _element(field, k % 3))
+    for k, kw in enumerate(STATE_KEYS):
+        setattr(Data, kw.lower(), _element("state", k))
+    for kw, ij in zip(COV_KEYS, tri, strict=False):
+        setattr(Data, kw.lower(), _element("covariance_rtn", ij))
+    rows9 = ROW_KEYS["CDRG"] + ROW_KEYS["CSRP"] + ROW_KEYS["CTHR"]
+    for kw, ij in zip(rows9, tri[21:], strict=True):
+        setattr(Data, kw.lower(), _element("covariance_rtn_9x9", ij, kw.split("_")[0]))
+    for kw, ij in zip(XYZ_KEYS, tri, strict=False):
+        setattr(Data, kw.lower(), _element("covariance_xyz", ij))
+
+
+_add_keyword_properties()
