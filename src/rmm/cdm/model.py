@@ -15,6 +15,8 @@ Cdm.object1 / Cdm.object2 (ObjectSegment): .metadata (Metadata) and .data (Data)
     user_defined {NAME: text} (USER_DEFINED_NAME / <USER_DEFINED parameter="NAME">);
     comment_hbr [m] or None (CARA "COMMENT HBR = 10 [m]" in the segment, else the relative
     section's).
+Array keywords also have read-only attributes in SI: relative.relative_position_r, data.x [m],
+data.x_dot [m/s], data.cr_r, data.cdrg_drg, data.cx_x, ... (None when absent).
 Optional keywords absent from the message are None. An optional numeric keyword sent as `NaN`
 (CARA does) is None too; the writers send it back as NaN (the model remembers which keys were NaN).
 RECOMMENDED_OD_SPAN / ACTUAL_OD_SPAN are in seconds (the CDM gives days), APOAPSIS_ALTITUDE /
