@@ -17,12 +17,11 @@ from itertools import repeat
 
 import numpy as np
 
-from rmm.cdm import tokens as T
+from rmm.cdm import tokens
 from rmm.cdm.keywords import (
     COV_KEYS,
     ENUMS,
     EXTRA_ROWS,
-    PART_NAMES,
     RELSV_KEYS,
     ROW_KEYS,
     SPECS,
@@ -36,6 +35,8 @@ from rmm.cdm.times import fast_time, parse_time
 from rmm.cdm.units import convert_factor, describe, normalise
 from rmm.errors import CdmError
 
+# the hot loop compares token kinds with literals: 0 KEY, 1 COMMENT, 2 SECTION_START, 3 SECTION_END
+assert (tokens.KEY, tokens.COMMENT, tokens.SECTION_START, tokens.SECTION_END) == (0, 1, 2, 3)
 VERSIONS = ("1.0", "2.0")
 CONTAINERS = frozenset({
     "header", "body", "relativeMetadataData", "relativeStateVector", "segment", "metadata", "data",
@@ -551,4 +552,4 @@ def build(tokens, *, name: str, lenient: bool, warnings: list[str], xml: bool,
     return Builder(name, lenient, warnings, xml, inline).run(tokens)
 
 
-__all__ = ["build", "comment_hbr", "PART_NAMES", "T"]
+__all__ = ["build", "comment_hbr", "Builder"]

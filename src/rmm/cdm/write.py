@@ -16,18 +16,14 @@ import numpy as np
 
 from rmm.cdm.keywords import (
     COV_KEYS,
-    EXTRA_ROWS,
-    RELSV_KEYS,
     ROW_KEYS,
     SPECS,
-    STATE_KEYS,
     XYZ_KEYS,
     Spec,
 )
 from rmm.cdm.times import format_time
 
 _ORDER = {p: [s for s in SPECS.values() if s.part == p] for p in "HRMD"}
-_IDX6 = {k: divmod(i, 1) for i, k in enumerate(COV_KEYS)}
 
 
 def _tri(n: int):
@@ -212,5 +208,4 @@ def to_xml(cdm) -> str:
     return "\n".join(out) + "\n"
 
 
-__all__ = ["to_kvn", "to_xml", "layout", "section_entries", "value_text", "EXTRA_ROWS",
-           "STATE_KEYS", "RELSV_KEYS"]
+__all__ = ["to_kvn", "to_xml", "layout", "section_entries", "value_text"]
