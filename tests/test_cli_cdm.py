@@ -123,3 +123,42 @@ def test_python_dash_m_and_lenient_cara():
         p = subprocess.run([sys.executable, "-m", "rmm", "validate", *files],
                            capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and "Traceback" not in p.stderr
+
+
+def _plain_sections(path):
+    """{section: {KEY: value text}} by splitting the KVN lines (an independent reading)."""
+    sections, name = {"header": {}, "relative": {}}, "header"
+    for line in path.read_text().splitlines():
+        if not line.strip() or line.startswith("COMMENT"):
+            continue
+        k, _, v = line.partition("=")
+        k, v = k.strip(), v.split("[")[0].strip()
+        if k == "OBJECT":
+            name = v.lower()
+            sections[name] = {}
+        elif k in ("TCA", "MISS_DISTANCE", "CONJUNCTION_ID"):
+            name = "relative"
+        sections[name][k] = v
+    return sections
+
+
+def test_show_json_values_are_the_message_values():
+    from rmm.cli_cdm import to_json_dict
+
+    for path in [SKELETON_KVN, *sorted((SKELETON_KVN.parents[3] / "fixtures" / "cdm").glob(
+            "*.kvn"))[:4]]:
+        doc = to_json_dict(read_cdm(path).cdm)
+        for name, plain in _plain_sections(path).items():
+            got = dict(doc[name]) if name in ("header", "relative") else {
+                **doc[name]["metadata"], **doc[name]["data"]}
+            for k, text in plain.items():
+                v = got[k]
+                if isinstance(v, float):
+                    assert v == float(text), (path.name, k)
+                elif isinstance(v, int):
+                    assert v == int(text), (path.name, k)
+                elif k in ("TCA", "CREATION_DATE") or "TIME" in k or "EPOCH" in k \
+                        or k.endswith("_PERIOD"):
+                    assert v.endswith("Z") and v[:19] == text[:19], (path.name, k)
+                else:
+                    assert v == text, (path.name, k)
