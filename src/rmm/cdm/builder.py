@@ -17,12 +17,11 @@ from itertools import repeat
 
 import numpy as np
 
-from rmm.cdm import tokens as T
+from rmm.cdm import tokens
 from rmm.cdm.keywords import (
     COV_KEYS,
     ENUMS,
     EXTRA_ROWS,
-    PART_NAMES,
     RELSV_KEYS,
     ROW_KEYS,
     SPECS,
@@ -36,6 +35,8 @@ from rmm.cdm.times import fast_time, parse_time
 from rmm.cdm.units import convert_factor, describe, normalise
 from rmm.errors import CdmError
 
+# the hot loop compares token kinds with literals: 0 KEY, 1 COMMENT, 2 SECTION_START, 3 SECTION_END
+assert (tokens.KEY, tokens.COMMENT, tokens.SECTION_START, tokens.SECTION_END) == (0, 1, 2, 3)
 VERSIONS = ("1.0", "2.0")
 CONTAINERS = frozenset({
     "header", "body", "relativeMetadataData", "relativeStateVector", "segment", "metadata", "data",
@@ -328,8 +329,8 @@ class Builder:
             self.float_key(spec, part, kw, value, unit, line)
             return
         if unit:
-            if typ == "str" and not self.xml:
-                value = f"{value} [{unit}]"
+            if typ == "str" and not self.xml:  # KVN text with brackets, e.g. "SAT [A]"
+                value = f"{value} {unit}" if unit[:1] == "[" else f"{value} [{unit}]"
             else:
                 self.complain(line, kw, f"unit [{unit}] given for a keyword without unit")
         if typ == "str":
@@ -486,9 +487,9 @@ class Builder:
         return np.array(got)
 
     def matrix(self, part: _Part, keys: list[str], what: str, required: bool):
-        got = list(map(part.arr.get, keys))
-        if not required and got.count(None) == len(got):
+        if not required and part.arr.keys().isdisjoint(keys):
             return None
+        got = list(map(part.arr.get, keys))
         if None in got:
             k = keys[got.index(None)]
             self.error(part.line, k, f"{what} keyword missing from {part.label}")
@@ -551,4 +552,4 @@ def build(tokens, *, name: str, lenient: bool, warnings: list[str], xml: bool,
     return Builder(name, lenient, warnings, xml, inline).run(tokens)
 
 
-__all__ = ["build", "comment_hbr", "PART_NAMES", "T"]
+__all__ = ["build", "comment_hbr", "Builder"]
