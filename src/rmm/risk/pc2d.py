@@ -132,13 +132,15 @@ def _eig2(c11, c22, c12):
     rad = np.sqrt(hd * hd + c12 * c12)
     lam1 = 0.5 * (c11 + c22) + rad
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam2 = np.where(lam1 > 0, det / np.where(lam1 > 0, lam1, 1.0), lam1 - 2.0 * rad)
+        # lam1 = 0 only for the zero matrix (then det = 0); lam1 < 0 is flagged by the caller
+        lam2 = det / np.maximum(lam1, 1e-300)
         t = rad + np.abs(hd)
-        t = np.where(t > 0, t, 1.0)  # isotropic: any axis, (1, 0)
+        t = np.maximum(t, 1e-150)  # isotropic (t = 0, c12 = 0): the axis (1, 0)
         inv = 1.0 / np.sqrt(t * t + c12 * c12)
-        pos = hd >= 0
-        ux = np.where(pos, t, c12) * inv
-        uy = np.where(pos, c12, t) * inv
+        p = (hd >= 0).astype(float)  # eigenvector (t, c12) if hd >= 0 else (c12, t)
+        q = 1.0 - p
+        ux = (p * t + q * c12) * inv
+        uy = (p * c12 + q * t) * inv
     return lam1, lam2, ux, uy
 
 
@@ -425,10 +427,12 @@ def _classify(s1, s2, mx, my, r, code):
         by = my * inv2
         rho = r * np.sqrt(ax * ax + by * by)
         nu, nr = _ORDER_TABLE.shape
-        iu = np.ceil((np.log10(u) - _TAB_LO) / _TAB_STEP)
-        ir = np.ceil((np.log10(rho) - _TAB_LO) / _TAB_STEP)
-        iu = np.clip(np.nan_to_num(iu, nan=nu - 1.0, neginf=0.0), 0, nu - 1).astype(np.intp)
-        ir = np.clip(np.nan_to_num(ir, nan=nr - 1.0, neginf=0.0), 0, nr - 1).astype(np.intp)
+        # cell index whose upper corner bounds the value; -inf (u = 0) -> 0; NaN only for cases
+        # that are overwritten below
+        iu = np.fmin(np.fmax(np.ceil((np.log10(u) - _TAB_LO) / _TAB_STEP), 0.0), nu - 1)
+        ir = np.fmin(np.fmax(np.ceil((np.log10(rho) - _TAB_LO) / _TAB_STEP), 0.0), nr - 1)
+        iu = iu.astype(np.intp)
+        ir = ir.astype(np.intp)
         cls = _ORDER_TABLE[iu, ir]
         cls[~(z <= _Z_MAX)] = _C_QUAD
         cls[~(s2 > 0)] = _C_DEGEN
@@ -616,6 +620,7 @@ def chan(miss_xy, cov_xy, hbr):
     0.1, l = 3). It degrades fast beyond: at R = s_minor, -60 %..+12 % for l <= 3 and -87 % at
     l = 5; at R = 3 s_minor, a factor 2 high on thin ellipses and near -100 % for far misses.
     Chan overestimates for near-centre misses on elongated ellipses and underestimates far misses.
+    NaN for a singular covariance (the equal-area circle does not exist).
     """
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
     pc = np.full(r.shape, np.nan)
@@ -626,5 +631,6 @@ def chan(miss_xy, cov_xy, hbr):
         u = np.where(prod > 0, r * r / prod, np.inf)  # Chan eq. 2 (u); v = l2 (eqs. 2-3)
         val = np.exp(-0.5 * l2 + np.log(-np.expm1(-0.5 * u)))  # Chan eq. 1
     val = np.where(r == 0, 0.0, val)
+    val = np.where(prod > 0, val, np.nan)  # undefined for a singular covariance
     pc[ok] = np.clip(val[ok], 0.0, 1.0)
     return pc.reshape(shape)
