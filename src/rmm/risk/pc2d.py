@@ -38,10 +38,12 @@ Numerics of `foster` (target 1e-10 relative or better, Pc down to ~1e-300 includ
 Measured (tests/test_against_dblquad.py, nested adaptive quadrature in two orders): worst relative
 error 1.1e-11 over 500 random cases (sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor, Mahalanobis
 0-10) and 6.4e-12 over 132 adversarial ones (thin ellipses, HBR 1e-3 / 1e3 sigma, miss at the
-centre, inside, on the edge, Pc = 1e-200). Conditioning: rotating the miss into the principal
-axes costs ~eps |m| in the minor component, i.e. a relative error ~ eps l |m| / sigma_minor that
-no double-precision method avoids (one ulp of the input does as much); it reaches ~1e-9 only for
-HBR ~ 1e7 sigma_minor on rotated 1e4 ellipses with Pc ~ 1e-200.
+centre, inside, on the edge, Pc = 1e-200). The given float matrix is treated as exact. Note the
+conditioning of the problem itself, which no double-precision method avoids: (i) in a rotated
+basis the entries of a thin covariance fix its small eigenvalue only to ~eps lam1, so one ulp in an
+entry moves Pc by ~eps (s1/s2)^2 (1 + l^2) (~1e-8 for a 1e4 ellipse); (ii) one ulp of the miss
+moves Pc by ~eps l |m| / s2, which is also the cost of rotating it into the principal axes (this
+limits the measured error to ~1e-9 for HBR ~ 1e7 sigma_minor on rotated 1e4 ellipses at 1e-200).
 """
 
 from __future__ import annotations
