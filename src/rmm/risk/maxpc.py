@@ -143,7 +143,7 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
         m = miss[work]
         cv = cov[work]
         rw = r[work]
-        gap = np.maximum(dist[work] - rw, 1e-300)
+        gap = np.maximum(dist[work] - rw, 1e-9 * dist[work])  # miss on the edge: sup -> 1/2
         # optimum Gaussian size lies between the gap to the disk and the far side of the disk
         lo = np.log(1e-3 * gap / s1[work])
         hi = np.log(10.0 * (dist[work] + rw) / s2[work])
