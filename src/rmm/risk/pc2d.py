@@ -80,6 +80,8 @@ def _run(tasks, n):
         _POOL_PID = os.getpid()
     for f in [_POOL.submit(t) for t in tasks]:
         f.result()
+
+
 _SQRT2PI = math.sqrt(2.0 * math.pi)
 
 # ---------------------------------------------------------------------------------------------
