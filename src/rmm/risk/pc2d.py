@@ -38,10 +38,12 @@ Numerics of `foster` (target 1e-10 relative or better, Pc down to ~1e-300 includ
 Measured (tests/test_against_dblquad.py, nested adaptive quadrature in two orders): worst relative
 error 1.1e-11 over 500 random cases (sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor, Mahalanobis
 0-10) and 6.4e-12 over 132 adversarial ones (thin ellipses, HBR 1e-3 / 1e3 sigma, miss at the
-centre, inside, on the edge, Pc = 1e-200). Conditioning: rotating the miss into the principal
-axes costs ~eps |m| in the minor component, i.e. a relative error ~ eps l |m| / sigma_minor that
-no double-precision method avoids (one ulp of the input does as much); it reaches ~1e-9 only for
-HBR ~ 1e7 sigma_minor on rotated 1e4 ellipses with Pc ~ 1e-200.
+centre, inside, on the edge, Pc = 1e-200). The given float matrix is treated as exact. Note the
+conditioning of the problem itself, which no double-precision method avoids: (i) in a rotated
+basis the entries of a thin covariance fix its small eigenvalue only to ~eps lam1, so one ulp in an
+entry moves Pc by ~eps (s1/s2)^2 (1 + l^2) (~1e-8 for a 1e4 ellipse); (ii) one ulp of the miss
+moves Pc by ~eps l |m| / s2, which is also the cost of rotating it into the principal axes (this
+limits the measured error to ~1e-9 for HBR ~ 1e7 sigma_minor on rotated 1e4 ellipses at 1e-200).
 """
 
 from __future__ import annotations
@@ -78,6 +80,8 @@ def _run(tasks, n):
         _POOL_PID = os.getpid()
     for f in [_POOL.submit(t) for t in tasks]:
         f.result()
+
+
 _SQRT2PI = math.sqrt(2.0 * math.pi)
 
 # ---------------------------------------------------------------------------------------------
@@ -132,13 +136,15 @@ def _eig2(c11, c22, c12):
     rad = np.sqrt(hd * hd + c12 * c12)
     lam1 = 0.5 * (c11 + c22) + rad
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam2 = np.where(lam1 > 0, det / np.where(lam1 > 0, lam1, 1.0), lam1 - 2.0 * rad)
+        # lam1 = 0 only for the zero matrix (then det = 0); lam1 < 0 is flagged by the caller
+        lam2 = det / np.maximum(lam1, 1e-300)
         t = rad + np.abs(hd)
-        t = np.where(t > 0, t, 1.0)  # isotropic: any axis, (1, 0)
+        t = np.maximum(t, 1e-150)  # isotropic (t = 0, c12 = 0): the axis (1, 0)
         inv = 1.0 / np.sqrt(t * t + c12 * c12)
-        pos = hd >= 0
-        ux = np.where(pos, t, c12) * inv
-        uy = np.where(pos, c12, t) * inv
+        p = (hd >= 0).astype(float)  # eigenvector (t, c12) if hd >= 0 else (c12, t)
+        q = 1.0 - p
+        ux = (p * t + q * c12) * inv
+        uy = (p * c12 + q * t) * inv
     return lam1, lam2, ux, uy
 
 
@@ -425,10 +431,12 @@ def _classify(s1, s2, mx, my, r, code):
         by = my * inv2
         rho = r * np.sqrt(ax * ax + by * by)
         nu, nr = _ORDER_TABLE.shape
-        iu = np.ceil((np.log10(u) - _TAB_LO) / _TAB_STEP)
-        ir = np.ceil((np.log10(rho) - _TAB_LO) / _TAB_STEP)
-        iu = np.clip(np.nan_to_num(iu, nan=nu - 1.0, neginf=0.0), 0, nu - 1).astype(np.intp)
-        ir = np.clip(np.nan_to_num(ir, nan=nr - 1.0, neginf=0.0), 0, nr - 1).astype(np.intp)
+        # cell index whose upper corner bounds the value; -inf (u = 0) -> 0; NaN only for cases
+        # that are overwritten below
+        iu = np.fmin(np.fmax(np.ceil((np.log10(u) - _TAB_LO) / _TAB_STEP), 0.0), nu - 1)
+        ir = np.fmin(np.fmax(np.ceil((np.log10(rho) - _TAB_LO) / _TAB_STEP), 0.0), nr - 1)
+        iu = iu.astype(np.intp)
+        ir = ir.astype(np.intp)
         cls = _ORDER_TABLE[iu, ir]
         cls[~(z <= _Z_MAX)] = _C_QUAD
         cls[~(s2 > 0)] = _C_DEGEN
@@ -616,6 +624,7 @@ def chan(miss_xy, cov_xy, hbr):
     0.1, l = 3). It degrades fast beyond: at R = s_minor, -60 %..+12 % for l <= 3 and -87 % at
     l = 5; at R = 3 s_minor, a factor 2 high on thin ellipses and near -100 % for far misses.
     Chan overestimates for near-centre misses on elongated ellipses and underestimates far misses.
+    NaN for a singular covariance (the equal-area circle does not exist).
     """
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
     pc = np.full(r.shape, np.nan)
@@ -626,5 +635,6 @@ def chan(miss_xy, cov_xy, hbr):
         u = np.where(prod > 0, r * r / prod, np.inf)  # Chan eq. 2 (u); v = l2 (eqs. 2-3)
         val = np.exp(-0.5 * l2 + np.log(-np.expm1(-0.5 * u)))  # Chan eq. 1
     val = np.where(r == 0, 0.0, val)
+    val = np.where(prod > 0, val, np.nan)  # undefined for a singular covariance
     pc[ok] = np.clip(val[ok], 0.0, 1.0)
     return pc.reshape(shape)
