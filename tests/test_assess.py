@@ -483,3 +483,16 @@ def test_cli_lenient_is_passed_to_the_reader(tmp_path):
     lenient = json.loads(_rmm("--json", "--lenient", path).stdout)
     assert strict["error"] is not None
     assert lenient["error"] is None and lenient["warnings"]
+
+
+BAD_FILES = sorted(p for p in (FIXTURES / "bad").glob("*") if p.name != "expected.json")
+
+
+@pytest.mark.skipif(not BAD_FILES, reason="fixtures/cdm/bad/ not present")
+def test_every_bad_fixture_is_one_error_line_never_a_crash():
+    for path in BAD_FILES:
+        a = assess_file(path, SETTINGS)
+        assert a.error, path.name
+        assert "\n" not in a.error and not a.error.startswith("internal error"), (path, a.error)
+        assert a.risk is None and a.pc.recommended is None
+        json.dumps(a.to_json(), allow_nan=False)
