@@ -496,3 +496,17 @@ def test_every_bad_fixture_is_one_error_line_never_a_crash():
         assert "\n" not in a.error and not a.error.startswith("internal error"), (path, a.error)
         assert a.risk is None and a.pc.recommended is None
         json.dumps(a.to_json(), allow_nan=False)
+
+
+@needs_fixtures
+def test_cli_refuses_a_default_covariance_file(tmp_path):
+    text = (FIXTURES / "leo_head_on.kvn").read_text().splitlines(keepends=True)
+    idx = [i for i, ln in enumerate(text) if ln.startswith("COVARIANCE_METHOD")]
+    text[idx[1]] = text[idx[1]].replace("CALCULATED", "DEFAULT")
+    bad = tmp_path / "default_cov.kvn"
+    bad.write_text("".join(text))
+    p = _rmm(bad, FIXTURES / "leo_head_on.kvn")
+    assert p.returncode == 2
+    err = p.stderr.strip().splitlines()
+    assert len(err) == 1 and "OBJECT2" in err[0] and "DEFAULT" in err[0]
+    assert "Pc foster" in p.stdout  # the good file is still assessed
