@@ -22,6 +22,7 @@ Tolerances are just above the agreement measured on this machine (Orekit 13.1.9,
     check is that Orekit's value minus rmm's equals the remaining terms (computed here with
     scipy.special.gammainc): <= 5.3e-8 of the value (Orekit truncates the series) -> 1e-7 (3e-7 on
     leo_itrf, the frame model again).
+  * Alfriend1999Max vs rmm's Aida eq. 2 (MaxPc.pc_approx): <= 7e-15 -> 1e-12 (3e-7 leo_itrf).
   * TCA refinement: rmm.assess's foster (refined TCA) vs Laas2015 on Orekit's orbits shifted
     (Keplerian) to the same refined TCA: <= 2e-9 -> 1e-8 (3e-8 leo_itrf); vs Laas2015 at the
     stated TCA the refinement changes Pc by up to 4e-5 relative on the fixtures.
@@ -366,6 +367,25 @@ def test_chan_against_orekit_chan1997(orekit, stem):
     rtol = 1e-7 * (3 if _is_itrf(cdm) else 1)
     assert _close(theirs, ours + rest, rtol), (stem, ours, rest, theirs)
     assert ours <= theirs * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("stem", STEMS)
+def test_max_pc_against_orekit_alfriend1999max(orekit, stem):
+    # Orekit's Alfriend1999Max is the small-HBR maximum over covariance scaling, R^2/(e sqrt(det C)
+    # l^2): Aida eq. 2, rmm's MaxPc.pc_approx (<= 7e-15 measured; leo_itrf 5.7e-8, det C differs
+    # by 1.4e-7 there, see test_encounter_plane_against_orekit). rmm's exact maximum is a maximum
+    # over k of what Orekit's Laas2015 gives at k = 1, so it cannot be below it.
+    from rmm.risk.maxpc import alfano_max
+
+    cdm = read_cdm(FIXTURES / f"{stem}.kvn").cdm
+    hbr = _hbr(stem)
+    enc = _rmm_encounter(cdm, *_rmm_states(cdm))
+    ours = alfano_max(enc.miss_xy, enc.cov_xy, hbr)
+    ocdm = _parse(orekit, FIXTURES / f"{stem}.kvn")
+    theirs = _ok_pc(orekit, "Alfriend1999Max", ocdm, hbr)
+    assert _close(float(ours.pc_approx), theirs, 3e-7 if _is_itrf(cdm) else EXACT_TOL)
+    laas = _ok_pc(orekit, "Laas2015", ocdm, hbr)
+    assert float(ours.pc) >= laas * (1 - (ITRF_TOL if _is_itrf(cdm) else EXACT_TOL))
 
 
 # --------------------------------------------------------------------------------------------
