@@ -1,18 +1,15 @@
 """The functions of other rmm modules that the maneuver code calls, in one place.
 
 While the geometry / pc2d branches were not merged, stand-ins with the same contracts were used;
-see _geometry.py.  Everything here keeps the CONTRACTS.md signatures.
+Everything here keeps the CONTRACTS.md signatures.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-try:  # geometry branch
-    from rmm.encounter import encounter_basis
-    from rmm.frames import rtn_basis
-except ImportError:  # pragma: no cover - before the merge
-    from rmm.maneuver._geometry import encounter_basis, rtn_basis
+from rmm.encounter import encounter_basis
+from rmm.frames import rtn_basis
 
 try:  # pc2d branch
     from rmm.risk.pc2d import foster

@@ -130,9 +130,28 @@ def _linear_shift(r1, v1, r2, v2):
     return -_dot(dr, dvel) / vv
 
 
+def plane_axes(r1, v1, r2, v2):
+    """x̂, ŷ (…,3) of the encounter plane, the convention of rmm.encounter.encounter_basis
+    (ẑ ∥ v2 − v1, x̂ = object 1's R̂ made ⟂ ẑ, ŷ = ẑ × x̂; test_maneuver checks they are equal).
+
+    Inlined for the sweep's hot path (the general function costs 1/4 of a 3e5-case sweep); the
+    degenerate R̂ ∥ ẑ case is handed to rmm.encounter.encounter_basis.
+    """
+    dvel = v2 - v1
+    z = dvel / np.sqrt(_dot(dvel, dvel))[..., None]
+    rh = r1 / np.sqrt(_dot(r1, r1))[..., None]
+    x = rh - _dot(rh, z)[..., None] * z
+    nx = np.sqrt(_dot(x, x))
+    if np.any(nx < 1e-9):  # pragma: no cover - radial relative velocity
+        basis = encounter_basis(r1, v1, r2, v2)
+        return basis[..., 0, :], basis[..., 1, :]
+    x = x / nx[..., None]
+    return x, np.cross(z, x)
+
+
 def project(basis, rho, cov):
-    """Miss (…,2) and covariance (…,2,2) in the plane spanned by basis rows 0 and 1."""
-    x, y = basis[..., 0, :], basis[..., 1, :]
+    """Miss (…,2) and covariance (…,2,2) in the plane of the axes basis = (x̂, ŷ)."""
+    x, y = basis
     miss = np.stack([_dot(x, rho), _dot(y, rho)], axis=-1)
     cx, cy = x @ cov, y @ cov  # cov symmetric
     cxx, cxy, cyy = _dot(cx, x), _dot(cx, y), _dot(cy, y)
@@ -159,12 +178,11 @@ def evaluate(c: Conjunction, b: Burns, dv_vec, *, steps: int = 1, with_pc: bool 
     dv_vec = np.asarray(dv_vec, float)
     r1, v1 = forward_to_tca(c, b, dv_vec)
     shift, r1, v1, r2, v2, resid = closest_approach(r1, v1, c.r2, c.v2, steps=steps, mu=c.mu)
-    basis = encounter_basis(r1, v1, r2, v2)
     rho = r2 - r1 + resid[..., None] * (v2 - v1)  # McKinley eq. 12 for the last few ms
     shift = shift + resid
-    miss_xy, cov_xy = project(basis, rho, c.cov_pos)
+    miss_xy, cov_xy = project(plane_axes(r1, v1, r2, v2), rho, c.cov_pos)
     basis0 = encounter_basis(c.r1, c.v1, c.r2, c.v2)
-    miss0_xy, _ = project(basis0, rho, c.cov_pos)
+    miss0_xy, _ = project((basis0[0], basis0[1]), rho, c.cov_pos)
     rtn0 = rtn_basis(c.r1, c.v1)
     det = cov_xy[..., 0, 0] * cov_xy[..., 1, 1] - cov_xy[..., 0, 1] ** 2
     maha2 = (cov_xy[..., 1, 1] * miss_xy[..., 0] ** 2 - 2 * cov_xy[..., 0, 1] * miss_xy[..., 0]
