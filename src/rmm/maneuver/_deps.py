@@ -1,7 +1,7 @@
 """The functions of other rmm modules that the maneuver code calls, in one place.
 
-While the geometry / pc2d branches were not merged, stand-ins with the same contracts were used;
-Everything here keeps the CONTRACTS.md signatures.
+Until the pc2d branch is merged, a Gauss–Legendre stand-in with the contract of
+rmm.risk.pc2d.foster is used.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import numpy as np
 
 from rmm.encounter import encounter_basis
 from rmm.frames import rtn_basis
+from rmm.kepler import propagate
 
 try:  # pc2d branch
     from rmm.risk.pc2d import foster
@@ -35,15 +36,5 @@ except ImportError:  # pragma: no cover - before the merge
         s2 = np.sqrt(2.0) * syn
         inner = 0.5 * (erf((half - my) / s2) - erf((-half - my) / s2))
         return np.sum(_WEIGHTS * gx * inner * half, axis=-1) * 0.5 * np.pi
-
-try:  # kepler branch
-    from rmm.kepler import propagate
-except ImportError:  # pragma: no cover - before the merge
-    from rmm.maneuver._twobody import propagate_guess
-
-    def propagate(r0, v0, dt, mu=None):
-        kw = {} if mu is None else {"mu": mu}
-        r, v, _ = propagate_guess(r0, v0, dt, **kw)
-        return r, v
 
 __all__ = ["encounter_basis", "foster", "propagate", "rtn_basis"]

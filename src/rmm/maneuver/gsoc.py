@@ -2,7 +2,8 @@
 
 For each epoch t = TCA − Δt: the primary is propagated back from TCA to t (one batch for all
 epochs), the Δv is added along the chosen direction, the m×n post-burn states are propagated
-forward to the original TCA (one batch, two-body, warm-started Newton — see _twobody.py), the new
+forward to the original TCA (one batch, rmm.kepler.propagate started from the anomaly change of the
+unperturbed arc, so the Laguerre iteration has converged after its two fixed steps), the new
 closest approach with the unchanged secondary is found by linear relative motion
 (dt = −Δr·Δv/|Δv|², McKinley eq. 11) refined by Kepler steps of both objects, and Pc is computed
 with the static combined covariance (Aida §3.2: "the covariance near the TCA is assumed static")
@@ -18,7 +19,7 @@ import numpy as np
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
 from rmm.maneuver._deps import encounter_basis, foster, propagate, rtn_basis
-from rmm.maneuver._twobody import delta_sma, orbit_terms, propagate_guess
+from rmm.maneuver._twobody import delta_sma, orbit_terms
 
 DIRECTIONS = ("intrack", "radial", "crosstrack")
 
@@ -71,7 +72,7 @@ def burn_states(c: Conjunction, offsets) -> Burns:
     if offsets.ndim != 1 or np.any(offsets < 0) or not np.all(np.isfinite(offsets)):
         raise GeometryError("epoch offsets must be finite seconds before TCA (>= 0)")
     r, v = propagate(np.broadcast_to(c.r1, (offsets.size, 3)),
-                     np.broadcast_to(c.v1, (offsets.size, 3)), -offsets, mu=c.mu)
+                     np.broadcast_to(c.v1, (offsets.size, 3)), -offsets, c.mu)
     esin_tca = float(orbit_terms(c.r1, c.v1, c.mu)[3])
     return Burns(offsets, np.asarray(r), np.asarray(v), rtn_basis(r, v), esin_tca)
 
@@ -96,12 +97,10 @@ def forward_to_tca(c: Conjunction, b: Burns, dv_vec: np.ndarray):
     """
     rb = b.r[:, None, :]
     vn = b.v[:, None, :] + dv_vec
-    _, _, n, esin0, _ = orbit_terms(rb, vn, c.mu)
-    dt = b.offsets[:, None]
-    x0 = n * dt + b.esin_tca - esin0
-    r, v, _ = propagate_guess(np.broadcast_to(rb, vn.shape), vn, np.broadcast_to(dt, n.shape),
-                              x0=x0, mu=c.mu)
-    return r, v
+    _, inv_a, n, esin0, _ = orbit_terms(rb, vn, c.mu)
+    dt = np.broadcast_to(b.offsets[:, None], n.shape)
+    chi0 = (n * dt + b.esin_tca - esin0) / np.sqrt(inv_a)  # χ = √a·ΔE
+    return propagate(np.broadcast_to(rb, vn.shape), vn, dt, c.mu, chi0=chi0)
 
 
 def closest_approach(r1, v1, r2, v2, steps: int = 1, mu: float = MU_EARTH):
@@ -115,8 +114,8 @@ def closest_approach(r1, v1, r2, v2, steps: int = 1, mu: float = MU_EARTH):
     total = np.zeros(np.broadcast_shapes(r1.shape, np.shape(r2))[:-1])
     for _ in range(steps):
         dt = _linear_shift(r1, v1, r2, v2)
-        r1, v1, _ = propagate_guess(r1, v1, dt, mu=mu)
-        r2, v2, _ = propagate_guess(r2, v2, dt, mu=mu)
+        r1, v1 = propagate(r1, v1, dt, mu)
+        r2, v2 = propagate(r2, v2, dt, mu)
         total = total + dt
     return total, r1, v1, r2, v2, _linear_shift(r1, v1, r2, v2)
 
@@ -134,7 +133,7 @@ def plane_axes(r1, v1, r2, v2):
     """x̂, ŷ (…,3) of the encounter plane, the convention of rmm.encounter.encounter_basis
     (ẑ ∥ v2 − v1, x̂ = object 1's R̂ made ⟂ ẑ, ŷ = ẑ × x̂; test_maneuver checks they are equal).
 
-    Inlined for the sweep's hot path (the general function costs 1/4 of a 3e5-case sweep); the
+    Inlined for the sweep's hot path (the general one costs 1/4 of a 3e5-case sweep); the
     degenerate R̂ ∥ ẑ case is handed to rmm.encounter.encounter_basis.
     """
     dvel = v2 - v1
@@ -227,7 +226,8 @@ class SweepResult:
 def sweep(r1, v1, r2, v2, cov_pos_combined, hbr, dv_grid, epoch_offsets, direction="intrack", *,
           bplane_tol: float = 1.0, steps: int = 1, mu: float = MU_EARTH) -> SweepResult:
     """The GSOC sweep (Aida §3.2–3.4) over dv_grid (n,) [m/s, signed, + along the direction] ×
-    epoch_offsets (m,) [s before TCA].  States inertial at TCA, covariance (3,3) inertial combined."""
+    epoch_offsets (m,) [s before TCA].  States inertial at TCA; covariance (3,3) inertial, combined.
+    """
     c = Conjunction.make(r1, v1, r2, v2, cov_pos_combined, hbr, mu)
     dv = np.asarray(dv_grid, float).ravel()
     if dv.size == 0 or not np.all(np.isfinite(dv)):

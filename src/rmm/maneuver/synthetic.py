@@ -18,7 +18,8 @@ def leo_crossing(alt_m=500e3, ecc=0.0, crossing_deg=60.0, miss_rtn=(30.0, 150.0,
     """A primary in LEO at perigee-relative argument 40°, a secondary crossing it at `crossing_deg`
     (angle between the velocities, rotation about the primary's radial direction).  The secondary
     sits at the primary's position + miss_rtn (primary RTN) at TCA; its velocity is adjusted so that
-    TCA is exact (relative velocity ⟂ relative position).  Returns r1, v1, r2, v2, cov (3,3), hbr."""
+    TCA is exact (relative velocity ⟂ relative position).
+    Returns r1, v1, r2, v2, cov (3,3), hbr."""
     a = (6378137.0 + alt_m) / (1.0 - ecc)  # perigee altitude alt_m
     nu = np.radians(40.0)
     p = a * (1 - ecc**2)
