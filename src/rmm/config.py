@@ -1,4 +1,4 @@
-"""One settings model, loaded from TOML (`config/default.toml` documents every key and its default).
+"""One settings model, loaded from TOML (`config/default.toml` documents every key and default).
 
 The defaults live here, in the models, so an installed `rmm` works without the repository's
 `config/` folder; `--config FILE` overlays a TOML file on top of them. Unknown keys and bad values
