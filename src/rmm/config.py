@@ -77,10 +77,41 @@ class AssessSettings(Section):
         description="relative difference from the CDM's reported Pc above which a warning is given")
 
 
+class ManeuverSettings(Section):
+    dv_min_mps: float = Field(-0.02, description="sweep Δv axis start [m/s] (- = against the direction)")
+    dv_max_mps: float = Field(0.02, description="sweep Δv axis end [m/s], inclusive")
+    dv_step_mps: float = Field(0.001, gt=0.0, description="sweep Δv axis step [m/s]")
+    epoch_min_s: float = Field(0.0, ge=0.0, description="earliest offset before TCA [s] (0 = at TCA)")
+    epoch_max_s: float = Field(21600.0, ge=0.0, description="latest offset before TCA [s] (TCA - 6 h)")
+    epoch_step_s: float = Field(60.0, gt=0.0, description="epoch step [s]")
+    direction: str = Field("intrack", pattern="^(intrack|radial|crosstrack)$",
+                           description="burn direction of the sweep")
+    options_mps: list[float] = Field(
+        default_factory=lambda: [-0.02, -0.01, 0.01, 0.02],
+        description="Δv options of the recommendations table (GSOC: ±1 and ±2 cm/s, Aida §3.3)")
+    target_pc: float = Field(1e-6, gt=0.0, lt=1.0, description="Pc the sizing aims at")
+    target_miss_m: float | None = Field(None, gt=0.0,
+                                        description="miss distance the sizing aims at instead of Pc")
+    bplane_tolerance_m: float = Field(1.0, gt=0.0, description="B-plane error tolerance (Aida §3.4)")
+    gt_initial_error_m: float | None = Field(None, description="ground-track error now [m] (McKinley eq. 13)")
+    gt_error_rate_mps: float | None = Field(None, description="ground-track error rate [m/s]")
+    gt_ballistic_coefficient_m2_per_kg: float | None = Field(
+        None, ge=0.0, description="ballistic coefficient C_D·A/m [m²/kg]")
+    gt_density_kg_m3: float | None = Field(None, ge=0.0, description="mean atmospheric density [kg/m³]")
+
+
+class FormationSettings(Section):
+    partner: str | None = Field(None, description="name of the formation partner (e.g. TanDEM-X)")
+    partner_cdm: str | None = Field(
+        None, description="the partner's CDM with the same secondary (overridden by --partner)")
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
+    maneuver: ManeuverSettings = ManeuverSettings()
+    formation: FormationSettings = FormationSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:

@@ -255,7 +255,7 @@ class RadialOption:
     epoch_offsets_s: np.ndarray  # (k,) (2j+1)·P/2
     half_orbits: np.ndarray  # (k,) 1, 3, 5, …
     predicted_radial_m: float  # ΔD_R = 2Δa ≈ 4·a·Δv/v (Aida eqs. 8–9)
-    propagated_radial_m: np.ndarray  # change of the radial miss component, Kepler sweep
+    propagated_radial_m: np.ndarray  # the primary's radial displacement at TCA, Kepler sweep
     pc: np.ndarray
     miss_distance_m: np.ndarray
 
@@ -272,7 +272,8 @@ def radial_option(c: Conjunction, dv: float, max_offset_s: float) -> RadialOptio
     dvs = np.array([0.0, dv])
     out = evaluate(c, b, dvs[None, :, None] * u[:, None, :])
     pred = 4.0 * dv / (float(inv_a) * np.linalg.norm(c.v1))  # ΔD_R = 2Δa, Δa = 2aΔv/v
-    return RadialOption(offs, half, float(pred), out.miss_rtn[:, 1, 0] - out.miss_rtn[:, 0, 0],
+    # miss_rtn is secondary − primary: the primary's own displacement is minus its change
+    return RadialOption(offs, half, float(pred), out.miss_rtn[:, 0, 0] - out.miss_rtn[:, 1, 0],
                         out.pc[:, 1], out.miss_distance[:, 1])
 
 

@@ -1,0 +1,238 @@
+"""`rmm maneuver FILE`: the avoidance-maneuver sweep, sizing and recommendations for one CDM."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from rmm.cli import app, fail
+from rmm.errors import ConfigError, RmmError
+
+_UNITS = {"": 1.0, "s": 1.0, "min": 60.0, "h": 3600.0}
+MAX_POINTS = 5_000_000
+
+
+def _number(text: str, what: str, time: bool) -> float:
+    t = text.strip()
+    scale = 1.0
+    if time:
+        m = re.fullmatch(r"([-+0-9.eE]+)\s*(s|min|h)?", t)
+        if m is None:
+            raise ConfigError(f"{what}: {text!r} is not a time (a number with s, min or h)")
+        t, scale = m.group(1), _UNITS[m.group(2) or ""]
+    try:
+        v = float(t) * scale
+    except ValueError:
+        raise ConfigError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ConfigError(f"{what}: {text!r} is not finite")
+    return v
+
+
+def parse_range(text: str, what: str = "--dv", *, time: bool = False) -> np.ndarray:
+    """'MIN:MAX:STEP', both ends inclusive; times accept the suffixes s, min, h ('0:6h:1min').
+
+    MAX − MIN must be a whole number of steps (to 1e-6 of a step); errors are ConfigError."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ConfigError(f"{what}: expected MIN:MAX:STEP, got {text!r}")
+    lo, hi, step = (_number(p, what, time) for p in parts)
+    return make_range(lo, hi, step, what, time=time)
+
+
+def make_range(lo: float, hi: float, step: float, what: str, *, time: bool = False) -> np.ndarray:
+    if step <= 0:
+        raise ConfigError(f"{what}: STEP must be > 0, got {step:g}")
+    if hi < lo:
+        raise ConfigError(f"{what}: MAX {hi:g} is below MIN {lo:g}")
+    if time and lo < 0:
+        raise ConfigError(f"{what}: epochs are seconds before TCA and must be >= 0, got {lo:g}")
+    k = (hi - lo) / step
+    n = round(k)
+    if abs(k - n) > 1e-6:
+        raise ConfigError(f"{what}: MAX - MIN ({hi - lo:g}) is not a whole number of steps of {step:g}")
+    if n + 1 > MAX_POINTS:
+        raise ConfigError(f"{what}: {n + 1} points is too many (at most {MAX_POINTS})")
+    return lo + step * np.arange(n + 1)
+
+
+def _write_atomic(path: Path, write) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_grid(out_dir: Path, s, extra) -> list[Path]:
+    """The grid as CSV (one row per point) and NPZ (arrays), each written atomically."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ee, dd = np.meshgrid(s.epoch_offsets_s, s.dv_mps, indexing="ij")
+    cols = {
+        "epoch_offset_s": ee, "dv_mps": dd, "pc": s.pc, "miss_distance_m": s.miss_distance_m,
+        "miss_r_m": s.miss_rtn_m[..., 0], "miss_t_m": s.miss_rtn_m[..., 1],
+        "miss_n_m": s.miss_rtn_m[..., 2], "tca_shift_s": s.tca_shift_s,
+        "delta_sma_m": s.delta_sma_m, "bplane_error_m": s.bplane_error_m,
+        "bplane_flag": s.bplane_flag.astype(int),
+        "analytic_miss_distance_m": extra["analytic_miss_distance_m"],
+    }
+    csv = out_dir / "maneuver_grid.csv"
+    table = np.column_stack([np.asarray(v, float).ravel() for v in cols.values()])
+
+    def w_csv(tmp):
+        np.savetxt(tmp, table, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+
+    def w_npz(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(
+                fh, dv_mps=s.dv_mps, epoch_offsets_s=s.epoch_offsets_s, pc=s.pc,
+                miss_distance_m=s.miss_distance_m, miss_rtn_m=s.miss_rtn_m,
+                tca_shift_s=s.tca_shift_s, delta_sma_m=s.delta_sma_m,
+                bplane_error_m=s.bplane_error_m, bplane_flag=s.bplane_flag, **extra)
+
+    npz = out_dir / "maneuver_grid.npz"
+    _write_atomic(csv, w_csv)
+    _write_atomic(npz, w_npz)
+    return [csv, npz]
+
+
+def _hms(sec: float) -> str:
+    sec = float(sec)
+    return f"TCA-{int(sec // 3600):d}:{int(sec % 3600 // 60):02d}:{sec % 60:04.1f}"
+
+
+def _pc(x) -> str:
+    return "-" if x is None else f"{x:.2e}"
+
+
+def format_text(r: dict, file: str, tca: str | None) -> str:
+    lines = [f"{file}   TCA {tca}   direction {r['direction']}   HBR {r['hbr_m']:g} m",
+             f"  no maneuver: Pc {_pc(r['pc_no_maneuver'])}, miss {r['miss_distance_no_maneuver_m']:.1f} m;"
+             f" target " + (f"Pc <= {r['target_pc']:g}" if r["target_pc"] is not None
+                            else f"miss >= {r['target_miss_m']:g} m"),
+             "", "  Recommended options (latest epoch meeting the target, else the best epoch):"]
+    gt = any("ground_track_error_m" in x for x in r["recommendations"])
+    head = f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>9} {'miss m':>9} {'dSMA m':>8} {'radial m':>9}"
+    lines.append(head + ("  ground-track km" if gt else "") + "  target")
+    for x in r["recommendations"]:
+        row = (f"    {_hms(x['epoch_offset_s']):>16} {x['dv_mps']:+8.4f} {_pc(x['pc']):>9} "
+               f"{x['miss_distance_m']:9.1f} {x['delta_sma_m']:+8.2f} {x['radial_separation_m']:+9.1f}")
+        if gt:
+            row += f"  {x['ground_track_error_m'] / 1000:15.2f}"
+        lines.append(row + ("  met" if x["meets_target"] else "  NOT met"))
+    md = r["min_dv_for_target"]
+    offs = np.asarray(r["epoch_offsets_s"])
+    lines += ["", "  Smallest in-track |dv| reaching the target (and Chan eqs. 4-5, general direction):"]
+    lines.append(f"    {'epoch':>16} {'dv m/s':>9} {'Pc':>9} {'Chan m/s':>9} {'general m/s':>11}")
+    picks = sorted(set(np.linspace(0, offs.size - 1, min(offs.size, 7)).round().astype(int)))
+    gen = r["general_direction"]["dv_norm_mps"]
+    for k in picks:
+        e = md[k]
+        dv = "none" if e is None else f"{e['dv_mps']:+9.5f}"
+        pc = "-" if e is None else _pc(e["pc"])
+        ch = r["chan_intrack_dv_mps"][k]
+        g = gen[k]
+        lines.append(f"    {_hms(offs[k]):>16} {dv:>9} {pc:>9} "
+                     f"{'-' if ch is None else f'{ch:+9.5f}':>9} {'-' if g is None else f'{g:11.5f}':>11}")
+    ro = r["radial_option"]
+    if ro["half_orbits"]:
+        lines += ["", f"  Radial separation from +{ro['dv_mps']:g} m/s in-track at odd half orbits "
+                  f"(Aida eq. 9: {ro['predicted_radial_m']:.1f} m): " + ", ".join(
+                      f"{h}x: {p:.1f} m" for h, p in zip(ro["half_orbits"], ro["propagated_radial_m"],
+                                                        strict=True))]
+    if "formation" in r:
+        f = r["formation"]
+        lines += ["", f"  Formation partner {f['partner'] or ''}: Pc without maneuver "
+                  f"{_pc(f['pc_no_maneuver'])}; replicating the options:"]
+        for x in f["options"]:
+            lines.append(f"    {_hms(x['epoch_offset_s']):>16} {x['dv_mps']:+8.4f}  Pc {_pc(x['pc'])}"
+                         f"  miss {x['miss_distance_m']:.1f} m")
+    if r["flags"]:
+        lines += [""] + [f"  FLAG: {f}" for f in r["flags"]]
+    return "\n".join(lines) + "\n"
+
+
+@app.command()
+def maneuver(
+    file: Annotated[Path, typer.Argument(help="CDM file (KVN or XML).")],
+    dv: Annotated[str | None, typer.Option(
+        "--dv", help="Δv axis MIN:MAX:STEP in m/s, inclusive (e.g. -0.02:0.02:0.001).")] = None,
+    epochs: Annotated[str | None, typer.Option(
+        "--epochs", help="Maneuver epochs before TCA MIN:MAX:STEP, suffixes s/min/h "
+                         "(e.g. 0:6h:1min).")] = None,
+    direction: Annotated[str | None, typer.Option(
+        "--direction", help="intrack (along the velocity), radial or crosstrack.")] = None,
+    target_pc: Annotated[float | None, typer.Option(
+        "--target-pc", help="Pc the sizing aims at (default maneuver.target_pc).")] = None,
+    hbr: Annotated[float | None, typer.Option(
+        "--hbr", help="Hard-body radius of the pair [m]; overrides the CDM and config.")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Directory for the grid as CSV and NPZ.")] = None,
+    config: Annotated[Path | None, typer.Option(
+        "--config", help="TOML file overlaid on the built-in defaults.")] = None,
+    partner: Annotated[Path | None, typer.Option(
+        "--partner", help="Formation partner's CDM with the same secondary (Aida §4.2).")] = None,
+    lenient: Annotated[bool, typer.Option(
+        "--lenient", help="Accept recoverable CDM deviations (reported as flags).")] = False,
+) -> None:
+    """Plan an avoidance maneuver: Δv × epoch sweep (Aida §3), sizing (Chan), recommendations."""
+    from rmm.config import load_config
+    from rmm.maneuver.from_cdm import conjunction_from_cdm
+    from rmm.maneuver.plan import plan
+
+    try:
+        settings = load_config(config)
+        m = settings.maneuver
+        dv_grid = parse_range(dv, "--dv") if dv else make_range(
+            m.dv_min_mps, m.dv_max_mps, m.dv_step_mps, "maneuver.dv_*")
+        ep_grid = parse_range(epochs, "--epochs", time=True) if epochs else make_range(
+            m.epoch_min_s, m.epoch_max_s, m.epoch_step_s, "maneuver.epoch_*", time=True)
+        if ep_grid.size * dv_grid.size > MAX_POINTS:
+            raise ConfigError(f"grid of {ep_grid.size} x {dv_grid.size} points is too large "
+                              f"(at most {MAX_POINTS})")
+        d = direction or m.direction
+        if d not in ("intrack", "radial", "crosstrack"):
+            raise ConfigError(f"--direction: must be intrack, radial or crosstrack, got {d!r}")
+        tp = m.target_pc if target_pc is None else target_pc
+        if not (0.0 < tp < 1.0):
+            raise ConfigError(f"--target-pc: must be in (0, 1), got {tp:g}")
+        if hbr is not None and not (math.isfinite(hbr) and hbr > 0):
+            raise ConfigError(f"--hbr: must be a radius > 0 m, got {hbr:g}")
+        cc = conjunction_from_cdm(file, settings, hbr, lenient)
+        pc_path = partner or (Path(settings.formation.partner_cdm)
+                              if settings.formation.partner_cdm else None)
+        pc = None
+        if pc_path is not None:
+            pcc = conjunction_from_cdm(pc_path, settings, hbr, lenient)
+            pc = pcc.conjunction
+        result, s, extra = plan(cc.conjunction, settings, dv_grid, ep_grid, d, tp, partner=pc,
+                                partner_name=settings.formation.partner or (
+                                    pcc.objects[0] if pc is not None else None))
+        if pc is not None and pcc.designators[1] != cc.designators[1]:
+            result["flags"].append(f"partner CDM's secondary {pcc.designators[1]} is not "
+                                   f"{cc.designators[1]}")
+        result["flags"] += cc.warnings
+        result["file"], result["tca"] = cc.file, cc.tca
+        result["objects"], result["hbr_source"] = cc.objects, cc.hbr_source
+        if out is not None:
+            result["outputs"] = [str(p) for p in write_grid(out, s, extra)]
+    except RmmError as exc:
+        fail(exc.one_line())
+    except OSError as exc:
+        fail(f"{out}: cannot write: {exc.strerror}")
+    if json_out:
+        typer.echo(json.dumps(result, separators=(",", ":"), allow_nan=False))
+    else:
+        typer.echo(format_text(result, cc.file, cc.tca), nl=False)

@@ -1,0 +1,67 @@
+"""A Conjunction (inertial states, combined covariance, HBR at TCA) from a CDM, through rmm.assess.
+
+The CDM → inertial conversion is rmm.assess's (frames, ITRF → pseudo-inertial, RTN covariance
+rotation, covariance checks, HBR precedence); nothing of it is re-implemented here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rmm.config import Settings
+from rmm.errors import CovarianceError
+from rmm.maneuver.gsoc import Conjunction
+
+
+@dataclass
+class CdmConjunction:
+    conjunction: Conjunction
+    file: str
+    tca: str | None  # ISO 8601 UTC, the refined TCA (the sweep's epochs count back from it)
+    hbr_source: str
+    objects: list[str]  # object names/designators, primary first
+    designators: list[str | None]
+    warnings: list[str]
+
+
+def conjunction_from_cdm(path: Path | str, settings: Settings,
+                         hbr_override: float | None = None, lenient: bool = False) -> CdmConjunction:
+    """Read a CDM and return the conjunction at its (linearly refined) TCA."""
+    from datetime import timedelta
+
+    from rmm.assess import (
+        Assessment,
+        _checked_covariance,
+        _describe,
+        _inertial_states,
+        _iso,
+        resolve_hbr,
+    )
+    from rmm.cdm import read_cdm
+    from rmm.encounter import refine_tca
+    from rmm.frames import cov_rtn_to_inertial
+
+    res = read_cdm(path, lenient=lenient, max_bytes=settings.cdm.max_file_bytes)
+    cdm = res.cdm
+    a = Assessment(file=str(path))
+    _describe(cdm, a)
+    r1, v1, r2, v2 = _inertial_states(cdm, a)
+    covs = [_checked_covariance(obj, s, a)
+            for obj, s in ((cdm.object1, a.objects[0]), (cdm.object2, a.objects[1]))]
+    if covs[0] is None and covs[1] is None:
+        raise CovarianceError(f"{path}: neither object has a covariance: no Pc can be computed")
+    hbr, source = resolve_hbr(cdm, settings.risk, hbr_override)
+    dt, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
+    pos = np.zeros((3, 3))
+    for cov, r, v in ((covs[0], r1, v1), (covs[1], r2, v2)):
+        if cov is not None:
+            pos = pos + np.asarray(cov_rtn_to_inertial(cov, r, v))[:3, :3]
+    tca = cdm.relative.tca
+    names = [s.name or s.designator or s.label for s in a.objects]
+    return CdmConjunction(
+        Conjunction.make(r1, v1, r2, v2, pos, hbr), str(path),
+        _iso(tca + timedelta(seconds=float(dt))) if tca is not None else None, source, names,
+        [s.designator for s in a.objects], list(res.warnings) + a.warnings + a.covariance_notes)
