@@ -61,7 +61,7 @@ def make_range(lo: float, hi: float, step: float, what: str, *, time: bool = Fal
         raise ConfigError(f"{what}: MAX - MIN ({hi - lo:g}) is not a whole number of steps of {step:g}")
     if n + 1 > MAX_POINTS:
         raise ConfigError(f"{what}: {n + 1} points is too many (at most {MAX_POINTS})")
-    return lo + step * np.arange(n + 1)
+    return np.round(lo + step * np.arange(n + 1), 12)  # 0.01, not 0.009999999999999998
 
 
 def _write_atomic(path: Path, write) -> None:

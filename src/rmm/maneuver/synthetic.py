@@ -17,8 +17,8 @@ def leo_crossing(alt_m=500e3, ecc=0.0, crossing_deg=60.0, miss_rtn=(30.0, 150.0,
                  sigma_rtn=(40.0, 300.0, 30.0), hbr=10.0, incl_deg=97.4, alt2_m=None):
     """A primary in LEO at perigee-relative argument 40°, a secondary crossing it at `crossing_deg`
     (angle between the velocities, rotation about the primary's radial direction).  The secondary
-    sits at the primary's position + miss_rtn (primary RTN) at TCA; its velocity is adjusted so that
-    TCA is exact (relative velocity ⟂ relative position).
+    sits at the primary's position + miss_rtn (primary RTN) with its component along the relative
+    velocity removed, so that TCA is exact (relative velocity ⟂ relative position).
     Returns r1, v1, r2, v2, cov (3,3), hbr."""
     a = (6378137.0 + alt_m) / (1.0 - ecc)  # perigee altitude alt_m
     nu = np.radians(40.0)
@@ -33,17 +33,14 @@ def leo_crossing(alt_m=500e3, ecc=0.0, crossing_deg=60.0, miss_rtn=(30.0, 150.0,
     nh /= np.linalg.norm(nh)
     th = np.cross(nh, rh)
     m = np.stack([rh, th, nh])
-    r2 = r1 + m.T @ np.asarray(miss_rtn, float)
-    r2n = np.linalg.norm(r2)
-    sp2 = np.sqrt(MU_EARTH / r2n) if alt2_m is None else np.sqrt(
-        MU_EARTH * (2 / r2n - 1 / (6378137.0 + alt2_m)))
-    # secondary velocity: horizontal at r2, rotated from the primary's in-track by crossing angle
-    h2 = _rot(r2 / r2n, np.radians(crossing_deg)) @ th
-    h2 -= np.dot(h2, r2 / r2n) * r2 / r2n
-    v2 = sp2 * h2 / np.linalg.norm(h2)
-    # make TCA exact: remove the component of the relative velocity along the relative position
-    dr = r2 - r1
-    dv = v2 - v1
-    v2 = v2 - np.dot(dr, dv) / np.dot(dr, dr) * dr
+    rh1 = r1 / np.linalg.norm(r1)
+    sp2 = np.linalg.norm(v1) if alt2_m is None else np.sqrt(
+        MU_EARTH * (2 / np.linalg.norm(r1) - 1 / (6378137.0 + alt2_m)))
+    # secondary velocity: horizontal, the primary's in-track rotated about R̂ by the crossing angle
+    v2 = sp2 * (_rot(rh1, np.radians(crossing_deg)) @ th)
+    # the miss is put in the plane ⟂ v2 − v1, so that TCA is exact (relative velocity ⟂ position)
+    z = (v2 - v1) / np.linalg.norm(v2 - v1)
+    d = m.T @ np.asarray(miss_rtn, float)
+    r2 = r1 + d - (d @ z) * z
     cov = m.T @ np.diag(np.asarray(sigma_rtn, float) ** 2) @ m
     return r1, v1, r2, v2, cov, float(hbr)
