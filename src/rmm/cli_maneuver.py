@@ -123,7 +123,7 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
                             else f"miss >= {r['target_miss_m']:g} m"),
              "", "  Recommended options (latest epoch meeting the target, else the best epoch):"]
     gt = any("ground_track_error_m" in x for x in r["recommendations"])
-    head = f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>9} {'miss m':>9} {'dSMA m':>8} {'radial m':>9}"
+    head = f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>9} {'miss m':>9} {'dSMA m':>8} {'R-miss m':>9}"
     lines.append(head + ("  ground-track km" if gt else "") + "  target")
     for x in r["recommendations"]:
         row = (f"    {_hms(x['epoch_offset_s']):>16} {x['dv_mps']:+8.4f} {_pc(x['pc']):>9} "
