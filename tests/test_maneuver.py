@@ -335,6 +335,23 @@ def test_cli_bad_options_exit_2(cdm_file, args, msg):
     assert len(lines) == 1 and msg in lines[0]
 
 
+def test_cli_config_ground_track_and_miss_target(cdm_file, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[maneuver]\nground_track = true\ntarget_miss_m = 1000.0\noptions_mps = [0.01]\n")
+    res = runner.invoke(app, ["maneuver", str(cdm_file), "--epochs", "0:6h:30min", "--json",
+                              "--config", str(cfg)])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    (rec,) = d["recommendations"]
+    assert rec["ground_track_error_m"] < -3200.0 and rec["ground_track_t_max_s"] > 0
+    assert d["target_miss_m"] == 1000.0 and d["target_pc"] is None
+    hits = [e for e in d["min_dv_for_target"] if e is not None]
+    assert hits and all(e["miss_distance_m"] >= 1000.0 - 1e-6 for e in hits)
+    text = runner.invoke(app, ["maneuver", str(cdm_file), "--epochs", "0:6h:30min", "--config",
+                               str(cfg)])
+    assert "ground-track km" in text.stdout
+
+
 def test_cli_missing_file_exit_2(tmp_path):
     res = runner.invoke(app, ["maneuver", str(tmp_path / "nope.kvn")])
     assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1

@@ -90,20 +90,21 @@ class ManeuverSettings(Section):
         default_factory=lambda: [-0.02, -0.01, 0.01, 0.02],
         description="Δv options of the recommendations table (GSOC: ±1 and ±2 cm/s, Aida §3.3)")
     target_pc: float = Field(1e-6, gt=0.0, lt=1.0, description="Pc the sizing aims at")
-    target_miss_m: float | None = Field(None, gt=0.0,
-                                        description="miss distance the sizing aims at instead of Pc")
+    target_miss_m: float = Field(
+        0.0, ge=0.0, description="when > 0, the sizing aims at this miss distance [m] instead of Pc")
     bplane_tolerance_m: float = Field(1.0, gt=0.0, description="B-plane error tolerance (Aida §3.4)")
-    gt_initial_error_m: float | None = Field(None, description="ground-track error now [m] (McKinley eq. 13)")
-    gt_error_rate_mps: float | None = Field(None, description="ground-track error rate [m/s]")
-    gt_ballistic_coefficient_m2_per_kg: float | None = Field(
-        None, ge=0.0, description="ballistic coefficient C_D·A/m [m²/kg]")
-    gt_density_kg_m3: float | None = Field(None, ge=0.0, description="mean atmospheric density [kg/m³]")
+    ground_track: bool = Field(False, description="report the ground-track error (McKinley eqs. 13-14)")
+    gt_initial_error_m: float = Field(-3200.0, description="ground-track error at the node now [m]")
+    gt_error_rate_mps: float = Field(-20.0 / 86400.0, description="ground-track error rate [m/s]")
+    gt_ballistic_coefficient_m2_per_kg: float = Field(
+        0.0223, ge=0.0, description="ballistic coefficient C_D·A/m [m²/kg]")
+    gt_density_kg_m3: float = Field(1.84e-14, ge=0.0, description="mean atmospheric density [kg/m³]")
 
 
 class FormationSettings(Section):
-    partner: str | None = Field(None, description="name of the formation partner (e.g. TanDEM-X)")
-    partner_cdm: str | None = Field(
-        None, description="the partner's CDM with the same secondary (overridden by --partner)")
+    partner: str = Field("", description="name of the formation partner (e.g. TanDEM-X); '' = none")
+    partner_cdm: str = Field(
+        "", description="the partner's CDM with the same secondary ('' = none; --partner overrides)")
 
 
 class Settings(Section):

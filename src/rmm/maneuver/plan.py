@@ -40,11 +40,10 @@ def _list(a) -> Any:
 
 def ground_track_inputs(settings: Settings) -> GroundTrackInputs | None:
     m = settings.maneuver
-    vals = (m.gt_initial_error_m, m.gt_error_rate_mps, m.gt_ballistic_coefficient_m2_per_kg,
-            m.gt_density_kg_m3)
-    if any(v is None for v in vals):
+    if not m.ground_track:
         return None
-    return GroundTrackInputs(*vals)
+    return GroundTrackInputs(m.gt_initial_error_m, m.gt_error_rate_mps,
+                             m.gt_ballistic_coefficient_m2_per_kg, m.gt_density_kg_m3)
 
 
 def recommendations(c: Conjunction, epochs, options, direction, target_pc, target_miss):
@@ -79,7 +78,7 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
          partner_name: str | None = None) -> tuple[dict[str, Any], SweepResult, dict[str, Any]]:
     """(JSON dict, sweep result, extra arrays for --out) for conjunction c."""
     m = settings.maneuver
-    target_miss = m.target_miss_m
+    target_miss = m.target_miss_m if m.target_miss_m > 0 else None
     tgt_pc = None if target_miss is not None else target_pc
     s = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, dv_grid, epochs, direction,
               bplane_tol=m.bplane_tolerance_m, mu=c.mu)
