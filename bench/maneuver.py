@@ -2,6 +2,10 @@
 every point, against a straightforward per-case Python loop (same functions, one case at a time)
 measured on a subset in the same run and extrapolated.
 
+Pc at every point: foster where its rigorous upper bound reaches pc_floor = 1e-30 (the default),
+certified < 1e-30 (reported 0) elsewhere; the run also times pc_floor = 0 (foster everywhere) and
+checks that the two agree.
+
 Run: python bench/maneuver.py [--loop-cases 500] [--repeat 5]
 The machine is shared: timings are noisy; the best of --repeat runs is reported.
 """
@@ -71,6 +75,15 @@ def main(argv=None) -> int:
         s = sweep(r1, v1, r2, v2, cov, hbr, dv, ep)
         times.append(time.perf_counter() - t0)
     best = min(times)
+    exact_times = []
+    for _ in range(max(2, args.repeat // 2)):
+        t0 = time.perf_counter()
+        se = sweep(r1, v1, r2, v2, cov, hbr, dv, ep, pc_floor=0.0)
+        exact_times.append(time.perf_counter() - t0)
+    exact = min(exact_times)
+    n_floor = int(np.count_nonzero(s.pc_below_floor))
+    floor_ok = bool(np.all(se.pc[s.pc_below_floor] < s.pc_floor))
+    same = bool(np.array_equal(se.pc[~s.pc_below_floor], s.pc[~s.pc_below_floor]))
 
     # time without the Pc, to show where the time goes
     real_foster = _deps.foster
@@ -92,7 +105,7 @@ def main(argv=None) -> int:
     extrapolated = per_case * n_cases
     lp = np.array(loop)
     dmiss = np.max(np.abs(lp[:, 1] - s.miss_distance_m[ii, jj]))
-    dpc = np.max(np.abs(lp[:, 0] - s.pc[ii, jj]) / np.maximum(lp[:, 0], 1e-300))
+    dpc = np.max(np.abs(lp[:, 0] - se.pc[ii, jj]) / np.maximum(lp[:, 0], 1e-300))
     ratio = extrapolated / best
     foster_src = getattr(real_foster, "__module__", "?")
 
@@ -103,13 +116,19 @@ def main(argv=None) -> int:
     print(f"{'  runs':<44} {', '.join(f'{t:.3f}' for t in times)} s"
           f" (median {statistics.median(times):.3f})")
     print(f"{'  of which geometry (sweep without Pc)':<44} {geo:10.3f} s")
+    print(f"{'sweep, foster at every point (pc_floor=0)':<44} {exact:10.3f} s"
+          f"  (runs {', '.join(f'{t:.3f}' for t in exact_times)})")
     print(f"{'per-case loop, ' + str(args.loop_cases) + ' random cases':<44} {t_loop:10.3f} s"
           f"  ({per_case * 1e3:.3f} ms/case)")
     print(f"{'per-case loop extrapolated to the grid':<44} {extrapolated:10.1f} s")
     print(f"{'speed-up sweep vs loop':<44} {ratio:10.0f} x")
-    print(f"loop vs sweep on the subset: max |d miss| {dmiss:.2e} m, max rel |d Pc| {dpc:.2e}")
+    print(f"loop vs sweep on the subset: max |d miss| {dmiss:.2e} m, max rel |d Pc| {dpc:.2e}"
+          " (exact-Pc sweep)")
+    print(f"pc_floor {s.pc_floor:g}: {n_floor:,} of {n_cases:,} points certified below it "
+          f"(exact foster there all < floor: {floor_ok}; identical elsewhere: {same})")
     print("(shared 2-core machine: timings are noisy)")
     print(f"RESULT maneuver_sweep_s {best:.4f} s")
+    print(f"RESULT maneuver_sweep_exact_pc_s {exact:.4f} s")
     print(f"RESULT maneuver_speedup_vs_loop {ratio:.0f} x")
     return 0
 

@@ -111,6 +111,19 @@ def test_zero_dv_reproduces_the_encounter_at_tca(case):
     assert s.pc0 == pytest.approx(pc, rel=1e-9)
 
 
+def test_pc_floor_is_certified(case):
+    """Points skipped by the floor have an exact Pc below it; all others are foster's exactly."""
+    r1, v1, r2, v2, cov, hbr = case
+    dv = np.linspace(-0.1, 0.1, 21)
+    ep = np.arange(0.0, 12 * 3600.0 + 1, 1800.0)
+    fl = sweep(r1, v1, r2, v2, cov, hbr, dv, ep, pc_floor=1e-12)
+    ex = sweep(r1, v1, r2, v2, cov, hbr, dv, ep, pc_floor=0.0)
+    below = fl.pc_below_floor
+    assert below.any() and (~below).any() and not ex.pc_below_floor.any()
+    assert np.all(ex.pc[below] < 1e-12) and np.all(fl.pc[below] == 0.0)
+    assert np.array_equal(fl.pc[~below], ex.pc[~below])
+
+
 def test_plane_axes_are_the_encounter_basis(eccentric):
     r1, v1, r2, v2, _, _ = eccentric
     rng = np.random.default_rng(1)

@@ -93,6 +93,9 @@ class ManeuverSettings(Section):
     target_miss_m: float = Field(
         0.0, ge=0.0, description="when > 0, the sizing aims at this miss distance [m] instead of Pc")
     bplane_tolerance_m: float = Field(1.0, gt=0.0, description="B-plane error tolerance (Aida §3.4)")
+    pc_floor: float = Field(
+        1e-30, ge=0.0, lt=1e-6,
+        description="grid Pc certified below this (upper bound) are reported as 0; 0 = integrate all")
     ground_track: bool = Field(False, description="report the ground-track error (McKinley eqs. 13-14)")
     gt_initial_error_m: float = Field(-3200.0, description="ground-track error at the node now [m]")
     gt_error_rate_mps: float = Field(-20.0 / 86400.0, description="ground-track error rate [m/s]")

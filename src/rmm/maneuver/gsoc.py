@@ -170,9 +170,44 @@ class Outcome:
     delta_sma: np.ndarray
     bplane_error: np.ndarray  # |own-plane coords − original-plane coords| [m] (Aida §3.4)
     mahalanobis: np.ndarray
+    pc_below_floor: np.ndarray  # bool: Pc < pc_floor certified by pc_upper_bound, reported as 0
 
 
-def evaluate(c: Conjunction, b: Burns, dv_vec, *, steps: int = 1, with_pc: bool = True) -> Outcome:
+def pc_upper_bound(cov_xy, hbr, maha):
+    """A rigorous upper bound on Aida eq. 1: disc area × the largest density on the disc,
+
+        Pc ≤ πR²/(2π√det C) · exp(−½·max(d − R/σ_min, 0)²),
+
+    since on the disc the whitened distance from the mean is at least d − R/σ_min (d: Mahalanobis
+    distance of the miss, σ_min: the minor principal sigma).  nan where C is not positive definite."""
+    a, b, c = cov_xy[..., 0, 0], cov_xy[..., 0, 1], cov_xy[..., 1, 1]
+    det = a * c - b * b
+    smin2 = 0.5 * (a + c) - np.hypot(0.5 * (a - c), b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gap = np.maximum(maha - hbr / np.sqrt(smin2), 0.0)
+        out = hbr * hbr / (2.0 * np.sqrt(det)) * np.exp(-0.5 * gap * gap)
+    return np.where((det > 0) & (smin2 > 0), out, np.nan)
+
+
+def static_pc(miss_xy, cov_xy, hbr: float, maha, pc_floor: float = 0.0):
+    """Pc (Aida eq. 1, rmm.risk.pc2d.foster) of every case, and where it was below the floor.
+
+    Exact where it matters: with pc_floor > 0, cases whose upper bound (pc_upper_bound) is below
+    pc_floor are not integrated — their Pc is certified < pc_floor and reported as 0 (foster's
+    cost is in these far-tail cases, ~10× the rest).  pc_floor = 0 integrates every case."""
+    shape = np.shape(maha)
+    if pc_floor <= 0.0:
+        return np.asarray(foster(miss_xy, cov_xy, np.full(shape, hbr))), np.zeros(shape, bool)
+    below = pc_upper_bound(cov_xy, hbr, maha) < pc_floor  # nan (bad covariance) -> integrate
+    pc = np.zeros(shape)
+    need = ~below
+    if np.any(need):
+        pc[need] = foster(miss_xy[need], cov_xy[need], np.full(int(need.sum()), hbr))
+    return pc, below
+
+
+def evaluate(c: Conjunction, b: Burns, dv_vec, *, steps: int = 1, with_pc: bool = True,
+             pc_floor: float = 0.0) -> Outcome:
     """Outcome of burns dv_vec (m,k,3) [m/s, inertial] at the epochs of `b`."""
     dv_vec = np.asarray(dv_vec, float)
     r1, v1 = forward_to_tca(c, b, dv_vec)
@@ -186,8 +221,11 @@ def evaluate(c: Conjunction, b: Burns, dv_vec, *, steps: int = 1, with_pc: bool 
     det = cov_xy[..., 0, 0] * cov_xy[..., 1, 1] - cov_xy[..., 0, 1] ** 2
     maha2 = (cov_xy[..., 1, 1] * miss_xy[..., 0] ** 2 - 2 * cov_xy[..., 0, 1] * miss_xy[..., 0]
              * miss_xy[..., 1] + cov_xy[..., 0, 0] * miss_xy[..., 1] ** 2) / det
-    pc = foster(miss_xy, cov_xy, np.full(shift.shape, c.hbr)) if with_pc else np.full(
-        shift.shape, np.nan)
+    maha = np.sqrt(np.maximum(maha2, 0.0))
+    if with_pc:
+        pc, below = static_pc(miss_xy, cov_xy, c.hbr, maha, pc_floor)
+    else:
+        pc, below = np.full(shift.shape, np.nan), np.zeros(shift.shape, bool)
     return Outcome(
         pc=np.asarray(pc),
         miss_distance=np.linalg.norm(rho, axis=-1),
@@ -197,7 +235,8 @@ def evaluate(c: Conjunction, b: Burns, dv_vec, *, steps: int = 1, with_pc: bool 
         delta_sma=delta_sma(np.broadcast_to(b.v[:, None, :], dv_vec.shape), dv_vec,
                             b.r[:, None, :], c.mu),
         bplane_error=np.linalg.norm(miss_xy - miss0_xy, axis=-1),
-        mahalanobis=np.sqrt(np.maximum(maha2, 0.0)),
+        mahalanobis=maha,
+        pc_below_floor=below,
     )
 
 
@@ -220,13 +259,18 @@ class SweepResult:
     bplane_tolerance_m: float
     pc0: float  # Δv = 0
     miss0_m: float
+    pc_floor: float = 0.0
+    pc_below_floor: np.ndarray | None = None  # bool (m,n): Pc < pc_floor (certified), reported as 0
     extra: dict = field(default_factory=dict)
 
 
 def sweep(r1, v1, r2, v2, cov_pos_combined, hbr, dv_grid, epoch_offsets, direction="intrack", *,
-          bplane_tol: float = 1.0, steps: int = 1, mu: float = MU_EARTH) -> SweepResult:
+          bplane_tol: float = 1.0, pc_floor: float = 1e-30, steps: int = 1,
+          mu: float = MU_EARTH) -> SweepResult:
     """The GSOC sweep (Aida §3.2–3.4) over dv_grid (n,) [m/s, signed, + along the direction] ×
     epoch_offsets (m,) [s before TCA].  States inertial at TCA; covariance (3,3) inertial, combined.
+    Pc is foster's at every point whose rigorous upper bound reaches pc_floor; below it Pc is
+    certified < pc_floor and reported as 0 (`pc_below_floor`); pc_floor = 0 integrates every point.
     """
     c = Conjunction.make(r1, v1, r2, v2, cov_pos_combined, hbr, mu)
     dv = np.asarray(dv_grid, float).ravel()
@@ -234,7 +278,7 @@ def sweep(r1, v1, r2, v2, cov_pos_combined, hbr, dv_grid, epoch_offsets, directi
         raise GeometryError("Δv grid must be non-empty and finite")
     b = burn_states(c, epoch_offsets)
     u = direction_vectors(b, direction)
-    out = evaluate(c, b, dv[None, :, None] * u[:, None, :], steps=steps)
+    out = evaluate(c, b, dv[None, :, None] * u[:, None, :], steps=steps, pc_floor=pc_floor)
     base = evaluate(c, burn_states(c, [0.0]), np.zeros((1, 1, 3)), steps=steps)
     return SweepResult(
         dv_mps=dv, epoch_offsets_s=b.offsets, direction=direction, hbr_m=c.hbr, pc=out.pc,
@@ -243,4 +287,5 @@ def sweep(r1, v1, r2, v2, cov_pos_combined, hbr, dv_grid, epoch_offsets, directi
         delta_sma_m=out.delta_sma, bplane_error_m=out.bplane_error,
         bplane_flag=out.bplane_error > bplane_tol, bplane_tolerance_m=float(bplane_tol),
         pc0=float(base.pc[0, 0]), miss0_m=float(base.miss_distance[0, 0]),
+        pc_floor=float(pc_floor), pc_below_floor=out.pc_below_floor,
     )

@@ -81,13 +81,13 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
     target_miss = m.target_miss_m if m.target_miss_m > 0 else None
     tgt_pc = None if target_miss is not None else target_pc
     s = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, dv_grid, epochs, direction,
-              bplane_tol=m.bplane_tolerance_m, mu=c.mu)
+              bplane_tol=m.bplane_tolerance_m, pc_floor=m.pc_floor, mu=c.mu)
     flags: list[str] = []
     if direction == "intrack":
         pc_it, miss_it = s.pc, s.miss_distance_m
     else:
         it = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, dv_grid, epochs, "intrack",
-                   bplane_tol=m.bplane_tolerance_m, mu=c.mu)
+                   bplane_tol=m.bplane_tolerance_m, pc_floor=m.pc_floor, mu=c.mu)
         pc_it, miss_it = it.pc, it.miss_distance_m
         flags.append(f"sweep direction {direction}; the min-Δv sizing is in-track")
     md = min_dv_for_target(c, s.epoch_offsets_s, s.dv_mps, pc_it, miss_it, target_pc=tgt_pc,
@@ -116,6 +116,10 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
         flags.append(f"B-plane error above {m.bplane_tolerance_m:g} m at {nflag} of {s.pc.size} grid "
                      f"points (largest {s.bplane_error_m[i, j]:.2f} m at Δv {s.dv_mps[j]:+.4f} m/s, "
                      f"TCA-{s.epoch_offsets_s[i] / 3600:.2f} h; Aida §3.4)")
+    nfloor = int(np.count_nonzero(s.pc_below_floor))
+    if nfloor:
+        flags.append(f"{nfloor} of {s.pc.size} grid points have Pc < {m.pc_floor:g} (certified by an "
+                     f"upper bound, not integrated): reported as 0")
     none = int(np.count_nonzero(~np.isfinite(md.best_mps)))
     if none:
         flags.append(f"no in-track Δv within the grid reaches the target at {none} of "
@@ -157,6 +161,7 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
             "predicted_radial_m": rad.predicted_radial_m,
             "propagated_radial_m": _list(rad.propagated_radial_m), "pc": _list(rad.pc),
         },
+        "pc_floor": m.pc_floor,
         "bplane_tolerance_m": m.bplane_tolerance_m,
         "bplane_flagged_points": nflag,
         "flags": flags,
