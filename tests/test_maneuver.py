@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from maneuver_cases import write_cdm
+from maneuver_cases import ROOT, write_cdm
 from rmm.cli import app
 from rmm.constants import MU_EARTH
 from rmm.encounter import encounter_basis, encounter_geometry
@@ -265,7 +265,7 @@ def test_radial_option_against_aida_eq9(case):
     c = Conjunction.make(r1, v1, r2, v2, cov, hbr)
     ro = radial_option(c, 0.01, 6 * 3600.0)
     assert list(ro.half_orbits[:3]) == [1, 3, 5]
-    assert np.allclose(ro.propagated_radial_m, ro.predicted_radial_m, rtol=0.05)
+    assert np.allclose(ro.propagated_radial_m, ro.predicted_radial_m, rtol=0.01)
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -363,6 +363,25 @@ def test_cli_config_ground_track_and_miss_target(cdm_file, tmp_path):
     text = runner.invoke(app, ["maneuver", str(cdm_file), "--epochs", "0:6h:30min", "--config",
                                str(cfg)])
     assert "ground-track km" in text.stdout
+
+
+@pytest.mark.parametrize("name", ["leo_high_pc", "formation_pair"])
+def test_cli_on_fixture_matches_assess(name):
+    """Δv = 0 through rmm maneuver equals rmm assess's Pc and miss for the same CDM."""
+    from rmm.assess import assess_file
+    from rmm.config import Settings
+
+    path = ROOT / "fixtures" / "cdm" / f"{name}.kvn"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    a = assess_file(path, Settings())
+    res = runner.invoke(app, ["maneuver", str(path), "--dv", "-0.01:0.01:0.01", "--epochs",
+                              "0:1h:30min", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert d["pc_no_maneuver"] == pytest.approx(a.pc.foster, rel=1e-6)
+    assert d["miss_distance_no_maneuver_m"] == pytest.approx(a.miss_distance_m, abs=1e-3)
+    assert d["hbr_m"] == a.hbr_m
 
 
 def test_cli_missing_file_exit_2(tmp_path):

@@ -17,6 +17,7 @@ from rmm.maneuver.gsoc import (
     burn_states,
     direction_vectors,
     evaluate,
+    forward_to_tca,
     project,
 )
 
@@ -255,7 +256,7 @@ class RadialOption:
     epoch_offsets_s: np.ndarray  # (k,) (2j+1)·P/2
     half_orbits: np.ndarray  # (k,) 1, 3, 5, …
     predicted_radial_m: float  # ΔD_R = 2Δa ≈ 4·a·Δv/v (Aida eqs. 8–9)
-    propagated_radial_m: np.ndarray  # the primary's radial displacement at TCA, Kepler sweep
+    propagated_radial_m: np.ndarray  # the primary's radial displacement at the original TCA (Kepler)
     pc: np.ndarray
     miss_distance_m: np.ndarray
 
@@ -271,9 +272,12 @@ def radial_option(c: Conjunction, dv: float, max_offset_s: float) -> RadialOptio
     u = direction_vectors(b, "intrack")
     dvs = np.array([0.0, dv])
     out = evaluate(c, b, dvs[None, :, None] * u[:, None, :])
+    # the primary's own radial displacement at the original TCA (what Aida eq. 9 predicts; the
+    # miss at the new TCA also moves along the relative velocity, which matters for slow encounters)
+    r_burn, _ = forward_to_tca(c, b, (dv * u)[:, None, :])
+    rhat = c.r1 / np.linalg.norm(c.r1)
     pred = 4.0 * dv / (float(inv_a) * np.linalg.norm(c.v1))  # ΔD_R = 2Δa, Δa = 2aΔv/v
-    # miss_rtn is secondary − primary: the primary's own displacement is minus its change
-    return RadialOption(offs, half, float(pred), out.miss_rtn[:, 0, 0] - out.miss_rtn[:, 1, 0],
+    return RadialOption(offs, half, float(pred), (r_burn[:, 0, :] - c.r1) @ rhat,
                         out.pc[:, 1], out.miss_distance[:, 1])
 
 
