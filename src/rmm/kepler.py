@@ -38,6 +38,7 @@ _MAX_STEPS = 40        # hard limit, then GeometryError (never reached for e < 1
 _TOL = 1e-7            # converged when the last step |d chi| <= _TOL * |chi| (cubic convergence:
 #                        the remaining error is ~ tol^3; the U functions are moved by a 2nd-order
 #                        Taylor step, error ~ tol^3 relative)
+_SHORT_ARC = 0.02      # |n dt| below which the series starter is used (starter error ~ 1e-8)
 _Z_SERIES = 0.5        # Stumpff functions by series below this z (no cancellation)
 _TWO_PI = 2.0 * math.pi
 
@@ -113,6 +114,10 @@ def _as_states(r0, v0, dt):
             f"propagate: cannot broadcast states {r0.shape[:-1]}, {v0.shape[:-1]} "
             f"with times {dt.shape}") from None
     return r0, v0, dt, shape
+
+
+class _BadStates(Exception):
+    """A chunk holds states that _orbit_scalars refuses (internal signal)."""
 
 
 def _orbit_scalars(r0, v0, mu, check=True):
@@ -199,20 +204,29 @@ def _laguerre(chi, alpha, sa, rn, sig, beta, tau):
     return chi, d, u0, u1n, u2, u3, r
 
 
-def _starter(alpha, sig, beta, dtr, sqmu):
-    """chi guess from Kepler's equation in eccentric anomaly: e sin E0 = sig sqrt(alpha),
-    e cos E0 = beta; M1 = M0 + n dt, E1 from the starter
+def _starter(alpha, sig, beta, dtr, sqmu, rn, tau):
+    """(chi guess, short). Short arcs (|n dt| < _SHORT_ARC everywhere in the chunk): Kepler's
+    equation to 3rd order, rn chi + sig chi^2 / 2 + beta chi^3 / 6 = tau. Otherwise Kepler's
+    equation in eccentric anomaly: e sin E0 = sig sqrt(alpha), e cos E0 = beta; M1 = M0 + n dt,
+    E1 from the starter
     E = M + e sin M / (1 - sin(M+e) + sin M)."""
     sa = np.sqrt(alpha)
+    dm = sqmu * alpha * sa * dtr              # n dt
+    if dm.size and float(np.max(np.abs(dm))) < _SHORT_ARC:
+        # series reversion of y = x + a2 x^2 + a3 x^3 (x = chi, y = tau/rn): relative error
+        # ~ (n dt)^3, so one Laguerre step converges
+        y = tau / rn
+        a2 = 0.5 * sig / rn
+        a3 = beta / (6.0 * rn)
+        return y * (1.0 - y * (a2 - y * (2.0 * a2 * a2 - a3))), True
     es = sig * sa
     e0 = np.arctan2(es, beta)
-    dm = sqmu * alpha * sa * dtr              # n dt
     m1 = e0 - es + dm
     m1 -= _TWO_PI * np.rint(m1 / _TWO_PI)
     e = np.hypot(es, beta)
     sm = np.sin(m1)
     ecorr = e * sm / (1.0 - np.sin(m1 + e) + sm)
-    return (dm + ecorr - es) / sa             # dE = dM + (E1 - M1) - (E0 - M0)
+    return (dm + ecorr - es) / sa, False      # dE = dM + (E1 - M1) - (E0 - M0)
 
 
 def _solve_chunk(r0, v0, dt, mu, chi0, r_out, v_out, chi_out):
@@ -220,6 +234,8 @@ def _solve_chunk(r0, v0, dt, mu, chi0, r_out, v_out, chi_out):
     the full dt)."""
     sqmu = math.sqrt(mu)
     rn, sig, alpha = _orbit_scalars(r0, v0, mu, check=False)
+    if not np.all((alpha > 0.0) & (alpha < np.inf)):     # NaN, origin, non-elliptic
+        raise _BadStates
     sa = np.sqrt(alpha)
     chi_period = _TWO_PI / sa                 # chi advances 2 pi sqrt(a) per revolution
     period = chi_period / (sqmu * alpha)
@@ -227,11 +243,13 @@ def _solve_chunk(r0, v0, dt, mu, chi0, r_out, v_out, chi_out):
     dtr = dt - k * period                     # |dtr| <= T/2
     tau = sqmu * dtr
     beta = 1.0 - alpha * rn
+    steps = _FIXED_STEPS
     if chi0 is None:
-        chi = _starter(alpha, sig, beta, dtr, sqmu)
+        chi, short = _starter(alpha, sig, beta, dtr, sqmu, rn, tau)
+        steps = 1 if short else _FIXED_STEPS
     else:
         chi = chi0 - k * chi_period
-    for _ in range(_FIXED_STEPS):
+    for _ in range(steps):
         chi, d, u0, u1, u2, u3, r = _laguerre(chi, alpha, sa, rn, sig, beta, tau)
     todo = np.abs(d) > _TOL * np.abs(chi)
     if np.any(todo):
@@ -279,7 +297,6 @@ def propagate(r0, v0, dt, mu: float = MU_EARTH, *, chi0=None, return_chi: bool =
     dtf = np.broadcast_to(dt, shape).reshape(n)
     if not np.all(np.isfinite(dt)):
         raise GeometryError("propagate: time offsets must be finite")
-    _orbit_scalars(r0, v0, mu)                # refuse bad states once, with the full count
     chif = None
     if chi0 is not None:
         try:
@@ -289,10 +306,14 @@ def propagate(r0, v0, dt, mu: float = MU_EARTH, *, chi0=None, return_chi: bool =
     r = np.empty((n, 3))
     v = np.empty((n, 3))
     chi = np.empty(n)
-    for s in range(0, n, _CHUNK):
-        sl = slice(s, s + _CHUNK)
-        _solve_chunk(r0f[sl], v0f[sl], dtf[sl], mu, None if chif is None else chif[sl],
-                     r[sl], v[sl], chi[sl])
+    try:
+        for s in range(0, n, _CHUNK):
+            sl = slice(s, s + _CHUNK)
+            _solve_chunk(r0f[sl], v0f[sl], dtf[sl], mu, None if chif is None else chif[sl],
+                         r[sl], v[sl], chi[sl])
+    except _BadStates:
+        _orbit_scalars(r0, v0, mu)            # raises GeometryError naming the count
+        raise GeometryError("propagate: invalid states") from None
     r = r.reshape(shape + (3,))
     v = v.reshape(shape + (3,))
     if return_chi:
