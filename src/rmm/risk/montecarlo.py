@@ -7,15 +7,17 @@ is hits / samples with a Clopper-Pearson 95 % interval.
 
 Minimum-distance search (per pair, d(t) = |dr(t)|, dr = r2 - r1, g(t) = dr.dv = (d^2)'/2):
 
-* Convexity certificate (cheap, from the TCA states). With rho = the lowest perigee radius of the
-  batch and R an upper bound of |dr| over the window, the gravity-gradient norm bound 2 mu / r^3
-  gives |da| <= L |dr| with L = 2 mu / (rho sqrt(3)/2)^3 (valid while R <= rho). Comparing with
+* Convexity certificate (cheap, from the TCA states). Let rho = 0.95 x the lower perigee radius
+  of the two mean orbits (pairs whose perigee is lower take the grid path) and R an upper bound of
+  |dr| over the window. The gravity-gradient norm bound 2 mu / r^3 gives |da| <= L |dr| with
+  L = 2 mu / (rho sqrt(3)/2)^3 (valid while R <= rho). Comparing with
   u'' = L (|dr0| + |dv0| |t| + u) bounds the departure from straight-line motion,
   u(t) = |dr0| (cosh kt - 1) + |dv0|/k (sinh kt - kt), k = sqrt(L); so
   R = |dr0| + |dv0| tau + u(tau) and |dv| >= V = |dv0| - L R tau over |t| <= tau. If
   V^2 > L R^2 then g' = |dv|^2 + dr.da > 0 on the whole window: d^2 is strictly convex there and
   has exactly one minimum (possibly at an edge). Fast encounters (LEO, km/s, windows of seconds
-  to minutes) pass it.
+  to minutes) pass it. rho, L and the grid step are fixed per run, so results do not depend on
+  the batch size.
 * Certified pairs: safeguarded Newton on g(t) = 0 inside the window, started from the quadratic
   estimate of the TCA states, each step a Kepler propagation of both objects, with a bracket kept
   from the signs of g (bisection when Newton leaves it; the window edges are evaluated when the
@@ -52,7 +54,7 @@ __all__ = ["MonteCarloResult", "clopper_pearson", "min_distance", "montecarlo_pc
 _NEWTON_STEPS = 30
 _GRID_PER_ORBIT = 64
 _GRID_MIN_STEPS = 8
-_GRID_CELLS = 1 << 21          # (grid points x pairs) per slow-path sub-batch, bounds memory
+_GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: ~60 MB peak
 _EIG_RTOL = 1e-12              # negative eigenvalues of the correlation above -this are rounding
 
 
@@ -146,23 +148,25 @@ def _perigee(r, v, mu):
     return p / (1.0 + e)
 
 
-def _lipschitz(r1, v1, r2, v2, mu) -> tuple[float, float]:
-    """(rho, L) for a batch: rho = the lowest perigee radius of all states, L = 2 mu / (rho
-    sqrt(3)/2)^3 bounds the gravity-gradient norm on any chord of length <= rho between points
-    at radius >= rho (one scalar per batch: a conservative, cheap bound)."""
-    rho = float(min(_perigee(r1, v1, mu).min(), _perigee(r2, v2, mu).min()))
-    return rho, 2.0 * mu / (rho * (0.5 * math.sqrt(3.0))) ** 3
+def _lipschitz(rho: float) -> float:
+    """L = 2 mu / (rho sqrt(3)/2)^3 (mu = 1 here; scaled by the caller): bounds the gravity-gradient
+    norm 2 mu / r^3 on any chord of length <= rho between points at radius >= rho."""
+    return 2.0 / (rho * (0.5 * math.sqrt(3.0))) ** 3
 
 
-def _convex_certified(dr0, dv0, rho, lip, tau):
-    """True where d^2 is provably strictly convex over |t| <= tau (see module docstring)."""
+def _convex_certified(r1, v1, r2, v2, rho, lip, tau, mu):
+    """True where d^2 is provably strictly convex over |t| <= tau (see module docstring); both
+    perigees must be >= rho for the bound L to hold."""
+    dr0 = r2 - r1
+    dv0 = v2 - v1
     a = np.sqrt(_dot(dr0, dr0))
     b = np.sqrt(_dot(dv0, dv0))
     k = math.sqrt(lip)
     kt = k * tau
     r_max = a * math.cosh(kt) + b * (tau + (math.sinh(kt) - kt) / k)   # |dr0| + |dv0| tau + u
     v_min = b - lip * tau * r_max
-    return (r_max <= rho) & (v_min > 0) & (v_min * v_min > lip * r_max * r_max)
+    return ((r_max <= rho) & (v_min > 0) & (v_min * v_min > lip * r_max * r_max)
+            & (_perigee(r1, v1, mu) >= rho) & (_perigee(r2, v2, mu) >= rho))
 
 
 def _newton_min(r1, v1, r2, v2, t, lo, hi, lo_known, hi_known, lip, hbr, mu):
@@ -263,11 +267,20 @@ def _slow_pairs(r1, v1, r2, v2, lip, window, hbr, mu, step):
     return out
 
 
-def _min_distances(r1, v1, r2, v2, window, hbr, mu, slow_step):
+def _search_setup(r, v, mu, rho_factor):
+    """(rho, L, slow grid step) for a run, from representative states (n,3): rho = rho_factor x
+    their lowest perigee, step = 1/64 of their shortest period. One set per run, so the results
+    do not depend on the batch size."""
+    rho = rho_factor * float(np.min(_perigee(r, v, mu)))
+    step = float(np.min(orbit_period(r, v, mu))) / _GRID_PER_ORBIT
+    return rho, mu * _lipschitz(rho), step
+
+
+def _min_distances(r1, v1, r2, v2, window, hbr, mu, setup):
     """Minimum distance over the window for each pair; returns (dist, number of slow pairs)."""
-    rho, lip = _lipschitz(r1, v1, r2, v2, mu)
+    rho, lip, slow_step = setup
     tau = max(abs(window[0]), abs(window[1]))
-    fast = _convex_certified(r2 - r1, v2 - v1, rho, lip, tau)
+    fast = _convex_certified(r1, v1, r2, v2, rho, lip, tau, mu)
     if fast.all():
         return _fast_pairs(r1, v1, r2, v2, lip, window, hbr, mu), 0
     dist = np.empty(r1.shape[0])
@@ -287,9 +300,9 @@ def min_distance(r1, v1, r2, v2, window: tuple[float, float], hbr: float = 1.0,
     (n,3) given at t = 0; accurate to ~1e-6 hbr (the search tolerance scales with hbr)."""
     r1, v1, r2, v2 = (np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 3))
                       for x in (r1, v1, r2, v2))
-    periods = orbit_period(np.concatenate([r1, r2]), np.concatenate([v1, v2]), mu)
+    setup = _search_setup(np.concatenate([r1, r2]), np.concatenate([v1, v2]), mu, 1.0)
     d, _ = _min_distances(r1, v1, r2, v2, (float(window[0]), float(window[1])), float(hbr), mu,
-                          float(np.min(periods)) / _GRID_PER_ORBIT)
+                          setup)
     return d
 
 
@@ -330,8 +343,8 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, f
         raise GeometryError("n_samples and batch must be positive")
     f1, rep1, e1 = sampling_factor(cov1, "object 1")
     f2, rep2, e2 = sampling_factor(cov2, "object 2")
-    periods = orbit_period(np.stack([r1, r2]), np.stack([v1, v2]), mu)   # refuses non-elliptic
-    slow_step = float(np.min(periods)) / _GRID_PER_ORBIT
+    # refuses non-elliptic means; samples with a perigee below 0.95 x the means' take the grid path
+    setup = _search_setup(np.stack([r1, r2]), np.stack([v1, v2]), mu, 0.95)
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (1 << 63))
     seed = int(seed)
@@ -351,7 +364,7 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, f
         x2 = g2.standard_normal((b, 6)) @ f2t
         x2 += m2
         d, n_slow = _min_distances(x1[:, :3], x1[:, 3:], x2[:, :3], x2[:, 3:], (t0, t1), hbr,
-                                   mu, slow_step)
+                                   mu, setup)
         hits += int(np.count_nonzero(d < hbr))
         slow_total += n_slow
         dmin = min(dmin, float(d.min()))
