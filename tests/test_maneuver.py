@@ -93,9 +93,9 @@ def test_sweep_against_solve_ivp(eccentric, offset, dv, direction):
     r1, v1, r2, v2, cov, hbr = eccentric
     s = sweep(r1, v1, r2, v2, cov, hbr, [dv], [offset], direction)
     tau, miss, pc = _ivp_case(r1, v1, r2, v2, cov, hbr, offset, dv, direction)
-    assert abs(s.miss_distance_m[0, 0] - miss) < 0.02
-    assert abs(s.tca_shift_s[0, 0] - tau) < 1e-5
-    assert s.pc[0, 0] == pytest.approx(pc, rel=1e-3)
+    assert abs(s.miss_distance_m[0, 0] - miss) < 1e-3  # measured ≤ 2e-6 m
+    assert abs(s.tca_shift_s[0, 0] - tau) < 1e-7
+    assert s.pc[0, 0] == pytest.approx(pc, rel=1e-6)
 
 
 def test_zero_dv_reproduces_the_encounter_at_tca(case):

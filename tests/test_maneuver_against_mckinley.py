@@ -39,11 +39,11 @@ def test_trade_space_against_kepler_sweep(crossing_deg):
     bound = 4.0 / (3.0 * omega * ph) + 0.005
     assert np.all(rel <= bound[:, None]), rel.max()
     assert rel.max() < 0.03
-    # the periodic term is what is missing: at whole orbits it vanishes and agreement is ~0.5 %
+    # the periodic term is what is missing: at whole orbits it vanishes (measured ~3e-5)
     whole = np.arange(12, 21) * p
     s2 = sweep(r1, v1, r2, v2, cov, hbr, dv, whole)
     t2 = trade_space(r1, v1, r2, v2, dv, whole)
-    assert np.max(np.abs(t2.miss_distance_m - s2.miss_distance_m) / s2.miss_distance_m) < 0.005
+    assert np.max(np.abs(t2.miss_distance_m - s2.miss_distance_m) / s2.miss_distance_m) < 1e-3
 
 
 def test_post_maneuver_state_eq8_units():
