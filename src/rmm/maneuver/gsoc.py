@@ -5,9 +5,11 @@ epochs), the Δv is added along the chosen direction, the m×n post-burn states 
 forward to the original TCA (one batch, rmm.kepler.propagate started from the anomaly change of the
 unperturbed arc, so the Laguerre iteration has converged after its two fixed steps), the new
 closest approach with the unchanged secondary is found by linear relative motion
-(dt = −Δr·Δv/|Δv|², McKinley eq. 11) refined by Kepler steps of both objects, and Pc is computed
-with the static combined covariance (Aida §3.2: "the covariance near the TCA is assumed static")
-projected on the new encounter plane (Aida eq. 1, rmm.risk.pc2d.foster).
+(dt = −Δr·Δv/|Δv|², McKinley eq. 11), refined by one Kepler step of both objects by dt and a last
+linear correction for the remaining milliseconds (agrees with three Kepler steps to ~1e-9 m), and
+Pc is computed with the static combined covariance (Aida §3.2: "the covariance near the TCA is
+assumed static") projected on the new encounter plane (Aida eq. 1, rmm.risk.pc2d.foster; points
+whose rigorous upper bound is below `pc_floor` are certified and not integrated, see static_pc).
 """
 
 from __future__ import annotations
