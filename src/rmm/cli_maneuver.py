@@ -179,7 +179,7 @@ def maneuver(
     target_pc: Annotated[float | None, typer.Option(
         "--target-pc", help="Pc the sizing aims at (default maneuver.target_pc).")] = None,
     hbr: Annotated[float | None, typer.Option(
-        "--hbr", help="Hard-body radius of the pair [m]; overrides the CDM and config.")] = None,
+        "--hbr", help="Hard-body radius of the pair (m); overrides the CDM and config.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(
         "--out", help="Directory for the grid as CSV and NPZ.")] = None,
