@@ -13,6 +13,7 @@ The machine is shared: timings are noisy; the best of --repeat runs is reported.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -69,12 +70,14 @@ def main(argv=None) -> int:
     ep = np.arange(0.0, 86400.0 + 1.0, 60.0)
     n_cases = dv.size * ep.size
     sweep(r1, v1, r2, v2, cov, hbr, dv, ep)  # warm-up
-    times = []
+    times, cpu = [], []
     for _ in range(args.repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         s = sweep(r1, v1, r2, v2, cov, hbr, dv, ep)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     best = min(times)
+    best_cpu = min(cpu)  # CPU time of this process: less sensitive to other users of the machine
     exact_times = []
     for _ in range(max(2, args.repeat // 2)):
         t0 = time.perf_counter()
@@ -115,6 +118,8 @@ def main(argv=None) -> int:
     print(f"{'sweep with Pc, best of ' + str(args.repeat):<44} {best:10.3f} s")
     print(f"{'  runs':<44} {', '.join(f'{t:.3f}' for t in times)} s"
           f" (median {statistics.median(times):.3f})")
+    print(f"{'  CPU time of the process, best':<44} {best_cpu:10.3f} s"
+          f"  (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"{'  of which geometry (sweep without Pc)':<44} {geo:10.3f} s")
     print(f"{'sweep, foster at every point (pc_floor=0)':<44} {exact:10.3f} s"
           f"  (runs {', '.join(f'{t:.3f}' for t in exact_times)})")
@@ -128,6 +133,7 @@ def main(argv=None) -> int:
           f"(exact foster there all < floor: {floor_ok}; identical elsewhere: {same})")
     print("(shared 2-core machine: timings are noisy)")
     print(f"RESULT maneuver_sweep_s {best:.4f} s")
+    print(f"RESULT maneuver_sweep_cpu_s {best_cpu:.4f} s")
     print(f"RESULT maneuver_sweep_exact_pc_s {exact:.4f} s")
     print(f"RESULT maneuver_speedup_vs_loop {ratio:.0f} x")
     return 0
