@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from rmm.config import Settings
-from rmm.errors import CovarianceError
+from rmm.errors import CovarianceError, GeometryError
 from rmm.maneuver.gsoc import Conjunction
 
 
@@ -54,6 +54,10 @@ def conjunction_from_cdm(path: Path | str, settings: Settings,
     if covs[0] is None and covs[1] is None:
         raise CovarianceError(f"{path}: neither object has a covariance: no Pc can be computed")
     hbr, source = resolve_hbr(cdm, settings.risk, hbr_override)
+    speed = float(np.linalg.norm(v2 - v1))
+    if speed < settings.assess.min_relative_speed_mps:
+        raise GeometryError(f"{path}: relative speed {speed:.3g} m/s is below "
+                            f"assess.min_relative_speed_mps: no encounter plane, no sweep")
     dt, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
     pos = np.zeros((3, 3))
     for cov, r, v in ((covs[0], r1, v1), (covs[1], r2, v2)):
