@@ -2,6 +2,7 @@
 
 from rmm import (
     cli_assess,  # noqa: F401
+    cli_batch,  # noqa: F401
     cli_cdm,  # noqa: F401
     cli_maneuver,  # noqa: F401
 )

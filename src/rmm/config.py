@@ -111,12 +111,19 @@ class FormationSettings(Section):
         "", description="the partner's CDM with the same secondary ('' = none; --partner overrides)")
 
 
+class BatchSettings(Section):
+    event_tca_tolerance_s: float = Field(
+        300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
+    )
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
     maneuver: ManeuverSettings = ManeuverSettings()
     formation: FormationSettings = FormationSettings()
+    batch: BatchSettings = BatchSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
