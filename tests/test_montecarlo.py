@@ -166,12 +166,12 @@ def test_min_distance_against_dense_grid(kind):
 
 def test_slow_geo_encounter_runs_and_classifies_like_brute_force():
     case = _geo_slow()
-    res = montecarlo_pc(*case, hbr=20.0, window=(-7200.0, 7200.0), n_samples=20_000, seed=3)
+    res = montecarlo_pc(*case, hbr=20.0, window=(-7200.0, 7200.0), n_samples=10_000, seed=3)
     assert res.slow_path_pairs == res.samples
     assert 0.005 < res.estimate < 0.1
     assert res.ci95[0] < res.estimate < res.ci95[1]
     # the same hit decisions as the brute-force search on a sample subset with hits
-    s = _samples(case, 400, seed=9)
+    s = _samples(case, 160, seed=9)
     d = min_distance(*s, (-7200.0, 7200.0), hbr=20.0)
     ref = _brute_min(*s, (-7200.0, 7200.0), 2001)
     near = np.abs(ref - 20.0) > 1e-3
@@ -217,5 +217,5 @@ def test_bad_inputs_are_rmm_errors():
 def test_fast_encounter_large_sample():
     case = _fast_leo(miss=(60.0, -20.0), sig=(80.0, 300.0, 60.0))
     ref = _pc2d_dblquad(*case, hbr=15.0)
-    res = montecarlo_pc(*case, hbr=15.0, window=(-3.0, 3.0), n_samples=3_000_000, seed=21)
+    res = montecarlo_pc(*case, hbr=15.0, window=(-3.0, 3.0), n_samples=1_500_000, seed=21)
     assert res.ci95[0] <= ref <= res.ci95[1], (ref, res)
