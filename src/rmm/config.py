@@ -78,10 +78,19 @@ class AssessSettings(Section):
         description="relative difference from the CDM's reported Pc above which a warning is given")
 
 
+class MonteCarloSettings(Section):
+    samples: int = Field(1_000_000, ge=1, description="sample pairs per Monte Carlo run")
+    seed: int = Field(1, ge=0, description="random seed (fixed, so a re-run reproduces)")
+    batch: int = Field(32_768, ge=1, description="sample pairs per batch (bounds memory)")
+    auto: bool = Field(False, description="run the Monte Carlo without --mc when Pc >= auto_min_pc")
+    auto_min_pc: float = Field(1e-4, ge=0.0, le=1.0, description="Pc above which auto runs it")
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
+    montecarlo: MonteCarloSettings = MonteCarloSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
