@@ -62,7 +62,10 @@ def test_fast_encounter_interval_contains_dblquad_pc():
     assert 1e-3 < ref < 1e-2
     res = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=400_000, seed=11)
     assert res.samples == 400_000 and res.hits == round(res.estimate * res.samples)
-    lo, hi = res.ci95
+    assert res.ci95 == clopper_pearson(res.hits, res.samples)
+    # checked with the 99.9 % interval: a fixed seed makes the 95 % one fail 1 run in 20 even
+    # for an unbiased estimator; 99.9 % still catches a bias of ~10 % at ~1000 hits
+    lo, hi = clopper_pearson(res.hits, res.samples, 0.999)
     assert lo <= ref <= hi, (ref, res)
     assert res.slow_path_pairs == 0
     assert res.cov_repaired == (False, False)
@@ -71,9 +74,12 @@ def test_fast_encounter_interval_contains_dblquad_pc():
 def test_reproducible_with_seed_and_batch_size_invariant():
     case = _fast_leo(miss=(5.0, 5.0))
     a = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=5)
-    b = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=5, batch=777)
+    b = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=5, batch=777,
+                      workers=1)
     c = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=6)
-    assert a.hits == b.hits and a.min_distance_min == b.min_distance_min
+    w = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=5, workers=3)
+    assert a.hits == b.hits == w.hits and a.min_distance_min == b.min_distance_min
+    assert w.min_distance_min == a.min_distance_min
     assert a.seed == 5 and a.hits > 50
     assert c.hits != a.hits or c.min_distance_min != a.min_distance_min
     d = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=1000, seed=None)
@@ -218,4 +224,6 @@ def test_fast_encounter_large_sample():
     case = _fast_leo(miss=(60.0, -20.0), sig=(80.0, 300.0, 60.0))
     ref = _pc2d_dblquad(*case, hbr=15.0)
     res = montecarlo_pc(*case, hbr=15.0, window=(-3.0, 3.0), n_samples=1_500_000, seed=21)
-    assert res.ci95[0] <= ref <= res.ci95[1], (ref, res)
+    lo, hi = clopper_pearson(res.hits, res.samples, 0.999)
+    assert lo <= ref <= hi, (ref, res)
+    assert abs(res.estimate / ref - 1) < 0.1

@@ -39,6 +39,7 @@ samples a point.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -52,6 +53,7 @@ __all__ = ["MonteCarloResult", "clopper_pearson", "min_distance", "montecarlo_pc
            "sampling_factor"]
 
 _NEWTON_STEPS = 30
+_BLOCK = 1 << 15               # samples per independently seeded block of the stream
 _GRID_PER_ORBIT = 64
 _GRID_MIN_STEPS = 8
 _GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: ~60 MB peak
@@ -317,16 +319,39 @@ def _check_state(r, v, name):
     return r, v
 
 
+def _run_block(j, nb, ctx):
+    """Block j of the sample stream (nb pairs): its own seeded streams, so the samples depend only
+    on (seed, j) — not on batch size, thread count or scheduling. Returns (hits, slow, min d)."""
+    seed, m1, m2, f1t, f2t, batch, window, hbr, mu, setup = ctx
+    ss = np.random.SeedSequence(seed, spawn_key=(j,))
+    g1, g2 = (np.random.default_rng(c) for c in ss.spawn(2))
+    x1 = g1.standard_normal((nb, 6)) @ f1t
+    x1 += m1
+    x2 = g2.standard_normal((nb, 6)) @ f2t
+    x2 += m2
+    hits = slow = 0
+    dmin = math.inf
+    for s in range(0, nb, batch):
+        a, b = x1[s:s + batch], x2[s:s + batch]
+        d, n_slow = _min_distances(a[:, :3], a[:, 3:], b[:, :3], b[:, 3:], window, hbr, mu, setup)
+        hits += int(np.count_nonzero(d < hbr))
+        slow += n_slow
+        dmin = min(dmin, float(d.min()))
+    return hits, slow, dmin
+
+
 def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, float],
                   n_samples: int = 1_000_000, seed: int | None = None, batch: int = 1 << 15,
-                  mu: float = MU_EARTH) -> MonteCarloResult:
+                  mu: float = MU_EARTH, workers: int | None = None) -> MonteCarloResult:
     """Two-body Monte Carlo probability of collision.
 
     r1, v1, r2, v2: (3,) mean states at TCA [m, m/s] in an inertial frame; cov1, cov2: (6,6)
     inertial state covariances [m^2, m^2/s, m^2/s^2] (position first); hbr: combined hard-body
-    radius [m]; window: (t_start, t_stop) [s] relative to TCA; n_samples pairs drawn in batches of
-    `batch` (memory ~ 1 kB x batch); seed: integer for reproducibility (a fresh one is drawn and
-    reported when None). The sample stream does not depend on `batch`."""
+    radius [m]; window: (t_start, t_stop) [s] relative to TCA; n_samples pairs, processed `batch`
+    at a time (memory ~ 1 kB x min(batch, 32768) per worker); seed: integer for reproducibility (a
+    fresh one is drawn and reported when None); workers: threads (numpy releases the GIL; default
+    min(cpu count, 4)). The samples and the result depend only on the seed and n_samples, not on
+    batch or workers."""
     r1, v1 = _check_state(r1, v1, "object 1")
     r2, v2 = _check_state(r2, v2, "object 2")
     hbr = float(hbr)
@@ -339,8 +364,10 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, f
     if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
         raise GeometryError(f"window must have finite t_start < t_stop, got ({t0}, {t1})")
     n_samples = int(n_samples)
-    if n_samples < 1 or int(batch) < 1:
+    batch = int(batch)
+    if n_samples < 1 or batch < 1:
         raise GeometryError("n_samples and batch must be positive")
+    workers = min(os.cpu_count() or 1, 4) if workers is None else max(1, int(workers))
     f1, rep1, e1 = sampling_factor(cov1, "object 1")
     f2, rep2, e2 = sampling_factor(cov2, "object 2")
     # refuses non-elliptic means; samples with a perigee below 0.95 x the means' take the grid path
@@ -348,29 +375,25 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, f
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (1 << 63))
     seed = int(seed)
-    g1, g2 = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
-    m1 = np.concatenate([r1, v1])
-    m2 = np.concatenate([r2, v2])
-    f1t = np.ascontiguousarray(f1.T)          # contiguous: 7x faster matmul than f1.T
-    f2t = np.ascontiguousarray(f2.T)
-    hits = 0
-    slow_total = 0
-    dmin = math.inf
+    if seed < 0:
+        raise GeometryError(f"seed must be a non-negative integer, got {seed}")
+    ctx = (seed, np.concatenate([r1, v1]), np.concatenate([r2, v2]),
+           np.ascontiguousarray(f1.T), np.ascontiguousarray(f2.T),      # contiguous: faster @
+           batch, (t0, t1), hbr, mu, setup)
+    blocks = [(j, min(_BLOCK, n_samples - j * _BLOCK))
+              for j in range(-(-n_samples // _BLOCK))]
     start = time.perf_counter()
-    for s in range(0, n_samples, int(batch)):
-        b = min(int(batch), n_samples - s)
-        x1 = g1.standard_normal((b, 6)) @ f1t
-        x1 += m1
-        x2 = g2.standard_normal((b, 6)) @ f2t
-        x2 += m2
-        d, n_slow = _min_distances(x1[:, :3], x1[:, 3:], x2[:, :3], x2[:, 3:], (t0, t1), hbr,
-                                   mu, setup)
-        hits += int(np.count_nonzero(d < hbr))
-        slow_total += n_slow
-        dmin = min(dmin, float(d.min()))
+    if workers == 1 or len(blocks) == 1:
+        parts = [_run_block(j, nb, ctx) for j, nb in blocks]
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            parts = list(pool.map(lambda jb: _run_block(jb[0], jb[1], ctx), blocks))
     elapsed = time.perf_counter() - start
+    hits = sum(p[0] for p in parts)
     return MonteCarloResult(
         estimate=hits / n_samples, ci95=clopper_pearson(hits, n_samples), samples=n_samples,
         hits=hits, seed=seed, hbr=hbr, window=(t0, t1), cov_repaired=(rep1, rep2),
-        cov_min_eig=(e1, e2), slow_path_pairs=slow_total, elapsed_s=elapsed,
-        min_distance_min=dmin)
+        cov_min_eig=(e1, e2), slow_path_pairs=sum(p[1] for p in parts), elapsed_s=elapsed,
+        min_distance_min=min(p[2] for p in parts))
