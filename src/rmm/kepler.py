@@ -204,14 +204,12 @@ def _laguerre(chi, alpha, sa, rn, sig, beta, tau):
     return chi, d, u0, u1n, u2, u3, r
 
 
-def _starter(alpha, sig, beta, dtr, sqmu, rn, tau):
+def _starter(sa, dm, sig, beta, rn, tau):
     """(chi guess, short). Short arcs (|n dt| < _SHORT_ARC everywhere in the chunk): Kepler's
     equation to 3rd order, rn chi + sig chi^2 / 2 + beta chi^3 / 6 = tau. Otherwise Kepler's
     equation in eccentric anomaly: e sin E0 = sig sqrt(alpha), e cos E0 = beta; M1 = M0 + n dt,
     E1 from the starter
     E = M + e sin M / (1 - sin(M+e) + sin M)."""
-    sa = np.sqrt(alpha)
-    dm = sqmu * alpha * sa * dtr              # n dt
     if dm.size and float(np.max(np.abs(dm))) < _SHORT_ARC:
         # series reversion of y = x + a2 x^2 + a3 x^3 (x = chi, y = tau/rn): relative error
         # ~ (n dt)^3, so one Laguerre step converges
@@ -237,18 +235,24 @@ def _solve_chunk(r0, v0, dt, mu, chi0, r_out, v_out, chi_out):
     if not np.all((alpha > 0.0) & (alpha < np.inf)):     # NaN, origin, non-elliptic
         raise _BadStates
     sa = np.sqrt(alpha)
-    chi_period = _TWO_PI / sa                 # chi advances 2 pi sqrt(a) per revolution
-    period = chi_period / (sqmu * alpha)
-    k = np.rint(dt / period)
-    dtr = dt - k * period                     # |dtr| <= T/2
+    nmot = sqmu * alpha * sa                  # mean motion
+    dm = nmot * dt                            # mean-anomaly change
+    reduce = bool(dm.size) and float(np.max(np.abs(dm))) > math.pi
+    if reduce:                                # reduce dt modulo the period: |dtr| <= T/2
+        chi_period = _TWO_PI / sa             # chi advances 2 pi sqrt(a) per revolution
+        k = np.rint(dm / _TWO_PI)
+        dtr = dt - k * (_TWO_PI / nmot)
+        dm = nmot * dtr
+    else:
+        dtr = dt
     tau = sqmu * dtr
     beta = 1.0 - alpha * rn
     steps = _FIXED_STEPS
     if chi0 is None:
-        chi, short = _starter(alpha, sig, beta, dtr, sqmu, rn, tau)
+        chi, short = _starter(sa, dm, sig, beta, rn, tau)
         steps = 1 if short else _FIXED_STEPS
     else:
-        chi = chi0 - k * chi_period
+        chi = chi0 - k * chi_period if reduce else np.array(chi0, dtype=float)
     for _ in range(steps):
         chi, d, u0, u1, u2, u3, r = _laguerre(chi, alpha, sa, rn, sig, beta, tau)
     todo = np.abs(d) > _TOL * np.abs(chi)
@@ -278,7 +282,10 @@ def _solve_chunk(r0, v0, dt, mu, chi0, r_out, v_out, chi_out):
     r_out += g[:, None] * v0
     np.multiply(fd[:, None], r0, out=v_out)
     v_out += gd[:, None] * v0
-    np.add(chi, k * chi_period, out=chi_out)
+    if reduce:
+        np.add(chi, k * chi_period, out=chi_out)
+    else:
+        chi_out[...] = chi
 
 
 def propagate(r0, v0, dt, mu: float = MU_EARTH, *, chi0=None, return_chi: bool = False):

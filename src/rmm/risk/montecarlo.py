@@ -333,7 +333,11 @@ def _run_block(j, nb, ctx):
     dmin = math.inf
     for s in range(0, nb, batch):
         a, b = x1[s:s + batch], x2[s:s + batch]
-        d, n_slow = _min_distances(a[:, :3], a[:, 3:], b[:, :3], b[:, 3:], window, hbr, mu, setup)
+        try:
+            d, n_slow = _min_distances(a[:, :3], a[:, 3:], b[:, :3], b[:, 3:], window, hbr, mu,
+                                       setup)
+        except GeometryError as exc:
+            raise GeometryError(f"Monte Carlo samples (covariance too large?): {exc}") from None
         hits += int(np.count_nonzero(d < hbr))
         slow += n_slow
         dmin = min(dmin, float(d.min()))
