@@ -251,8 +251,11 @@ def _slow_pairs(r1, v1, r2, v2, lip, window, hbr, mu, step):
     for s in range(0, m, per):
         sl = slice(s, s + per)
         a1, b1, a2, b2 = r1[sl], v1[sl], r2[sl], v2[sl]
-        ra, va = propagate(a1, b1, grid[:, None], mu)         # (k+1, mb, 3)
-        rb, vb = propagate(a2, b2, grid[:, None], mu)
+        # the universal anomaly of one sample at each grid time starts the iteration of all
+        chi1 = propagate(a1[0], b1[0], grid, mu, return_chi=True)[2][:, None]
+        chi2 = propagate(a2[0], b2[0], grid, mu, return_chi=True)[2][:, None]
+        ra, va = propagate(a1, b1, grid[:, None], mu, chi0=chi1)          # (k+1, mb, 3)
+        rb, vb = propagate(a2, b2, grid[:, None], mu, chi0=chi2)
         dr = rb - ra
         dmin = np.sqrt(np.min(_dot(dr, dr), axis=0))        # every grid point is a candidate
         g = _dot(dr, vb - va)                                 # (k+1, mb)
