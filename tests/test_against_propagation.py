@@ -207,7 +207,7 @@ def test_stm_against_variational_equations(name):
         y0 = np.concatenate([r0, v0, np.eye(6).ravel()])
         sol = solve_ivp(_variational, (0, dt), y0, method="DOP853", rtol=1e-12, atol=1e-12)
         ref = sol.y[6:, -1].reshape(6, 6)
-        assert _block_rel_err(stm(r0, v0, dt), ref) < 1e-7, (name, dt)
+        assert _block_rel_err(stm(r0, v0, dt), ref) < 1e-8, (name, dt)
 
 
 @pytest.mark.parametrize("vfac", [1.0, 1.2, 3.0])
