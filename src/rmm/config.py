@@ -117,6 +117,14 @@ class BatchSettings(Section):
     )
 
 
+class MonteCarloSettings(Section):
+    samples: int = Field(1_000_000, ge=1, description="sample pairs per Monte Carlo run")
+    seed: int = Field(1, ge=0, description="random seed (fixed, so a re-run reproduces)")
+    batch: int = Field(32_768, ge=1, description="sample pairs per batch (bounds memory)")
+    auto: bool = Field(False, description="run the Monte Carlo without --mc when Pc >= auto_min_pc")
+    auto_min_pc: float = Field(1e-4, ge=0.0, le=1.0, description="Pc above which auto runs it")
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
@@ -124,6 +132,7 @@ class Settings(Section):
     maneuver: ManeuverSettings = ManeuverSettings()
     formation: FormationSettings = FormationSettings()
     batch: BatchSettings = BatchSettings()
+    montecarlo: MonteCarloSettings = MonteCarloSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
