@@ -9,8 +9,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cdm_paths import SAMPLES, SKELETON_KVN, SKELETON_XML
-from rmm.cdm import parse_cdm, to_xml
-from rmm.cdm.build import build
+from rmm.cdm import parse_cdm, to_kvn, to_xml
+from rmm.cdm.builder import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.xml import lex_xml
 from rmm.errors import CdmError
@@ -20,6 +20,8 @@ if SAMPLES.is_dir():
     for p in sorted(SAMPLES.glob("*.cdm"))[::6]:
         SEEDS.append(p.read_bytes())
 SEEDS.append(to_xml(parse_cdm(SEEDS[0]).cdm).encode())
+for p in sorted((SKELETON_KVN.parents[3] / "fixtures" / "cdm").glob("cdm2_*"))[:2]:
+    SEEDS.append(p.read_bytes())  # the scenario generator's CDM 2.0 fixtures, when present
 SPECIAL = [b"=", b"[", b"]", b"\n", b"\r\n", b"<", b">", b"&", b"\x00", b"\xff", b"NaN", b"inf",
            b"COMMENT ", b"OBJECT = OBJECT2\n", b"<!DOCTYPE x>", b"]]>", b"&amp;", b"1e999",
            b"-", b"_", b"\xef\xbb\xbf", b"</segment>", b"<segment>", b"units=\"km\"", b" "]
@@ -75,6 +77,10 @@ def check(data: bytes) -> None:
         a = outcome(data, lenient, True)
         b = outcome(data, lenient, False)
         assert a[0] == b[0] and a[1] == b[1] and a[2] == b[2], (a[1], b[1])
+        if a[0] == "ok":  # whatever is accepted must also survive both writers
+            cdm = a[1]
+            assert parse_cdm(to_kvn(cdm).encode(), lenient=lenient).cdm == cdm
+            assert parse_cdm(to_xml(cdm).encode(), lenient=lenient).cdm == cdm
 
 
 @pytest.mark.parametrize("seed", range(8))

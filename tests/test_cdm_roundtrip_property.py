@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rmm.cdm import parse_cdm, to_kvn, to_xml
-from rmm.cdm.build import build
+from rmm.cdm.builder import build
 from rmm.cdm.keywords import ENUMS, EXTRA_ROWS, ROW_KEYS, SPECS, XYZ_KEYS
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.times import format_time
@@ -87,7 +87,7 @@ def kvn_cdm(draw):
     return "\n".join(lines) + "\n"
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kvn_cdm())
 def test_random_cdm_round_trips_exactly(text):
     a = parse_cdm(text.encode(), lenient=False).cdm

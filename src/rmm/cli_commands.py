@@ -4,4 +4,5 @@ from rmm import (
     cli_assess,  # noqa: F401
     cli_batch,  # noqa: F401
     cli_cdm,  # noqa: F401
+    cli_maneuver,  # noqa: F401
 )

@@ -78,17 +78,61 @@ class AssessSettings(Section):
         description="relative difference from the CDM's reported Pc above which a warning is given")
 
 
+class ManeuverSettings(Section):
+    dv_min_mps: float = Field(-0.02, description="sweep Δv axis start [m/s] (- = against the direction)")
+    dv_max_mps: float = Field(0.02, description="sweep Δv axis end [m/s], inclusive")
+    dv_step_mps: float = Field(0.001, gt=0.0, description="sweep Δv axis step [m/s]")
+    epoch_min_s: float = Field(0.0, ge=0.0, description="earliest offset before TCA [s] (0 = at TCA)")
+    epoch_max_s: float = Field(21600.0, ge=0.0, description="latest offset before TCA [s] (TCA - 6 h)")
+    epoch_step_s: float = Field(60.0, gt=0.0, description="epoch step [s]")
+    direction: str = Field("intrack", pattern="^(intrack|radial|crosstrack)$",
+                           description="burn direction of the sweep")
+    options_mps: list[float] = Field(
+        default_factory=lambda: [-0.02, -0.01, 0.01, 0.02],
+        description="Δv options of the recommendations table (GSOC: ±1 and ±2 cm/s, Aida §3.3)")
+    target_pc: float = Field(1e-6, gt=0.0, lt=1.0, description="Pc the sizing aims at")
+    target_miss_m: float = Field(
+        0.0, ge=0.0, description="when > 0, the sizing aims at this miss distance [m] instead of Pc")
+    bplane_tolerance_m: float = Field(1.0, gt=0.0, description="B-plane error tolerance (Aida §3.4)")
+    pc_floor: float = Field(
+        1e-30, ge=0.0, lt=1e-6,
+        description="grid Pc certified below this (upper bound) are reported as 0; 0 = integrate all")
+    ground_track: bool = Field(False, description="report the ground-track error (McKinley eqs. 13-14)")
+    gt_initial_error_m: float = Field(-3200.0, description="ground-track error at the node now [m]")
+    gt_error_rate_mps: float = Field(-20.0 / 86400.0, description="ground-track error rate [m/s]")
+    gt_ballistic_coefficient_m2_per_kg: float = Field(
+        0.0223, ge=0.0, description="ballistic coefficient C_D·A/m [m²/kg]")
+    gt_density_kg_m3: float = Field(1.84e-14, ge=0.0, description="mean atmospheric density [kg/m³]")
+
+
+class FormationSettings(Section):
+    partner: str = Field("", description="name of the formation partner (e.g. TanDEM-X); '' = none")
+    partner_cdm: str = Field(
+        "", description="the partner's CDM with the same secondary ('' = none; --partner overrides)")
+
+
 class BatchSettings(Section):
     event_tca_tolerance_s: float = Field(
         300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
     )
 
 
+class MonteCarloSettings(Section):
+    samples: int = Field(1_000_000, ge=1, description="sample pairs per Monte Carlo run")
+    seed: int = Field(1, ge=0, description="random seed (fixed, so a re-run reproduces)")
+    batch: int = Field(32_768, ge=1, description="sample pairs per batch (bounds memory)")
+    auto: bool = Field(False, description="run the Monte Carlo without --mc when Pc >= auto_min_pc")
+    auto_min_pc: float = Field(1e-4, ge=0.0, le=1.0, description="Pc above which auto runs it")
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
+    maneuver: ManeuverSettings = ManeuverSettings()
+    formation: FormationSettings = FormationSettings()
     batch: BatchSettings = BatchSettings()
+    montecarlo: MonteCarloSettings = MonteCarloSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:

@@ -10,20 +10,23 @@ carries, in its unit field, the code of the section holding it (H, R, M, D) for 
 
 from __future__ import annotations
 
+import threading
+
 from rmm.errors import CdmError
 
-_parser = None
+_local_state = threading.local()  # one parser per thread: an lxml parser is not thread-safe
 
 
 def _get_parser():
-    global _parser
-    if _parser is None:
+    parser = getattr(_local_state, "parser", None)
+    if parser is None:
         from lxml import etree
 
-        _parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True,
-                                  huge_tree=False, dtd_validation=False, remove_comments=True,
-                                  remove_pis=True, collect_ids=False)
-    return _parser
+        parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True,
+                                 huge_tree=False, dtd_validation=False, remove_comments=True,
+                                 remove_pis=True, collect_ids=False)
+        _local_state.parser = parser
+    return parser
 
 
 def _line_of(data: bytes, offset: int) -> int:
@@ -88,7 +91,11 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
         text = el.text
         text = text.strip() if text else ""
         if tag == "COMMENT":
-            append((1, "COMMENT", text, hint, el.sourceline))
+            if "\n" in text:  # one comment per line, as KVN can only hold
+                for part in text.splitlines():
+                    append((1, "COMMENT", part.strip(), hint, el.sourceline))
+            else:
+                append((1, "COMMENT", text, hint, el.sourceline))
         elif not text and len(el):
             append((2, tag, "", None, el.sourceline))  # a keyword element with children
         elif tag == "USER_DEFINED":
