@@ -129,6 +129,11 @@ def _eig2(c11, c22, c12):
     lam2 = det/lam1 with an error-free determinant, so it keeps full relative accuracy for thin
     ellipses (the input matrix is taken as exact); the eigenvector uses the cancellation-free
     form (lam1 - c22, c12) or (c12, lam1 - c11), whichever is larger."""
+    # exact power-of-two scaling to O(1): no overflow/underflow in the products for any entries
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ex = np.frexp(np.maximum(np.maximum(np.abs(c11), np.abs(c22)), np.abs(c12)))[1]
+        sc = np.ldexp(1.0, -ex)
+    c11, c22, c12 = c11 * sc, c22 * sc, c12 * sc
     p1, e1 = _two_prod(c11, c22)
     p2, e2 = _two_prod(c12, c12)
     det = (p1 - p2) + (e1 - e2)
@@ -145,7 +150,7 @@ def _eig2(c11, c22, c12):
         q = 1.0 - p
         ux = (p * t + q * c12) * inv
         uy = (p * c12 + q * t) * inv
-    return lam1, lam2, ux, uy
+    return np.ldexp(lam1, ex), np.ldexp(lam2, ex), ux, uy
 
 
 def _principal(cov):
