@@ -67,10 +67,11 @@ def test_reflection(c):
 
 
 @settings(max_examples=200, deadline=None)
-@given(case, st.floats(-6, 6))
-def test_common_scaling_of_lengths(c, lk):
+@given(case, st.integers(-140, 140))
+def test_common_scaling_of_lengths(c, ek):
+    """Pc(k m, k^2 C, k R) = Pc(m, C, R), also for extreme magnitudes (k = 2^-140 .. 2^140)."""
     miss, cov, r = _build(c)
-    k = 2.0 ** round(lk)  # a power of two: the scaled inputs are exact
+    k = 2.0**ek  # a power of two: the scaled inputs are exact
     assert _close(float(foster(miss, cov, r)), float(foster(k * miss, k * k * cov, k * r)), 1e-13)
 
 
