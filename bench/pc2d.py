@@ -44,6 +44,20 @@ def encounters(n, seed=1):
     return miss, cov, hbr
 
 
+def hard_encounters(n, seed=3):
+    """HBR 3-1000 sigma_minor, ratios up to 1e4, Mahalanobis up to 10 (mostly quadrature)."""
+    rng = np.random.default_rng(seed)
+    s1 = 10 ** rng.uniform(0, 2, n)
+    s2 = s1 / 10 ** rng.uniform(0, 4, n)
+    hbr = s2 * 10 ** rng.uniform(0.5, 3, n)
+    lm = rng.uniform(0, 10, n)
+    ph = rng.uniform(0, 2 * np.pi, n)
+    cov = np.zeros((n, 2, 2))
+    cov[:, 0, 0], cov[:, 1, 1] = s1**2, s2**2
+    miss = np.stack([lm * s1 * np.cos(ph), lm * s2 * np.sin(ph)], -1)
+    return miss, cov, hbr
+
+
 def timed(fun, repeats):
     """(result, best wall s, median wall s, best CPU s of this process)."""
     times, cpus = [], []
@@ -86,6 +100,10 @@ def main():
     for i, name in enumerate(names):
         print(f"  {name:14s} {np.count_nonzero(cls == i) / n * 100:6.2f} %")
 
+    # informational: a batch of hard cases (HBR >> sigma_minor, far misses: the quadrature class)
+    hm, hc, hh = hard_encounters(20000)
+    _, h_best, _, h_cpu = timed(lambda: foster(hm, hc, hh), 3)
+
     # baseline: plain dblquad per case on a subset
     sub = np.random.default_rng(7).choice(n, 20, replace=False)
     t = time.perf_counter()
@@ -111,6 +129,7 @@ def main():
     print(f"{'method':28s} {'best s':>9s} {'median s':>9s} {'CPU s':>9s} {'Pc/s (wall)':>12s}")
     print(f"{'foster (this module)':28s} {f_best:9.3f} {f_med:9.3f} {f_cpu:9.3f} {n / f_best:12.3e}")
     print(f"{'chan (eqs. 1-3)':28s} {c_best:9.3f} {c_med:9.3f} {c_cpu:9.3f} {n / c_best:12.3e}")
+    print(f"{'foster, 2e4 hard cases':28s} {h_best:9.3f} {'':9s} {h_cpu:9.3f} {2e4 / h_best:12.3e}")
     print(f"{'dblquad per case (extrap.)':28s} {t_dbl * n:9.1f} {'':9s} {'':9s} {1 / t_dbl:12.3e}")
     print("(wall = best of 7 on a shared machine; CPU = this process's CPU time, best of 7)")
     print(f"\nfoster speed-up over dblquad: {t_dbl * n / f_best:.0f}x")
