@@ -464,8 +464,9 @@ def test_assess_path_keeps_heavy_modules_off():
         "sys.argv = ['rmm', 'assess', '--json', sys.argv[1]]\n"
         "from rmm.cli import main\n"
         "try:\n    main()\nexcept SystemExit:\n    pass\n"
-        "heavy = [m for m in ('matplotlib', 'scipy.integrate', 'scipy.stats', 'lxml')\n"
-        "         if m in sys.modules]\n"
+        # scipy.special too: its import alone costs ~0.2 s (rmm.risk._ndtr avoids it)
+        "heavy = [m for m in ('matplotlib', 'scipy.integrate', 'scipy.stats', 'lxml',\n"
+        "                     'scipy.special') if m in sys.modules]\n"
         "print('HEAVY', heavy, file=sys.stderr)\n"
     )
     p = subprocess.run([sys.executable, "-c", code, str(FIXTURES / "leo_head_on.kvn")],

@@ -485,7 +485,7 @@ def _log_f_narrow(h, tm):
 def _log_f(c, mx, s1):
     """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord),
     in a form without cancellation: a midpoint expansion for narrow chords, log-space for tails."""
-    from scipy import special  # lazy: keeps `import rmm.risk` light for the CLI
+    from rmm.risk import _ndtr as special  # math.erfc for small arrays: no scipy on the CLI path
 
     t1 = (c - mx) / s1
     t2 = (-c - mx) / s1
