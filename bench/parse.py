@@ -43,19 +43,16 @@ def inputs() -> tuple[list[tuple[Path, bool]], list[tuple[Path, bool]]]:
     return kvn, xml
 
 
-def per_file_us(files: list[tuple[Path, bool]], fn, runs: int) -> tuple[float, float]:
-    """(CPU, wall) medians over `runs` of the mean time per file of one pass over all files.
+def one_pass_us(files: list[tuple[Path, bool]], fn) -> tuple[float, float]:
+    """(CPU, wall) µs per file of one pass over `files`.
 
     CPU time (time.process_time) is what this process used; on a machine shared with other jobs
-    it is much steadier than wall-clock time, which also counts the time others had the CPU."""
-    cpu, wall = [], []
-    for _ in range(runs):
-        c0, t0 = time.process_time(), time.perf_counter()
-        for p, lenient in files:
-            fn(p, lenient)
-        cpu.append((time.process_time() - c0) / len(files) * 1e6)
-        wall.append((time.perf_counter() - t0) / len(files) * 1e6)
-    return statistics.median(cpu), statistics.median(wall)
+    it is steadier than wall-clock time, which also counts the time others had the CPU."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    for p, lenient in files:
+        fn(p, lenient)
+    n = len(files)
+    return (time.process_time() - c0) / n * 1e6, (time.perf_counter() - t0) / n * 1e6
 
 
 def dict_split(p: Path, _lenient: bool) -> dict:
@@ -90,22 +87,26 @@ def main() -> None:
     def parse(p, lenient):
         return read_cdm(p, lenient=lenient)
 
-    for files in (kvn, xml):  # warm up (imports, caches)
-        per_file_us(files, parse, 3)
-    rows = [
-        ("KVN  read_cdm -> model", len(kvn), per_file_us(kvn, parse, args.runs)),
-        ("KVN  baseline dict split", len(kvn), per_file_us(kvn, dict_split, args.runs)),
-        ("XML  read_cdm -> model", len(xml), per_file_us(xml, parse, args.runs)),
-        ("XML  baseline lxml parse only", len(xml), per_file_us(xml, lxml_only, args.runs)),
-    ]
-    print(f"{'what':<32}{'files':>7}{'CPU us/file':>14}{'wall us/file':>14}")
-    for name, n, (cpu, wall) in rows:
-        print(f"{name:<32}{n:>7}{cpu:>14.1f}{wall:>14.1f}")
-    print(f"KVN model / dict split: {rows[0][2][0] / rows[1][2][0]:.1f}x   "
-          f"XML model / lxml only: {rows[2][2][0] / rows[3][2][0]:.1f}x   (CPU time, median of "
-          f"{args.runs} runs; shared machine, noisy; load average {os.getloadavg()[0]:.1f})")
-    print(f"RESULT parse_kvn_us_per_file {rows[0][2][0]:.1f} us")
-    print(f"RESULT parse_xml_us_per_file {rows[2][2][0]:.1f} us")
+    cases = [("KVN  read_cdm -> model", kvn, parse), ("KVN  baseline dict split", kvn, dict_split),
+             ("XML  read_cdm -> model", xml, parse),
+             ("XML  baseline lxml parse only", xml, lxml_only)]
+    for _name, files, fn in cases:  # warm up (imports, caches)
+        one_pass_us(files, fn)
+    samples: list[list[tuple[float, float]]] = [[] for _ in cases]
+    for _ in range(args.runs):  # interleaved, so each row sees the same machine load
+        for k, (_name, files, fn) in enumerate(cases):
+            samples[k].append(one_pass_us(files, fn))
+    med = [(statistics.median(c for c, _ in s), statistics.median(w for _, w in s),
+            min(c for c, _ in s)) for s in samples]
+    print(f"{'what':<32}{'files':>6}{'CPU median':>12}{'CPU min':>10}{'wall median':>13}"
+          "   (us per file)")
+    for (name, files, _fn), (cpu, wall, low) in zip(cases, med, strict=True):
+        print(f"{name:<32}{len(files):>6}{cpu:>12.1f}{low:>10.1f}{wall:>13.1f}")
+    print(f"model / baseline (CPU median): KVN {med[0][0] / med[1][0]:.1f}x, "
+          f"XML {med[2][0] / med[3][0]:.1f}x   ({args.runs} interleaved runs; shared machine, "
+          f"noisy; load average {os.getloadavg()[0]:.1f})")
+    print(f"RESULT parse_kvn_us_per_file {med[0][0]:.1f} us")
+    print(f"RESULT parse_xml_us_per_file {med[2][0]:.1f} us")
 
 if __name__ == "__main__":
     main()

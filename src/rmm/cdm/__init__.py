@@ -75,7 +75,10 @@ def read_cdm(path, *, lenient: bool = False, max_bytes: int = 10_000_000) -> Rea
             if size > max_bytes:
                 raise CdmError(f"file is {size} bytes, over the {max_bytes}-byte limit; refused",
                                file=name, key="FILE")
-            data = f.read(max_bytes + 1)
+            # read what fstat says (+1 to see growth): read(max_bytes) would allocate max_bytes
+            data = f.read(size + 1)
+            if len(data) > size:
+                data += f.read(max_bytes + 1 - len(data))
     except CdmError:
         raise
     except IsADirectoryError:
