@@ -10,44 +10,74 @@ Model:  Aida eq. 1: the relative position at TCA in the B-plane is Gaussian with
         short-term-encounter assumptions; whether they hold is not checked here).
 
 Every function broadcasts over leading batch axes: miss (..., 2), cov (..., 2, 2), hbr (...)
-(a scalar hbr broadcasts). Invalid cases (non-finite values, negative HBR, a covariance that is not
-symmetric positive semi-definite) give NaN in the result; `invalid_reason` says why. When every
-input is a single case (0-d result) an invalid case raises instead (`GeometryError` for the
-geometry, `CovarianceError` for the covariance), so scalar misuse cannot pass silently. Inputs
-with wrong trailing shapes always raise `GeometryError`.
+(a scalar hbr broadcasts). Invalid cases give NaN in the result and `invalid_reason` says why:
+non-finite values, negative HBR, a covariance that is not positive semi-definite (eigenvalue below
+-1e-14 of the largest, or a negative variance) or not symmetric (|c12 - c21| > 1e-9 (|c11| + |c22|);
+smaller asymmetry is averaged away). When the inputs describe a single case (0-d result) an
+invalid case raises instead (`GeometryError` for miss/HBR, `CovarianceError` for the covariance),
+so scalar misuse cannot pass silently. Wrong trailing shapes always raise. A singular (rank-one or
+zero) covariance is valid: the Gaussian then lives on a line (or a point).
 
-Numerics of `foster` (target: 1e-10 relative or better, including Pc down to ~1e-300):
-  * principal axes of the 2x2 covariance from a closed form whose determinant is computed with an
-    error-free product (so thin ellipses, sigma ratio 1e4, keep their small eigenvalue);
-  * common case (HBR small against the minor sigma): an exact series of positive terms,
-        Pc = exp(-l^2/2) R^2/(2 s1 s2) * sum_n D_n K_n(z),
-    from factoring exp(-r^2/(2 s2^2)) out of the integrand (Serra et al. 2016 / Garcia-Pelayo
-    style); D_n are the circle-averaged Taylor coefficients of the remaining (positive) factor,
-    obtained from a three-term recurrence of their generating function
-        sum C_n t^n = (1 - u t)^(-1/2) exp(a^2 t / (4 (1 - u t)) + b^2 t / 4),  D_n = C_n / n!,
-    and K_n(z) = int_0^1 t^n exp(-z t) dt (stable downward recurrence). The number of terms is
-    chosen per case from the a-priori bound  rel. truncation error <= sum_{k>N} w^k / k!,
-    w = u + sqrt(a^2 + b^2) (scaled by R);
-  * all other cases: a 1-D integral along the minor axis of Gaussian x [Phi(upper chord) -
-    Phi(lower chord)] (exact inner integral), restricted to where the integrand has mass (two
-    zoom passes that use the log-concavity of the marginal, Prekopa), with y = R sin(theta)
-    removing the square-root end-point singularity, and Gauss-Legendre in theta; evaluated in log
-    space so tiny Pc keep their relative accuracy.
+Numerics of `foster` (target 1e-10 relative or better, Pc down to ~1e-300 included):
+  * principal axes of the 2x2 covariance in closed form, the determinant with an error-free
+    product, so thin ellipses (sigma ratio 1e4) keep their small eigenvalue to full precision;
+  * common case (HBR not large against sigma_minor): an exact series of positive terms,
+        Pc = exp(-l^2/2) R^2/(2 s1 s2) * sum_n D_n K_n(z)
+    (factoring exp(-r^2/(2 s2^2)) out of the integrand, in the spirit of Serra et al. 2016 /
+    Garcia-Pelayo & Hernando-Ayuso 2016), with a three-term recurrence for the D_n and a stable
+    downward one for K_n; the number of terms per case comes from an a-priori saddle-point bound on
+    the (positive) tail, tolerance 1e-13 relative (details above `_series`);
+  * all other cases (HBR >~ sigma_minor with a far miss, or z = R^2/(2 s2^2) > 12): the 1-D
+    integral along the minor axis of Gaussian x [Phi(upper chord) - Phi(lower chord)] (exact inner
+    integral, cancellation-free for narrow chords and deep tails), restricted to where the
+    integrand has mass (two zoom passes relying on the log-concavity of that marginal, Prekopa),
+    y = R sin(theta) removing the square-root end-point singularity, 64-point Gauss-Legendre in
+    theta, summed in log space so tiny Pc keep their relative accuracy.
+  Cases are grouped by method/order with boolean masks and evaluated in chunks (a small thread
+  pool for large batches); no Python loop over cases.
+Measured (tests/test_against_dblquad.py, nested adaptive quadrature in two orders): worst relative
+error 1.1e-11 over 500 random cases (sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor, Mahalanobis
+0-10) and 6.4e-12 over 132 adversarial ones (thin ellipses, HBR 1e-3 / 1e3 sigma, miss at the
+centre, inside, on the edge, Pc = 1e-200). Conditioning: rotating the miss into the principal
+axes costs ~eps |m| in the minor component, i.e. a relative error ~ eps l |m| / sigma_minor that
+no double-precision method avoids (one ulp of the input does as much); it reaches ~1e-9 only for
+HBR ~ 1e7 sigma_minor on rotated 1e4 ellipses with Pc ~ 1e-200.
 """
 
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 
 import numpy as np
-from scipy import special
 
 from rmm.errors import CovarianceError, GeometryError
 
 __all__ = ["foster", "chan", "invalid_reason", "principal_axes", "negative_variance"]
 
 _CHUNK = 8192
+# numpy releases the GIL inside ufunc loops, so large batches run their chunks on a small thread
+# pool (RMM_THREADS=1 disables it); results do not depend on the number of threads.
+_THREADS = max(1, int(os.environ.get("RMM_THREADS", min(2, os.cpu_count() or 1))))
+_POOL: ThreadPoolExecutor | None = None
+_POOL_PID = 0
+_PARALLEL_MIN = 4 * _CHUNK
+
+
+def _run(tasks, n):
+    """Run zero-argument callables (each writes its own disjoint slice of the outputs)."""
+    global _POOL, _POOL_PID
+    if _THREADS == 1 or n < _PARALLEL_MIN or len(tasks) < 2:
+        for t in tasks:
+            t()
+        return
+    if _POOL is None or _POOL_PID != os.getpid():  # a forked child has no pool threads
+        _POOL = ThreadPoolExecutor(max_workers=_THREADS, thread_name_prefix="rmm-pc2d")
+        _POOL_PID = os.getpid()
+    for f in [_POOL.submit(t) for t in tasks]:
+        f.result()
 _SQRT2PI = math.sqrt(2.0 * math.pi)
 
 # ---------------------------------------------------------------------------------------------
@@ -89,24 +119,34 @@ def _two_prod(a, b):
     return p, e
 
 
-def _principal(cov):
-    """Eigen-decomposition of symmetric 2x2 arrays (n,2,2): (lam1 >= lam2, cos, sin) of the
-    major axis. lam2 = det/lam1 with an error-free determinant, so it keeps full relative accuracy
-    for thin ellipses (the input matrix is taken as exact)."""
-    c11 = cov[:, 0, 0]
-    c22 = cov[:, 1, 1]
-    c12 = 0.5 * (cov[:, 0, 1] + cov[:, 1, 0])
+def _eig2(c11, c22, c12):
+    """Eigen-decomposition of symmetric 2x2 matrices given by their entries (arrays):
+    (lam1 >= lam2, ux, uy) with (ux, uy) the unit eigenvector of lam1 (the major axis).
+    lam2 = det/lam1 with an error-free determinant, so it keeps full relative accuracy for thin
+    ellipses (the input matrix is taken as exact); the eigenvector uses the cancellation-free
+    form (lam1 - c22, c12) or (c12, lam1 - c11), whichever is larger."""
     p1, e1 = _two_prod(c11, c22)
     p2, e2 = _two_prod(c12, c12)
     det = (p1 - p2) + (e1 - e2)
-    half_diff = 0.5 * (c11 - c22)
-    rad = np.hypot(half_diff, c12)
-    mean = 0.5 * (c11 + c22)
-    lam1 = mean + rad
+    hd = 0.5 * (c11 - c22)
+    rad = np.sqrt(hd * hd + c12 * c12)
+    lam1 = 0.5 * (c11 + c22) + rad
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam2 = np.where(lam1 > 0, det / np.where(lam1 > 0, lam1, 1.0), mean - rad)
-    ang = 0.5 * np.arctan2(c12, half_diff)
-    return lam1, lam2, np.cos(ang), np.sin(ang)
+        # lam1 = 0 only for the zero matrix (then det = 0); lam1 < 0 is flagged by the caller
+        lam2 = det / np.maximum(lam1, 1e-300)
+        t = rad + np.abs(hd)
+        t = np.maximum(t, 1e-150)  # isotropic (t = 0, c12 = 0): the axis (1, 0)
+        inv = 1.0 / np.sqrt(t * t + c12 * c12)
+        p = (hd >= 0).astype(float)  # eigenvector (t, c12) if hd >= 0 else (c12, t)
+        q = 1.0 - p
+        ux = (p * t + q * c12) * inv
+        uy = (p * c12 + q * t) * inv
+    return lam1, lam2, ux, uy
+
+
+def _principal(cov):
+    """_eig2 of (n, 2, 2) arrays (the off-diagonal averaged)."""
+    return _eig2(cov[:, 0, 0], cov[:, 1, 1], 0.5 * (cov[:, 0, 1] + cov[:, 1, 0]))
 
 
 def principal_axes(cov_xy):
@@ -132,19 +172,6 @@ def negative_variance(cov_xy):
     return (cov[..., 0, 0] < 0) | (cov[..., 1, 1] < 0)
 
 
-def _reasons(miss, cov, r, lam2, lam1):
-    """Per case: 0 valid, 1 non-finite, 2 negative HBR, 3 bad covariance."""
-    code = np.zeros(r.shape, dtype=np.int8)
-    finite = np.isfinite(miss).all(-1) & np.isfinite(cov).all((-1, -2)) & ~np.isnan(r)
-    scale = np.abs(cov).max((-1, -2))
-    asym = np.abs(cov[:, 0, 1] - cov[:, 1, 0]) > 1e-9 * scale
-    badcov = asym | ~(lam2 >= -1e-14 * np.abs(lam1)) | (cov[:, 0, 0] < 0) | (cov[:, 1, 1] < 0)
-    code[badcov] = 3
-    code[r < 0] = 2
-    code[~finite] = 1
-    return code
-
-
 _REASON_TEXT = {
     1: "non-finite miss, covariance or HBR",
     2: "negative hard-body radius",
@@ -152,11 +179,65 @@ _REASON_TEXT = {
 }
 
 
+def _prepare_chunk(miss, cov, r):
+    """Principal-frame quantities and validity code of one chunk (flat arrays).
+
+    code: 0 valid, 1 non-finite, 2 negative HBR, 3 covariance not symmetric PSD."""
+    m0, m1 = miss[:, 0], miss[:, 1]
+    c11, c22, c01, c10 = cov[:, 0, 0], cov[:, 1, 1], cov[:, 0, 1], cov[:, 1, 0]
+    lam1, lam2, ux, uy = _eig2(c11, c22, 0.5 * (c01 + c10))
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.isfinite(m0 + m1 + c11 + c22 + c01 + c10) & ~np.isnan(r)
+        badcov = ((np.abs(c01 - c10) > 1e-9 * (np.abs(c11) + np.abs(c22)))
+                  | ~(lam2 >= -1e-14 * lam1) | (c11 < 0) | (c22 < 0))
+    code = np.where(finite, np.where(r < 0, 2, np.where(badcov, 3, 0)), 1).astype(np.int8)
+    s1 = np.sqrt(np.maximum(lam1, 0.0))
+    s2 = np.sqrt(np.maximum(lam2, 0.0))
+    # miss in principal axes; signs do not matter (the disk is symmetric)
+    mx = np.abs(ux * m0 + uy * m1)
+    my = np.abs(ux * m1 - uy * m0)
+    return s1, s2, mx, my, code
+
+
+def _prepare_stack(miss_xy, cov_xy, hbr, classify=False):
+    """Validated principal-frame quantities for all cases, computed in chunks: an (n, 5) array with
+    columns s1 >= s2, |mx|, |my|, R (one gather per batch later), the validity codes, the shape
+    (and the method class per case when `classify`)."""
+    miss, cov, r, shape = _as_inputs(miss_xy, cov_xy, hbr)
+    n = r.size
+    stack = np.empty((n, 5))  # row-major: one contiguous row per case to gather
+    stack[:, 4] = r
+    code = np.empty(n, dtype=np.int8)
+    cls = np.empty(n, dtype=np.int8) if classify else None
+
+    def task(a, b):
+        with np.errstate(all="ignore"):
+            out = _prepare_chunk(miss[a:b], cov[a:b], r[a:b])
+            for k in range(4):
+                stack[a:b, k] = out[k]
+            code[a:b] = out[4]
+            if classify:
+                cls[a:b] = _classify(*out[:4], r[a:b], code[a:b])
+
+    _run([lambda a=a: task(a, min(n, a + _CHUNK)) for a in range(0, n, _CHUNK)], n)
+    if shape == () and code[0] != 0:
+        _raise_scalar(code)
+    if classify:
+        return stack, code, shape, cls
+    return stack, code, shape
+
+
+def _prepare(miss_xy, cov_xy, hbr):
+    """(s1, s2, mx, my, r, code, shape) as flat arrays (see _prepare_stack)."""
+    stack, code, shape = _prepare_stack(miss_xy, cov_xy, hbr)
+    s = np.ascontiguousarray(stack.T)
+    return s[0], s[1], s[2], s[3], s[4], code, shape
+
+
 def invalid_reason(miss_xy, cov_xy, hbr):
     """Array of str ('' when valid) saying why a case gives NaN in `foster`/`chan`."""
     miss, cov, r, shape = _as_inputs(miss_xy, cov_xy, hbr)
-    lam1, lam2, _, _ = _principal(cov)
-    code = _reasons(miss, cov, r, lam2, lam1)
+    code = _prepare_chunk(miss, cov, r)[4]
     out = np.array([_REASON_TEXT.get(int(k), "") for k in code], dtype=object)
     return out.reshape(shape)
 
@@ -168,101 +249,197 @@ def _raise_scalar(code):
     raise GeometryError(_REASON_TEXT[k])
 
 
-def _prepare(miss_xy, cov_xy, hbr):
-    """Validated principal-frame quantities for all cases (flat arrays)."""
-    miss, cov, r, shape = _as_inputs(miss_xy, cov_xy, hbr)
-    lam1, lam2, c, s = _principal(cov)
-    code = _reasons(miss, cov, r, lam2, lam1)
-    if shape == () and code[0] != 0:
-        _raise_scalar(code)
-    lam2 = np.maximum(lam2, 0.0)
-    s1 = np.sqrt(np.maximum(lam1, 0.0))
-    s2 = np.sqrt(lam2)
-    # miss in principal axes; signs do not matter (the disk is symmetric)
-    mx = np.abs(c * miss[:, 0] + s * miss[:, 1])
-    my = np.abs(-s * miss[:, 0] + c * miss[:, 1])
-    return s1, s2, mx, my, r, code, shape
-
-
 # ---------------------------------------------------------------------------------------------
 # series (small HBR / sigma_minor)
+#
+# Principal axes (s1 >= s2), miss (mx, my), R. Factoring exp(-r^2/(2 s2^2)) out of the integrand
+# of Aida eq. 1 leaves exp(u x^2 + a x + b y) (scaled by R: u = z - R^2/(2 s1^2) >= 0,
+# a = R mx/s1^2, b = R my/s2^2, z = R^2/(2 s2^2)), whose circle averages D_n (coefficients of
+# s^(2n), s = r/R) are all >= 0. Then
+#     Pc = exp(-l^2/2) R^2/(2 s1 s2) sum_n D_n K_n(z),   K_n(z) = int_0^1 t^n e^(-z t) dt.
+# Their generating function sum_n n! D_n t^n = (1-ut)^(-1/2) exp(a^2 t/(4(1-ut)) + b^2 t/4)
+# satisfies a first-order ODE, whence the recurrence for E_n = D_n (n!)^2
+#     E_{n+1} = (c0 + 2un) E_n + n (c1 - u^2 (n-1)) E_{n-1} + n (n-1) c2 E_{n-2},
+#     c0 = u/2 + (a^2 + b^2)/4, c1 = -u^2/2 - u b^2/2, c2 = u^2 b^2/4.
+# A-priori truncation bound (relative; all terms positive, K_n <= K_0, Hoelder on the circle
+# averages): sum_{n>N} D_n K_n / K_0 <= <cos^(2N+2)> sum_{p>=2N+2} [s^p] exp(u s^2 + rho s),
+# rho = sqrt(a^2 + b^2), and by Cauchy's estimate for positive coefficients, for any q > 1,
+#     sum_{p>=M} [s^p] f <= f(q) q^-M / (1 - 1/q),   M = 2N + 2,
+# evaluated at the saddle point 2 u q^2 + rho q = M. The order N per case comes from a table over
+# cells of (log u, log rho) evaluated at each cell's upper corner (the bound grows with both).
 
-_SERIES_TOL = 1e-14
-_SERIES_ORDERS = (8, 14, 22, 32, 44)
+_SERIES_TOL = 1e-13
+_SERIES_ORDERS = (2, 3, 4, 5, 6, 8, 10, 12, 15, 18, 22, 27, 33, 40, 50)
 _Z_MAX = 12.0
+_N_SERIES = len(_SERIES_ORDERS)
+# special classes after the series orders
+_C_QUAD, _C_ZERO, _C_INF, _C_DEGEN, _C_BAD = range(_N_SERIES, _N_SERIES + 5)
+_TAB_LO = -9.0  # log10 of the smallest cell corner
+_TAB_STEP = 0.05
+_TAB_HI_U = math.log10(_Z_MAX)
+_TAB_HI_R = 2.0
 
 
-def _w_limit(n, tol=_SERIES_TOL):
-    """Largest w with sum_{k>n} w^k/k! <= tol (bisection on the tail bound)."""
-    lo, hi = 0.0, float(n)
-    for _ in range(200):
-        w = 0.5 * (lo + hi)
-        term = math.exp((n + 1) * math.log(w) - math.lgamma(n + 2)) if w > 0 else 0.0
-        tail = term / max(1e-300, 1.0 - w / (n + 2))
-        if tail <= tol and w < n + 2:
-            lo = w
-        else:
-            hi = w
-    return lo
+def _log_tail_bound(n, u, rho):
+    """log of the truncation bound after the n-th term (arrays u, rho >= 0)."""
+    m = 2 * n + 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = np.sqrt(rho * rho + 8.0 * u * m)
+        q = 2.0 * m / np.maximum(disc + rho, 1e-300)  # positive root, cancellation-free
+        q = np.maximum(q, 1.0 + 1e-9)
+        lcos = math.lgamma(2 * m / 2 + 1) - 2 * math.lgamma(m / 2 + 1) - m / 2 * math.log(4.0)
+        return lcos + u * q * q + rho * q - m * np.log(q) - np.log1p(-1.0 / q)
 
 
-_W_LIMITS = tuple(_w_limit(n) for n in _SERIES_ORDERS)
+def _order_table():
+    """int8 table [iu, ir] -> series class, with a last row/column meaning 'quadrature'."""
+    gu = 10.0 ** np.arange(_TAB_LO, _TAB_HI_U + _TAB_STEP, _TAB_STEP)
+    gr = 10.0 ** np.arange(_TAB_LO, _TAB_HI_R + _TAB_STEP, _TAB_STEP)
+    uu, rr = np.meshgrid(gu, gr, indexing="ij")
+    tab = np.full((gu.size + 1, gr.size + 1), _C_QUAD, dtype=np.int8)
+    inner = tab[:-1, :-1]
+    for i in range(_N_SERIES - 1, -1, -1):
+        ok = _log_tail_bound(_SERIES_ORDERS[i], uu, rr) <= math.log(_SERIES_TOL)
+        inner[ok] = i
+    return tab
+
+
+_ORDER_TABLE = _order_table()
+
+
+def _kn_series(n, z):
+    """K_n(z) = e^-z sum_k z^k n! / (n+k+1)!, for 0 <= z < n + 1 (all terms positive)."""
+    zmax = float(z.max())
+    terms = 1
+    if zmax > 0:  # smallest M with zmax^M (n+1)! / (n+M+1)! < 1e-17
+        lz = math.log(zmax)
+        while terms < 120 and (terms * lz + math.lgamma(n + 2) - math.lgamma(n + terms + 2)
+                               > -39.2):
+            terms += 1
+    term = np.full_like(z, 1.0 / (n + 1))
+    acc = term.copy()
+    for k in range(1, terms + 1):
+        term *= z * (1.0 / (n + 1 + k))
+        acc += term
+    return np.exp(-z) * acc
 
 
 def _kn_top(n, z):
-    """K_n(z) = int_0^1 t^n exp(-z t) dt for z >= 0 (top of the downward recurrence)."""
+    """K_n(z) = int_0^1 t^n exp(-z t) dt, z >= 0 (the top of the downward recurrence).
+
+    Series for z < n (split at z = 1 so that the many tiny-z cases need few terms); for z >= n
+    the upward recurrence K_k = (k K_{k-1} - e^-z) / z from K_0 = (1 - e^-z) / z, stable there
+    (errors multiply by k/z <= 1)."""
     out = np.empty_like(z)
-    small = z <= 0.5
-    zs = z[small]
-    term = np.full_like(zs, 1.0 / (n + 1))
-    acc = term.copy()
-    for k in range(1, 14):  # ratio <= 0.5/(n+2): ample
-        term = term * zs / (n + 1 + k)
-        acc += term
-    out[small] = np.exp(-zs) * acc
-    zb = z[~small]
-    out[~small] = np.exp(special.gammaln(n + 1) - (n + 1) * np.log(zb)) * special.gammainc(
-        n + 1, zb
-    )
+    low = z <= min(1.0, n)
+    mid = ~low & (z < n)
+    up = ~low & ~mid
+    if low.any():
+        out[low] = _kn_series(n, z[low])
+    if mid.any():
+        out[mid] = _kn_series(n, z[mid])
+    if up.any():
+        zu = z[up]
+        ez = np.exp(-zu)
+        k_val = -np.expm1(-zu) / zu
+        for k in range(1, n + 1):
+            k_val = (k * k_val - ez) / zu
+        out[up] = k_val
     return out
 
 
+@cache
+def _fact_consts(n):
+    """1/(k!)^2 and 1/(k! (k-1)!) for k = 0..n."""
+    inv_sq = [1.0 / math.factorial(k) ** 2 for k in range(n + 1)]
+    inv_mix = [0.0] + [1.0 / (math.factorial(k) * math.factorial(k - 1)) for k in range(1, n + 1)]
+    return inv_sq, inv_mix
+
+
 def _series(n, s1, s2, mx, my, r):
-    """log Pc by the positive series with n+1 terms (module docstring)."""
+    """Pc by the positive series with n+1 terms (see above)."""
     inv1 = 1.0 / (s1 * s1)
     inv2 = 1.0 / (s2 * s2)
     r2 = r * r
     z = 0.5 * r2 * inv2
-    u = z - 0.5 * r2 * inv1
-    a2 = r2 * (mx * inv1) ** 2
-    b2 = r2 * (my * inv2) ** 2
-    c0 = 0.5 * u + 0.25 * (a2 + b2)
-    beta = 0.25 * b2
-    c1 = -0.5 * u * u - 2.0 * u * beta
-    c2 = beta * u * u
+    u = np.maximum(z - 0.5 * r2 * inv1, 0.0)
+    ax = mx * inv1
+    by = my * inv2
+    a2 = r2 * ax * ax
+    beta = 0.25 * r2 * by * by
+    c0 = 0.5 * u + 0.25 * a2 + beta
     uu = u * u
-    # K_n downward
-    kn = [None] * (n + 1)
-    kn[n] = _kn_top(n, z)
+    c1 = -0.5 * uu - 2.0 * u * beta
+    c2 = beta * uu
+    u2 = 2.0 * u
+    inv_sq, inv_mix = _fact_consts(n)
+    # Kt_k = K_k / (k!)^2, downward: Kt_{k-1} = k z Kt_k + e^-z / (k! (k-1)!)
+    kt = [None] * (n + 1)
+    kt[n] = _kn_top(n, z) * inv_sq[n]
     ez = np.exp(-z)
     for k in range(n, 0, -1):
-        kn[k - 1] = (z * kn[k] + ez) / k
-    # D_n upward: (n+1)^2 D_{n+1} = (2un + c0) D_n + (c1 - u^2 (n-1)) D_{n-1}/n + c2 D_{n-2}/(n(n-1))
-    d_prev2 = np.zeros_like(z)
-    d_prev = np.zeros_like(z)
-    d = np.ones_like(z)
-    total = kn[0].copy()
-    for k in range(0, n):
-        nxt = (2.0 * u * k + c0) * d
+        t = kt[k] * z
+        t *= k
+        t += ez * inv_mix[k]
+        kt[k - 1] = t
+    # E_k = D_k (k!)^2 upward: E_{k+1} = A_k E_k + B_k E_{k-1} + k (k-1) c2 E_{k-2} with
+    # A_k = c0 + 2uk and B_k = k (c1 - u^2 (k-1)) updated incrementally
+    e_prev2 = None
+    e_prev = None
+    e = np.ones_like(z)
+    total = kt[0].copy()
+    a_k = c0.copy()
+    b_k = c1.copy()  # B_1
+    d_k = c1 - 2.0 * uu  # B_{k+1} - B_k at k = 1
+    uu2 = 2.0 * uu
+    for k in range(n):
+        nxt = a_k * e
         if k >= 1:
-            nxt += (c1 - uu * (k - 1)) * d_prev / k
+            t = b_k * e_prev
+            nxt += t
+            b_k += d_k
+            d_k -= uu2
         if k >= 2:
-            nxt += c2 * d_prev2 / (k * (k - 1))
-        nxt /= (k + 1) ** 2
-        d_prev2, d_prev, d = d_prev, d, nxt
-        total += d * kn[k + 1]
-    l2 = (mx * mx) * inv1 + (my * my) * inv2
-    return -0.5 * l2 + np.log(0.5 * r2 / (s1 * s2)) + np.log(total)
+            t = c2 * e_prev2
+            t *= k * (k - 1)
+            nxt += t
+        a_k += u2
+        e_prev2, e_prev, e = e_prev, e, nxt
+        total += nxt * kt[k + 1]
+    l2 = mx * ax + my * by
+    pc = np.exp(-0.5 * l2) * (0.5 * r2 / (s1 * s2)) * total
+    low = ~(pc > 1e-280)
+    if low.any():  # log space against underflow of exp(-l^2/2) alone
+        pc[low] = np.exp(-0.5 * l2[low] + np.log(0.5 * r2[low] / (s1[low] * s2[low]))
+                         + np.log(total[low]))
+    return pc
+
+
+def _classify(s1, s2, mx, my, r, code):
+    """Method class per case: series order index, or one of the special classes."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv1 = 1.0 / (s1 * s1)
+        inv2 = 1.0 / (s2 * s2)
+        r2 = r * r
+        z = 0.5 * r2 * inv2
+        u = np.maximum(z - 0.5 * r2 * inv1, 0.0)
+        ax = mx * inv1
+        by = my * inv2
+        rho = r * np.sqrt(ax * ax + by * by)
+        nu, nr = _ORDER_TABLE.shape
+        # cell index whose upper corner bounds the value; -inf (u = 0) -> 0; NaN only for cases
+        # that are overwritten below
+        iu = np.fmin(np.fmax(np.ceil((np.log10(u) - _TAB_LO) / _TAB_STEP), 0.0), nu - 1)
+        ir = np.fmin(np.fmax(np.ceil((np.log10(rho) - _TAB_LO) / _TAB_STEP), 0.0), nr - 1)
+        iu = iu.astype(np.intp)
+        ir = ir.astype(np.intp)
+        cls = _ORDER_TABLE[iu, ir]
+        cls[~(z <= _Z_MAX)] = _C_QUAD
+        cls[~(s2 > 0)] = _C_DEGEN
+        cls[np.isposinf(r)] = _C_INF
+        cls[r == 0] = _C_ZERO
+        cls[code != 0] = _C_BAD
+    return cls
 
 
 # ---------------------------------------------------------------------------------------------
@@ -280,8 +457,27 @@ def _gl(n):
     return x, w
 
 
+def _log_f_narrow(h, tm):
+    """log int_{tm-h}^{tm+h} phi(t) dt for h max(1, |tm|) < 0.05, by the midpoint expansion
+    phi(tm + s) / phi(tm) = sum_k He_k(tm) (-s)^k / k!  (no cancellation for narrow chords)."""
+    tm = np.asarray(tm, dtype=float)
+    he_prev, he = np.ones_like(tm), tm  # He_0, He_1
+    g = np.ones_like(tm)
+    h2 = h * h
+    hp = np.ones_like(h)
+    for k in range(1, 12):  # He_{k+1} = x He_k - k He_{k-1}
+        he_prev, he = he, tm * he - k * he_prev
+        if k % 2 == 1:  # he is now He_{k+1}, even order
+            hp = hp * h2
+            g += he * hp / math.factorial(k + 2)
+    return np.log(2.0 * h) - 0.5 * tm * tm - 0.5 * math.log(2.0 * math.pi) + np.log(g)
+
+
 def _log_f(c, mx, s1):
-    """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord)."""
+    """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord),
+    in a form without cancellation: a midpoint expansion for narrow chords, log-space for tails."""
+    from scipy import special  # lazy: keeps `import rmm.risk` light for the CLI
+
     t1 = (c - mx) / s1
     t2 = (-c - mx) / s1
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -292,6 +488,11 @@ def _log_f(c, mx, s1):
             a = special.log_ndtr(t1[deep])
             b = special.log_ndtr(t2[deep])
             out[deep] = a + np.log(-np.expm1(b - a))
+        h = np.broadcast_to(c / s1, out.shape)
+        tm = np.broadcast_to(-mx / s1, out.shape)
+        narrow = (h * np.maximum(1.0, np.abs(tm)) < 0.05) & (h > 0)
+        if narrow.any():
+            out[narrow] = _log_f_narrow(h[narrow], tm[narrow])
     return out
 
 
@@ -357,43 +558,34 @@ def _degenerate(s1, s2, mx, my, r):
     return np.where(inside, np.where(s1 > 0, line, point.astype(float)), 0.0)
 
 
-def _classify(s1, s2, mx, my, r):
-    """Series order index per case (len(_SERIES_ORDERS) = quadrature)."""
-    inv1 = 1.0 / (s1 * s1)
-    inv2 = 1.0 / (s2 * s2)
-    z = 0.5 * r * r * inv2
-    u = z - 0.5 * r * r * inv1
-    w = u + r * np.hypot(mx * inv1, my * inv2)
-    cls = np.full(r.shape, len(_SERIES_ORDERS), dtype=np.int8)
-    for i in range(len(_SERIES_ORDERS) - 1, -1, -1):
-        cls[(w <= _W_LIMITS[i]) & (z <= _Z_MAX)] = i
-    return cls
+def _foster_stack(stack, code, cls):
+    """foster on prepared cases (stack columns s1, s2, mx, my, R; see _prepare_stack)."""
+    n = code.size
+    order = np.argsort(cls, kind="stable")
+    counts = np.bincount(cls, minlength=_C_BAD + 1)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    pc = np.empty(n)
 
+    def task(c, j):
+        with np.errstate(all="ignore"):
+            if c <= _C_DEGEN:
+                g = np.take(stack, j, axis=0).T
+            if c < _N_SERIES:
+                pc[j] = np.minimum(_series(_SERIES_ORDERS[c], *g), 1.0)
+            elif c == _C_QUAD:
+                pc[j] = np.minimum(np.exp(_quad(*g)), 1.0)
+            elif c == _C_DEGEN:
+                pc[j] = _degenerate(*g)
+            else:
+                pc[j] = {_C_ZERO: 0.0, _C_INF: 1.0, _C_BAD: np.nan}[c]
 
-def _foster_flat(s1, s2, mx, my, r, code):
-    pc = np.full(r.shape, np.nan)
-    ok = code == 0
-    zero = ok & (r == 0)
-    pc[zero] = 0.0
-    inf = ok & np.isposinf(r)
-    pc[inf] = 1.0
-    degen = ok & ~zero & ~inf & ~(s2 > 0)
-    if degen.any():
-        pc[degen] = _degenerate(s1[degen], s2[degen], mx[degen], my[degen], r[degen])
-    work = np.flatnonzero(ok & ~zero & ~inf & ~degen)
-    if work.size == 0:
-        return pc
-    with np.errstate(over="ignore", under="ignore"):
-        cls = _classify(s1[work], s2[work], mx[work], my[work], r[work])
-        for i in range(len(_SERIES_ORDERS) + 1):
-            idx = work[cls == i]
-            for start in range(0, idx.size, _CHUNK):
-                j = idx[start:start + _CHUNK]
-                if i < len(_SERIES_ORDERS):
-                    lp = _series(_SERIES_ORDERS[i], s1[j], s2[j], mx[j], my[j], r[j])
-                else:
-                    lp = _quad(s1[j], s2[j], mx[j], my[j], r[j])
-                pc[j] = np.minimum(np.exp(lp), 1.0)
+    tasks = []
+    for c in range(_C_BAD + 1):
+        step = _CHUNK if c != _C_QUAD else 1024  # (chunk, nodes) arrays in the quadrature
+        for a in range(starts[c], starts[c + 1], step):
+            j = order[a:min(a + step, starts[c + 1])]
+            tasks.append(lambda c=c, j=j: task(c, j))
+    _run(tasks, n)
     return pc
 
 
@@ -405,12 +597,14 @@ def foster(miss_xy, cov_xy, hbr):
     miss (..., 2) [m], cov (..., 2, 2) [m^2] symmetric positive semi-definite (repair it first with
     `rmm.risk.maxpc.repair_cov2` if needed), hbr (...) [m] >= 0. Returns Pc (...), in [0, 1];
     HBR = 0 gives 0, HBR = inf gives 1; NaN for invalid cases (raises for a single invalid case).
-    Accuracy: ~1e-12 relative typically, <= 1e-10 over sigma ratios up to 1e4, HBR from 1e-3 to 1e3
-    sigma, any miss; Pc below ~1e-300 loses relative accuracy (subnormal numbers) and underflows
-    to 0 below ~5e-324.
+    Accuracy: ~1e-14 relative typically, <= ~1e-11 over sigma ratios up to 1e4, HBR from 1e-3 to
+    1e3 sigma, any miss (see the module docstring for the measured figures and the conditioning
+    limit); Pc near 1 has the same relative accuracy (so 1 - Pc only to ~1e-13 absolute); Pc below
+    ~1e-300 loses relative accuracy (subnormal numbers) and underflows to 0 below ~5e-324.
+    Throughput: ~3e6 Pc/s of CPU time for realistic encounters (bench/pc2d.py).
     """
-    s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
-    return _foster_flat(s1, s2, mx, my, r, code).reshape(shape)
+    stack, code, shape, cls = _prepare_stack(miss_xy, cov_xy, hbr, classify=True)
+    return _foster_stack(stack, code, cls).reshape(shape)
 
 
 def chan(miss_xy, cov_xy, hbr):
@@ -426,6 +620,7 @@ def chan(miss_xy, cov_xy, hbr):
     0.1, l = 3). It degrades fast beyond: at R = s_minor, -60 %..+12 % for l <= 3 and -87 % at
     l = 5; at R = 3 s_minor, a factor 2 high on thin ellipses and near -100 % for far misses.
     Chan overestimates for near-centre misses on elongated ellipses and underestimates far misses.
+    NaN for a singular covariance (the equal-area circle does not exist).
     """
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
     pc = np.full(r.shape, np.nan)
@@ -436,5 +631,6 @@ def chan(miss_xy, cov_xy, hbr):
         u = np.where(prod > 0, r * r / prod, np.inf)  # Chan eq. 2 (u); v = l2 (eqs. 2-3)
         val = np.exp(-0.5 * l2 + np.log(-np.expm1(-0.5 * u)))  # Chan eq. 1
     val = np.where(r == 0, 0.0, val)
+    val = np.where(prod > 0, val, np.nan)  # undefined for a singular covariance
     pc[ok] = np.clip(val[ok], 0.0, 1.0)
     return pc.reshape(shape)
