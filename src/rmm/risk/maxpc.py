@@ -118,7 +118,8 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
 
     miss (..., 2) [m], cov (..., 2, 2) [m^2] positive definite, hbr (...) [m], B-plane (module
     docstring). The exact maximum maximises `foster` over log k numerically; eq. 2/3 are the
-    small-HBR closed forms (eq. 2 overestimates when HBR is not small against the sigmas).
+    small-HBR closed forms, off by large factors either way when HBR is not small against the
+    scaled sigmas at the optimum (see `MaxPc`). Miss inside the disk: pc = 1 (k -> 0), k2 = 0.
     A singular covariance gives NaN (scaling cannot fix a missing dimension: use `frisbee_max`).
     """
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
