@@ -217,13 +217,13 @@ def test_edge_cases_and_shapes():
         chan([1.0, 1.0], np.array([[-1.0, 0.0], [0.0, 1.0]]), 1.0)
 
 
-def test_batch_independent_of_threads_and_chunks(monkeypatch):
-    """A case gets the same Pc alone, in a large batch, and with threads on or off."""
+def test_batch_independent_of_chunks(monkeypatch):
+    """A case gets the same Pc alone, in a large batch, and with another chunk size."""
     import rmm.risk.pc2d as pc2d
 
     miss, cov, r = _cases_for_max(60000, 12)
     full = foster(miss, cov, r)
-    monkeypatch.setattr(pc2d, "_THREADS", 1)
+    monkeypatch.setattr(pc2d, "_CHUNK", 1000)
     assert np.array_equal(foster(miss, cov, r), full)
     for i in range(0, 60000, 6007):
         assert foster(miss[i], cov[i], r[i]) == full[i]

@@ -33,8 +33,8 @@ Numerics of `foster` (target 1e-10 relative or better, Pc down to ~1e-300 includ
     integrand has mass (two zoom passes relying on the log-concavity of that marginal, Prekopa),
     y = R sin(theta) removing the square-root end-point singularity, 64-point Gauss-Legendre in
     theta, summed in log space so tiny Pc keep their relative accuracy.
-  Cases are grouped by method/order with boolean masks and evaluated in chunks (a small thread
-  pool for large batches); no Python loop over cases.
+  Cases are grouped by method/order with boolean masks and evaluated in cache-sized chunks; no
+  Python loop over cases.
 Measured (tests/test_against_dblquad.py, nested adaptive quadrature in two orders): worst relative
 error 1.1e-11 over 500 random cases (sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor, Mahalanobis
 0-10) and 6.4e-12 over 132 adversarial ones (thin ellipses, HBR 1e-3 / 1e3 sigma, miss at the
@@ -49,8 +49,6 @@ limits the measured error to ~1e-9 for HBR ~ 1e7 sigma_minor on rotated 1e4 elli
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 
 import numpy as np
@@ -60,26 +58,15 @@ from rmm.errors import CovarianceError, GeometryError
 __all__ = ["foster", "chan", "invalid_reason", "principal_axes", "negative_variance"]
 
 _CHUNK = 8192
-# numpy releases the GIL inside ufunc loops, so large batches run their chunks on a small thread
-# pool (RMM_THREADS=1 disables it); results do not depend on the number of threads.
-_THREADS = max(1, int(os.environ.get("RMM_THREADS", min(2, os.cpu_count() or 1))))
-_POOL: ThreadPoolExecutor | None = None
-_POOL_PID = 0
-_PARALLEL_MIN = 4 * _CHUNK
 
 
-def _run(tasks, n):
-    """Run zero-argument callables (each writes its own disjoint slice of the outputs)."""
-    global _POOL, _POOL_PID
-    if _THREADS == 1 or n < _PARALLEL_MIN or len(tasks) < 2:
-        for t in tasks:
-            t()
-        return
-    if _POOL is None or _POOL_PID != os.getpid():  # a forked child has no pool threads
-        _POOL = ThreadPoolExecutor(max_workers=_THREADS, thread_name_prefix="rmm-pc2d")
-        _POOL_PID = os.getpid()
-    for f in [_POOL.submit(t) for t in tasks]:
-        f.result()
+def _run(tasks):
+    """Run zero-argument callables, each writing its own disjoint slice of the outputs.
+
+    (A thread pool here gave no speed-up on the 2-core machine, measured with the machine idle:
+    the chunks are too short for numpy's GIL release to pay off; so this stays sequential.)"""
+    for t in tasks:
+        t()
 
 
 _SQRT2PI = math.sqrt(2.0 * math.pi)
@@ -228,7 +215,7 @@ def _prepare_stack(miss_xy, cov_xy, hbr, classify=False):
             if classify:
                 cls[a:b] = _classify(*out[:4], r[a:b], code[a:b])
 
-    _run([lambda a=a: task(a, min(n, a + _CHUNK)) for a in range(0, n, _CHUNK)], n)
+    _run([lambda a=a: task(a, min(n, a + _CHUNK)) for a in range(0, n, _CHUNK)])
     if shape == () and code[0] != 0:
         _raise_scalar(code)
     if classify:
@@ -594,7 +581,7 @@ def _foster_stack(stack, code, cls):
         for a in range(starts[c], starts[c + 1], step):
             j = order[a:min(a + step, starts[c + 1])]
             tasks.append(lambda c=c, j=j: task(c, j))
-    _run(tasks, n)
+    _run(tasks)
     return pc
 
 
@@ -610,7 +597,8 @@ def foster(miss_xy, cov_xy, hbr):
     1e3 sigma, any miss (see the module docstring for the measured figures and the conditioning
     limit); Pc near 1 has the same relative accuracy (so 1 - Pc only to ~1e-13 absolute); Pc below
     ~1e-300 loses relative accuracy (subnormal numbers) and underflows to 0 below ~5e-324.
-    Throughput: ~3e6 Pc/s of CPU time for realistic encounters (bench/pc2d.py).
+    Throughput: ~4e6 Pc/s for realistic encounters on one core of the 2-core machine when idle
+    (bench/pc2d.py; ~2e6 with the machine shared), ~1.6e5 Pc/s for hard (quadrature) cases.
     """
     stack, code, shape, cls = _prepare_stack(miss_xy, cov_xy, hbr, classify=True)
     return _foster_stack(stack, code, cls).reshape(shape)
