@@ -102,7 +102,7 @@ def main():
 
     # informational: a batch of hard cases (HBR >> sigma_minor, far misses: the quadrature class)
     hm, hc, hh = hard_encounters(20000)
-    _, h_best, _, h_cpu = timed(lambda: foster(hm, hc, hh), 3)
+    hpc, h_best, _, h_cpu = timed(lambda: foster(hm, hc, hh), 3)
 
     # baseline: plain dblquad per case on a subset
     sub = np.random.default_rng(7).choice(n, 20, replace=False)
@@ -125,6 +125,11 @@ def main():
         ref = 0.5 * (a + b)
         errs.append(abs(pc[i] - ref) / ref)
         cerrs.append(abs(pcc[i] - ref) / ref)
+    herrs = []
+    for i in np.random.default_rng(10).choice(len(hh), 30, replace=False):
+        a, b = reference_pc(hm[i], hc[i], hh[i])
+        if a > 0:
+            herrs.append(abs(hpc[i] - 0.5 * (a + b)) / (0.5 * (a + b)))
     print()
     print(f"{'method':28s} {'best s':>9s} {'median s':>9s} {'CPU s':>9s} {'Pc/s (wall)':>12s}")
     print(f"{'foster (this module)':28s} {f_best:9.3f} {f_med:9.3f} {f_cpu:9.3f} {n / f_best:12.3e}")
@@ -137,6 +142,7 @@ def main():
           f"({min(50, hard.size)} from the quadrature class):")
     print(f"  foster worst relative error {max(errs):.2e}, median {statistics.median(errs):.1e}")
     print(f"  chan   worst relative error {max(cerrs):.2e}, median {statistics.median(cerrs):.1e}")
+    print(f"  foster on {len(herrs)} of the hard cases: worst relative error {max(herrs):.2e}")
     print(f"  dblquad(epsrel=1e-10) baseline vs foster: worst {base_err:.1e} on {len(sub)} cases")
     print(f"RESULT foster_pc_per_s {n / f_best:.4g} 1/s")
     print(f"RESULT chan_pc_per_s {n / c_best:.4g} 1/s")
