@@ -1,0 +1,529 @@
+r"""Curvilinear 3-D collision probability: the expected number of collisions ``Nc`` over a window.
+
+Method: Hall (2021), "Expected collision rates for tracked satellites" (J. Spacecraft Rockets 58),
+after Coppola (2012), "Including velocity uncertainty in the probability of collision between space
+objects" (AAS 12-247). Everything is inertial, SI, with both states and 6×6 covariances at TCA.
+
+Model
+-----
+1. Mean motion. Both mean states are propagated with two-body motion (``rmm.kepler.propagate``):
+   x̄_i(t) = K(x̄_i(0), t). Relative mean state: ρ̄(t) = r̄₂(t) − r̄₁(t),  ū(t) = v̄₂(t) − v̄₁(t).
+2. Covariance. Each 6×6 covariance is propagated linearly with the two-body state-transition matrix
+   (``rmm.kepler.stm``):  C_i(t) = Φ_i(t) C_i(0) Φ_i(t)ᵀ.  The objects are uncorrelated, so the
+   relative state x = (ρ, u) is Gaussian with covariance  C(t) = C₁(t) + C₂(t), blocks
+   C_ρρ, C_ρu, C_uρ = C_ρuᵀ, C_uu.
+3. Rate. A collision starts when the relative position enters the hard-body sphere |ρ| = R. The
+   expected number of entries per unit time is the inward probability flux through the sphere
+   (Hall eq. for Ṅc; Coppola):
+
+       Ṅc(t) = ∮_{|ρ|=R} p(ρ) E[ max(0, −n̂·u) | ρ ] dA ,       n̂ = ρ/R (outward normal),
+
+   with p the N(ρ̄, C_ρρ) density. Conditional on ρ the velocity is Gaussian (joint Gaussian
+   conditioning):  u | ρ ~ N( ū + K (ρ − ρ̄),  Σ ),   K = C_uρ C_ρρ⁻¹,   Σ = C_uu − K C_ρu.
+   So X = −n̂·u | ρ ~ N(m, s²) with m = −n̂·(ū + K(ρ−ρ̄)), s² = n̂ᵀ Σ n̂, and for a scalar Gaussian
+
+       E[max(0, X)] = m Φ(m/s) + s φ(m/s)          (→ max(m, 0) as s → 0)
+
+   (integrate x·φ((x−m)/s)/s over x > 0). Φ, φ: standard normal CDF and density.
+4. Count. Nc = ∫_{t_a}^{t_b} Ṅc(t) dt is the expected number of collisions over the window. When
+   entries are rare and separate (one short encounter) it equals the collision probability. Over a
+   long window (repeating or very slow encounters) Nc counts entries and can exceed 1; as Hall notes
+   it is then not a probability. Treating entries as a Poisson count, P(at least one) = 1 − exp(−Nc);
+   the result reports both ``nc`` and ``pc = 1 − exp(−nc)`` (equal to Nc to first order).
+
+Sphere quadrature (accurate for R ≪ σ and R ≫ σ)
+------------------------------------------------
+At each time, rotate into the eigenframe of C_ρρ = Q diag(λ₀ ≤ λ₁ ≤ λ₂) Qᵀ (a rotation keeps n̂·u),
+with the first axis (the thinnest direction of the position cloud) as the pole, signed so that the
+mean's component along it, ρ̄₀, is ≥ 0. On the sphere n̂ = (w, s cos ϕ, s sin ϕ), s = √(1−w²),
+dA = R² dw dϕ exactly. In the eigenframe the density factorises:
+p = N(Rw − ρ̄₀; λ₀) · N(Rs cos ϕ − ρ̄₁; λ₁) · N(Rs sin ϕ − ρ̄₂; λ₂).
+The first factor, h(w) = φ((w − a)/b)/(R b) with a = ρ̄₀/R, b = √λ₀/R, is integrated exactly by
+importance mapping: with Z = ∫₋₁¹ h dw = [Φ(β) − Φ(α)]/R, α = (−1−a)/b, β = (1−a)/b,
+
+       ∫₋₁¹ h(w) F(w) dw = Z ∫₀¹ F(w(y)) dy ,   w(y) = a + b Φ⁻¹( Φ(α) + y (Φ(β) − Φ(α)) ),
+
+evaluated in log space (``log_ndtr``, ``ndtri_exp``) so a cloud far outside the sphere or thinner
+than 1e-6 R neither underflows nor cancels. Gauss–Legendre in y, periodic trapezoid in ϕ (spectrally
+accurate). Node counts grow with q = R/√λ₁ (the sharpness left after the mapping):
+N_ϕ ≈ 2π·1.5 q + 16, N_y ≈ 2 q + 12 (capped; R ≪ σ needs only 12 × 16 nodes).
+
+Time window and integration
+---------------------------
+The window is where the sphere and the relative position cloud overlap: with the sphere-inflated
+Mahalanobis distance M²(t) = ρ̄ᵀ (C_ρρ + R² I)⁻¹ ρ̄, the contiguous interval around the local minimum
+nearest TCA where M²(t) ≤ M²_min + k² (k = ``sigma_window`` = 5 by default: the rate at the edges is
+≤ exp(−k²/2) ≈ 4e-6 of its peak for a Gaussian-shaped rate, the neglected tail ≈ 6e-7 relative).
+It is found by a 401-point scan that starts at ±4·(k σ_z + R)/|ū| (linear-motion estimate,
+σ_z = √(ẑᵀC_ρρẑ) along the relative velocity), widens when the interval touches the scan edge, and
+zooms until the interval holds ≥ 40 scan points; it never exceeds ± half the shorter orbital period
+(a later pass is another conjunction, with its own TCA). The rate is then integrated by adaptive
+Gauss–Kronrod (G7/K15) panels, starting with panels narrower than the rate peak (its width is
+≈ σ_z|ρ / |ū|, milliseconds for fast LEO, hours for GEO) and bisecting the panels with the largest
+error estimate |K15 − G7| until the total error is below ``rtol``·Nc (or ``atol``).
+
+Cost: rates are evaluated for all nodes of a round at once (vectorised over time points × sphere
+nodes, in memory-bounded chunks); events loop in Python (each has its own window and panels).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rmm.constants import MU_EARTH
+from rmm.errors import CovarianceError, GeometryError
+
+# Gauss–Kronrod 7/15 nodes on [-1, 1] (Kronrod nodes; the Gauss nodes are the odd-indexed ones).
+_XK = np.array([
+    -0.991455371120812639206854697526329, -0.949107912342758524526189684047851,
+    -0.864864423359769072789712788640926, -0.741531185599394439863864773280788,
+    -0.586087235467691130294144845693013, -0.405845151377397166906606412076961,
+    -0.207784955007898467600689403773245, 0.0,
+    0.207784955007898467600689403773245, 0.405845151377397166906606412076961,
+    0.586087235467691130294144845693013, 0.741531185599394439863864773280788,
+    0.864864423359769072789712788640926, 0.949107912342758524526189684047851,
+    0.991455371120812639206854697526329])
+_WK = np.array([
+    0.022935322010529224963732008058970, 0.063092092629978553290700663189204,
+    0.104790010322250183839876322541518, 0.140653259715525918745189590510238,
+    0.169004726639267902826583426598550, 0.190350578064785409913256402421014,
+    0.204432940075298892414161999234649, 0.209482141084727828012999174891714,
+    0.204432940075298892414161999234649, 0.190350578064785409913256402421014,
+    0.169004726639267902826583426598550, 0.140653259715525918745189590510238,
+    0.104790010322250183839876322541518, 0.063092092629978553290700663189204,
+    0.022935322010529224963732008058970])
+_WG = np.array([
+    0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
+    0.381830050505118944950369775488975, 0.417959183673469387755102040816327,
+    0.381830050505118944950369775488975, 0.279705391489276667901467771423780,
+    0.129484966168869693270611432679082])
+
+_SCAN_POINTS = 401
+_CHUNK_NODES = 2_000_000  # time points × sphere nodes per vectorised rate evaluation
+
+
+@dataclass
+class Nc3dResult:
+    """Expected collision count of one event (arrays of per-event values for batch input).
+
+    nc: expected number of collisions over the window; pc: 1 − exp(−nc) (Poisson, see module doc);
+    window: (t_start, t_stop) [s from TCA]; rate_peak_time [s from TCA]; rate_peak [1/s];
+    t, rate: the integration nodes (sorted) and Ṅc there [1/s] (for plots; a list per event for batch
+    input); error: the integration error estimate (upper bound of |K15 − G7| summed over panels);
+    n_rate_evals: time points evaluated; sphere_nodes: nodes per time point.
+    """
+
+    nc: np.ndarray | float
+    pc: np.ndarray | float
+    window: tuple
+    rate_peak_time: np.ndarray | float
+    rate_peak: np.ndarray | float
+    t: np.ndarray | list = field(repr=False)
+    rate: np.ndarray | list = field(repr=False)
+    error: np.ndarray | float = 0.0
+    n_rate_evals: np.ndarray | int = 0
+    sphere_nodes: np.ndarray | int = 0
+
+
+def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 5.0,
+         rtol: float = 1e-5, atol: float = 1e-15, max_panels: int = 4000,
+         mu: float = MU_EARTH) -> Nc3dResult:
+    """Expected number of collisions of two objects over the encounter window (see module doc).
+
+    r, v: (...,3) inertial states at TCA [m, m/s]; cov: (...,6,6) inertial covariances [m², m²/s,
+    m²/s²]; hbr: (...) hard-body radius [m]; window: optional (t_start, t_stop) [s from TCA],
+    chosen automatically when None. A leading batch axis gives per-event arrays.
+    Raises GeometryError (non-elliptic orbit, zero HBR is allowed and gives 0) and CovarianceError
+    (non-finite or non-positive-semidefinite input covariance).
+    """
+    r1, v1, r2, v2 = (np.asarray(x, dtype=float) for x in (r1, v1, r2, v2))
+    cov1, cov2 = np.asarray(cov1, dtype=float), np.asarray(cov2, dtype=float)
+    hbr = np.asarray(hbr, dtype=float)
+    batch = np.broadcast_shapes(r1.shape[:-1], v1.shape[:-1], r2.shape[:-1], v2.shape[:-1],
+                                cov1.shape[:-2], cov2.shape[:-2], hbr.shape)
+    if batch == ():
+        return _nc3d_one(r1, v1, cov1, r2, v2, cov2, float(hbr), window, sigma_window, rtol,
+                         atol, max_panels, mu)
+    args = [np.broadcast_to(x, batch + x.shape[x.ndim - k:]).reshape((-1,) + x.shape[x.ndim - k:])
+            for x, k in ((r1, 1), (v1, 1), (cov1, 2), (r2, 1), (v2, 1), (cov2, 2))]
+    h = np.broadcast_to(hbr, batch).ravel()
+    res = [_nc3d_one(*(a[i] for a in args), float(h[i]), window, sigma_window, rtol, atol,
+                     max_panels, mu) for i in range(h.size)]
+
+    def stack(name):
+        return np.array([getattr(x, name) for x in res]).reshape(batch)
+
+    return Nc3dResult(
+        nc=stack("nc"), pc=stack("pc"),
+        window=(stack("window")[..., 0], stack("window")[..., 1]),
+        rate_peak_time=stack("rate_peak_time"), rate_peak=stack("rate_peak"),
+        t=[x.t for x in res], rate=[x.rate for x in res], error=stack("error"),
+        n_rate_evals=stack("n_rate_evals"), sphere_nodes=stack("sphere_nodes"))
+
+
+# --------------------------------------------------------------------------------------------
+# One event
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class _Event:
+    r1: np.ndarray
+    v1: np.ndarray
+    c1: np.ndarray
+    r2: np.ndarray
+    v2: np.ndarray
+    c2: np.ndarray
+    hbr: float
+    mu: float
+
+    def moments(self, t: np.ndarray):
+        """Relative mean position, velocity and 6×6 covariance at times t (N,)."""
+        from rmm import kepler
+
+        n = t.shape[0]
+        states = []
+        for r, v, c in ((self.r1, self.v1, self.c1), (self.r2, self.v2, self.c2)):
+            rb, vb = np.broadcast_to(r, (n, 3)), np.broadcast_to(v, (n, 3))
+            rt, vt = kepler.propagate(rb, vb, t, mu=self.mu)
+            phi = kepler.stm(rb, vb, t, mu=self.mu)
+            states.append((rt, vt, phi @ c @ np.swapaxes(phi, -1, -2)))
+        (ra, va, ca), (rb_, vb_, cb) = states
+        cov = ca + cb
+        return rb_ - ra, vb_ - va, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+
+def _check_cov(c: np.ndarray, which: str) -> np.ndarray:
+    if c.shape != (6, 6) or not np.all(np.isfinite(c)):
+        raise CovarianceError(f"nc3d: {which} covariance must be a finite 6x6 matrix")
+    c = 0.5 * (c + c.T)
+    lam = np.linalg.eigvalsh(c)
+    if lam[0] < -1e-9 * max(lam[-1], 0.0):
+        raise CovarianceError(f"nc3d: {which} 6x6 covariance is not positive semidefinite "
+                              f"(smallest eigenvalue {lam[0]:.3g})")
+    return c
+
+
+def _period(r: np.ndarray, v: np.ndarray, mu: float) -> float:
+    energy = 0.5 * v @ v - mu / np.linalg.norm(r)
+    if not energy < 0:
+        raise GeometryError("nc3d: orbit is not elliptic (energy >= 0); two-body Nc needs closed orbits")
+    a = -mu / (2 * energy)
+    return 2 * np.pi * np.sqrt(a**3 / mu)
+
+
+def _nc3d_one(r1, v1, cov1, r2, v2, cov2, hbr, window, k, rtol, atol, max_panels, mu):
+    if not np.all(np.isfinite(np.concatenate([r1, v1, r2, v2]))):
+        raise GeometryError("nc3d: states must be finite")
+    if not (np.isfinite(hbr) and hbr >= 0):
+        raise GeometryError(f"nc3d: hard-body radius must be finite and >= 0, got {hbr}")
+    ev = _Event(r1, v1, _check_cov(cov1, "primary"), r2, v2, _check_cov(cov2, "secondary"),
+                hbr, mu)
+    half_period = 0.5 * min(_period(r1, v1, mu), _period(r2, v2, mu))
+    if window is None:
+        lo, hi, tau = _choose_window(ev, k, half_period)
+    else:
+        lo, hi = (float(x) for x in window)
+        if not hi > lo:
+            raise GeometryError(f"nc3d: window must have t_start < t_stop, got {window}")
+        tau = (hi - lo) / 16
+    nq = _sphere_counts(ev, lo, hi)
+    if hbr == 0:
+        t = np.array([lo, 0.0, hi]) if lo < 0 < hi else np.array([lo, hi])
+        z = np.zeros_like(t)
+        return Nc3dResult(0.0, 0.0, (lo, hi), 0.0, 0.0, t, z, 0.0, 0, nq[0] * nq[1])
+    return _integrate(ev, lo, hi, tau, nq, rtol, atol, max_panels)
+
+
+def _mahalanobis2(ev: _Event, t: np.ndarray) -> np.ndarray:
+    """Sphere-inflated squared Mahalanobis distance of the relative mean from the origin."""
+    rho, _, cov = ev.moments(t)
+    c = cov[:, :3, :3] + ev.hbr**2 * np.eye(3)
+    return np.einsum("ni,ni->n", rho, np.linalg.solve(c, rho[..., None])[..., 0])
+
+
+def _choose_window(ev: _Event, k: float, half_period: float):
+    """(t_start, t_stop, rate-width estimate) from the Mahalanobis overlap scan (module doc)."""
+    u = ev.v2 - ev.v1
+    speed = np.linalg.norm(u)
+    cpp = (ev.c1 + ev.c2)[:3, :3]
+    if speed > 0:
+        z = u / speed
+        sig_z = np.sqrt(z @ cpp @ z)
+        a = cpp + (1e-12 * np.trace(cpp) + 1e-300) * np.eye(3)
+        sig_z_cond = 1.0 / np.sqrt(z @ np.linalg.solve(a, z))
+        t_lin = (k * sig_z + ev.hbr) / speed
+        tau = sig_z_cond / speed
+    else:
+        t_lin = tau = np.inf
+    lo, hi = -min(4 * t_lin, half_period), min(4 * t_lin, half_period)
+    for _ in range(12):
+        t = np.linspace(lo, hi, _SCAN_POINTS)
+        m2 = _mahalanobis2(ev, t)
+        i_lo, i_hi, i_min = _overlap_interval(t, m2, k)
+        grow_lo = i_lo == 0 and lo > -half_period
+        grow_hi = i_hi == t.size - 1 and hi < half_period
+        if grow_lo or grow_hi:
+            span = hi - lo
+            lo = max(lo - span, -half_period) if grow_lo else lo
+            hi = min(hi + span, half_period) if grow_hi else hi
+            continue
+        if i_hi - i_lo >= 40:
+            break
+        lo, hi = t[max(i_lo - 1, 0)], t[min(i_hi + 1, t.size - 1)]
+    lo, hi = t[max(i_lo - 1, 0)], t[min(i_hi + 1, t.size - 1)]
+    # width of the rate peak: where M² is within 1 of its minimum (≈ 2 σ_t for a Gaussian rate)
+    inside = np.nonzero(m2[i_lo:i_hi + 1] <= m2[i_min] + 1.0)[0]
+    w1 = (inside[-1] - inside[0] + 1) * (t[1] - t[0])
+    return float(lo), float(hi), float(min(0.5 * w1, tau))
+
+
+def _overlap_interval(t: np.ndarray, m2: np.ndarray, k: float):
+    """Index range of the contiguous M² <= min + k² interval around the local minimum nearest t=0."""
+    i = int(np.argmin(np.abs(t)))
+    # walk downhill from TCA to the nearest local minimum
+    while True:
+        nxt = i
+        if i > 0 and m2[i - 1] < m2[nxt]:
+            nxt = i - 1
+        if i < m2.size - 1 and m2[i + 1] < m2[nxt]:
+            nxt = i + 1
+        if nxt == i:
+            break
+        i = nxt
+    above = m2 > m2[i] + k * k
+    left = np.nonzero(above[:i])[0]
+    right = np.nonzero(above[i + 1:])[0]
+    i_lo = left[-1] + 1 if left.size else 0
+    i_hi = i + right[0] if right.size else m2.size - 1
+    return i_lo, i_hi, i
+
+
+def _sphere_counts(ev: _Event, lo: float, hi: float) -> tuple[int, int]:
+    """(N_y, N_ϕ) from q = R/√λ₁ (worst over a few times in the window)."""
+    t = np.linspace(lo, hi, 9)
+    _, _, cov = ev.moments(np.append(t, 0.0))
+    lam = np.linalg.eigvalsh(cov[:, :3, :3])
+    q = ev.hbr / np.sqrt(max(np.min(lam[:, 1]), 1e-300))
+    n_y = 6 * int(np.clip(np.ceil(q / 3) + 2, 2, 24))
+    n_phi = 2 * int(np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 128))
+    return n_y, n_phi
+
+
+# --------------------------------------------------------------------------------------------
+# Time integration
+# --------------------------------------------------------------------------------------------
+
+def _integrate(ev, lo, hi, tau, nq, rtol, atol, max_panels) -> Nc3dResult:
+    n0 = int(np.clip(np.ceil((hi - lo) / max(tau, 1e-300)), 8, 400))
+    edges = np.linspace(lo, hi, n0 + 1)
+    a, b = edges[:-1], edges[1:]
+    ts, rs = [], []
+    kv, ev_err = np.empty(0), np.empty(0)
+    pa, pb = np.empty(0), np.empty(0)
+    evals = 0
+    while True:
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        t = (mid[:, None] + half[:, None] * _XK).ravel()
+        rate = rate_at(ev, t, nq).reshape(a.size, 15)
+        evals += t.size
+        ts.append(t)
+        rs.append(rate.ravel())
+        k15 = half * (rate @ _WK)
+        g7 = half * (rate[:, 1::2] @ _WG)
+        pa, pb = np.concatenate([pa, a]), np.concatenate([pb, b])
+        kv, ev_err = np.concatenate([kv, k15]), np.concatenate([ev_err, np.abs(k15 - g7)])
+        total, err = kv.sum(), ev_err.sum()
+        if err <= max(rtol * abs(total), atol) or pa.size >= max_panels:
+            break
+        # bisect the panels carrying the largest errors (at least the worst one)
+        target = max(rtol * abs(total), atol)
+        order = np.argsort(ev_err)[::-1]
+        cum = np.cumsum(ev_err[order])
+        n_split = int(np.searchsorted(cum, err - 0.5 * target) + 1)
+        n_split = min(n_split, max_panels - pa.size, order.size)
+        split = order[:max(n_split, 1)]
+        keep = np.ones(pa.size, bool)
+        keep[split] = False
+        sa, sb = pa[split], pb[split]
+        sm = 0.5 * (sa + sb)
+        a, b = np.concatenate([sa, sm]), np.concatenate([sm, sb])
+        pa, pb, kv, ev_err = pa[keep], pb[keep], kv[keep], ev_err[keep]
+    t = np.concatenate(ts)
+    rate = np.concatenate(rs)
+    order = np.argsort(t)
+    t, rate = t[order], rate[order]
+    i = int(np.argmax(rate))
+    nc = float(max(total, 0.0))
+    return Nc3dResult(nc=nc, pc=float(-np.expm1(-nc)), window=(lo, hi),
+                      rate_peak_time=float(t[i]), rate_peak=float(rate[i]), t=t, rate=rate,
+                      error=float(err), n_rate_evals=evals, sphere_nodes=nq[0] * nq[1])
+
+
+# --------------------------------------------------------------------------------------------
+# Collision rate through the sphere
+# --------------------------------------------------------------------------------------------
+
+def rate_at(ev: _Event, t: np.ndarray, nq: tuple[int, int]) -> np.ndarray:
+    """Ṅc at times t (N,) [1/s], memory-bounded chunks of the vectorised sphere integral."""
+    rho, u, cov = ev.moments(t)
+    step = max(1, _CHUNK_NODES // (nq[0] * nq[1]))
+    out = np.empty(t.size)
+    for s in range(0, t.size, step):
+        sl = slice(s, s + step)
+        out[sl] = sphere_rate(rho[sl], u[sl], cov[sl], ev.hbr, nq)
+    return out
+
+
+def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
+    """Inward probability flux through |ρ| = hbr for N Gaussian relative states (module doc, step 3).
+
+    rho, u: (N,3) relative mean position and velocity; cov: (N,6,6) relative covariance.
+    """
+    from scipy.special import ndtr
+
+    R = hbr
+    lam, q = np.linalg.eigh(cov[:, :3, :3])
+    lam = np.maximum(lam, 1e-14 * lam[:, -1:] + 1e-300)
+    mp = np.einsum("nji,nj->ni", q, rho)                       # mean in the eigenframe
+    sign = np.where(mp[:, 0] < 0, -1.0, 1.0)                   # pole signed so that ρ̄₀ >= 0
+    q = q * np.stack([sign, np.ones_like(sign), np.ones_like(sign)], axis=-1)[:, None, :]
+    mp[:, 0] *= sign
+    mv = np.einsum("nji,nj->ni", q, u)
+    qt = np.swapaxes(q, 1, 2)
+    cup = qt @ cov[:, 3:, :3] @ q                               # C_uρ in the eigenframe
+    cuu = qt @ cov[:, 3:, 3:] @ q
+    gain = cup / lam[:, None, :]                                # K = C_uρ C_ρρ⁻¹
+    sig = cuu - gain @ np.swapaxes(cup, 1, 2)                   # Σ = C_uu − K C_ρu
+    u_tilde = mv - np.einsum("nij,nj->ni", gain, mp)            # E[u | ρ = 0]
+
+    n_y, n_phi = nq
+    n = np.empty((rho.shape[0], n_y, n_phi, 3))
+    lw = np.empty((rho.shape[0], n_y, n_phi))
+    smooth = np.sqrt(lam[:, 0]) > 3 * R
+    if smooth.any():
+        n[smooth], lw[smooth] = _velocity_pole_nodes(u_tilde[smooth], n_y, n_phi)
+    thin = ~smooth
+    if thin.any():
+        n[thin], lw[thin] = _thin_axis_nodes(mp[thin], lam[thin], R, u_tilde[thin], n_y, n_phi)
+
+    d = R * n - mp[:, None, None, :]
+    log_dens = -0.5 * np.einsum("nabi,ni->nab", d * d, 1.0 / lam) \
+        - 0.5 * np.sum(np.log(2 * np.pi * lam), axis=-1)[:, None, None]
+    mu_u = mv[:, None, None, :] + np.einsum("nij,nabj->nabi", gain, d)
+    m = -np.einsum("nabi,nabi->nab", n, mu_u)
+    s2 = np.einsum("nabi,nij,nabj->nab", n, sig, n)
+    sd = np.sqrt(np.maximum(s2, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        x = m / np.where(sd > 0, sd, 1.0)
+        flux = np.where(sd > 0, m * ndtr(x) + sd * np.exp(-0.5 * x * x) / np.sqrt(2 * np.pi),
+                        np.maximum(m, 0.0))
+    return R * R * np.einsum("nab,nab->n", np.exp(log_dens + lw), flux)
+
+
+def _velocity_pole_nodes(u_tilde, n_y, n_phi):
+    """Nodes for a position cloud wide compared with R (σ_min > 3R): pole along ũ = E[u | ρ = 0].
+
+    The flux kink (n̂ ⟂ u) is then the equator: Gauss–Legendre in w = cos θ on [−1, 0] and [0, 1]
+    separately, periodic trapezoid in ϕ; the density is smooth on the sphere. Returns (n, log w).
+    """
+    e3 = u_tilde / np.maximum(np.linalg.norm(u_tilde, axis=-1, keepdims=True), 1e-300)
+    e3 = np.where(np.linalg.norm(u_tilde, axis=-1, keepdims=True) > 0, e3, [1.0, 0.0, 0.0])
+    helper = np.where(np.abs(e3[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(e3, helper)
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(e3, e1)
+    xg, wg = np.polynomial.legendre.leggauss(n_y // 2)
+    w = np.concatenate([0.5 * (xg - 1), 0.5 * (xg + 1)])
+    ww = np.concatenate([0.5 * wg, 0.5 * wg])
+    if n_y % 2:
+        w, ww = np.append(w, 0.0), np.append(ww, 0.0)
+    s = np.sqrt(1 - w * w)
+    phi = 2 * np.pi * np.arange(n_phi) / n_phi
+    cs = s[:, None] * np.cos(phi)
+    sn = s[:, None] * np.sin(phi)
+    n = (w[None, :, None, None] * e3[:, None, None, :] + cs[None, :, :, None] * e1[:, None, None, :]
+         + sn[None, :, :, None] * e2[:, None, None, :])
+    lw = np.broadcast_to(np.log(np.maximum(ww, 1e-300))[:, None] + np.log(2 * np.pi / n_phi),
+                         (u_tilde.shape[0], n_y, n_phi))
+    return n, lw
+
+
+def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
+    """Nodes for R comparable with or larger than the thinnest sigma: pole along the thin axis,
+    w = cos θ importance-mapped by that axis' Gaussian factor (module doc), the y range split at the
+    two latitudes where the flux-kink circle is tangent to a latitude circle, and ϕ on the two arcs
+    between the kink roots (Gauss–Legendre on each). Returns (n, log w) in the eigenframe.
+    """
+    from scipy.special import log_ndtr, ndtri_exp
+
+    a = mp[:, 0] / R
+    b = np.sqrt(lam[:, 0]) / R
+    log_pa, log_pb = log_ndtr((-1 - a) / b), log_ndtr((1 - a) / b)
+    ratio = np.exp(log_pa - log_pb)                             # Φ(α)/Φ(β) <= 1
+    log_z = -np.log(R) + log_pb + np.log1p(-np.minimum(ratio, 1 - 1e-16))
+    # y of the tangency latitudes w* = ±|ũ⊥|/|ũ|, then three Gauss–Legendre panels in y
+    un = np.maximum(np.linalg.norm(u_tilde, axis=-1), 1e-300)
+    w_star = np.hypot(u_tilde[:, 1], u_tilde[:, 2]) / un
+    y_of = lambda wv: np.clip((np.exp(log_ndtr((wv - a) / b) - log_pb) - ratio)  # noqa: E731
+                              / np.maximum(1 - ratio, 1e-300), 0.0, 1.0)
+    edges = np.stack([np.zeros_like(a), y_of(-w_star), y_of(w_star), np.ones_like(a)], axis=-1)
+    edges = np.sort(edges, axis=-1)
+    k = n_y // 3
+    xg, wg = _cos_gauss(k)
+    lo, width = edges[:, :-1, None], np.diff(edges, axis=-1)[:, :, None]
+    y = (lo + width * xg).reshape(-1, 3 * k)
+    wy = (width * wg).reshape(-1, 3 * k)
+    # a tangency close to a pole would leave a sliver panel that wastes a third of the nodes:
+    # then use one panel (the singularity sits in a corner of negligible weight)
+    x1, w1 = _cos_gauss(3 * k)
+    single = np.min(width[:, :, 0], axis=-1) < 0.1
+    y = np.where(single[:, None], x1, y)
+    wy = np.where(single[:, None], w1, wy)
+    log_p = log_pb[:, None] + np.log(y + (1 - y) * ratio[:, None])
+    w = np.clip(a[:, None] + b[:, None] * ndtri_exp(log_p), -1.0, 1.0)   # (N, 3k)
+    s = np.sqrt(np.maximum(1 - w * w, 0.0))
+    phi, wphi = _phi_nodes(w, s, u_tilde, n_phi)
+    n = np.stack([np.broadcast_to(w[:, :, None], phi.shape), s[:, :, None] * np.cos(phi),
+                  s[:, :, None] * np.sin(phi)], axis=-1)
+    # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z/h(w) per unit of the density
+    log_h = -0.5 * (R * w - mp[:, :1]) ** 2 / lam[:, :1] - 0.5 * np.log(2 * np.pi * lam[:, :1])
+    lw = (np.log(np.maximum(wy, 1e-300)) + log_z[:, None] - log_h)[:, :, None] + np.log(wphi)
+    pad = n_y - 3 * k
+    if pad:
+        n = np.concatenate([n, np.broadcast_to(n[:, :1], (n.shape[0], pad) + n.shape[2:])], axis=1)
+        lw = np.concatenate([lw, np.full((lw.shape[0], pad, n_phi), -np.inf)], axis=1)
+    return n, lw
+
+
+def _cos_gauss(k: int):
+    """Gauss–Legendre on [0, 1] after y = (1 − cos πξ)/2: the flux kink through the poles makes the
+    latitude integral behave like √(1 − w²) at the ends; the substitution removes that endpoint
+    singularity (spectral convergence again instead of N⁻³)."""
+    x, w = np.polynomial.legendre.leggauss(k)
+    xi = 0.5 * (x + 1)
+    return 0.5 * (1 - np.cos(np.pi * xi)), 0.25 * np.pi * np.sin(np.pi * xi) * w
+
+
+def _phi_nodes(w, s, u0, n_phi):
+    """ϕ nodes and weights (N, n_y, n_phi) on the two arcs between the roots of n̂(w, ϕ)·ũ = 0.
+
+    The flux max(0, −n̂·u) has a kink where n̂ is normal to the velocity; ũ = ū − K ρ̄ is the
+    conditional mean velocity (the R n̂ᵀKn̂ part is neglected). On each latitude circle the kink is
+    at cos(ϕ − ϕᵤ) = c = −w ũ₀ /(s |ũ⊥|); splitting there and using Gauss–Legendre on each arc keeps
+    the ϕ integral spectrally accurate (a plain trapezoid would converge only as N⁻²).
+    """
+    xg, wg = np.polynomial.legendre.leggauss(n_phi // 2)
+    u_perp = np.hypot(u0[:, 1], u0[:, 2])
+    phi_u = np.arctan2(u0[:, 2], u0[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = -w * u0[:, 0:1] / (s * u_perp[:, None])
+    c = np.where(np.isfinite(c), c, 2.0)
+    alpha = np.where(np.abs(c) < 1, np.arccos(np.clip(c, -1, 1)), 0.5 * np.pi)  # half-arc (N, n_y)
+    start = (phi_u[:, None] - alpha)[..., None]
+    arc1 = 2 * alpha[..., None]
+    arc2 = 2 * np.pi - arc1
+    phi = np.concatenate([start + 0.5 * arc1 * (xg + 1), start + arc1 + 0.5 * arc2 * (xg + 1)], axis=-1)
+    wphi = np.concatenate([0.5 * arc1 * wg, 0.5 * arc2 * wg], axis=-1)
+    return phi, wphi
