@@ -138,3 +138,105 @@ def pc2d_reference(r1, v1, cov1, r2, v2, cov2, hbr):
 
     val, _ = dblquad(f, 0.0, 2 * np.pi, 0.0, hbr, epsabs=1e-14, epsrel=1e-10)
     return val
+
+
+def elements_state(a, e, inc, raan=0.0, argp=0.0, nu=0.0, mu=MU_EARTH):
+    """Inertial state from classical elements (perifocal → inertial rotation)."""
+    p = a * (1 - e * e)
+    rp = p / (1 + e * np.cos(nu)) * np.array([np.cos(nu), np.sin(nu), 0.0])
+    vp = np.sqrt(mu / p) * np.array([-np.sin(nu), e + np.cos(nu), 0.0])
+    co, so, ci, si, cw, sw = (np.cos(raan), np.sin(raan), np.cos(inc), np.sin(inc),
+                              np.cos(argp), np.sin(argp))
+    rot = np.array([
+        [co * cw - so * sw * ci, -co * sw - so * cw * ci, so * si],
+        [so * cw + co * sw * ci, -so * sw + co * cw * ci, -co * si],
+        [sw * si, cw * si, ci]])
+    return rot @ rp, rot @ vp
+
+
+def case(name):
+    """Encounters at TCA (t = 0), states + inertial 6×6 covariances, with an MC time grid (s)
+    chosen by hand from the physics (wider than the encounter; steps short enough that the chord
+    between grid points is within centimetres of the curved relative path)."""
+    if name == "fast_head_on":          # LEO, 14.8 km/s, compact covariances
+        r1, v1 = circular(7000e3, np.radians(10))
+        r2, v2 = circular(7000e3 + 30, np.radians(170))
+        c1 = rtn_cov(r1, v1, [20, 200, 20], [0.2, 0.02, 0.02])
+        c2 = rtn_cov(r2, v2, [30, 300, 30], [0.3, 0.03, 0.03])
+        return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=20.0,
+                    grid=np.linspace(-0.4, 0.4, 9))
+    if name == "fast_crossing":         # LEO, ~10 km/s, 90 deg crossing, small HBR vs sigma
+        r1, v1 = circular(6900e3, np.radians(98))
+        r2, v2 = circular(6900e3 - 60, np.radians(8))
+        c1 = rtn_cov(r1, v1, [40, 400, 30], [0.4, 0.04, 0.03],
+                     corr=[[1, 0.3, 0], [0.3, 1, 0.1], [0, 0.1, 1]])
+        c2 = rtn_cov(r2, v2, [60, 900, 50], [0.9, 0.06, 0.05])
+        return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=15.0,
+                    grid=np.linspace(-1.0, 1.0, 11))
+    if name == "slow_shallow":          # LEO, 0.05 deg crossing angle: 6.6 m/s
+        r1, v1 = circular(7000e3, np.radians(50))
+        r2, v2 = circular(7000e3 + 50, np.radians(50.05))
+        c1 = rtn_cov(r1, v1, [30, 500, 50], [0.5, 0.03, 0.05])
+        c2 = rtn_cov(r2, v2, [30, 500, 50], [0.5, 0.03, 0.05])
+        return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=20.0,
+                    grid=np.linspace(-120.0, 120.0, 13))
+    if name == "formation":             # helix-like pair: 20 m radial, 0.3 m/s cross-track
+        a = 7000e3
+        r1, v1 = circular(a, np.radians(97))
+        dinc = 0.3 / np.sqrt(MU_EARTH / a)
+        r2, v2 = elements_state(a, 20.0 / a, np.radians(97) + dinc)
+        c1 = rtn_cov(r1, v1, [5, 10, 5], [0.01, 0.005, 0.005])
+        c2 = rtn_cov(r2, v2, [5, 10, 5], [0.01, 0.005, 0.005])
+        return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=10.0,
+                    grid=np.linspace(-400.0, 400.0, 21))
+    if name == "geo":                   # GEO: 50 m radial, 2 cm/s cross-track
+        a = 42164e3
+        r1, v1 = circular(a, np.radians(0.05))
+        dinc = 0.02 / np.sqrt(MU_EARTH / a)
+        r2, v2 = elements_state(a, 50.0 / a, np.radians(0.05) + dinc)
+        c1 = rtn_cov(r1, v1, [100, 500, 20], [0.003, 0.002, 0.002])
+        c2 = rtn_cov(r2, v2, [100, 500, 20], [0.003, 0.002, 0.002])
+        return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=20.0,
+                    grid=np.linspace(-12000.0, 12000.0, 25))
+    raise KeyError(name)
+
+
+CASES = ["fast_head_on", "fast_crossing", "slow_shallow", "formation", "geo"]
+
+
+def montecarlo_hits(c, n, seed, batch=50_000):
+    """Plain two-body Monte Carlo: sample both 6-D Gaussians at TCA, propagate every sample with
+    rmm.kepler on c["grid"], count pairs whose piecewise-linear relative path comes within HBR."""
+    from rmm.kepler import propagate
+
+    rng = np.random.default_rng(seed)
+    l1 = np.linalg.cholesky(c["c1"])
+    l2 = np.linalg.cholesky(c["c2"])
+    x1 = np.concatenate([c["r1"], c["v1"]])
+    x2 = np.concatenate([c["r2"], c["v2"]])
+    t = np.asarray(c["grid"], float)
+    hits = 0
+    for start in range(0, n, batch):
+        m = min(batch, n - start)
+        s1 = x1 + rng.standard_normal((m, 6)) @ l1.T
+        s2 = x2 + rng.standard_normal((m, 6)) @ l2.T
+        shape = (m, t.size)
+        ra, _ = propagate(np.broadcast_to(s1[:, None, :3], shape + (3,)),
+                          np.broadcast_to(s1[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
+        rb, _ = propagate(np.broadcast_to(s2[:, None, :3], shape + (3,)),
+                          np.broadcast_to(s2[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
+        d = rb - ra
+        p, q = d[:, :-1], np.diff(d, axis=1)
+        s = np.clip(-np.einsum("mki,mki->mk", p, q) / np.einsum("mki,mki->mk", q, q), 0.0, 1.0)
+        dist = np.linalg.norm(p + s[..., None] * q, axis=-1).min(axis=1)
+        hits += int(np.count_nonzero(dist < c["hbr"]))
+    return hits
+
+
+def clopper_pearson(hits, n, level):
+    from scipy.stats import beta
+
+    a = 1 - level
+    lo = 0.0 if hits == 0 else beta.ppf(a / 2, hits, n - hits + 1)
+    hi = 1.0 if hits == n else beta.ppf(1 - a / 2, hits + 1, n - hits)
+    return lo, hi

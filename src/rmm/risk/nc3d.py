@@ -153,7 +153,7 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 
                      max_panels, mu) for i in range(h.size)]
 
     def stack(name):
-        return np.array([getattr(x, name) for x in res]).reshape(batch)
+        return np.array([getattr(x, name) for x in res]).reshape(batch + (-1,) * (name == "window"))
 
     return Nc3dResult(
         nc=stack("nc"), pc=stack("pc"),
@@ -306,8 +306,8 @@ def _sphere_counts(ev: _Event, lo: float, hi: float) -> tuple[int, int]:
     _, _, cov = ev.moments(np.append(t, 0.0))
     lam = np.linalg.eigvalsh(cov[:, :3, :3])
     q = ev.hbr / np.sqrt(max(np.min(lam[:, 1]), 1e-300))
-    n_y = 6 * int(np.clip(np.ceil(q / 3) + 2, 2, 24))
-    n_phi = 2 * int(np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 128))
+    n_y = 6 * int(np.clip(np.ceil(q / 1.5) + 2, 2, 4))
+    n_phi = 2 * int(np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 24))
     return n_y, n_phi
 
 
@@ -402,11 +402,14 @@ def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
     n = np.empty((rho.shape[0], n_y, n_phi, 3))
     lw = np.empty((rho.shape[0], n_y, n_phi))
     smooth = np.sqrt(lam[:, 0]) > 3 * R
+    patch = ~smooth & (np.sqrt(lam[:, 1]) < R / 3)
+    thin = ~smooth & ~patch
     if smooth.any():
         n[smooth], lw[smooth] = _velocity_pole_nodes(u_tilde[smooth], n_y, n_phi)
-    thin = ~smooth
     if thin.any():
         n[thin], lw[thin] = _thin_axis_nodes(mp[thin], lam[thin], R, u_tilde[thin], n_y, n_phi)
+    if patch.any():
+        n[patch], lw[patch] = _patch_nodes(mp[patch], lam[patch], R, n_y, n_phi)
 
     d = R * n - mp[:, None, None, :]
     log_dens = -0.5 * np.einsum("nabi,ni->nab", d * d, 1.0 / lam) \
@@ -494,6 +497,98 @@ def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
     if pad:
         n = np.concatenate([n, np.broadcast_to(n[:, :1], (n.shape[0], pad) + n.shape[2:])], axis=1)
         lw = np.concatenate([lw, np.full((lw.shape[0], pad, n_phi), -np.inf)], axis=1)
+    return n, lw
+
+
+def _patch_nodes(mp, lam, R, n_r, n_psi):
+    """Nodes for a cloud small compared with R in two or three directions: the density on the
+    sphere is a patch around n* = argmax p(R n̂) (a trust-region problem, solved exactly below).
+
+    With the tangent Hessian H of g(n̂) = (Rn̂ − ρ̄)ᵀC⁻¹(Rn̂ − ρ̄) at n*, p ≈ p* exp(−½ ξᵀHξ) for the
+    tangent vector ξ (|ξ| = θ, the angle from n*; n̂ = cos θ n* + sin θ ξ̂, dA = R² sin θ/θ dξ).
+    Whitening ξ = H^{-1/2} r (cos ψ, sin ψ) makes the patch exp(−r²/2); r is mapped by the
+    (truncated at θ = π) Rayleigh CDF, u = v², Gauss–Legendre in v, trapezoid in ψ. Returns (n, log w)
+    without the R² factor.
+    """
+    a = 1.0 / lam                                   # C⁻¹ in the eigenframe
+    d = R * R * a                                   # stationarity: (R²A − x) n = R A ρ̄
+    c = R * a * mp
+    d_min = d[:, 2]
+    cn = np.linalg.norm(c, axis=-1)
+    lo, hi = d_min - cn - 1e-12 * (np.abs(d_min) + 1.0), d_min.copy()
+    for _ in range(100):                            # bisection on the secular equation
+        x = 0.5 * (lo + hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.sum((c / (d - x[:, None])) ** 2, axis=-1) - 1
+        big = ~(f < 0)
+        hi = np.where(big, x, hi)
+        lo = np.where(big, lo, x)
+    x = lo
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nstar = c / (d - x[:, None])
+    nstar = np.where(np.isfinite(nstar), nstar, 0.0)
+    rest = 1 - np.sum(nstar[:, :2] ** 2, axis=-1)
+    hard = np.sum(nstar**2, axis=-1) < 1 - 1e-9      # hard case: fill the major axis
+    nstar[:, 2] = np.where(hard, np.sign(nstar[:, 2] + 1e-300) * np.sqrt(np.maximum(rest, 0)), nstar[:, 2])
+    nstar /= np.linalg.norm(nstar, axis=-1, keepdims=True)
+    helper = np.where(np.abs(nstar[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(nstar, helper)
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(nstar, e1)
+    e = np.stack([e1, e2], axis=-1)                 # (N, 3, 2)
+    h = np.einsum("nia,ni,nib->nab", e, d, e) - x[:, None, None] * np.eye(2)
+    hl, hv = np.linalg.eigh(0.5 * (h + np.swapaxes(h, 1, 2)))
+    hl = np.maximum(hl, 1.0 / np.pi**2)             # never wider than the sphere
+    h = np.einsum("nak,nk,nbk->nab", hv, hl, hv)
+    ell = np.einsum("nak,nk,nbk->nab", hv, 1 / np.sqrt(hl), hv)   # L = H^{-1/2}
+    det_l = 1.0 / np.sqrt(hl[:, 0] * hl[:, 1])
+    # The mirror image through the plane normal to the major axis is the second density maximum
+    # when the mean lies (nearly) in that plane (a cloud centred inside a large sphere has its tails
+    # on both sides; only one side has inward flux). Both patches are integrated, each weighted by
+    # its share q_k/(q₁+q₂) of the patch Gaussians (a partition of unity: the sum is exact).
+    flip = np.array([1.0, 1.0, -1.0])
+    patches = [(nstar, e), (nstar * flip, e * flip[:, None])]
+    out_n, out_lw = [], []
+    for k, (ns, ek) in enumerate(patches):
+        n, lw = _patch_map(ns, ek, ell, det_l, n_r, n_psi // 2)
+        lq = [_patch_log_q(n, ps, pe, h) for ps, pe in patches]
+        lw = lw + lq[k] - np.logaddexp(lq[0], lq[1])
+        out_n.append(n)
+        out_lw.append(lw)
+    return np.concatenate(out_n, axis=2), np.concatenate(out_lw, axis=2)
+
+
+def _patch_log_q(n, nstar, e, h):
+    """log exp(−½ ξᵀHξ) of the patch Gaussian at sphere points n (log map about nstar)."""
+    cosang = np.clip(np.einsum("nabi,ni->nab", n, nstar), -1.0, 1.0)
+    theta = np.arccos(cosang)
+    tang = np.einsum("nabi,nik->nabk", n, e)
+    tn = np.linalg.norm(tang, axis=-1, keepdims=True)
+    xi = theta[..., None] * tang / np.where(tn > 0, tn, 1.0)
+    return -0.5 * np.einsum("nabk,nkl,nabl->nab", xi, h, xi)
+
+
+def _patch_map(nstar, e, ell, det_l, n_r, n_psi):
+    """Sphere nodes of one whitened-polar patch map (see _patch_nodes) and log weights."""
+    psi = 2 * np.pi * np.arange(n_psi) / n_psi
+    dirs = np.einsum("nab,bk->nka", ell, np.stack([np.cos(psi), np.sin(psi)]))  # (N, n_psi, 2)
+    scale = np.linalg.norm(dirs, axis=-1)           # θ per unit r along ψ
+    r_max = np.pi / scale
+    cmax = -np.expm1(-0.5 * r_max**2)               # Rayleigh mass inside θ <= π
+    xv, wv = np.polynomial.legendre.leggauss(n_r)
+    v = 0.5 * (xv + 1)
+    wv = 0.5 * wv
+    uu = v * v                                      # u = v² removes the √u endpoint behaviour
+    r = np.sqrt(-2 * np.log1p(-uu[None, :, None] * cmax[:, None, :]))   # (N, n_r, n_psi)
+    theta = r * scale[:, None, :]
+    xi_hat = dirs / scale[..., None]
+    t3 = np.einsum("nia,nka->nki", e, xi_hat)       # tangent directions in 3-D (N, n_psi, 3)
+    n = (np.cos(theta)[..., None] * nstar[:, None, None, :]
+         + np.sin(theta)[..., None] * t3[:, None, :, :])
+    with np.errstate(divide="ignore"):
+        lw = (np.log(np.maximum(np.sinc(theta / np.pi), 0.0)) + np.log(det_l)[:, None, None]
+              + np.log(cmax)[:, None, :] + 0.5 * r * r
+              + np.log(2 * v * wv)[None, :, None] + np.log(2 * np.pi / n_psi))
     return n, lw
 
 
