@@ -198,6 +198,15 @@ def case(name):
         c2 = rtn_cov(r2, v2, [100, 500, 20], [0.003, 0.002, 0.002])
         return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=20.0,
                     grid=np.linspace(-12000.0, 12000.0, 25))
+    if name == "formation_slow":        # 5 cm/s: the encounter lasts the whole orbit
+        a = 7000e3
+        r1, v1 = circular(a, np.radians(97))
+        dinc = 0.05 / np.sqrt(MU_EARTH / a)
+        r2, v2 = elements_state(a, 20.0 / a, np.radians(97) + dinc)
+        c1 = rtn_cov(r1, v1, [10, 20, 10], [0.01, 0.005, 0.005])
+        c2 = rtn_cov(r2, v2, [10, 20, 10], [0.01, 0.005, 0.005])
+        return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=10.0,
+                    grid=np.linspace(-2914.0, 2914.0, 118))
     raise KeyError(name)
 
 
@@ -233,6 +242,37 @@ def montecarlo_hits(c, n, seed, batch=50_000):
     return hits
 
 
+def montecarlo_entries(c, n, seed, batch=20_000, window=None):
+    """Monte Carlo of the expected number of sphere entries over the grid (what Nc counts): per
+    sample, the number of piecewise-linear path segments that start outside the sphere and reach
+    inside it. Returns (mean entries, standard error)."""
+    from rmm.kepler import propagate
+
+    rng = np.random.default_rng(seed)
+    l1, l2 = np.linalg.cholesky(c["c1"]), np.linalg.cholesky(c["c2"])
+    x1 = np.concatenate([c["r1"], c["v1"]])
+    x2 = np.concatenate([c["r2"], c["v2"]])
+    t = np.asarray(c["grid"] if window is None else window, float)
+    counts = []
+    for start in range(0, n, batch):
+        m = min(batch, n - start)
+        s1 = x1 + rng.standard_normal((m, 6)) @ l1.T
+        s2 = x2 + rng.standard_normal((m, 6)) @ l2.T
+        shape = (m, t.size)
+        ra, _ = propagate(np.broadcast_to(s1[:, None, :3], shape + (3,)),
+                          np.broadcast_to(s1[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
+        rb, _ = propagate(np.broadcast_to(s2[:, None, :3], shape + (3,)),
+                          np.broadcast_to(s2[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
+        d = rb - ra
+        p, q = d[:, :-1], np.diff(d, axis=1)
+        s = np.clip(-np.einsum("mki,mki->mk", p, q) / np.einsum("mki,mki->mk", q, q), 0.0, 1.0)
+        reach = np.linalg.norm(p + s[..., None] * q, axis=-1) < c["hbr"]
+        outside = np.linalg.norm(p, axis=-1) >= c["hbr"]
+        counts.append(np.count_nonzero(reach & outside, axis=1))
+    counts = np.concatenate(counts)
+    return counts.mean(), counts.std(ddof=1) / np.sqrt(n)
+
+
 def clopper_pearson(hits, n, level):
     from scipy.stats import beta
 
@@ -240,3 +280,22 @@ def clopper_pearson(hits, n, level):
     lo = 0.0 if hits == 0 else beta.ppf(a / 2, hits, n - hits + 1)
     hi = 1.0 if hits == n else beta.ppf(1 - a / 2, hits + 1, n - hits)
     return lo, hi
+
+
+def fixture_case(path, hbr=None):
+    """States (refined to the closest approach) and inertial 6×6 covariances of a fixture CDM,
+    read through rmm.cdm and rmm.frames (not through rmm.assess)."""
+    from rmm.cdm import read_cdm
+    from rmm.encounter import refine_tca
+    from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
+
+    cdm = read_cdm(path).cdm
+    r1, v1, r2, v2 = pair_in_inertial(cdm.object1.data.state, cdm.object1.metadata.ref_frame,
+                                      cdm.object2.data.state, cdm.object2.metadata.ref_frame)
+    _, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
+    r1, v1, r2, v2 = (np.asarray(x, float) for x in (r1, v1, r2, v2))
+    c1 = np.asarray(cov_rtn_to_inertial(cdm.object1.data.covariance_rtn, r1, v1))
+    c2 = np.asarray(cov_rtn_to_inertial(cdm.object2.data.covariance_rtn, r2, v2))
+    if hbr is None:
+        hbr = cdm.comment_hbr if cdm.comment_hbr is not None else 10.0
+    return dict(r1=r1, v1=v1, c1=c1, r2=r2, v2=v2, c2=c2, hbr=float(hbr))

@@ -186,9 +186,12 @@ def test_zero_relative_velocity_gives_no_pc_and_a_reason():
     s2[:3] += [10.0, 0.0, 5.0]
     a = assess_cdm(fake_cdm(s1, s2, rtn_cov(10, 100, 10), rtn_cov(10, 100, 10)), settings=SETTINGS)
     assert a.error is None
-    assert a.pc.foster is None and a.pc.recommended is None
+    assert a.pc.foster is None
     assert "relative speed" in a.pc.unavailable_reason
-    assert a.risk is None and not a.assessed
+    # no 2-D Pc, but the 3-D checks still give one (nc3d), flagged as not short-term valid
+    assert a.short_term_valid is False and "extended" in a.violations
+    assert a.pc.recommended_method == "nc3d" and a.pc.recommended == a.pc.nc3d
+    assert a.risk is not None and a.assessed
 
 
 def test_zero_miss_distance():

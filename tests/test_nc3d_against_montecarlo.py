@@ -4,10 +4,19 @@ dblquad on fast encounters, and finite-difference (sampled) covariance propagati
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from nc3d_reference import CASES, case, clopper_pearson, montecarlo_hits, pc2d_reference
+from nc3d_reference import (
+    CASES,
+    case,
+    clopper_pearson,
+    montecarlo_entries,
+    montecarlo_hits,
+    pc2d_reference,
+)
 from rmm.kepler import propagate
 from rmm.risk.nc3d import _Event, nc3d, sphere_rate
 
@@ -118,3 +127,50 @@ def test_batch_matches_single():
     res = nc3d(stack["r1"], stack["v1"], stack["c1"], stack["r2"], stack["v2"], stack["c2"], stack["hbr"])
     for i, c in enumerate(cs):
         assert res.nc[i] == pytest.approx(run(c).nc, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_slow_formation_nc3d_counts_entries_where_2d_fails():
+    """5 cm/s formation pair: the encounter spans the whole orbit and the 2-D Pc is ~16 % low.
+    nc3d (expected number of entries over ±P/2) against a Monte Carlo count of entries."""
+    c = case("formation_slow")
+    res = run(c)
+    foster_like = pc2d_reference(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], c["c2"], c["hbr"])
+    mean, se = montecarlo_entries(c, 60_000, seed=5, window=np.linspace(*res.window, 60))
+    print(f"formation_slow: nc3d {res.nc:.5f}, MC entries {mean:.5f} ± {se:.5f}, 2-D {foster_like:.5f}")
+    assert abs(res.nc - mean) <= 2.58 * se, (res.nc, mean, se)
+    assert abs(foster_like - mean) > 5 * se           # the straight-line value is clearly off
+
+
+FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
+
+
+def _fixture_mc(stem, n, points, seed):
+    from nc3d_reference import fixture_case
+
+    path = FIXTURES / f"{stem}.kvn"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    c = fixture_case(path)
+    res = run(c)
+    lo, hi = res.window
+    pad = 0.25 * (hi - lo)
+    c["grid"] = np.linspace(lo - pad, hi + pad, points)   # the MC looks wider than nc3d does
+    hits = montecarlo_hits(c, n, seed=seed)
+    ci = clopper_pearson(hits, n, 0.99)
+    print(f"{stem}: nc3d {res.nc:.4e}, MC {hits}/{n} = {hits / n:.4e}, 99% [{ci[0]:.4e}, {ci[1]:.4e}]")
+    return res, hits, ci
+
+
+def test_fixture_leo_high_pc_nc3d_inside_montecarlo_99():
+    res, hits, (lo, hi) = _fixture_mc("leo_high_pc", 200_000, 9, seed=31)
+    assert lo <= res.nc <= hi
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stem, n, points", [
+    ("leo_head_on", 600_000, 9), ("formation_pair", 300_000, 20), ("geo_slow", 300_000, 16),
+])
+def test_fixture_nc3d_inside_montecarlo_99(stem, n, points):
+    res, hits, (lo, hi) = _fixture_mc(stem, n, points, seed=41)
+    assert lo <= res.nc <= hi

@@ -47,9 +47,15 @@ class PcResult:
     alfano_k2: float | None = None  # scale factor k² of the maximum (Aida eq. 3)
     dilution_side: bool | None = None  # the actual covariance is larger than the worst-case one
     frisbee_max: float | None = None  # one object without covariance
-    nc3d: float | None = None  # filled by the 3-D checks (branch nc3d)
+    nc3d: float | None = None  # min(Nc, 1): curvilinear 3-D (rmm.risk.nc3d, rmm.assess3d)
+    nc3d_nc: float | None = None  # Nc, the expected number of collisions over the window
+    nc3d_poisson: float | None = None  # 1 - exp(-Nc) (Hall's Poisson note)
+    nc3d_window_s: list[float] | None = None  # nc3d window [t_start, t_stop], s from refined TCA
+    nc3d_rate_peak_s: float | None = None  # time of the peak collision rate, s from refined TCA
     montecarlo: float | None = None
     montecarlo_ci95: list[float] | None = None
+    montecarlo_samples: int | None = None
+    montecarlo_hits: int | None = None
     recommended: float | None = None  # the number the risk level and the alert use
     recommended_method: str | None = None
     unavailable_reason: str | None = None  # why no 2-D Pc was computed
@@ -111,6 +117,9 @@ class Assessment:
     short_term_valid: bool | None = None  # filled by the 3-D checks (branch nc3d)
     violations: list[str] = field(default_factory=list)
     indicators: dict[str, Any] = field(default_factory=dict)
+    indicator_cutoffs: dict[str, float] = field(default_factory=dict)
+    encounter_duration_s: float | None = None  # 2 k sigma_z / |v_rel| (rmm.risk.validity)
+    orbital_period_s: float | None = None  # the shorter of the two periods
     risk: str | None = None  # level name from risk.levels, by pc.recommended
     alert: bool | None = None  # pc.recommended >= risk.alert_pc
     alert_pc: float | None = None
@@ -248,6 +257,7 @@ def _assess(cdm: Any, a: Assessment, settings: Settings, hbr_override: float | N
             f"relative speed {dv:.3g} m/s is below assess.min_relative_speed_mps = "
             f"{cfg.min_relative_speed_mps:g}: the encounter plane is undefined, no 2-D Pc")
         a.warnings.append(a.pc.unavailable_reason)
+        _checks_3d(a, r1, v1, covs[0], r2, v2, covs[1], settings)
         return
 
     # TCA refinement: shift both states linearly to the closest approach (CDM TCA is rounded)
@@ -304,8 +314,21 @@ def _assess(cdm: Any, a: Assessment, settings: Settings, hbr_override: float | N
         pc.max, pc.max_method = pc.alfano_max, "alfano"
         pc.recommended, pc.recommended_method = pc.foster, "foster"
 
+    _checks_3d(a, r1, v1, covs[0], r2, v2, covs[1], settings)
     _compare_reported(a, cfg.max_pc_difference)
     _risk(a, settings.risk)
+
+
+def _checks_3d(a: Assessment, r1, v1, cov1_rtn, r2, v2, cov2_rtn, settings: Settings) -> None:
+    """nc3d, usage-violation indicators, Monte Carlo and the recommendation (rmm.assess3d)."""
+    from rmm.assess3d import apply_3d
+    from rmm.frames import cov_rtn_to_inertial
+
+    inertial = [np.zeros((6, 6)) if c is None else np.asarray(cov_rtn_to_inertial(c, r, v))
+                for c, r, v in ((cov1_rtn, r1, v1), (cov2_rtn, r2, v2))]
+    apply_3d(a, r1, v1, inertial[0], r2, v2, inertial[1], settings)
+    if a.pc.unavailable_reason and a.pc.recommended is not None:
+        _risk(a, settings.risk)
 
 
 def _f(x: Any) -> float | None:

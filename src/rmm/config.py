@@ -78,10 +78,37 @@ class AssessSettings(Section):
         description="relative difference from the CDM's reported Pc above which a warning is given")
 
 
+class ValiditySettings(Section):
+    """Short-term (2-D) validity indicators, nc3d and the Monte Carlo run by `rmm assess`
+    (rmm.risk.validity documents each indicator and why its cutoff has its value)."""
+
+    sigma_k: float = Field(5.0, gt=0.0, description="sigmas for the encounter duration and nc3d window")
+    npd_min_eig_ratio: float = Field(
+        0.0, ge=0.0, lt=1.0, description="npd_* fire when lambda_min/lambda_max <= this")
+    extended_cutoff: float = Field(
+        1e-3, gt=0.0, description="'extended' fires when duration / orbital period > this")
+    offset_cutoff: float = Field(
+        1.0, gt=0.0, description="'offset' fires when |t_peak| / (duration/2) > this")
+    inaccurate_log10_cutoff: float = Field(
+        0.05, gt=0.0, description="'inaccurate' fires when |log10(nc3d/foster)| > this")
+    pc_floor: float = Field(1e-10, gt=0.0, lt=1.0, description="Pc floor of the 'inaccurate' ratio")
+    nc3d: bool = Field(True, description="compute nc3d and the indicators in rmm assess")
+    nc3d_rtol: float = Field(1e-5, gt=0.0, lt=1.0, description="nc3d time-integration tolerance")
+    mc_auto: bool = Field(False, description="run the Monte Carlo without --mc when ...")
+    mc_auto_min_pc: float = Field(
+        1e-4, ge=0.0, le=1.0, description="... the recommended Pc is at least this")
+    mc_samples: int = Field(1_000_000, gt=0, description="Monte Carlo sample pairs (--mc-samples)")
+    mc_seed: int = Field(20261214, ge=0, description="Monte Carlo random seed")
+    mc_max_rel_halfwidth: float = Field(
+        0.2, gt=0.0, description="the MC estimate is preferred to nc3d when its 95% half-width "
+                                 "is at most this fraction of the estimate")
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
+    validity: ValiditySettings = ValiditySettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
