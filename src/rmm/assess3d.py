@@ -85,7 +85,7 @@ def _montecarlo(a, r1, v1, cov1, r2, v2, cov2, settings, res) -> None:
     except RmmError as exc:
         a.warnings.append(f"Monte Carlo not computed: {exc.one_line()}")
         return
-    a.pc.montecarlo = _num(getattr(mc, "pc"))
+    a.pc.montecarlo = _num(mc.pc)
     ci = getattr(mc, "ci95", None)
     a.pc.montecarlo_ci95 = None if ci is None else [_num(ci[0]), _num(ci[1])]
     a.pc.montecarlo_samples = int(getattr(mc, "samples", vs.mc_samples))
