@@ -79,8 +79,8 @@ class AssessSettings(Section):
 
 
 class ValiditySettings(Section):
-    """Short-term (2-D) validity indicators, nc3d and the Monte Carlo run by `rmm assess`
-    (rmm.risk.validity documents each indicator and why its cutoff has its value)."""
+    """Short-term (2-D) validity indicators and nc3d in `rmm assess` (rmm.risk.validity documents
+    each indicator and why its cutoff has its value); the Monte Carlo is in [montecarlo]."""
 
     sigma_k: float = Field(5.0, gt=0.0, description="sigmas for the encounter duration and nc3d window")
     npd_min_eig_ratio: float = Field(
@@ -94,14 +94,17 @@ class ValiditySettings(Section):
     pc_floor: float = Field(1e-10, gt=0.0, lt=1.0, description="Pc floor of the 'inaccurate' ratio")
     nc3d: bool = Field(True, description="compute nc3d and the indicators in rmm assess")
     nc3d_rtol: float = Field(1e-5, gt=0.0, lt=1.0, description="nc3d time-integration tolerance")
-    mc_auto: bool = Field(False, description="run the Monte Carlo without --mc when ...")
-    mc_auto_min_pc: float = Field(
-        1e-4, ge=0.0, le=1.0, description="... the recommended Pc is at least this")
-    mc_samples: int = Field(1_000_000, gt=0, description="Monte Carlo sample pairs (--mc-samples)")
-    mc_seed: int = Field(20261214, ge=0, description="Monte Carlo random seed")
     mc_max_rel_halfwidth: float = Field(
         0.2, gt=0.0, description="the MC estimate is preferred to nc3d when its 95% half-width "
                                  "is at most this fraction of the estimate")
+
+
+class MonteCarloSettings(Section):
+    samples: int = Field(1_000_000, ge=1, description="sample pairs per Monte Carlo run")
+    seed: int = Field(1, ge=0, description="random seed (fixed, so a re-run reproduces)")
+    batch: int = Field(32_768, ge=1, description="sample pairs per batch (bounds memory)")
+    auto: bool = Field(False, description="run the Monte Carlo without --mc when Pc >= auto_min_pc")
+    auto_min_pc: float = Field(1e-4, ge=0.0, le=1.0, description="Pc above which auto runs it")
 
 
 class Settings(Section):
@@ -109,6 +112,7 @@ class Settings(Section):
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
     validity: ValiditySettings = ValiditySettings()
+    montecarlo: MonteCarloSettings = MonteCarloSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
