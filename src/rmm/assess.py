@@ -56,6 +56,7 @@ class PcResult:
     montecarlo_ci95: list[float] | None = None
     montecarlo_samples: int | None = None
     montecarlo_hits: int | None = None
+    montecarlo_window_s: list[float] | None = None
     recommended: float | None = None  # the number the risk level and the alert use
     recommended_method: str | None = None
     unavailable_reason: str | None = None  # why no 2-D Pc was computed

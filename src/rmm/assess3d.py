@@ -52,8 +52,9 @@ def apply_3d(a: Any, r1, v1, cov1, r2, v2, cov2, settings) -> None:
     a.orbital_period_s = _num(v.period_s)
 
     current = pc.recommended if pc.recommended is not None else pc.nc3d
-    if vs.mc_auto and current is not None and current >= vs.mc_auto_min_pc:
-        _montecarlo(a, r1, v1, cov1, r2, v2, cov2, settings, res)
+    mcs = settings.montecarlo
+    if mcs.auto and current is not None and current >= mcs.auto_min_pc:
+        _montecarlo(a, r1, v1, cov1, r2, v2, cov2, settings, res, v)
 
     if pc.recommended_method == "frisbee_max":
         # one object has no covariance: the worst case stays the recommendation
@@ -71,26 +72,33 @@ def apply_3d(a: Any, r1, v1, cov1, r2, v2, cov2, settings) -> None:
                           "is shown unvalidated")
 
 
-def _montecarlo(a, r1, v1, cov1, r2, v2, cov2, settings, res) -> None:
-    vs = settings.validity
+def _montecarlo(a, r1, v1, cov1, r2, v2, cov2, settings, res, validity) -> None:
+    """rmm.risk.montecarlo over the nc3d window widened by 25 % each side (or, without nc3d, the
+    ±k-sigma encounter duration capped at half an orbit)."""
+    from rmm.risk.montecarlo import montecarlo_pc
+
+    mcs = settings.montecarlo
+    if res is not None:
+        lo, hi = res.window
+        pad = 0.25 * (hi - lo)
+        window = (lo - pad, hi + pad)
+    else:
+        half = min(float(validity.duration_s), 0.5 * float(validity.period_s))
+        if not (math.isfinite(half) and half > 0):
+            a.warnings.append("Monte Carlo not run: no finite encounter window")
+            return
+        window = (-half, half)
     try:
-        from rmm.risk.montecarlo import montecarlo_pc
-    except ImportError:
-        a.warnings.append("Monte Carlo requested but rmm.risk.montecarlo is not available")
-        return
-    window = None if res is None else tuple(res.window)
-    try:
-        mc = montecarlo_pc(r1, v1, cov1, r2, v2, cov2, a.hbr_m, samples=vs.mc_samples,
-                           seed=vs.mc_seed, window=window)
+        mc = montecarlo_pc(r1, v1, cov1, r2, v2, cov2, a.hbr_m, window, n_samples=mcs.samples,
+                           seed=mcs.seed, batch=mcs.batch)
     except RmmError as exc:
         a.warnings.append(f"Monte Carlo not computed: {exc.one_line()}")
         return
-    a.pc.montecarlo = _num(mc.pc)
-    ci = getattr(mc, "ci95", None)
-    a.pc.montecarlo_ci95 = None if ci is None else [_num(ci[0]), _num(ci[1])]
-    a.pc.montecarlo_samples = int(getattr(mc, "samples", vs.mc_samples))
-    hits = getattr(mc, "hits", None)
-    a.pc.montecarlo_hits = None if hits is None else int(hits)
+    a.pc.montecarlo = _num(mc.estimate)
+    a.pc.montecarlo_ci95 = [_num(mc.ci95[0]), _num(mc.ci95[1])]
+    a.pc.montecarlo_samples = int(mc.samples)
+    a.pc.montecarlo_hits = int(mc.hits)
+    a.pc.montecarlo_window_s = [float(window[0]), float(window[1])]
 
 
 def _num(x) -> float | None:

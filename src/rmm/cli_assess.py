@@ -57,14 +57,34 @@ def assess(
         "--config", help="TOML file overlaid on the built-in defaults.")] = None,
     lenient: Annotated[bool, typer.Option(
         "--lenient", help="Accept recoverable CDM deviations (reported as warnings).")] = False,
+    mc: Annotated[bool, typer.Option(
+        "--mc", help="Also run the two-body Monte Carlo (seed and samples from [montecarlo]).")
+    ] = False,
+    mc_samples: Annotated[int | None, typer.Option(
+        "--mc-samples", min=1, help="Monte Carlo sample pairs (overrides montecarlo.samples).")
+    ] = None,
 ) -> None:
-    """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max), risk level."""
+    """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max, nc3d), validity of
+    the 2-D assumptions, recommended Pc, risk level."""
     try:
         settings = load_config(config)
     except ConfigError as exc:
         fail(exc.one_line())
+    settings = with_montecarlo(settings, mc, mc_samples)
     emit = emit_json if json_out else emit_text
     raise typer.Exit(run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit))
+
+
+def with_montecarlo(settings: Settings, run: bool, samples: int | None) -> Settings:
+    """`--mc` forces the Monte Carlo for every event; `--mc-samples` sets its sample count."""
+    upd = {}
+    if run:
+        upd.update(auto=True, auto_min_pc=0.0)
+    if samples is not None:
+        upd["samples"] = samples
+    if not upd:
+        return settings
+    return settings.model_copy(update={"montecarlo": settings.montecarlo.model_copy(update=upd)})
 
 
 def emit_json(a: Assessment) -> None:
@@ -87,6 +107,18 @@ def _pc(x: float | None) -> str:
 
 def _m(x: float | None, unit: str = "m", fmt: str = ".1f") -> str:
     return "-" if x is None else f"{x:{fmt}} {unit}"
+
+
+def _indicators(a: Assessment) -> str:
+    """name value/cutoff, '!' on those that fired."""
+    parts = []
+    for name, val in a.indicators.items():
+        cut = a.indicator_cutoffs.get(name)
+        mark = "!" if name in a.violations else ""
+        v = "-" if val is None else f"{val:.3g}"
+        c = "" if cut is None else f"/{cut:g}"
+        parts.append(f"{mark}{name} {v}{c}")
+    return ", ".join(parts)
 
 
 def format_text(a: Assessment) -> str:
@@ -129,10 +161,18 @@ def format_text(a: Assessment) -> str:
     elif p.max_method == "frisbee":
         rows.append(("Pc max", f"{_pc(p.max)}   (Frisbee, one object without covariance)"
                      + (rec if p.recommended_method == "frisbee_max" else "")))
-    for name in ("nc3d", "montecarlo"):
-        val = getattr(p, name)
-        if val is not None:
-            rows.append((f"Pc {name}", _pc(val) + (rec if p.recommended_method == name else "")))
+    if p.nc3d is not None:
+        win = p.nc3d_window_s or [float("nan")] * 2
+        rows.append(("Pc nc3d", f"{_pc(p.nc3d)}   (curvilinear 3-D, Nc {p.nc3d_nc:.3e}, window "
+                     f"{win[0]:+.4g} .. {win[1]:+.4g} s, rate peak {p.nc3d_rate_peak_s:+.4g} s)"
+                     + (rec if p.recommended_method == "nc3d" else "")))
+    if p.montecarlo is not None:
+        ci = p.montecarlo_ci95 or [None, None]
+        rows.append(("Pc montecarlo", f"{_pc(p.montecarlo)}   (95% {_pc(ci[0])} .. {_pc(ci[1])}, "
+                     f"{p.montecarlo_hits}/{p.montecarlo_samples} hits)"
+                     + (rec if p.recommended_method == "montecarlo" else "")))
+    if p.recommended_method == "foster_unvalidated":
+        rows.append(("Pc recommended", f"{_pc(p.recommended)}   (2-D value, NOT validated)"))
     if p.unavailable_reason:
         rows.append(("Pc", f"not computed: {p.unavailable_reason}"))
     if a.pc_reported is not None:
@@ -145,6 +185,7 @@ def format_text(a: Assessment) -> str:
     if a.short_term_valid is not None:
         rows.append(("2-D valid", "yes" if a.short_term_valid else
                      "NO: " + ", ".join(a.violations)))
+        rows.append(("Indicators", _indicators(a)))
     rows.append(("Covariance", "repaired" if a.covariance_repaired else "ok"))
     rows += [("", note) for note in a.covariance_notes]
     rows += [("Warning", w) for w in a.warnings]

@@ -54,9 +54,9 @@ The window is where the sphere and the relative position cloud overlap: with the
 Mahalanobis distance M²(t) = ρ̄ᵀ (C_ρρ + R² I)⁻¹ ρ̄, the contiguous interval around the local minimum
 nearest TCA where M²(t) ≤ M²_min + k² (k = ``sigma_window`` = 5 by default: the rate at the edges is
 ≤ exp(−k²/2) ≈ 4e-6 of its peak for a Gaussian-shaped rate, the neglected tail ≈ 6e-7 relative).
-It is found by a 401-point scan that starts at ±4·(k σ_z + R)/|ū| (linear-motion estimate,
+It is found by a 161-point scan that starts at ±4·(k σ_z + R)/|ū| (linear-motion estimate,
 σ_z = √(ẑᵀC_ρρẑ) along the relative velocity), widens when the interval touches the scan edge, and
-zooms until the interval holds ≥ 40 scan points; it never exceeds ± half the shorter orbital period
+zooms until the interval holds ≥ 30 scan points; it never exceeds ± half the shorter orbital period
 (a later pass is another conjunction, with its own TCA). The rate is then integrated by adaptive
 Gauss–Kronrod (G7/K15) panels, starting with panels narrower than the rate peak (its width is
 ≈ σ_z|ρ / |ū|, milliseconds for fast LEO, hours for GEO) and bisecting the panels with the largest
@@ -100,7 +100,7 @@ _WG = np.array([
     0.381830050505118944950369775488975, 0.279705391489276667901467771423780,
     0.129484966168869693270611432679082])
 
-_SCAN_POINTS = 401
+_SCAN_POINTS = 161
 _CHUNK_NODES = 2_000_000  # time points × sphere nodes per vectorised rate evaluation
 
 
@@ -269,7 +269,7 @@ def _choose_window(ev: _Event, k: float, half_period: float):
             lo = max(lo - span, -half_period) if grow_lo else lo
             hi = min(hi + span, half_period) if grow_hi else hi
             continue
-        if i_hi - i_lo >= 40:
+        if i_hi - i_lo >= 30:
             break
         lo, hi = t[max(i_lo - 1, 0)], t[min(i_hi + 1, t.size - 1)]
     lo, hi = t[max(i_lo - 1, 0)], t[min(i_hi + 1, t.size - 1)]
@@ -411,18 +411,29 @@ def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
     if patch.any():
         n[patch], lw[patch] = _patch_nodes(mp[patch], lam[patch], R, n_y, n_phi)
 
-    d = R * n - mp[:, None, None, :]
-    log_dens = -0.5 * np.einsum("nabi,ni->nab", d * d, 1.0 / lam) \
-        - 0.5 * np.sum(np.log(2 * np.pi * lam), axis=-1)[:, None, None]
-    mu_u = mv[:, None, None, :] + np.einsum("nij,nabj->nabi", gain, d)
-    m = -np.einsum("nabi,nabi->nab", n, mu_u)
-    s2 = np.einsum("nabi,nij,nabj->nab", n, sig, n)
+    # component form (einsum with 3-long axes is slow): m = −n̂·ũ − R n̂ᵀ K n̂ (since
+    # E[u | Rn̂] = ū + K(Rn̂ − ρ̄) = ũ + R K n̂), s² = n̂ᵀ Σ n̂, log p = −½ Σᵢ (R nᵢ − ρ̄ᵢ)²/λᵢ + c
+    c = np.moveaxis(n, -1, 0)                                   # (3, N, n_y, n_phi)
+    col = (slice(None), None, None)
+    log_dens = (lw - 0.5 * np.sum(np.log(2 * np.pi * lam), axis=-1)[col]).copy()
+    m = np.zeros_like(log_dens)
+    for i in range(3):
+        log_dens -= 0.5 * (R * c[i] - mp[:, i][col]) ** 2 / lam[:, i][col]
+        m -= c[i] * u_tilde[:, i][col]
+    gs = -R * 0.5 * (gain + np.swapaxes(gain, 1, 2))            # symmetric part of −R K
+    s2 = np.zeros_like(log_dens)
+    for i in range(3):
+        for j in range(i, 3):
+            prod = c[i] * c[j]
+            f = 1.0 if i == j else 2.0
+            m += f * gs[:, i, j][col] * prod
+            s2 += f * sig[:, i, j][col] * prod
     sd = np.sqrt(np.maximum(s2, 0.0))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         x = m / np.where(sd > 0, sd, 1.0)
         flux = np.where(sd > 0, m * ndtr(x) + sd * np.exp(-0.5 * x * x) / np.sqrt(2 * np.pi),
                         np.maximum(m, 0.0))
-    return R * R * np.einsum("nab,nab->n", np.exp(log_dens + lw), flux)
+    return R * R * np.sum(np.exp(log_dens) * flux, axis=(1, 2))
 
 
 def _velocity_pole_nodes(u_tilde, n_y, n_phi):
