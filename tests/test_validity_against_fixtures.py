@@ -146,3 +146,29 @@ def test_recommend_rules():
     assert recommend(1e-4, None, short_term_valid=False) == (1e-4, "foster_unvalidated")
     assert recommend(None, 3e-4, short_term_valid=True) == (3e-4, "nc3d")
     assert recommend(None, None, short_term_valid=False) == (None, None)
+
+
+def test_cli_json_fields_and_mc_on_request():
+    import json
+
+    from typer.testing import CliRunner
+
+    from rmm.cli import app
+
+    path = FIXTURES / "formation_pair.kvn"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    out = CliRunner().invoke(app, ["assess", "--json", "--mc", "--mc-samples", "20000", str(path)])
+    d = json.loads(out.stdout.strip().splitlines()[-1])
+    assert d["short_term_valid"] is False and d["violations"] == ["extended"]
+    assert set(d["indicators"]) == set(INDICATORS)
+    p = d["pc"]
+    assert p["nc3d"] is not None and p["montecarlo"] is not None
+    lo, hi = p["montecarlo_ci95"]
+    assert lo <= p["montecarlo"] <= hi and p["montecarlo_samples"] == 20000
+    # 20 000 samples are too few for a tight interval: the recommendation stays nc3d
+    assert p["recommended_method"] == "nc3d" and p["recommended"] == p["nc3d"]
+    assert d["risk"] == SETTINGS.risk.level_for(p["recommended"])
+    # without --mc the Monte Carlo is not run
+    out = CliRunner().invoke(app, ["assess", "--json", str(path)])
+    assert json.loads(out.stdout.strip().splitlines()[-1])["pc"]["montecarlo"] is None

@@ -33,20 +33,37 @@ Model
 
 Sphere quadrature (accurate for R ≪ σ and R ≫ σ)
 ------------------------------------------------
-At each time, rotate into the eigenframe of C_ρρ = Q diag(λ₀ ≤ λ₁ ≤ λ₂) Qᵀ (a rotation keeps n̂·u),
-with the first axis (the thinnest direction of the position cloud) as the pole, signed so that the
-mean's component along it, ρ̄₀, is ≥ 0. On the sphere n̂ = (w, s cos ϕ, s sin ϕ), s = √(1−w²),
-dA = R² dw dϕ exactly. In the eigenframe the density factorises:
-p = N(Rw − ρ̄₀; λ₀) · N(Rs cos ϕ − ρ̄₁; λ₁) · N(Rs sin ϕ − ρ̄₂; λ₂).
-The first factor, h(w) = φ((w − a)/b)/(R b) with a = ρ̄₀/R, b = √λ₀/R, is integrated exactly by
-importance mapping: with Z = ∫₋₁¹ h dw = [Φ(β) − Φ(α)]/R, α = (−1−a)/b, β = (1−a)/b,
+Two things make the sphere integrand hard: the density can be concentrated on the sphere (R large
+compared with one or more sigmas), and the flux max(0, −n̂·u) has a kink on the great circle
+n̂ ⟂ u (for a nearly deterministic velocity). Per time point, in the eigenframe of
+C_ρρ = Q diag(λ₀ ≤ λ₁ ≤ λ₂) Qᵀ (a rotation keeps n̂·u), one of three node sets is used; all have
+N_y × N_ϕ nodes with N_y = 6(⌈q/1.5⌉ + 2) ≤ 24, N_ϕ = 2(⌈1.5πq⌉ + 8) ≤ 48, q = R/√λ₁:
 
-       ∫₋₁¹ h(w) F(w) dw = Z ∫₀¹ F(w(y)) dy ,   w(y) = a + b Φ⁻¹( Φ(α) + y (Φ(β) − Φ(α)) ),
+* wide cloud (√λ₀ > 3R): pole along ũ = E[u | ρ = 0] = ū − Kρ̄, so the kink is the equator;
+  Gauss–Legendre in w = cos θ on [−1, 0] and [0, 1], trapezoid in ϕ (density smooth on the sphere).
+* one thin direction (√λ₀ ≤ 3R ≤ 9√λ₁): pole along the thin axis, signed so that ρ̄₀ ≥ 0. With
+  n̂ = (w, s cos ϕ, s sin ϕ), s = √(1−w²), dA = R² dw dϕ and the density factorises,
+  p = N(Rw − ρ̄₀; λ₀) · N(Rs cos ϕ − ρ̄₁; λ₁) · N(Rs sin ϕ − ρ̄₂; λ₂). The first factor
+  h(w) = φ((w − a)/b)/(R b), a = ρ̄₀/R, b = √λ₀/R, is integrated exactly by importance mapping:
+  Z = ∫₋₁¹ h dw = [Φ(β) − Φ(α)]/R, α = (−1−a)/b, β = (1−a)/b, and ∫ h F dw = Z ∫₀¹ F(w(y)) dy with
+  w(y) = a + b Φ⁻¹(Φ(α) + y(Φ(β) − Φ(α))), in log space (``log_ndtr``, ``ndtri_exp``). y is then
+  substituted y = (1 − cos πξ)/2 (the kink through the poles makes the latitude integral behave
+  like √(1−w²) at the ends) and split at the two latitudes where the kink circle is tangent to a
+  latitude circle; on each latitude circle ϕ is split at the two kink roots
+  cos(ϕ − ϕᵤ) = −w ũ₀/(s|ũ⊥|) and integrated by Gauss–Legendre on each arc.
+* a patch (√λ₁ < R/3: two or three sigmas small compared with R): the density on the sphere lives
+  around n* = argmax p(Rn̂), found exactly from the trust-region secular equation
+  (R²C⁻¹ − x) n* = R C⁻¹ρ̄. With the tangent Hessian H of (Rn̂ − ρ̄)ᵀC⁻¹(Rn̂ − ρ̄) at n*, whitened
+  polar coordinates ξ = H^{-1/2} r (cos ψ, sin ψ) about n* (exponential map, dA = R² sin θ/θ dξ,
+  θ = |ξ| ≤ π), r mapped by the Rayleigh CDF with u = v², Gauss–Legendre in v, trapezoid in ψ. The
+  mirror image of n* through the plane normal to the major axis (the second maximum when the cloud
+  sits inside a large sphere: its tails cross the sphere on both sides) gets the same treatment,
+  and each patch is weighted by its share q_k/(q₁+q₂) of the two patch Gaussians (a partition of
+  unity, so the sum is exact).
 
-evaluated in log space (``log_ndtr``, ``ndtri_exp``) so a cloud far outside the sphere or thinner
-than 1e-6 R neither underflows nor cancels. Gauss–Legendre in y, periodic trapezoid in ϕ (spectrally
-accurate). Node counts grow with q = R/√λ₁ (the sharpness left after the mapping):
-N_ϕ ≈ 2π·1.5 q + 16, N_y ≈ 2 q + 12 (capped; R ≪ σ needs only 12 × 16 nodes).
+Measured against the straight-line 2-D Pc on fast encounters (where the two must agree), from
+R = 0.005σ to R ≈ 8σ: |Nc/Pc − 1| ≤ 1e-6; at R ≈ 15σ 2e-4; the patch branch converges only
+algebraically when the flux kink runs through the patch (3e-3 at R ≈ 40σ).
 
 Time window and integration
 ---------------------------
@@ -64,6 +81,12 @@ error estimate |K15 − G7| until the total error is below ``rtol``·Nc (or ``at
 
 Cost: rates are evaluated for all nodes of a round at once (vectorised over time points × sphere
 nodes, in memory-bounded chunks); events loop in Python (each has its own window and panels).
+About 25 ms of CPU per event (bench/nc3d.py), half of it in the state-transition matrices.
+
+Limits (known, not handled): the covariance is Cartesian and linearly propagated, so the curved
+"banana" of a very long along-track uncertainty (tens of km) is represented by its tangent line —
+equinoctial-element propagation would be needed for that; Nc counts entries within ± half the
+shorter orbital period only (a later pass is another conjunction).
 """
 
 from __future__ import annotations
