@@ -61,9 +61,10 @@ N_y × N_ϕ nodes with N_y = 6(⌈q/1.5⌉ + 2) ≤ 24, N_ϕ = 2(⌈1.5πq⌉ + 
   and each patch is weighted by its share q_k/(q₁+q₂) of the two patch Gaussians (a partition of
   unity, so the sum is exact).
 
-Measured against the straight-line 2-D Pc on fast encounters (where the two must agree), from
-R = 0.005σ to R ≈ 8σ: |Nc/Pc − 1| ≤ 1e-6; at R ≈ 15σ 2e-4; the patch branch converges only
-algebraically when the flux kink runs through the patch (3e-3 at R ≈ 40σ).
+Measured against the straight-line 2-D Pc on fast encounters (where the two must agree; tests
+test_nc3d_against_montecarlo.py), R/σ_min from 0.005 to 12: |Nc/Pc − 1| ≤ 1e-6 (the remaining
+difference is the physics of curved motion); R ≈ 17σ_min: 2e-4; the patch branch converges only
+algebraically when the flux kink runs through the patch (3e-3 at R ≈ 40σ_min).
 
 Time window and integration
 ---------------------------
