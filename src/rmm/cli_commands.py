@@ -2,5 +2,6 @@
 
 from rmm import (
     cli_assess,  # noqa: F401
+    cli_batch,  # noqa: F401
     cli_cdm,  # noqa: F401
 )

@@ -107,12 +107,19 @@ class MonteCarloSettings(Section):
     auto_min_pc: float = Field(1e-4, ge=0.0, le=1.0, description="Pc above which auto runs it")
 
 
+class BatchSettings(Section):
+    event_tca_tolerance_s: float = Field(
+        300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
+    )
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
     assess: AssessSettings = AssessSettings()
     validity: ValiditySettings = ValiditySettings()
     montecarlo: MonteCarloSettings = MonteCarloSettings()
+    batch: BatchSettings = BatchSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
