@@ -119,6 +119,18 @@ def test_window_and_rate_curve_reported():
     # widening the window changes nothing (the automatic one holds the whole encounter)
     wide = run(c, window=(3 * lo, 3 * hi))
     assert wide.nc == pytest.approx(res.nc, rel=1e-5)
+    # a given window 10⁴ times wider than the rate peak still finds and resolves it
+    very_wide = run(c, window=(-3000.0, 3000.0))
+    assert very_wide.nc == pytest.approx(res.nc, rel=1e-5)
+
+
+def test_npd_covariance_repaired_and_reported():
+    c = case("fast_head_on")
+    bad = c["c2"].copy()
+    bad[0, 3] = bad[3, 0] = 2.0 * np.sqrt(bad[0, 0] * bad[3, 3])   # correlation 2: not PSD
+    res = nc3d(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], bad, c["hbr"])
+    assert res.cov_repaired == (False, True) and np.isfinite(res.nc) and res.nc > 0
+    assert run(c).cov_repaired == (False, False)
 
 
 def test_batch_matches_single():

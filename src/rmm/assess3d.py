@@ -36,6 +36,10 @@ def apply_3d(a: Any, r1, v1, cov1, r2, v2, cov2, settings) -> None:
         except RmmError as exc:
             a.warnings.append(f"nc3d not computed: {exc.one_line()}")
     if res is not None:
+        for label, rep in zip(("OBJECT1", "OBJECT2"), res.cov_repaired, strict=True):
+            if rep:
+                a.warnings.append(f"nc3d: {label} 6x6 covariance not positive semidefinite: "
+                                  f"negative correlation eigenvalues clipped to zero")
         pc.nc3d = float(nc_probability(res.nc))
         pc.nc3d_nc = res.nc
         pc.nc3d_poisson = res.pc

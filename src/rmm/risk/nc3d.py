@@ -136,7 +136,8 @@ class Nc3dResult:
     window: (t_start, t_stop) [s from TCA]; rate_peak_time [s from TCA]; rate_peak [1/s];
     t, rate: the integration nodes (sorted) and Ṅc there [1/s] (for plots; a list per event for batch
     input); error: the integration error estimate (upper bound of |K15 − G7| summed over panels);
-    n_rate_evals: time points evaluated; sphere_nodes: nodes per time point.
+    n_rate_evals: time points evaluated; sphere_nodes: nodes per time point; cov_repaired:
+    (object 1, object 2) covariance not positive semidefinite, eigen-clipped (see _check_cov).
     """
 
     nc: np.ndarray | float
@@ -149,6 +150,7 @@ class Nc3dResult:
     error: np.ndarray | float = 0.0
     n_rate_evals: np.ndarray | int = 0
     sphere_nodes: np.ndarray | int = 0
+    cov_repaired: tuple = (False, False)
 
 
 def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 5.0,
@@ -159,8 +161,9 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 
     r, v: (...,3) inertial states at TCA [m, m/s]; cov: (...,6,6) inertial covariances [m², m²/s,
     m²/s²]; hbr: (...) hard-body radius [m]; window: optional (t_start, t_stop) [s from TCA],
     chosen automatically when None. A leading batch axis gives per-event arrays.
-    Raises GeometryError (non-elliptic orbit, zero HBR is allowed and gives 0) and CovarianceError
-    (non-finite or non-positive-semidefinite input covariance).
+    Raises GeometryError (non-elliptic orbit; zero HBR is allowed and gives 0) and CovarianceError
+    (non-finite covariance, negative variance); a covariance that is not positive semidefinite is
+    repaired and reported in ``cov_repaired``.
     """
     r1, v1, r2, v2 = (np.asarray(x, dtype=float) for x in (r1, v1, r2, v2))
     cov1, cov2 = np.asarray(cov1, dtype=float), np.asarray(cov2, dtype=float)
@@ -184,7 +187,8 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 
         window=(stack("window")[..., 0], stack("window")[..., 1]),
         rate_peak_time=stack("rate_peak_time"), rate_peak=stack("rate_peak"),
         t=[x.t for x in res], rate=[x.rate for x in res], error=stack("error"),
-        n_rate_evals=stack("n_rate_evals"), sphere_nodes=stack("sphere_nodes"))
+        n_rate_evals=stack("n_rate_evals"), sphere_nodes=stack("sphere_nodes"),
+        cov_repaired=[x.cov_repaired for x in res])
 
 
 # --------------------------------------------------------------------------------------------
@@ -218,15 +222,24 @@ class _Event:
         return rb_ - ra, vb_ - va, 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
 
-def _check_cov(c: np.ndarray, which: str) -> np.ndarray:
+def _check_cov(c: np.ndarray, which: str) -> tuple[np.ndarray, bool]:
+    """(symmetric covariance, repaired). A covariance that is not positive semidefinite is repaired
+    by clipping the negative eigenvalues of its correlation matrix to zero (scale-free between m²
+    and m²/s², the remediation CARA applies); negative variances are refused."""
     if c.shape != (6, 6) or not np.all(np.isfinite(c)):
         raise CovarianceError(f"nc3d: {which} covariance must be a finite 6x6 matrix")
     c = 0.5 * (c + c.T)
-    lam = np.linalg.eigvalsh(c)
-    if lam[0] < -1e-9 * max(lam[-1], 0.0):
-        raise CovarianceError(f"nc3d: {which} 6x6 covariance is not positive semidefinite "
-                              f"(smallest eigenvalue {lam[0]:.3g})")
-    return c
+    d = np.diag(c)
+    if np.any(d < 0):
+        raise CovarianceError(f"nc3d: {which} covariance has a negative variance")
+    s = np.sqrt(d)
+    inv = np.where(s > 0, 1 / np.where(s > 0, s, 1.0), 0.0)
+    corr = c * np.outer(inv, inv)
+    lam, vec = np.linalg.eigh(corr)
+    if lam[0] >= -1e-12:
+        return c, False
+    corr = (vec * np.maximum(lam, 0.0)) @ vec.T
+    return corr * np.outer(s, s), True
 
 
 def _period(r: np.ndarray, v: np.ndarray, mu: float) -> float:
@@ -242,22 +255,27 @@ def _nc3d_one(r1, v1, cov1, r2, v2, cov2, hbr, window, k, rtol, atol, max_panels
         raise GeometryError("nc3d: states must be finite")
     if not (np.isfinite(hbr) and hbr >= 0):
         raise GeometryError(f"nc3d: hard-body radius must be finite and >= 0, got {hbr}")
-    ev = _Event(r1, v1, _check_cov(cov1, "primary"), r2, v2, _check_cov(cov2, "secondary"),
-                hbr, mu)
+    (c1, rep1), (c2, rep2) = _check_cov(cov1, "primary"), _check_cov(cov2, "secondary")
+    ev = _Event(r1, v1, c1, r2, v2, c2, hbr, mu)
     half_period = 0.5 * min(_period(r1, v1, mu), _period(r2, v2, mu))
     if window is None:
-        lo, hi, tau = _choose_window(ev, k, half_period)
+        lo, hi, tau = _choose_window(ev, k, -half_period, half_period)
+        outer = (lo, hi)
     else:
-        lo, hi = (float(x) for x in window)
-        if not hi > lo:
-            raise GeometryError(f"nc3d: window must have t_start < t_stop, got {window}")
-        tau = (hi - lo) / 16
+        outer = tuple(float(x) for x in window)
+        if not (np.all(np.isfinite(outer)) and outer[1] > outer[0]):
+            raise GeometryError(f"nc3d: window must have finite t_start < t_stop, got {window}")
+        # a given window still gets fine panels where the overlap (and the rate peak) is
+        lo, hi, tau = _choose_window(ev, k, outer[0], outer[1], fixed=True)
     nq = _sphere_counts(ev, lo, hi)
     if hbr == 0:
-        t = np.array([lo, 0.0, hi]) if lo < 0 < hi else np.array([lo, hi])
+        t = np.array(outer)
         z = np.zeros_like(t)
-        return Nc3dResult(0.0, 0.0, (lo, hi), 0.0, 0.0, t, z, 0.0, 0, nq[0] * nq[1])
-    return _integrate(ev, lo, hi, tau, nq, rtol, atol, max_panels)
+        res = Nc3dResult(0.0, 0.0, outer, 0.0, 0.0, t, z, 0.0, 0, nq[0] * nq[1])
+    else:
+        res = _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels)
+    res.cov_repaired = (rep1, rep2)
+    return res
 
 
 def _mahalanobis2(ev: _Event, t: np.ndarray) -> np.ndarray:
@@ -267,8 +285,9 @@ def _mahalanobis2(ev: _Event, t: np.ndarray) -> np.ndarray:
     return np.einsum("ni,ni->n", rho, np.linalg.solve(c, rho[..., None])[..., 0])
 
 
-def _choose_window(ev: _Event, k: float, half_period: float):
-    """(t_start, t_stop, rate-width estimate) from the Mahalanobis overlap scan (module doc)."""
+def _choose_window(ev: _Event, k: float, lo_limit: float, hi_limit: float, fixed: bool = False):
+    """(t_start, t_stop, rate-width estimate) from the Mahalanobis overlap scan (module doc),
+    inside [lo_limit, hi_limit]; `fixed`: scan that whole range from the start (a given window)."""
     u = ev.v2 - ev.v1
     speed = np.linalg.norm(u)
     cpp = (ev.c1 + ev.c2)[:3, :3]
@@ -281,17 +300,20 @@ def _choose_window(ev: _Event, k: float, half_period: float):
         tau = sig_z_cond / speed
     else:
         t_lin = tau = np.inf
-    lo, hi = -min(4 * t_lin, half_period), min(4 * t_lin, half_period)
+    if fixed:
+        lo, hi = lo_limit, hi_limit
+    else:
+        lo, hi = max(-4 * t_lin, lo_limit), min(4 * t_lin, hi_limit)
     for _ in range(12):
         t = np.linspace(lo, hi, _SCAN_POINTS)
         m2 = _mahalanobis2(ev, t)
         i_lo, i_hi, i_min = _overlap_interval(t, m2, k)
-        grow_lo = i_lo == 0 and lo > -half_period
-        grow_hi = i_hi == t.size - 1 and hi < half_period
+        grow_lo = i_lo == 0 and lo > lo_limit
+        grow_hi = i_hi == t.size - 1 and hi < hi_limit
         if grow_lo or grow_hi:
             span = hi - lo
-            lo = max(lo - span, -half_period) if grow_lo else lo
-            hi = min(hi + span, half_period) if grow_hi else hi
+            lo = max(lo - span, lo_limit) if grow_lo else lo
+            hi = min(hi + span, hi_limit) if grow_hi else hi
             continue
         if i_hi - i_lo >= 30:
             break
@@ -339,9 +361,16 @@ def _sphere_counts(ev: _Event, lo: float, hi: float) -> tuple[int, int]:
 # Time integration
 # --------------------------------------------------------------------------------------------
 
-def _integrate(ev, lo, hi, tau, nq, rtol, atol, max_panels) -> Nc3dResult:
+def _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels) -> Nc3dResult:
+    """Adaptive G7/K15 over `outer`: panels of width <= tau on the overlap [lo, hi], 8 panels on
+    each remaining side of a given window."""
     n0 = int(np.clip(np.ceil((hi - lo) / max(tau, 1e-300)), 8, 400))
     edges = np.linspace(lo, hi, n0 + 1)
+    if outer[0] < lo:
+        edges = np.concatenate([np.linspace(outer[0], lo, 9)[:-1], edges])
+    if outer[1] > hi:
+        edges = np.concatenate([edges, np.linspace(hi, outer[1], 9)[1:]])
+    lo, hi = outer
     a, b = edges[:-1], edges[1:]
     ts, rs = [], []
     kv, ev_err = np.empty(0), np.empty(0)
