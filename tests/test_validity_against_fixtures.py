@@ -172,3 +172,24 @@ def test_cli_json_fields_and_mc_on_request():
     # without --mc the Monte Carlo is not run
     out = CliRunner().invoke(app, ["assess", "--json", str(path)])
     assert json.loads(out.stdout.strip().splitlines()[-1])["pc"]["montecarlo"] is None
+
+
+CARA = Path(__file__).parents[2] / "shared" / "cdm-samples"
+
+
+def test_cara_samples_get_indicators_and_never_silently_2d():
+    """The 34 real-format CARA CDMs (slow GEO Alfano cases, NPD covariances, a 3-D Nc case):
+    every assessable one gets all indicators; an invalid one is never recommended as 'foster'."""
+    files = sorted(CARA.glob("*.cdm")) if CARA.is_dir() else []
+    if not files:
+        pytest.skip(f"CARA samples not found at {CARA}")
+    for path in files:
+        a = assess_file(path, SETTINGS, lenient=True)
+        if a.error is not None:
+            continue
+        assert set(a.indicators) == set(INDICATORS), path.name
+        assert a.short_term_valid is not None
+        if not a.short_term_valid:
+            assert a.pc.recommended_method != "foster", path.name
+        if path.name == "OmitronTestCase_Test08_3DNc.cdm":   # "3-D differs greatly from 2-D"
+            assert "inaccurate" in a.violations and a.pc.nc3d > 1e6 * a.pc.foster
