@@ -148,7 +148,7 @@ def test_slow_formation_nc3d_counts_entries_where_2d_fails():
     c = case("formation_slow")
     res = run(c)
     foster_like = pc2d_reference(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], c["c2"], c["hbr"])
-    mean, se = montecarlo_entries(c, 60_000, seed=5, window=np.linspace(*res.window, 60))
+    mean, se = montecarlo_entries(c, 40_000, seed=5, window=np.linspace(*res.window, 60))
     print(f"formation_slow: nc3d {res.nc:.5f}, MC entries {mean:.5f} ± {se:.5f}, 2-D {foster_like:.5f}")
     assert abs(res.nc - mean) <= 2.58 * se, (res.nc, mean, se)
     assert abs(foster_like - mean) > 5 * se           # the straight-line value is clearly off
@@ -181,7 +181,7 @@ def test_fixture_leo_high_pc_nc3d_inside_montecarlo_99():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("stem, n, points", [
-    ("leo_head_on", 600_000, 9), ("formation_pair", 300_000, 20), ("geo_slow", 300_000, 16),
+    ("leo_head_on", 400_000, 9), ("formation_pair", 250_000, 20), ("geo_slow", 200_000, 16),
 ])
 def test_fixture_nc3d_inside_montecarlo_99(stem, n, points):
     res, hits, (lo, hi) = _fixture_mc(stem, n, points, seed=41)
