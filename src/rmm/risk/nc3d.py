@@ -1,0 +1,688 @@
+r"""Curvilinear 3-D collision probability: the expected number of collisions ``Nc`` over a window.
+
+Method: Hall (2021), "Expected collision rates for tracked satellites" (J. Spacecraft Rockets 58),
+after Coppola (2012), "Including velocity uncertainty in the probability of collision between space
+objects" (AAS 12-247). Everything is inertial, SI, with both states and 6×6 covariances at TCA.
+
+Model
+-----
+1. Mean motion. Both mean states are propagated with two-body motion (``rmm.kepler.propagate``):
+   x̄_i(t) = K(x̄_i(0), t). Relative mean state: ρ̄(t) = r̄₂(t) − r̄₁(t),  ū(t) = v̄₂(t) − v̄₁(t).
+2. Covariance. Each 6×6 covariance is propagated linearly with the two-body state-transition matrix
+   (``rmm.kepler.stm``):  C_i(t) = Φ_i(t) C_i(0) Φ_i(t)ᵀ.  The objects are uncorrelated, so the
+   relative state x = (ρ, u) is Gaussian with covariance  C(t) = C₁(t) + C₂(t), blocks
+   C_ρρ, C_ρu, C_uρ = C_ρuᵀ, C_uu.
+3. Rate. A collision starts when the relative position enters the hard-body sphere |ρ| = R. The
+   expected number of entries per unit time is the inward probability flux through the sphere
+   (Hall eq. for Ṅc; Coppola):
+
+       Ṅc(t) = ∮_{|ρ|=R} p(ρ) E[ max(0, −n̂·u) | ρ ] dA ,       n̂ = ρ/R (outward normal),
+
+   with p the N(ρ̄, C_ρρ) density. Conditional on ρ the velocity is Gaussian (joint Gaussian
+   conditioning):  u | ρ ~ N( ū + K (ρ − ρ̄),  Σ ),   K = C_uρ C_ρρ⁻¹,   Σ = C_uu − K C_ρu.
+   So X = −n̂·u | ρ ~ N(m, s²) with m = −n̂·(ū + K(ρ−ρ̄)), s² = n̂ᵀ Σ n̂, and for a scalar Gaussian
+
+       E[max(0, X)] = m Φ(m/s) + s φ(m/s)          (→ max(m, 0) as s → 0)
+
+   (integrate x·φ((x−m)/s)/s over x > 0). Φ, φ: standard normal CDF and density.
+4. Count. Nc = ∫_{t_a}^{t_b} Ṅc(t) dt is the expected number of collisions over the window. When
+   entries are rare and separate (one short encounter) it equals the collision probability. Over a
+   long window (repeating or very slow encounters) Nc counts entries and can exceed 1; as Hall notes
+   it is then not a probability. Treating entries as a Poisson count, P(at least one) = 1 − exp(−Nc);
+   the result reports both ``nc`` and ``pc = 1 − exp(−nc)`` (equal to Nc to first order).
+
+Sphere quadrature (accurate for R ≪ σ and R ≫ σ)
+------------------------------------------------
+Two things make the sphere integrand hard: the density can be concentrated on the sphere (R large
+compared with one or more sigmas), and the flux max(0, −n̂·u) has a kink on the great circle
+n̂ ⟂ u (for a nearly deterministic velocity). Per time point, in the eigenframe of
+C_ρρ = Q diag(λ₀ ≤ λ₁ ≤ λ₂) Qᵀ (a rotation keeps n̂·u), one of three node sets is used; all have
+N_y × N_ϕ nodes with N_y = 6(⌈q/1.5⌉ + 2) ≤ 24, N_ϕ = 2(⌈1.5πq⌉ + 8) ≤ 48, q = R/√λ₁:
+
+* wide cloud (√λ₀ > 3R): pole along ũ = E[u | ρ = 0] = ū − Kρ̄, so the kink is the equator;
+  Gauss–Legendre in w = cos θ on [−1, 0] and [0, 1], trapezoid in ϕ (density smooth on the sphere).
+* one thin direction (√λ₀ ≤ 3R ≤ 9√λ₁): pole along the thin axis, signed so that ρ̄₀ ≥ 0. With
+  n̂ = (w, s cos ϕ, s sin ϕ), s = √(1−w²), dA = R² dw dϕ and the density factorises,
+  p = N(Rw − ρ̄₀; λ₀) · N(Rs cos ϕ − ρ̄₁; λ₁) · N(Rs sin ϕ − ρ̄₂; λ₂). The first factor
+  h(w) = φ((w − a)/b)/(R b), a = ρ̄₀/R, b = √λ₀/R, is integrated exactly by importance mapping:
+  Z = ∫₋₁¹ h dw = [Φ(β) − Φ(α)]/R, α = (−1−a)/b, β = (1−a)/b, and ∫ h F dw = Z ∫₀¹ F(w(y)) dy with
+  w(y) = a + b Φ⁻¹(Φ(α) + y(Φ(β) − Φ(α))), in log space (``log_ndtr``, ``ndtri_exp``). y is then
+  substituted y = (1 − cos πξ)/2 (the kink through the poles makes the latitude integral behave
+  like √(1−w²) at the ends) and split at the two latitudes where the kink circle is tangent to a
+  latitude circle; on each latitude circle ϕ is split at the two kink roots
+  cos(ϕ − ϕᵤ) = −w ũ₀/(s|ũ⊥|) and integrated by Gauss–Legendre on each arc.
+* a patch (√λ₁ < R/3: two or three sigmas small compared with R): the density on the sphere lives
+  around n* = argmax p(Rn̂), found exactly from the trust-region secular equation
+  (R²C⁻¹ − x) n* = R C⁻¹ρ̄. With the tangent Hessian H of (Rn̂ − ρ̄)ᵀC⁻¹(Rn̂ − ρ̄) at n*, whitened
+  polar coordinates ξ = H^{-1/2} r (cos ψ, sin ψ) about n* (exponential map, dA = R² sin θ/θ dξ,
+  θ = |ξ| ≤ π), r mapped by the Rayleigh CDF with u = v², Gauss–Legendre in v, trapezoid in ψ. The
+  mirror image of n* through the plane normal to the major axis (the second maximum when the cloud
+  sits inside a large sphere: its tails cross the sphere on both sides) gets the same treatment,
+  and each patch is weighted by its share q_k/(q₁+q₂) of the two patch Gaussians (a partition of
+  unity, so the sum is exact).
+
+Measured against the straight-line 2-D Pc on fast encounters (where the two must agree; tests
+test_nc3d_against_montecarlo.py), R/σ_min from 0.005 to 12: |Nc/Pc − 1| ≤ 1e-6 (the remaining
+difference is the physics of curved motion); R ≈ 17σ_min: 2e-4; the patch branch converges only
+algebraically when the flux kink runs through the patch (3e-3 at R ≈ 40σ_min).
+
+Time window and integration
+---------------------------
+The window is where the sphere and the relative position cloud overlap: with the sphere-inflated
+Mahalanobis distance M²(t) = ρ̄ᵀ (C_ρρ + R² I)⁻¹ ρ̄, the contiguous interval around the local minimum
+nearest TCA where M²(t) ≤ M²_min + k² (k = ``sigma_window`` = 5 by default: the rate at the edges is
+≤ exp(−k²/2) ≈ 4e-6 of its peak for a Gaussian-shaped rate, the neglected tail ≈ 6e-7 relative).
+It is found by a 161-point scan that starts at ±4·(k σ_z + R)/|ū| (linear-motion estimate,
+σ_z = √(ẑᵀC_ρρẑ) along the relative velocity), widens when the interval touches the scan edge, and
+zooms until the interval holds ≥ 30 scan points; it never exceeds ± half the shorter orbital period
+(a later pass is another conjunction, with its own TCA). The rate is then integrated by adaptive
+Gauss–Kronrod (G7/K15) panels, starting with panels narrower than the rate peak (its width is
+≈ σ_z|ρ / |ū|, milliseconds for fast LEO, hours for GEO) and bisecting the panels with the largest
+error estimate |K15 − G7| until the total error is below ``rtol``·Nc (or ``atol``).
+
+Cost: rates are evaluated for all nodes of a round at once (vectorised over time points × sphere
+nodes, in memory-bounded chunks); events loop in Python (each has its own window and panels).
+About 25 ms of CPU per event (bench/nc3d.py), half of it in the state-transition matrices.
+
+Limits (known, not handled): the covariance is Cartesian and linearly propagated, so the curved
+"banana" of a very long along-track uncertainty (tens of km) is represented by its tangent line —
+equinoctial-element propagation would be needed for that; Nc counts entries within ± half the
+shorter orbital period only (a later pass is another conjunction).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rmm.constants import MU_EARTH
+from rmm.errors import CovarianceError, GeometryError
+
+# Gauss–Kronrod 7/15 nodes on [-1, 1] (Kronrod nodes; the Gauss nodes are the odd-indexed ones).
+_XK = np.array([
+    -0.991455371120812639206854697526329, -0.949107912342758524526189684047851,
+    -0.864864423359769072789712788640926, -0.741531185599394439863864773280788,
+    -0.586087235467691130294144845693013, -0.405845151377397166906606412076961,
+    -0.207784955007898467600689403773245, 0.0,
+    0.207784955007898467600689403773245, 0.405845151377397166906606412076961,
+    0.586087235467691130294144845693013, 0.741531185599394439863864773280788,
+    0.864864423359769072789712788640926, 0.949107912342758524526189684047851,
+    0.991455371120812639206854697526329])
+_WK = np.array([
+    0.022935322010529224963732008058970, 0.063092092629978553290700663189204,
+    0.104790010322250183839876322541518, 0.140653259715525918745189590510238,
+    0.169004726639267902826583426598550, 0.190350578064785409913256402421014,
+    0.204432940075298892414161999234649, 0.209482141084727828012999174891714,
+    0.204432940075298892414161999234649, 0.190350578064785409913256402421014,
+    0.169004726639267902826583426598550, 0.140653259715525918745189590510238,
+    0.104790010322250183839876322541518, 0.063092092629978553290700663189204,
+    0.022935322010529224963732008058970])
+_WG = np.array([
+    0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
+    0.381830050505118944950369775488975, 0.417959183673469387755102040816327,
+    0.381830050505118944950369775488975, 0.279705391489276667901467771423780,
+    0.129484966168869693270611432679082])
+
+_SCAN_POINTS = 161
+_CHUNK_NODES = 2_000_000  # time points × sphere nodes per vectorised rate evaluation
+
+
+@dataclass
+class Nc3dResult:
+    """Expected collision count of one event (arrays of per-event values for batch input).
+
+    nc: expected number of collisions over the window; pc: 1 − exp(−nc) (Poisson, see module doc);
+    window: (t_start, t_stop) [s from TCA]; rate_peak_time [s from TCA]; rate_peak [1/s];
+    t, rate: the integration nodes (sorted) and Ṅc there [1/s] (for plots; a list per event for batch
+    input); error: the integration error estimate (upper bound of |K15 − G7| summed over panels);
+    n_rate_evals: time points evaluated; sphere_nodes: nodes per time point; cov_repaired:
+    (object 1, object 2) covariance not positive semidefinite, eigen-clipped (see _check_cov).
+    """
+
+    nc: np.ndarray | float
+    pc: np.ndarray | float
+    window: tuple
+    rate_peak_time: np.ndarray | float
+    rate_peak: np.ndarray | float
+    t: np.ndarray | list = field(repr=False)
+    rate: np.ndarray | list = field(repr=False)
+    error: np.ndarray | float = 0.0
+    n_rate_evals: np.ndarray | int = 0
+    sphere_nodes: np.ndarray | int = 0
+    cov_repaired: tuple = (False, False)
+
+
+def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 5.0,
+         rtol: float = 1e-5, atol: float = 1e-15, max_panels: int = 4000,
+         mu: float = MU_EARTH) -> Nc3dResult:
+    """Expected number of collisions of two objects over the encounter window (see module doc).
+
+    r, v: (...,3) inertial states at TCA [m, m/s]; cov: (...,6,6) inertial covariances [m², m²/s,
+    m²/s²]; hbr: (...) hard-body radius [m]; window: optional (t_start, t_stop) [s from TCA],
+    chosen automatically when None. A leading batch axis gives per-event arrays.
+    Raises GeometryError (non-elliptic orbit; zero HBR is allowed and gives 0) and CovarianceError
+    (non-finite covariance, negative variance); a covariance that is not positive semidefinite is
+    repaired and reported in ``cov_repaired``.
+    """
+    r1, v1, r2, v2 = (np.asarray(x, dtype=float) for x in (r1, v1, r2, v2))
+    cov1, cov2 = np.asarray(cov1, dtype=float), np.asarray(cov2, dtype=float)
+    hbr = np.asarray(hbr, dtype=float)
+    batch = np.broadcast_shapes(r1.shape[:-1], v1.shape[:-1], r2.shape[:-1], v2.shape[:-1],
+                                cov1.shape[:-2], cov2.shape[:-2], hbr.shape)
+    if batch == ():
+        return _nc3d_one(r1, v1, cov1, r2, v2, cov2, float(hbr), window, sigma_window, rtol,
+                         atol, max_panels, mu)
+    args = [np.broadcast_to(x, batch + x.shape[x.ndim - k:]).reshape((-1,) + x.shape[x.ndim - k:])
+            for x, k in ((r1, 1), (v1, 1), (cov1, 2), (r2, 1), (v2, 1), (cov2, 2))]
+    h = np.broadcast_to(hbr, batch).ravel()
+    res = [_nc3d_one(*(a[i] for a in args), float(h[i]), window, sigma_window, rtol, atol,
+                     max_panels, mu) for i in range(h.size)]
+
+    def stack(name):
+        return np.array([getattr(x, name) for x in res]).reshape(batch + (-1,) * (name == "window"))
+
+    return Nc3dResult(
+        nc=stack("nc"), pc=stack("pc"),
+        window=(stack("window")[..., 0], stack("window")[..., 1]),
+        rate_peak_time=stack("rate_peak_time"), rate_peak=stack("rate_peak"),
+        t=[x.t for x in res], rate=[x.rate for x in res], error=stack("error"),
+        n_rate_evals=stack("n_rate_evals"), sphere_nodes=stack("sphere_nodes"),
+        cov_repaired=[x.cov_repaired for x in res])
+
+
+# --------------------------------------------------------------------------------------------
+# One event
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class _Event:
+    r1: np.ndarray
+    v1: np.ndarray
+    c1: np.ndarray
+    r2: np.ndarray
+    v2: np.ndarray
+    c2: np.ndarray
+    hbr: float
+    mu: float
+
+    def moments(self, t: np.ndarray):
+        """Relative mean position, velocity and 6×6 covariance at times t (N,)."""
+        from rmm import kepler
+
+        n = t.shape[0]
+        states = []
+        for r, v, c in ((self.r1, self.v1, self.c1), (self.r2, self.v2, self.c2)):
+            rb, vb = np.broadcast_to(r, (n, 3)), np.broadcast_to(v, (n, 3))
+            rt, vt = kepler.propagate(rb, vb, t, mu=self.mu)
+            phi = kepler.stm(rb, vb, t, mu=self.mu)
+            states.append((rt, vt, phi @ c @ np.swapaxes(phi, -1, -2)))
+        (ra, va, ca), (rb_, vb_, cb) = states
+        cov = ca + cb
+        return rb_ - ra, vb_ - va, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+
+def _check_cov(c: np.ndarray, which: str) -> tuple[np.ndarray, bool]:
+    """(symmetric covariance, repaired). A covariance that is not positive semidefinite is repaired
+    by clipping the negative eigenvalues of its correlation matrix to zero (scale-free between m²
+    and m²/s², the remediation CARA applies); negative variances are refused."""
+    if c.shape != (6, 6) or not np.all(np.isfinite(c)):
+        raise CovarianceError(f"nc3d: {which} covariance must be a finite 6x6 matrix")
+    c = 0.5 * (c + c.T)
+    d = np.diag(c)
+    if np.any(d < 0):
+        raise CovarianceError(f"nc3d: {which} covariance has a negative variance")
+    s = np.sqrt(d)
+    inv = np.where(s > 0, 1 / np.where(s > 0, s, 1.0), 0.0)
+    corr = c * np.outer(inv, inv)
+    lam, vec = np.linalg.eigh(corr)
+    if lam[0] >= -1e-12:
+        return c, False
+    corr = (vec * np.maximum(lam, 0.0)) @ vec.T
+    return corr * np.outer(s, s), True
+
+
+def _period(r: np.ndarray, v: np.ndarray, mu: float) -> float:
+    energy = 0.5 * v @ v - mu / np.linalg.norm(r)
+    if not energy < 0:
+        raise GeometryError("nc3d: orbit is not elliptic (energy >= 0); two-body Nc needs closed orbits")
+    a = -mu / (2 * energy)
+    return 2 * np.pi * np.sqrt(a**3 / mu)
+
+
+def _nc3d_one(r1, v1, cov1, r2, v2, cov2, hbr, window, k, rtol, atol, max_panels, mu):
+    if not np.all(np.isfinite(np.concatenate([r1, v1, r2, v2]))):
+        raise GeometryError("nc3d: states must be finite")
+    if not (np.isfinite(hbr) and hbr >= 0):
+        raise GeometryError(f"nc3d: hard-body radius must be finite and >= 0, got {hbr}")
+    (c1, rep1), (c2, rep2) = _check_cov(cov1, "primary"), _check_cov(cov2, "secondary")
+    ev = _Event(r1, v1, c1, r2, v2, c2, hbr, mu)
+    half_period = 0.5 * min(_period(r1, v1, mu), _period(r2, v2, mu))
+    if window is None:
+        lo, hi, tau = _choose_window(ev, k, -half_period, half_period)
+        outer = (lo, hi)
+    else:
+        outer = tuple(float(x) for x in window)
+        if not (np.all(np.isfinite(outer)) and outer[1] > outer[0]):
+            raise GeometryError(f"nc3d: window must have finite t_start < t_stop, got {window}")
+        # a given window still gets fine panels where the overlap (and the rate peak) is
+        lo, hi, tau = _choose_window(ev, k, outer[0], outer[1], fixed=True)
+    nq = _sphere_counts(ev, lo, hi)
+    if hbr == 0:
+        t = np.array(outer)
+        z = np.zeros_like(t)
+        res = Nc3dResult(0.0, 0.0, outer, 0.0, 0.0, t, z, 0.0, 0, nq[0] * nq[1])
+    else:
+        res = _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels)
+    res.cov_repaired = (rep1, rep2)
+    return res
+
+
+def _mahalanobis2(ev: _Event, t: np.ndarray) -> np.ndarray:
+    """Sphere-inflated squared Mahalanobis distance of the relative mean from the origin."""
+    rho, _, cov = ev.moments(t)
+    c = cov[:, :3, :3] + ev.hbr**2 * np.eye(3)
+    return np.einsum("ni,ni->n", rho, np.linalg.solve(c, rho[..., None])[..., 0])
+
+
+def _choose_window(ev: _Event, k: float, lo_limit: float, hi_limit: float, fixed: bool = False):
+    """(t_start, t_stop, rate-width estimate) from the Mahalanobis overlap scan (module doc),
+    inside [lo_limit, hi_limit]; `fixed`: scan that whole range from the start (a given window)."""
+    u = ev.v2 - ev.v1
+    speed = np.linalg.norm(u)
+    cpp = (ev.c1 + ev.c2)[:3, :3]
+    if speed > 0:
+        z = u / speed
+        sig_z = np.sqrt(z @ cpp @ z)
+        a = cpp + (1e-12 * np.trace(cpp) + 1e-300) * np.eye(3)
+        sig_z_cond = 1.0 / np.sqrt(z @ np.linalg.solve(a, z))
+        t_lin = (k * sig_z + ev.hbr) / speed
+        tau = sig_z_cond / speed
+    else:
+        t_lin = tau = np.inf
+    if fixed:
+        lo, hi = lo_limit, hi_limit
+    else:
+        lo, hi = max(-4 * t_lin, lo_limit), min(4 * t_lin, hi_limit)
+    for _ in range(12):
+        t = np.linspace(lo, hi, _SCAN_POINTS)
+        m2 = _mahalanobis2(ev, t)
+        i_lo, i_hi, i_min = _overlap_interval(t, m2, k)
+        grow_lo = i_lo == 0 and lo > lo_limit
+        grow_hi = i_hi == t.size - 1 and hi < hi_limit
+        if grow_lo or grow_hi:
+            span = hi - lo
+            lo = max(lo - span, lo_limit) if grow_lo else lo
+            hi = min(hi + span, hi_limit) if grow_hi else hi
+            continue
+        if i_hi - i_lo >= 30:
+            break
+        lo, hi = t[max(i_lo - 1, 0)], t[min(i_hi + 1, t.size - 1)]
+    lo, hi = t[max(i_lo - 1, 0)], t[min(i_hi + 1, t.size - 1)]
+    # width of the rate peak: where M² is within 1 of its minimum (≈ 2 σ_t for a Gaussian rate)
+    inside = np.nonzero(m2[i_lo:i_hi + 1] <= m2[i_min] + 1.0)[0]
+    w1 = (inside[-1] - inside[0] + 1) * (t[1] - t[0])
+    return float(lo), float(hi), float(min(0.5 * w1, tau))
+
+
+def _overlap_interval(t: np.ndarray, m2: np.ndarray, k: float):
+    """Index range of the contiguous M² <= min + k² interval around the local minimum nearest t=0."""
+    i = int(np.argmin(np.abs(t)))
+    # walk downhill from TCA to the nearest local minimum
+    while True:
+        nxt = i
+        if i > 0 and m2[i - 1] < m2[nxt]:
+            nxt = i - 1
+        if i < m2.size - 1 and m2[i + 1] < m2[nxt]:
+            nxt = i + 1
+        if nxt == i:
+            break
+        i = nxt
+    above = m2 > m2[i] + k * k
+    left = np.nonzero(above[:i])[0]
+    right = np.nonzero(above[i + 1:])[0]
+    i_lo = left[-1] + 1 if left.size else 0
+    i_hi = i + right[0] if right.size else m2.size - 1
+    return i_lo, i_hi, i
+
+
+def _sphere_counts(ev: _Event, lo: float, hi: float) -> tuple[int, int]:
+    """(N_y, N_ϕ) from q = R/√λ₁ (worst over a few times in the window)."""
+    t = np.linspace(lo, hi, 9)
+    _, _, cov = ev.moments(np.append(t, 0.0))
+    lam = np.linalg.eigvalsh(cov[:, :3, :3])
+    q = ev.hbr / np.sqrt(max(np.min(lam[:, 1]), 1e-300))
+    n_y = 6 * int(np.clip(np.ceil(q / 1.5) + 2, 2, 4))
+    n_phi = 2 * int(np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 24))
+    return n_y, n_phi
+
+
+# --------------------------------------------------------------------------------------------
+# Time integration
+# --------------------------------------------------------------------------------------------
+
+def _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels) -> Nc3dResult:
+    """Adaptive G7/K15 over `outer`: panels of width <= tau on the overlap [lo, hi], 8 panels on
+    each remaining side of a given window."""
+    n0 = int(np.clip(np.ceil((hi - lo) / max(tau, 1e-300)), 8, 400))
+    edges = np.linspace(lo, hi, n0 + 1)
+    if outer[0] < lo:
+        edges = np.concatenate([np.linspace(outer[0], lo, 9)[:-1], edges])
+    if outer[1] > hi:
+        edges = np.concatenate([edges, np.linspace(hi, outer[1], 9)[1:]])
+    lo, hi = outer
+    a, b = edges[:-1], edges[1:]
+    ts, rs = [], []
+    kv, ev_err = np.empty(0), np.empty(0)
+    pa, pb = np.empty(0), np.empty(0)
+    evals = 0
+    while True:
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        t = (mid[:, None] + half[:, None] * _XK).ravel()
+        rate = rate_at(ev, t, nq).reshape(a.size, 15)
+        evals += t.size
+        ts.append(t)
+        rs.append(rate.ravel())
+        k15 = half * (rate @ _WK)
+        g7 = half * (rate[:, 1::2] @ _WG)
+        pa, pb = np.concatenate([pa, a]), np.concatenate([pb, b])
+        kv, ev_err = np.concatenate([kv, k15]), np.concatenate([ev_err, np.abs(k15 - g7)])
+        total, err = kv.sum(), ev_err.sum()
+        if err <= max(rtol * abs(total), atol) or pa.size >= max_panels:
+            break
+        # bisect the panels carrying the largest errors (at least the worst one)
+        target = max(rtol * abs(total), atol)
+        order = np.argsort(ev_err)[::-1]
+        cum = np.cumsum(ev_err[order])
+        n_split = int(np.searchsorted(cum, err - 0.5 * target) + 1)
+        n_split = min(n_split, max_panels - pa.size, order.size)
+        split = order[:max(n_split, 1)]
+        keep = np.ones(pa.size, bool)
+        keep[split] = False
+        sa, sb = pa[split], pb[split]
+        sm = 0.5 * (sa + sb)
+        a, b = np.concatenate([sa, sm]), np.concatenate([sm, sb])
+        pa, pb, kv, ev_err = pa[keep], pb[keep], kv[keep], ev_err[keep]
+    t = np.concatenate(ts)
+    rate = np.concatenate(rs)
+    order = np.argsort(t)
+    t, rate = t[order], rate[order]
+    i = int(np.argmax(rate))
+    nc = float(max(total, 0.0))
+    return Nc3dResult(nc=nc, pc=float(-np.expm1(-nc)), window=(lo, hi),
+                      rate_peak_time=float(t[i]), rate_peak=float(rate[i]), t=t, rate=rate,
+                      error=float(err), n_rate_evals=evals, sphere_nodes=nq[0] * nq[1])
+
+
+# --------------------------------------------------------------------------------------------
+# Collision rate through the sphere
+# --------------------------------------------------------------------------------------------
+
+def rate_at(ev: _Event, t: np.ndarray, nq: tuple[int, int]) -> np.ndarray:
+    """Ṅc at times t (N,) [1/s], memory-bounded chunks of the vectorised sphere integral."""
+    rho, u, cov = ev.moments(t)
+    step = max(1, _CHUNK_NODES // (nq[0] * nq[1]))
+    out = np.empty(t.size)
+    for s in range(0, t.size, step):
+        sl = slice(s, s + step)
+        out[sl] = sphere_rate(rho[sl], u[sl], cov[sl], ev.hbr, nq)
+    return out
+
+
+def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
+    """Inward probability flux through |ρ| = hbr for N Gaussian relative states (module doc, step 3).
+
+    rho, u: (N,3) relative mean position and velocity; cov: (N,6,6) relative covariance.
+    """
+    from scipy.special import ndtr
+
+    R = hbr
+    lam, q = np.linalg.eigh(cov[:, :3, :3])
+    lam = np.maximum(lam, 1e-14 * lam[:, -1:] + 1e-300)
+    mp = np.einsum("nji,nj->ni", q, rho)                       # mean in the eigenframe
+    sign = np.where(mp[:, 0] < 0, -1.0, 1.0)                   # pole signed so that ρ̄₀ >= 0
+    q = q * np.stack([sign, np.ones_like(sign), np.ones_like(sign)], axis=-1)[:, None, :]
+    mp[:, 0] *= sign
+    mv = np.einsum("nji,nj->ni", q, u)
+    qt = np.swapaxes(q, 1, 2)
+    cup = qt @ cov[:, 3:, :3] @ q                               # C_uρ in the eigenframe
+    cuu = qt @ cov[:, 3:, 3:] @ q
+    gain = cup / lam[:, None, :]                                # K = C_uρ C_ρρ⁻¹
+    sig = cuu - gain @ np.swapaxes(cup, 1, 2)                   # Σ = C_uu − K C_ρu
+    u_tilde = mv - np.einsum("nij,nj->ni", gain, mp)            # E[u | ρ = 0]
+
+    n_y, n_phi = nq
+    n = np.empty((rho.shape[0], n_y, n_phi, 3))
+    lw = np.empty((rho.shape[0], n_y, n_phi))
+    smooth = np.sqrt(lam[:, 0]) > 3 * R
+    patch = ~smooth & (np.sqrt(lam[:, 1]) < R / 3)
+    thin = ~smooth & ~patch
+    if smooth.any():
+        n[smooth], lw[smooth] = _velocity_pole_nodes(u_tilde[smooth], n_y, n_phi)
+    if thin.any():
+        n[thin], lw[thin] = _thin_axis_nodes(mp[thin], lam[thin], R, u_tilde[thin], n_y, n_phi)
+    if patch.any():
+        n[patch], lw[patch] = _patch_nodes(mp[patch], lam[patch], R, n_y, n_phi)
+
+    # component form (einsum with 3-long axes is slow): m = −n̂·ũ − R n̂ᵀ K n̂ (since
+    # E[u | Rn̂] = ū + K(Rn̂ − ρ̄) = ũ + R K n̂), s² = n̂ᵀ Σ n̂, log p = −½ Σᵢ (R nᵢ − ρ̄ᵢ)²/λᵢ + c
+    c = np.moveaxis(n, -1, 0)                                   # (3, N, n_y, n_phi)
+    col = (slice(None), None, None)
+    log_dens = (lw - 0.5 * np.sum(np.log(2 * np.pi * lam), axis=-1)[col]).copy()
+    m = np.zeros_like(log_dens)
+    for i in range(3):
+        log_dens -= 0.5 * (R * c[i] - mp[:, i][col]) ** 2 / lam[:, i][col]
+        m -= c[i] * u_tilde[:, i][col]
+    gs = -R * 0.5 * (gain + np.swapaxes(gain, 1, 2))            # symmetric part of −R K
+    s2 = np.zeros_like(log_dens)
+    for i in range(3):
+        for j in range(i, 3):
+            prod = c[i] * c[j]
+            f = 1.0 if i == j else 2.0
+            m += f * gs[:, i, j][col] * prod
+            s2 += f * sig[:, i, j][col] * prod
+    sd = np.sqrt(np.maximum(s2, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        x = m / np.where(sd > 0, sd, 1.0)
+        flux = np.where(sd > 0, m * ndtr(x) + sd * np.exp(-0.5 * x * x) / np.sqrt(2 * np.pi),
+                        np.maximum(m, 0.0))
+    return R * R * np.sum(np.exp(log_dens) * flux, axis=(1, 2))
+
+
+def _velocity_pole_nodes(u_tilde, n_y, n_phi):
+    """Nodes for a position cloud wide compared with R (σ_min > 3R): pole along ũ = E[u | ρ = 0].
+
+    The flux kink (n̂ ⟂ u) is then the equator: Gauss–Legendre in w = cos θ on [−1, 0] and [0, 1]
+    separately, periodic trapezoid in ϕ; the density is smooth on the sphere. Returns (n, log w).
+    """
+    e3 = u_tilde / np.maximum(np.linalg.norm(u_tilde, axis=-1, keepdims=True), 1e-300)
+    e3 = np.where(np.linalg.norm(u_tilde, axis=-1, keepdims=True) > 0, e3, [1.0, 0.0, 0.0])
+    helper = np.where(np.abs(e3[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(e3, helper)
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(e3, e1)
+    xg, wg = np.polynomial.legendre.leggauss(n_y // 2)
+    w = np.concatenate([0.5 * (xg - 1), 0.5 * (xg + 1)])
+    ww = np.concatenate([0.5 * wg, 0.5 * wg])
+    if n_y % 2:
+        w, ww = np.append(w, 0.0), np.append(ww, 0.0)
+    s = np.sqrt(1 - w * w)
+    phi = 2 * np.pi * np.arange(n_phi) / n_phi
+    cs = s[:, None] * np.cos(phi)
+    sn = s[:, None] * np.sin(phi)
+    n = (w[None, :, None, None] * e3[:, None, None, :] + cs[None, :, :, None] * e1[:, None, None, :]
+         + sn[None, :, :, None] * e2[:, None, None, :])
+    lw = np.broadcast_to(np.log(np.maximum(ww, 1e-300))[:, None] + np.log(2 * np.pi / n_phi),
+                         (u_tilde.shape[0], n_y, n_phi))
+    return n, lw
+
+
+def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
+    """Nodes for R comparable with or larger than the thinnest sigma: pole along the thin axis,
+    w = cos θ importance-mapped by that axis' Gaussian factor (module doc), the y range split at the
+    two latitudes where the flux-kink circle is tangent to a latitude circle, and ϕ on the two arcs
+    between the kink roots (Gauss–Legendre on each). Returns (n, log w) in the eigenframe.
+    """
+    from scipy.special import log_ndtr, ndtri_exp
+
+    a = mp[:, 0] / R
+    b = np.sqrt(lam[:, 0]) / R
+    log_pa, log_pb = log_ndtr((-1 - a) / b), log_ndtr((1 - a) / b)
+    ratio = np.exp(log_pa - log_pb)                             # Φ(α)/Φ(β) <= 1
+    log_z = -np.log(R) + log_pb + np.log1p(-np.minimum(ratio, 1 - 1e-16))
+    # y of the tangency latitudes w* = ±|ũ⊥|/|ũ|, then three Gauss–Legendre panels in y
+    un = np.maximum(np.linalg.norm(u_tilde, axis=-1), 1e-300)
+    w_star = np.hypot(u_tilde[:, 1], u_tilde[:, 2]) / un
+    y_of = lambda wv: np.clip((np.exp(log_ndtr((wv - a) / b) - log_pb) - ratio)  # noqa: E731
+                              / np.maximum(1 - ratio, 1e-300), 0.0, 1.0)
+    edges = np.stack([np.zeros_like(a), y_of(-w_star), y_of(w_star), np.ones_like(a)], axis=-1)
+    edges = np.sort(edges, axis=-1)
+    k = n_y // 3
+    xg, wg = _cos_gauss(k)
+    lo, width = edges[:, :-1, None], np.diff(edges, axis=-1)[:, :, None]
+    y = (lo + width * xg).reshape(-1, 3 * k)
+    wy = (width * wg).reshape(-1, 3 * k)
+    # a tangency close to a pole would leave a sliver panel that wastes a third of the nodes:
+    # then use one panel (the singularity sits in a corner of negligible weight)
+    x1, w1 = _cos_gauss(3 * k)
+    single = np.min(width[:, :, 0], axis=-1) < 0.1
+    y = np.where(single[:, None], x1, y)
+    wy = np.where(single[:, None], w1, wy)
+    log_p = log_pb[:, None] + np.log(y + (1 - y) * ratio[:, None])
+    w = np.clip(a[:, None] + b[:, None] * ndtri_exp(log_p), -1.0, 1.0)   # (N, 3k)
+    s = np.sqrt(np.maximum(1 - w * w, 0.0))
+    phi, wphi = _phi_nodes(w, s, u_tilde, n_phi)
+    n = np.stack([np.broadcast_to(w[:, :, None], phi.shape), s[:, :, None] * np.cos(phi),
+                  s[:, :, None] * np.sin(phi)], axis=-1)
+    # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z/h(w) per unit of the density
+    log_h = -0.5 * (R * w - mp[:, :1]) ** 2 / lam[:, :1] - 0.5 * np.log(2 * np.pi * lam[:, :1])
+    lw = (np.log(np.maximum(wy, 1e-300)) + log_z[:, None] - log_h)[:, :, None] + np.log(wphi)
+    pad = n_y - 3 * k
+    if pad:
+        n = np.concatenate([n, np.broadcast_to(n[:, :1], (n.shape[0], pad) + n.shape[2:])], axis=1)
+        lw = np.concatenate([lw, np.full((lw.shape[0], pad, n_phi), -np.inf)], axis=1)
+    return n, lw
+
+
+def _patch_nodes(mp, lam, R, n_r, n_psi):
+    """Nodes for a cloud small compared with R in two or three directions: the density on the
+    sphere is a patch around n* = argmax p(R n̂) (a trust-region problem, solved exactly below).
+
+    With the tangent Hessian H of g(n̂) = (Rn̂ − ρ̄)ᵀC⁻¹(Rn̂ − ρ̄) at n*, p ≈ p* exp(−½ ξᵀHξ) for the
+    tangent vector ξ (|ξ| = θ, the angle from n*; n̂ = cos θ n* + sin θ ξ̂, dA = R² sin θ/θ dξ).
+    Whitening ξ = H^{-1/2} r (cos ψ, sin ψ) makes the patch exp(−r²/2); r is mapped by the
+    (truncated at θ = π) Rayleigh CDF, u = v², Gauss–Legendre in v, trapezoid in ψ. Returns (n, log w)
+    without the R² factor.
+    """
+    a = 1.0 / lam                                   # C⁻¹ in the eigenframe
+    d = R * R * a                                   # stationarity: (R²A − x) n = R A ρ̄
+    c = R * a * mp
+    d_min = d[:, 2]
+    cn = np.linalg.norm(c, axis=-1)
+    lo, hi = d_min - cn - 1e-12 * (np.abs(d_min) + 1.0), d_min.copy()
+    for _ in range(100):                            # bisection on the secular equation
+        x = 0.5 * (lo + hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.sum((c / (d - x[:, None])) ** 2, axis=-1) - 1
+        big = ~(f < 0)
+        hi = np.where(big, x, hi)
+        lo = np.where(big, lo, x)
+    x = lo
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nstar = c / (d - x[:, None])
+    nstar = np.where(np.isfinite(nstar), nstar, 0.0)
+    rest = 1 - np.sum(nstar[:, :2] ** 2, axis=-1)
+    hard = np.sum(nstar**2, axis=-1) < 1 - 1e-9      # hard case: fill the major axis
+    nstar[:, 2] = np.where(hard, np.sign(nstar[:, 2] + 1e-300) * np.sqrt(np.maximum(rest, 0)), nstar[:, 2])
+    nstar /= np.linalg.norm(nstar, axis=-1, keepdims=True)
+    helper = np.where(np.abs(nstar[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(nstar, helper)
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(nstar, e1)
+    e = np.stack([e1, e2], axis=-1)                 # (N, 3, 2)
+    h = np.einsum("nia,ni,nib->nab", e, d, e) - x[:, None, None] * np.eye(2)
+    hl, hv = np.linalg.eigh(0.5 * (h + np.swapaxes(h, 1, 2)))
+    hl = np.maximum(hl, 1.0 / np.pi**2)             # never wider than the sphere
+    h = np.einsum("nak,nk,nbk->nab", hv, hl, hv)
+    ell = np.einsum("nak,nk,nbk->nab", hv, 1 / np.sqrt(hl), hv)   # L = H^{-1/2}
+    det_l = 1.0 / np.sqrt(hl[:, 0] * hl[:, 1])
+    # The mirror image through the plane normal to the major axis is the second density maximum
+    # when the mean lies (nearly) in that plane (a cloud centred inside a large sphere has its tails
+    # on both sides; only one side has inward flux). Both patches are integrated, each weighted by
+    # its share q_k/(q₁+q₂) of the patch Gaussians (a partition of unity: the sum is exact).
+    flip = np.array([1.0, 1.0, -1.0])
+    patches = [(nstar, e), (nstar * flip, e * flip[:, None])]
+    out_n, out_lw = [], []
+    for k, (ns, ek) in enumerate(patches):
+        n, lw = _patch_map(ns, ek, ell, det_l, n_r, n_psi // 2)
+        lq = [_patch_log_q(n, ps, pe, h) for ps, pe in patches]
+        lw = lw + lq[k] - np.logaddexp(lq[0], lq[1])
+        out_n.append(n)
+        out_lw.append(lw)
+    return np.concatenate(out_n, axis=2), np.concatenate(out_lw, axis=2)
+
+
+def _patch_log_q(n, nstar, e, h):
+    """log exp(−½ ξᵀHξ) of the patch Gaussian at sphere points n (log map about nstar)."""
+    cosang = np.clip(np.einsum("nabi,ni->nab", n, nstar), -1.0, 1.0)
+    theta = np.arccos(cosang)
+    tang = np.einsum("nabi,nik->nabk", n, e)
+    tn = np.linalg.norm(tang, axis=-1, keepdims=True)
+    xi = theta[..., None] * tang / np.where(tn > 0, tn, 1.0)
+    return -0.5 * np.einsum("nabk,nkl,nabl->nab", xi, h, xi)
+
+
+def _patch_map(nstar, e, ell, det_l, n_r, n_psi):
+    """Sphere nodes of one whitened-polar patch map (see _patch_nodes) and log weights."""
+    psi = 2 * np.pi * np.arange(n_psi) / n_psi
+    dirs = np.einsum("nab,bk->nka", ell, np.stack([np.cos(psi), np.sin(psi)]))  # (N, n_psi, 2)
+    scale = np.linalg.norm(dirs, axis=-1)           # θ per unit r along ψ
+    r_max = np.pi / scale
+    cmax = -np.expm1(-0.5 * r_max**2)               # Rayleigh mass inside θ <= π
+    xv, wv = np.polynomial.legendre.leggauss(n_r)
+    v = 0.5 * (xv + 1)
+    wv = 0.5 * wv
+    uu = v * v                                      # u = v² removes the √u endpoint behaviour
+    r = np.sqrt(-2 * np.log1p(-uu[None, :, None] * cmax[:, None, :]))   # (N, n_r, n_psi)
+    theta = r * scale[:, None, :]
+    xi_hat = dirs / scale[..., None]
+    t3 = np.einsum("nia,nka->nki", e, xi_hat)       # tangent directions in 3-D (N, n_psi, 3)
+    n = (np.cos(theta)[..., None] * nstar[:, None, None, :]
+         + np.sin(theta)[..., None] * t3[:, None, :, :])
+    with np.errstate(divide="ignore"):
+        lw = (np.log(np.maximum(np.sinc(theta / np.pi), 0.0)) + np.log(det_l)[:, None, None]
+              + np.log(cmax)[:, None, :] + 0.5 * r * r
+              + np.log(2 * v * wv)[None, :, None] + np.log(2 * np.pi / n_psi))
+    return n, lw
+
+
+def _cos_gauss(k: int):
+    """Gauss–Legendre on [0, 1] after y = (1 − cos πξ)/2: the flux kink through the poles makes the
+    latitude integral behave like √(1 − w²) at the ends; the substitution removes that endpoint
+    singularity (spectral convergence again instead of N⁻³)."""
+    x, w = np.polynomial.legendre.leggauss(k)
+    xi = 0.5 * (x + 1)
+    return 0.5 * (1 - np.cos(np.pi * xi)), 0.25 * np.pi * np.sin(np.pi * xi) * w
+
+
+def _phi_nodes(w, s, u0, n_phi):
+    """ϕ nodes and weights (N, n_y, n_phi) on the two arcs between the roots of n̂(w, ϕ)·ũ = 0.
+
+    The flux max(0, −n̂·u) has a kink where n̂ is normal to the velocity; ũ = ū − K ρ̄ is the
+    conditional mean velocity (the R n̂ᵀKn̂ part is neglected). On each latitude circle the kink is
+    at cos(ϕ − ϕᵤ) = c = −w ũ₀ /(s |ũ⊥|); splitting there and using Gauss–Legendre on each arc keeps
+    the ϕ integral spectrally accurate (a plain trapezoid would converge only as N⁻²).
+    """
+    xg, wg = np.polynomial.legendre.leggauss(n_phi // 2)
+    u_perp = np.hypot(u0[:, 1], u0[:, 2])
+    phi_u = np.arctan2(u0[:, 2], u0[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = -w * u0[:, 0:1] / (s * u_perp[:, None])
+    c = np.where(np.isfinite(c), c, 2.0)
+    alpha = np.where(np.abs(c) < 1, np.arccos(np.clip(c, -1, 1)), 0.5 * np.pi)  # half-arc (N, n_y)
+    start = (phi_u[:, None] - alpha)[..., None]
+    arc1 = 2 * alpha[..., None]
+    arc2 = 2 * np.pi - arc1
+    phi = np.concatenate([start + 0.5 * arc1 * (xg + 1), start + arc1 + 0.5 * arc2 * (xg + 1)], axis=-1)
+    wphi = np.concatenate([0.5 * arc1 * wg, 0.5 * arc2 * wg], axis=-1)
+    return phi, wphi
