@@ -153,10 +153,27 @@ def _geo_slow():
     return r1, v1, c, r2, v2, c.copy()
 
 
-@pytest.mark.parametrize("kind", ["fast", "fast_offset_window", "geo_slow"])
+def _formation_leo():
+    """LEO formation: a closed relative ellipse (Clohessy-Wiltshire, 100 m radial, 200 m
+    along-track, 80 m cross-track amplitudes) with a slow drift: two local minima per orbit."""
+    r = 7000e3
+    n = np.sqrt(MU / r**3)
+    r1 = np.array([r, 0.0, 0.0])
+    v1 = np.array([0.0, n * r, 0.0])
+    r2 = r1 + np.array([100.0, 0.0, 0.0])
+    v2 = v1 + np.array([0.0, -2.0 * n * 100.0 + 0.01, 80.0 * n])
+    c = np.zeros((6, 6))
+    c[:3, :3] = np.diag([20.0, 60.0, 20.0]) ** 2
+    c[3:, 3:] = np.diag([0.02, 0.02, 0.02]) ** 2
+    return r1, v1, c, r2, v2, c.copy()
+
+
+@pytest.mark.parametrize("kind", ["fast", "fast_offset_window", "geo_slow", "formation"])
 def test_min_distance_against_dense_grid(kind):
     if kind == "geo_slow":
         case, window, n_grid, hbr = _geo_slow(), (-7200.0, 7200.0), 4001, 20.0
+    elif kind == "formation":        # two orbits: several local minima of the distance
+        case, window, n_grid, hbr = _formation_leo(), (-5800.0, 5800.0), 8001, 20.0
     elif kind == "fast":
         case, window, n_grid, hbr = _fast_leo(), (-2.0, 2.0), 4001, 10.0
     else:       # the closest approach lies before the window: the minimum is at its edge
