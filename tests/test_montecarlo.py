@@ -202,6 +202,18 @@ def test_slow_geo_encounter_runs_and_classifies_like_brute_force():
     assert np.count_nonzero(ref < 20.0) > 0
 
 
+def test_grid_path_agrees_with_certified_path():
+    # a +-900 s window fails the convexity certificate in LEO (grid path with the Lipschitz
+    # check); the +-2 s window passes it; every closest approach is within +-0.1 s of TCA here,
+    # so both must find the same hits on the same samples
+    case = _fast_leo(miss=(5.0, 5.0), sig=(10.0, 40.0, 10.0))
+    a = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=6000, seed=4)
+    b = montecarlo_pc(*case, hbr=10.0, window=(-900.0, 900.0), n_samples=6000, seed=4)
+    assert a.slow_path_pairs == 0 and b.slow_path_pairs == 6000
+    assert a.hits == b.hits > 100
+    assert b.min_distance_min == pytest.approx(a.min_distance_min, abs=1e-4)
+
+
 def test_zero_covariance_is_a_point_and_npd_is_repaired():
     r1, v1, c1, r2, v2, c2 = _fast_leo(miss=(3.0, 4.0))
     z = np.zeros((6, 6))

@@ -29,7 +29,12 @@ Minimum-distance search (per pair, d(t) = |dr(t)|, dr = r2 - r1, g(t) = dr.dv = 
   stationary points of d^2 per orbit, so a step of 1/64 orbit separates them); every grid point is
   a candidate (edges included), and each grid interval where g changes sign from - to + (a local
   minimum) is refined by the same safeguarded Newton inside that interval. The minimum over all
-  candidates is the pair's minimum distance, so several local minima are all examined.
+  candidates is the pair's minimum distance, so several local minima are all examined. Then a
+  Lipschitz check makes sure no encounter is missed between grid points: on an interval of
+  length h, |dv| <= V (the relative speed at an end plus the acceleration bound L |dr|), so
+  d(t) >= (d_a + d_b - V h) / 2; intervals whose bound is below the HBR (for pairs not already
+  hits) are bisected with Kepler propagations until cleared or a point closer than the HBR is
+  found. Hit/miss is thereby decided rigorously (up to 40 halvings for exactly grazing pairs).
 
 Covariances not positive semi-definite are repaired by clipping the negative eigenvalues of the
 correlation matrix (scale-free between m^2 and m^2/s^2) to zero, and reported; a zero covariance
@@ -56,6 +61,7 @@ _NEWTON_STEPS = 30
 _BLOCK = 1 << 15               # samples per independently seeded block of the stream
 _GRID_PER_ORBIT = 64
 _GRID_MIN_STEPS = 8
+_BISECT_LEVELS = 40            # interval halvings of the slow-path Lipschitz check
 _GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: ~60 MB peak
 _EIG_RTOL = 1e-12              # negative eigenvalues of the correlation above -this are rounding
 
@@ -257,8 +263,10 @@ def _slow_pairs(r1, v1, r2, v2, lip, window, hbr, mu, step):
         ra, va = propagate(a1, b1, grid[:, None], mu, chi0=chi1)          # (k+1, mb, 3)
         rb, vb = propagate(a2, b2, grid[:, None], mu, chi0=chi2)
         dr = rb - ra
-        dmin = np.sqrt(np.min(_dot(dr, dr), axis=0))        # every grid point is a candidate
-        g = _dot(dr, vb - va)                                 # (k+1, mb)
+        dv = vb - va
+        dg = np.sqrt(_dot(dr, dr))                            # (k+1, mb)
+        dmin = dg.min(axis=0)                                 # every grid point is a candidate
+        g = _dot(dr, dv)
         kk, jj = np.nonzero((g[:-1] < 0) & (g[1:] >= 0))     # local-minimum brackets
         if kk.size:
             ga, gb = g[kk, jj], g[kk + 1, jj]
@@ -268,8 +276,50 @@ def _slow_pairs(r1, v1, r2, v2, lip, window, hbr, mu, step):
             d = _newton_min(a1[jj], b1[jj], a2[jj], b2[jj], tg, lo, hi, known, known.copy(),
                             lip, hbr, mu)
             np.minimum.at(dmin, jj, d)
+        _lipschitz_check(a1, b1, a2, b2, grid, dg, np.sqrt(_dot(dv, dv)), dmin, lip, hbr, mu)
         out[sl] = dmin
     return out
+
+
+def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, lip, hbr, mu):
+    """Make sure no grid interval hides a distance below hbr (updates dmin in place).
+
+    On [a, b] (h = b - a), |dv| <= V = (|dv_a| + L h d_a) / (1 - L h^2) (the relative
+    acceleration is <= L |dr|), so d(t) >= (d_a + d_b - V h) / 2. Intervals of pairs not yet hits
+    whose bound is below hbr are bisected (Kepler propagation at the midpoint) until every piece
+    is cleared or a point closer than hbr is found."""
+    h = grid[1] - grid[0]
+    if lip * h * h >= 1.0:
+        raise GeometryError("Monte Carlo: grid step too long for the Lipschitz check")
+    va = np.minimum(vg[:-1] + lip * h * dg[:-1], vg[1:] + lip * h * dg[1:]) / (1 - lip * h * h)
+    sus = (dg[:-1] + dg[1:] - va * h < 2.0 * hbr) & (dmin >= hbr)[None, :]
+    ii, jj = np.nonzero(sus)
+    lo, hi = grid[ii], grid[ii + 1]
+    d_lo, d_hi = dg[ii, jj], dg[ii + 1, jj]
+    v_lo, v_hi = vg[ii, jj], vg[ii + 1, jj]
+    for _ in range(_BISECT_LEVELS):
+        if jj.size == 0:
+            return
+        mid = 0.5 * (lo + hi)
+        dr, dv, _ = _relative(r1[jj], v1[jj], r2[jj], v2[jj], mid, mu)
+        d_m = np.sqrt(_dot(dr, dr))
+        v_m = np.sqrt(_dot(dv, dv))
+        np.minimum.at(dmin, jj, d_m)
+        hh = 0.5 * (hi - lo)
+        den = 1.0 - lip * hh * hh
+        # the two halves [lo, mid] and [mid, hi]
+        jj2 = np.concatenate([jj, jj])
+        lo2 = np.concatenate([lo, mid])
+        hi2 = np.concatenate([mid, hi])
+        da2 = np.concatenate([d_lo, d_m])
+        db2 = np.concatenate([d_m, d_hi])
+        va2 = np.concatenate([v_lo, v_m])
+        vb2 = np.concatenate([v_m, v_hi])
+        h2 = np.concatenate([hh, hh])
+        vmax = np.minimum(va2 + lip * h2 * da2, vb2 + lip * h2 * db2) / np.concatenate([den, den])
+        keep = (da2 + db2 - vmax * h2 < 2.0 * hbr) & (dmin[jj2] >= hbr)
+        jj, lo, hi = jj2[keep], lo2[keep], hi2[keep]
+        d_lo, d_hi, v_lo, v_hi = da2[keep], db2[keep], va2[keep], vb2[keep]
 
 
 def _search_setup(r, v, mu, rho_factor):
