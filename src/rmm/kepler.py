@@ -34,7 +34,7 @@ __all__ = ["propagate", "stm", "stumpff", "orbit_period"]
 
 _CHUNK = 8192          # elements per chunk (arrays of this length stay in L1/L2 cache)
 _FIXED_STEPS = 2       # Laguerre steps every case takes
-_MAX_STEPS = 40        # hard limit, then GeometryError (never reached for e < 1 - 1e-9 in tests)
+_MAX_STEPS = 40        # hard limit, then GeometryError (seen only for e > 1 - 1e-8, a ~ 1e15 m)
 _TOL = 1e-7            # converged when the last step |d chi| <= _TOL * |chi| (cubic convergence:
 #                        the remaining error is ~ tol^3; the U functions are moved by a 2nd-order
 #                        Taylor step, error ~ tol^3 relative)
