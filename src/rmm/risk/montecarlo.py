@@ -276,9 +276,20 @@ def _slow_pairs(r1, v1, r2, v2, lip, window, hbr, mu, step):
             d = _newton_min(a1[jj], b1[jj], a2[jj], b2[jj], tg, lo, hi, known, known.copy(),
                             lip, hbr, mu)
             np.minimum.at(dmin, jj, d)
-        _lipschitz_check(a1, b1, a2, b2, grid, dg, np.sqrt(_dot(dv, dv)), dmin, lip, hbr, mu)
+        # per-pair bound: these pairs may have a perigee below the run's rho
+        rho = np.maximum(np.minimum(_perigee(a1, b1, mu), _perigee(a2, b2, mu)), 1.0)
+        _lipschitz_check(a1, b1, a2, b2, grid, dg, np.sqrt(_dot(dv, dv)), dmin,
+                         mu * _lipschitz(rho), hbr, mu)
         out[sl] = dmin
     return out
+
+
+def _vmax(v_a, v_b, d_a, d_b, lip, h):
+    """Bound of |dv| on an interval of length h from both ends (inf where L h^2 > 1/2)."""
+    lh = lip * h
+    den = 1.0 - lh * h
+    with np.errstate(divide="ignore"):
+        return np.where(den > 0.5, np.minimum(v_a + lh * d_a, v_b + lh * d_b) / den, np.inf)
 
 
 def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, lip, hbr, mu):
@@ -287,11 +298,10 @@ def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, lip, hbr, mu):
     On [a, b] (h = b - a), |dv| <= V = (|dv_a| + L h d_a) / (1 - L h^2) (the relative
     acceleration is <= L |dr|), so d(t) >= (d_a + d_b - V h) / 2. Intervals of pairs not yet hits
     whose bound is below hbr are bisected (Kepler propagation at the midpoint) until every piece
-    is cleared or a point closer than hbr is found."""
+    is cleared or a point closer than hbr is found. lip: (m,) per-pair bound L (valid for chords
+    <= rho between points above the lower perigee rho of the pair)."""
     h = grid[1] - grid[0]
-    if lip * h * h >= 1.0:
-        raise GeometryError("Monte Carlo: grid step too long for the Lipschitz check")
-    va = np.minimum(vg[:-1] + lip * h * dg[:-1], vg[1:] + lip * h * dg[1:]) / (1 - lip * h * h)
+    va = _vmax(vg[:-1], vg[1:], dg[:-1], dg[1:], lip[None, :], h)
     sus = (dg[:-1] + dg[1:] - va * h < 2.0 * hbr) & (dmin >= hbr)[None, :]
     ii, jj = np.nonzero(sus)
     lo, hi = grid[ii], grid[ii + 1]
@@ -306,7 +316,6 @@ def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, lip, hbr, mu):
         v_m = np.sqrt(_dot(dv, dv))
         np.minimum.at(dmin, jj, d_m)
         hh = 0.5 * (hi - lo)
-        den = 1.0 - lip * hh * hh
         # the two halves [lo, mid] and [mid, hi]
         jj2 = np.concatenate([jj, jj])
         lo2 = np.concatenate([lo, mid])
@@ -316,7 +325,7 @@ def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, lip, hbr, mu):
         va2 = np.concatenate([v_lo, v_m])
         vb2 = np.concatenate([v_m, v_hi])
         h2 = np.concatenate([hh, hh])
-        vmax = np.minimum(va2 + lip * h2 * da2, vb2 + lip * h2 * db2) / np.concatenate([den, den])
+        vmax = _vmax(va2, vb2, da2, db2, lip[jj2], h2)
         keep = (da2 + db2 - vmax * h2 < 2.0 * hbr) & (dmin[jj2] >= hbr)
         jj, lo, hi = jj2[keep], lo2[keep], hi2[keep]
         d_lo, d_hi, v_lo, v_hi = da2[keep], db2[keep], va2[keep], vb2[keep]
