@@ -82,6 +82,7 @@ class MonteCarloSettings(Section):
     samples: int = Field(1_000_000, ge=1, description="sample pairs per Monte Carlo run")
     seed: int = Field(1, ge=0, description="random seed (fixed, so a re-run reproduces)")
     batch: int = Field(32_768, ge=1, description="sample pairs per batch (bounds memory)")
+    workers: int = Field(0, ge=0, description="threads; 0 = min(CPU count, 4)")
     auto: bool = Field(False, description="run the Monte Carlo without --mc when Pc >= auto_min_pc")
     auto_min_pc: float = Field(1e-4, ge=0.0, le=1.0, description="Pc above which auto runs it")
 

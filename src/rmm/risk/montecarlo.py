@@ -415,8 +415,8 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, f
     inertial state covariances [m^2, m^2/s, m^2/s^2] (position first); hbr: combined hard-body
     radius [m]; window: (t_start, t_stop) [s] relative to TCA; n_samples pairs, processed `batch`
     at a time (memory ~ 1 kB x min(batch, 32768) per worker); seed: integer for reproducibility (a
-    fresh one is drawn and reported when None); workers: threads (numpy releases the GIL; default
-    min(cpu count, 4)). The samples and the result depend only on the seed and n_samples, not on
+    fresh one is drawn and reported when None); workers: threads (numpy releases the GIL; None or
+    0 = min(cpu count, 4)). The samples and the result depend only on the seed and n_samples, not on
     batch or workers."""
     r1, v1 = _check_state(r1, v1, "object 1")
     r2, v2 = _check_state(r2, v2, "object 2")
@@ -433,7 +433,7 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, f
     batch = int(batch)
     if n_samples < 1 or batch < 1:
         raise GeometryError("n_samples and batch must be positive")
-    workers = min(os.cpu_count() or 1, 4) if workers is None else max(1, int(workers))
+    workers = min(os.cpu_count() or 1, 4) if not workers else max(1, int(workers))
     f1, rep1, e1 = sampling_factor(cov1, "object 1")
     f2, rep2, e2 = sampling_factor(cov2, "object 2")
     # refuses non-elliptic means; samples with a perigee below 0.95 x the means' take the grid path
