@@ -12,6 +12,7 @@ The machine is shared: timings are noisy; wall and CPU (process) time are both s
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -107,8 +108,9 @@ def main(n_fast=1_000_000):
     fast = run("fast LEO crossing, 7.5 km/s, +-2 s", leo_fast, n_fast, 300)
     run("slow LEO, ~10 m/s, +-200 s", leo_slow, max(n_fast // 5, 1000), 100)
     run("GEO drift, cm/s, +-2 h", geo_slow, max(n_fast // 10, 1000), 50)
-    print("(shared machine: timings are noisy; pairs/s is wall clock incl. sampling, propagation "
-          "and minimum-distance search)")
+    print(f"(threads: default min(CPU count, 4) = {min(os.cpu_count() or 1, 4)}; shared machine: "
+          "timings are noisy; pairs/s is wall clock incl. sampling, propagation and "
+          "minimum-distance search; pairs/cpu-s counts the CPU time of all threads)")
     print(f"RESULT montecarlo_pairs_per_s {fast:.4g} 1/s")
 
 
