@@ -387,9 +387,11 @@ def _run_block(j, nb, ctx):
     seed, m1, m2, f1t, f2t, batch, window, hbr, mu, setup = ctx
     ss = np.random.SeedSequence(seed, spawn_key=(j,))
     g1, g2 = (np.random.default_rng(c) for c in ss.spawn(2))
-    x1 = g1.standard_normal((nb, 6)) @ f1t
+    # einsum, not @: a BLAS call here leaves OpenBLAS threads spinning, which slows everything
+    # after it by ~3x on a 2-core machine
+    x1 = np.einsum("kj,ji->ki", g1.standard_normal((nb, 6)), f1t)
     x1 += m1
-    x2 = g2.standard_normal((nb, 6)) @ f2t
+    x2 = np.einsum("kj,ji->ki", g2.standard_normal((nb, 6)), f2t)
     x2 += m2
     hits = slow = 0
     dmin = math.inf
@@ -444,7 +446,7 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, f
     if seed < 0:
         raise GeometryError(f"seed must be a non-negative integer, got {seed}")
     ctx = (seed, np.concatenate([r1, v1]), np.concatenate([r2, v2]),
-           np.ascontiguousarray(f1.T), np.ascontiguousarray(f2.T),      # contiguous: faster @
+           np.ascontiguousarray(f1.T), np.ascontiguousarray(f2.T),
            batch, (t0, t1), hbr, mu, setup)
     blocks = [(j, min(_BLOCK, n_samples - j * _BLOCK))
               for j in range(-(-n_samples // _BLOCK))]
