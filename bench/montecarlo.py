@@ -89,11 +89,11 @@ def loop_baseline(case, hbr, window, n, seed=0):
     return n / (time.perf_counter() - t0)
 
 
-def run(name, make, n, n_loop):
+def run(name, make, n, n_loop, workers=None):
     case, hbr, window = make()
     montecarlo_pc(*case, hbr=hbr, window=window, n_samples=min(n, 20_000), seed=0)   # warm-up
     c0 = time.process_time()
-    res = montecarlo_pc(*case, hbr=hbr, window=window, n_samples=n, seed=1)
+    res = montecarlo_pc(*case, hbr=hbr, window=window, n_samples=n, seed=1, workers=workers)
     cpu = time.process_time() - c0
     loop = loop_baseline(case, hbr, window, n_loop)
     print(f"{name:34s} {n:9d} {res.hits:7d} {res.estimate:10.3e} "
@@ -106,6 +106,7 @@ def main(n_fast=1_000_000):
     print(f"{'case':34s} {'samples':>9s} {'hits':>7s} {'Pc':>10s} {'95% CI':>19s} "
           f"{'pairs/s':>11s} {'pairs/cpu-s':>11s} {'loop/s':>9s} {'speed-up':>9s}")
     fast = run("fast LEO crossing, 7.5 km/s, +-2 s", leo_fast, n_fast, 300)
+    run("  same, one thread", leo_fast, n_fast, 100, workers=1)
     run("slow LEO, ~10 m/s, +-200 s", leo_slow, max(n_fast // 5, 1000), 100)
     run("GEO drift, cm/s, +-2 h", geo_slow, max(n_fast // 10, 1000), 50)
     print(f"(threads: default min(CPU count, 4) = {min(os.cpu_count() or 1, 4)}; shared machine: "
