@@ -153,10 +153,27 @@ def _geo_slow():
     return r1, v1, c, r2, v2, c.copy()
 
 
-@pytest.mark.parametrize("kind", ["fast", "fast_offset_window", "geo_slow"])
+def _formation_leo():
+    """LEO formation: a closed relative ellipse (Clohessy-Wiltshire, 100 m radial, 200 m
+    along-track, 80 m cross-track amplitudes) with a slow drift: two local minima per orbit."""
+    r = 7000e3
+    n = np.sqrt(MU / r**3)
+    r1 = np.array([r, 0.0, 0.0])
+    v1 = np.array([0.0, n * r, 0.0])
+    r2 = r1 + np.array([100.0, 0.0, 0.0])
+    v2 = v1 + np.array([0.0, -2.0 * n * 100.0 + 0.01, 80.0 * n])
+    c = np.zeros((6, 6))
+    c[:3, :3] = np.diag([20.0, 60.0, 20.0]) ** 2
+    c[3:, 3:] = np.diag([0.02, 0.02, 0.02]) ** 2
+    return r1, v1, c, r2, v2, c.copy()
+
+
+@pytest.mark.parametrize("kind", ["fast", "fast_offset_window", "geo_slow", "formation"])
 def test_min_distance_against_dense_grid(kind):
     if kind == "geo_slow":
         case, window, n_grid, hbr = _geo_slow(), (-7200.0, 7200.0), 4001, 20.0
+    elif kind == "formation":        # two orbits: several local minima of the distance
+        case, window, n_grid, hbr = _formation_leo(), (-5800.0, 5800.0), 8001, 20.0
     elif kind == "fast":
         case, window, n_grid, hbr = _fast_leo(), (-2.0, 2.0), 4001, 10.0
     else:       # the closest approach lies before the window: the minimum is at its edge
@@ -183,6 +200,18 @@ def test_slow_geo_encounter_runs_and_classifies_like_brute_force():
     near = np.abs(ref - 20.0) > 1e-3
     assert np.array_equal((d < 20.0)[near], (ref < 20.0)[near])
     assert np.count_nonzero(ref < 20.0) > 0
+
+
+def test_grid_path_agrees_with_certified_path():
+    # a +-900 s window fails the convexity certificate in LEO (grid path with the Lipschitz
+    # check); the +-2 s window passes it; every closest approach is within +-0.1 s of TCA here,
+    # so both must find the same hits on the same samples
+    case = _fast_leo(miss=(5.0, 5.0), sig=(10.0, 40.0, 10.0))
+    a = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=6000, seed=4)
+    b = montecarlo_pc(*case, hbr=10.0, window=(-900.0, 900.0), n_samples=6000, seed=4)
+    assert a.slow_path_pairs == 0 and b.slow_path_pairs == 6000
+    assert a.hits == b.hits > 100
+    assert b.min_distance_min == pytest.approx(a.min_distance_min, abs=1e-4)
 
 
 def test_zero_covariance_is_a_point_and_npd_is_repaired():
