@@ -434,7 +434,7 @@ def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
 
     rho, u: (N,3) relative mean position and velocity; cov: (N,6,6) relative covariance.
     """
-    from scipy.special import ndtr
+    from rmm.risk._ndtr import ndtr  # math.erfc for small arrays: no scipy on the CLI path
 
     R = hbr
     lam, q = np.linalg.eigh(cov[:, :3, :3])
