@@ -373,7 +373,7 @@ def test_cli_bad_config_one_line(tmp_path):
 
 
 @needs_fixtures
-def test_cli_exit_codes_and_json_fields():
+def test_cli_exit_codes_and_json_fields(tmp_path):
     high, zero = FIXTURES / "leo_high_pc.kvn", FIXTURES / "leo_zero_pc.kvn"
     if not (high.exists() and zero.exists()):
         pytest.skip("leo_high_pc/leo_zero_pc fixtures not present")
@@ -383,8 +383,14 @@ def test_cli_exit_codes_and_json_fields():
     alert = [r["pc"]["recommended"] >= SETTINGS.risk.alert_pc for r in rows]
     assert j.returncode == (1 if any(alert) else 0)
     assert _rmm(zero).returncode == (1 if alert[1] else 0)
-    # --hbr overrides, and a huge radius makes every encounter alert
-    big = _rmm("--json", "--hbr", "1e6", zero)
+    # --hbr overrides, and a huge radius makes every encounter alert (2-D only: nc3d with a
+    # 1000 km sphere takes seconds, and is not what this checks)
+    cfg = []
+    if hasattr(SETTINGS, "validity"):
+        no3d = tmp_path / "no3d.toml"
+        no3d.write_text("[validity]\nnc3d = false\n")
+        cfg = ["--config", no3d]
+    big = _rmm("--json", *cfg, "--hbr", "1e6", zero)
     r = json.loads(big.stdout)
     assert r["hbr_source"] == "cli" and r["hbr_m"] == 1e6 and big.returncode == 1
 
@@ -398,13 +404,18 @@ SAMPLE_FILES = sorted(SAMPLES.glob("*.cdm")) if SAMPLES.is_dir() else []
 # is reproduced by a hard-body radius of 69.9-70.2 m (found by solving foster = reported per file,
 # the spread being the rounding of the states to 0.1 m and 0.1 mm/s): CARA used 70 m.
 SINGLECOV_SENDER_HBR = 70.0
+# these comparisons are of 2-D numbers: skip the 3-D checks (time)
+_NO_3D = (SETTINGS.model_copy(update={"validity": SETTINGS.validity.model_copy(
+    update={"nc3d": False})}) if hasattr(SETTINGS, "validity") else SETTINGS)
 
 
 @pytest.mark.skipif(not SAMPLE_FILES, reason=f"CARA samples not found at {SAMPLES}")
 def test_cara_samples_never_crash_and_compare_with_reported_pc():
     rows = []
+    # 2-D path only: the 3-D checks on these samples (up to ~6 s each for the slow GEO cases) are
+    # exercised by tests/test_validity_against_fixtures.py
     for path in SAMPLE_FILES:
-        a = assess_file(path, SETTINGS, lenient=True)
+        a = assess_file(path, _NO_3D, lenient=True)
         assert a.error is None or not a.error.startswith("internal error"), (path.name, a.error)
         json.dumps(a.to_json(), allow_nan=False)
         if a.error is None and a.pc.foster is not None:
@@ -413,7 +424,7 @@ def test_cara_samples_never_crash_and_compare_with_reported_pc():
             assert _rel(a.pc.foster, ref) < 1e-5 or abs(a.pc.foster - ref) < 1e-200, path.name
         s = None
         if path.name.startswith("SingleCov"):
-            s = assess_file(path, SETTINGS, hbr_override=SINGLECOV_SENDER_HBR, lenient=True)
+            s = assess_file(path, _NO_3D, hbr_override=SINGLECOV_SENDER_HBR, lenient=True)
             if s.pc_reported:
                 # loose: the states are rounded, and Pc ~ 1e-99 amplifies that
                 assert abs(s.pc_relative_difference) < 0.1, (path.name, s.pc.foster, s.pc_reported)
