@@ -33,6 +33,11 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, create_model
 
 from rmm.cdm.keywords import scalar_specs
 
+_new = object.__new__
+_setattr = object.__setattr__
+_set_fields_set = BaseModel.__dict__["__pydantic_fields_set__"].__set__
+_set_extra = BaseModel.__dict__["__pydantic_extra__"].__set__
+_set_private = BaseModel.__dict__["__pydantic_private__"].__set__
 _PY_TYPE = {"str": str, "float": float, "int": int, "time": datetime}
 
 
@@ -61,13 +66,14 @@ class _Section(BaseModel):
     def fast(cls, values: dict[str, Any], raw: dict | None = None,
              nan: frozenset = frozenset()):
         """Build without re-validation (the builder has validated every value already)."""
-        obj = cls.__new__(cls)
-        d = dict(cls._defaults)  # type: ignore[attr-defined]
+        obj = _new(cls)
+        d = cls._defaults.copy()  # type: ignore[attr-defined]
         d.update(values)
-        object.__setattr__(obj, "__dict__", d)
-        object.__setattr__(obj, "__pydantic_fields_set__", set(values))
-        object.__setattr__(obj, "__pydantic_extra__", None)
-        object.__setattr__(obj, "__pydantic_private__", {"_raw": raw or {}, "_nan": nan})
+        _setattr(obj, "__dict__", d)
+        # the slots pydantic keeps beside __dict__, set through their descriptors (no __setattr__)
+        _set_fields_set(obj, set(values))
+        _set_extra(obj, None)
+        _set_private(obj, {"_raw": raw or {}, "_nan": nan})
         return obj
 
 

@@ -32,7 +32,28 @@ def fast_time(text: str) -> datetime | None:
         except ValueError:
             return None
         return dt.replace(tzinfo=UTC) if dt.tzinfo is None else None
+    if (n == 17 or 19 <= n <= 24 and text[17] == ".") and text[8] == "T" and text[4] == "-" \
+            and text[11] == ":" and text[14] == ":" and text.isascii():
+        return _fast_doy(text, n)
     return None
+
+
+def _fast_doy(text: str, n: int) -> datetime | None:
+    """Day-of-year form `YYYY-DDDThh:mm:ss[.ffffff]` (CARA's), or None (then `parse_time`)."""
+    y, d, h, mi, s = text[:4], text[5:8], text[9:11], text[12:14], text[15:17]
+    f = text[18:] if n > 17 else "0"
+    if not (y.isdigit() and d.isdigit() and h.isdigit() and mi.isdigit() and s.isdigit()
+            and f.isdigit()):
+        return None
+    year, doy, second = int(y), int(d), int(s)
+    leap = year % 4 == 0 and (year % 100 != 0 or year % 400 == 0)
+    if not 1 <= doy <= (366 if leap else 365) or second == 60:
+        return None
+    try:
+        dt = datetime(year, 1, 1, int(h), int(mi), second, int((f + "00000")[:6]), tzinfo=UTC)
+    except ValueError:
+        return None
+    return dt + timedelta(days=doy - 1) if doy > 1 else dt
 
 
 def parse_time(text: str) -> datetime:
