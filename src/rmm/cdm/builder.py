@@ -159,16 +159,20 @@ class Builder:
         fast_get = table.get
         pending = self.pending
         last = self.last
-        last_line = 1
+        if not isinstance(tokens, list):
+            tokens = list(tokens)
         for kind, kw, value, unit, line in tokens:
             if kind == 0:
-                last_line = line
                 f = fast_get(kw)
-                if f is not None and not pending:
+                if f is not None:
                     part = cur.get(f[1])
                     if part is not None and (unit is None or unit == f[3]):
                         seen = part.seen
                         if kw not in seen:
+                            if pending:  # comments before it: to this part or the one before
+                                self.last = last
+                                self.flush_for_key(kw, part)
+                                pending = self.pending
                             code = f[0]
                             if code <= 4:
                                 try:
@@ -232,14 +236,13 @@ class Builder:
                     fast_get = (FAST_V1 if self.version == "1.0" else FAST).get
             elif kind == 1:
                 pending.append((value, unit))
-                last_line = line
             elif kind == 3:
                 self.flush(last)
                 pending = self.pending
             elif kind == 2 and kw not in CONTAINERS:
                 self.complain(line, kw, "unexpected element with child elements")
         self.last = last
-        self.last_line = last_line
+        self.last_line = next((t[4] for t in reversed(tokens) if t[0] <= 1), 1)
         return self.finish()
 
     def flush(self, part: _Part | None) -> None:

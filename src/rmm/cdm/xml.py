@@ -78,8 +78,17 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
     hint = None
     it = root.iter()
     next(it)  # the root itself
+    leaf = _LEAF
     for el in it:
         tag = el.tag
+        if tag in leaf:  # the common case: a keyword element without namespace (as below)
+            text = el.text
+            text = text.strip() if text else ""
+            if not text and len(el):
+                append((2, tag, "", None, el.sourceline))
+            else:
+                append((0, tag, text, el.get("units"), el.sourceline))
+            continue
         if tag[:1] == "{":
             tag = _local(tag)
         if tag[0].islower():  # a container (header, segment, stateVector, ...)
@@ -105,6 +114,15 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
             append((0, tag, text, el.get("units"), el.sourceline))
     return out
 
+
+def _leaf_tags() -> frozenset:
+    from rmm.cdm.keywords import SPECS
+
+    return frozenset(kw for kw in SPECS if kw not in ("COMMENT", "USER_DEFINED")
+                     and kw[:1].isupper())
+
+
+_LEAF = _leaf_tags()  # keyword elements that take the plain path in lex_xml
 
 # the section a COMMENT belongs to, by the container it is in
 _HINT = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D"}
