@@ -27,24 +27,24 @@ def lex_kvn(text: str, name: str = "<input>") -> list[tuple]:
                        file=name, line=text.count("\n", 0, bad.start()) + 1, key="FILE")
     out: list[tuple] = []
     append = out.append
-    lineno = 0
-    for raw in text.splitlines():
-        lineno += 1
+    for lineno, raw in enumerate(text.splitlines(), 1):
         key, eq, rest = raw.partition("=")
         if eq:
             key = key.strip()
-            if key[:7] == "COMMENT" and (len(key) == 7 or key[7] in " \t"):
-                append((1, "COMMENT", raw.strip()[7:].strip(), None, lineno))
-                continue
-            value, lb, unit = rest.partition("[")
-            if lb:
-                unit = unit.rstrip()
-                if unit[-1:] == "]":
+            if key[:7] != "COMMENT" or len(key) > 7 and key[7] not in " \t":
+                value, lb, unit = rest.partition("[")
+                if not lb:
+                    append((0, key, value.strip(), None, lineno))
+                elif unit[-1:] == "]":  # the usual `[km]` with nothing after it
                     append((0, key, value.strip(), unit[:-1].strip(), lineno))
                 else:
-                    append((0, key, value.strip(), "[" + unit.strip(), lineno))
-            else:
-                append((0, key, rest.strip(), None, lineno))
+                    unit = unit.rstrip()
+                    if unit[-1:] == "]":
+                        append((0, key, value.strip(), unit[:-1].strip(), lineno))
+                    else:
+                        append((0, key, value.strip(), "[" + unit.strip(), lineno))
+                continue
+            append((1, "COMMENT", raw.strip()[7:].strip(), None, lineno))
             continue
         line = raw.strip()
         if not line:
