@@ -3,6 +3,8 @@
 from datetime import UTC, datetime
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rmm.cdm import parse_cdm
 from rmm.cdm.kvn import lex_kvn
@@ -100,3 +102,16 @@ def test_impossible_date_names_the_key():
     text = ("CCSDS_CDM_VERS = 1.0\nCREATION_DATE = 2010-04-31T00:00:00\n")
     with pytest.raises(CdmError, match=r"^f:2: CREATION_DATE: impossible date/time"):
         parse_cdm(text.encode(), name="f")
+
+
+@given(st.text(alphabet="0123456789-T:.Z ", min_size=15, max_size=28)
+       | st.builds(lambda y, d, h, m, s, f: f"{y:04d}-{d:03d}T{h:02d}:{m:02d}:{s:02d}{f}",
+                   st.integers(0, 9999), st.integers(0, 400), st.integers(0, 25),
+                   st.integers(0, 61), st.integers(0, 61),
+                   st.sampled_from(["", ".", ".5", ".123", ".999999", ".9999995", "Z", ".0Z"])))
+@settings(max_examples=400, deadline=None)
+def test_fast_time_agrees_with_parse_time(text):
+    """Whatever the fast path accepts (calendar or day-of-year), the full parser reads alike."""
+    f = fast_time(text)
+    if f is not None:
+        assert f == parse_time(text) and f.tzinfo == UTC
