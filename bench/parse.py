@@ -102,9 +102,17 @@ def main() -> None:
           "   (us per file)")
     for (name, files, _fn), (cpu, wall, low) in zip(cases, med, strict=True):
         print(f"{name:<32}{len(files):>6}{cpu:>12.1f}{low:>10.1f}{wall:>13.1f}")
-    print(f"model / baseline (CPU median): KVN {med[0][0] / med[1][0]:.1f}x, "
-          f"XML {med[2][0] / med[3][0]:.1f}x   ({args.runs} interleaved runs; shared machine, "
-          f"noisy; load average {os.getloadavg()[0]:.1f})")
+    # the ratios to the same-run baselines are the load-robust figures on a shared machine
+    print(f"model / baseline (CPU median): KVN {med[0][0] / med[1][0]:.2f}x dict split, "
+          f"XML {med[2][0] / med[3][0]:.2f}x lxml alone")
+    print(f"model / baseline (wall median): KVN {med[0][1] / med[1][1]:.2f}x dict split, "
+          f"XML {med[2][1] / med[3][1]:.2f}x lxml alone")
+    print(f"({args.runs} interleaved runs; shared machine, noisy; load average "
+          f"{os.getloadavg()[0]:.1f})")
+    print(f"RESULT parse_kvn_wall_us_per_file {med[0][1]:.1f} us")
+    print(f"RESULT parse_xml_wall_us_per_file {med[2][1]:.1f} us")
+    print(f"RESULT parse_kvn_over_dict_split {med[0][0] / med[1][0]:.2f} x")
+    print(f"RESULT parse_xml_over_lxml_alone {med[2][0] / med[3][0]:.2f} x")
     print(f"RESULT parse_kvn_us_per_file {med[0][0]:.1f} us")
     print(f"RESULT parse_xml_us_per_file {med[2][0]:.1f} us")
 
