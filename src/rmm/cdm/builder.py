@@ -459,14 +459,14 @@ class Builder:
         if len(self.segments) < 2:
             which = "OBJECT1" if not self.segments else "OBJECT2"
             self.error(end, "OBJECT", f"{which} segment missing")
-        rvals = dict(rel.vals)
+        rvals = rel.vals  # the parts end here: no copies (fast() copies)
         rvals["comment"] = rel.comment
         pos = self.vector(rel, RELSV_KEYS[:3])
         vel = self.vector(rel, RELSV_KEYS[3:])
         rvals["relative_position_rtn"] = pos
         rvals["relative_velocity_rtn"] = vel
         relative = Relative.fast(rvals, rel.raw, frozenset(rel.nan))
-        hvals = dict(header.vals)
+        hvals = header.vals
         hvals["version"] = self.version
         hvals["comment"] = header.comment
         segs = [self.segment(i, m, d, rel.comment) for i, (m, d) in enumerate(self.segments)]
@@ -506,7 +506,7 @@ class Builder:
         if None in state:
             k = STATE_KEYS[state.index(None)]
             self.error(data.line, k, f"state vector keyword missing from {data.label}")
-        dvals = dict(data.vals)
+        dvals = data.vals
         dvals["state"] = np.array(state)
         dvals["comment"] = data.comment
         cov = self.matrix(data, COV_KEYS, "covariance", self.version == "1.0")
@@ -534,7 +534,7 @@ class Builder:
             dvals["user_defined"] = self.user_defined[i]
         own = comment_hbr(meta.comment + data.comment)
         dvals["comment_hbr"] = own if own is not None else comment_hbr(rel_comments)
-        mvals = dict(meta.vals)
+        mvals = meta.vals
         mvals["comment"] = meta.comment
         return ObjectSegment.fast({
             "metadata": Metadata.fast(mvals, meta.raw, frozenset(meta.nan)),

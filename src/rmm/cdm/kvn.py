@@ -27,7 +27,10 @@ def lex_kvn(text: str, name: str = "<input>") -> list[tuple]:
                        file=name, line=text.count("\n", 0, bad.start()) + 1, key="FILE")
     out: list[tuple] = []
     append = out.append
-    for lineno, raw in enumerate(text.splitlines(), 1):
+    # after the control-character check the only line ends left are LF, CRLF and CR:
+    # str.split("\n") is faster than splitlines() and equal to it when there is no CR
+    lines = text.splitlines() if "\r" in text else text.split("\n")
+    for lineno, raw in enumerate(lines, 1):
         key, eq, rest = raw.partition("=")
         if eq:
             key = key.strip()
