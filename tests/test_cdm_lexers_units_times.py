@@ -115,3 +115,12 @@ def test_fast_time_agrees_with_parse_time(text):
     f = fast_time(text)
     if f is not None:
         assert f == parse_time(text) and f.tzinfo == UTC
+
+
+@pytest.mark.parametrize("eol", ["\n", "\r\n", "\r"])
+def test_kvn_line_ends_give_the_same_tokens(eol):
+    lines = ["CCSDS_CDM_VERS = 1.0", "", "COMMENT c", "MISS_DISTANCE = 1 [m]", "X = 2"]
+    toks = lex_kvn(eol.join(lines) + eol)
+    assert [(t[1], t[2], t[3], t[4]) for t in toks] == [
+        ("CCSDS_CDM_VERS", "1.0", None, 1), ("COMMENT", "c", None, 3),
+        ("MISS_DISTANCE", "1", "m", 4), ("X", "2", None, 5)]
