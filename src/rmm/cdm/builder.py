@@ -159,16 +159,20 @@ class Builder:
         fast_get = table.get
         pending = self.pending
         last = self.last
-        last_line = 1
+        if not isinstance(tokens, list):
+            tokens = list(tokens)
         for kind, kw, value, unit, line in tokens:
             if kind == 0:
-                last_line = line
                 f = fast_get(kw)
-                if f is not None and not pending:
+                if f is not None:
                     part = cur.get(f[1])
                     if part is not None and (unit is None or unit == f[3]):
                         seen = part.seen
                         if kw not in seen:
+                            if pending:  # comments before it: to this part or the one before
+                                self.last = last
+                                self.flush_for_key(kw, part)
+                                pending = self.pending
                             code = f[0]
                             if code <= 4:
                                 try:
@@ -232,14 +236,13 @@ class Builder:
                     fast_get = (FAST_V1 if self.version == "1.0" else FAST).get
             elif kind == 1:
                 pending.append((value, unit))
-                last_line = line
             elif kind == 3:
                 self.flush(last)
                 pending = self.pending
             elif kind == 2 and kw not in CONTAINERS:
                 self.complain(line, kw, "unexpected element with child elements")
         self.last = last
-        self.last_line = last_line
+        self.last_line = next((t[4] for t in reversed(tokens) if t[0] <= 1), 1)
         return self.finish()
 
     def flush(self, part: _Part | None) -> None:
@@ -456,14 +459,14 @@ class Builder:
         if len(self.segments) < 2:
             which = "OBJECT1" if not self.segments else "OBJECT2"
             self.error(end, "OBJECT", f"{which} segment missing")
-        rvals = dict(rel.vals)
+        rvals = rel.vals  # the parts end here: no copies (fast() copies)
         rvals["comment"] = rel.comment
         pos = self.vector(rel, RELSV_KEYS[:3])
         vel = self.vector(rel, RELSV_KEYS[3:])
         rvals["relative_position_rtn"] = pos
         rvals["relative_velocity_rtn"] = vel
         relative = Relative.fast(rvals, rel.raw, frozenset(rel.nan))
-        hvals = dict(header.vals)
+        hvals = header.vals
         hvals["version"] = self.version
         hvals["comment"] = header.comment
         segs = [self.segment(i, m, d, rel.comment) for i, (m, d) in enumerate(self.segments)]
@@ -503,7 +506,7 @@ class Builder:
         if None in state:
             k = STATE_KEYS[state.index(None)]
             self.error(data.line, k, f"state vector keyword missing from {data.label}")
-        dvals = dict(data.vals)
+        dvals = data.vals
         dvals["state"] = np.array(state)
         dvals["comment"] = data.comment
         cov = self.matrix(data, COV_KEYS, "covariance", self.version == "1.0")
@@ -531,7 +534,7 @@ class Builder:
             dvals["user_defined"] = self.user_defined[i]
         own = comment_hbr(meta.comment + data.comment)
         dvals["comment_hbr"] = own if own is not None else comment_hbr(rel_comments)
-        mvals = dict(meta.vals)
+        mvals = meta.vals
         mvals["comment"] = meta.comment
         return ObjectSegment.fast({
             "metadata": Metadata.fast(mvals, meta.raw, frozenset(meta.nan)),
