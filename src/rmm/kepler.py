@@ -30,7 +30,7 @@ import numpy as np
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
 
-__all__ = ["propagate", "stm", "stumpff", "orbit_period"]
+__all__ = ["propagate", "propagate_stm", "stm", "stumpff", "orbit_period"]
 
 _CHUNK = 8192          # elements per chunk (arrays of this length stay in L1/L2 cache)
 _FIXED_STEPS = 2       # Laguerre steps every case takes
@@ -332,11 +332,28 @@ def propagate(r0, v0, dt, mu: float = MU_EARTH, *, chi0=None, return_chi: bool =
 # state-transition matrix
 
 
+# c4, c5 series coefficients: c_n(z) = sum_k (-z)^k / (n+2k)!; for z < 1, 9 terms leave
+# < 1/22! ~ 9e-22 relative (the terms alternate and decrease)
+_C4_COEF = [(-1.0) ** k / math.factorial(4 + 2 * k) for k in range(9)]
+_C5_COEF = [(-1.0) ** k / math.factorial(5 + 2 * k) for k in range(9)]
+
+
 def _stumpff_all(z: np.ndarray) -> list[np.ndarray]:
-    """c0..c5(z), z >= 0, c_n = sum_k (-z)^k / (n+2k)!: series for z < 1, closed forms above."""
+    """c0..c5(z), z >= 0, c_n = sum_k (-z)^k / (n+2k)!.
+
+    z < 1: c4 and c5 by a fixed 9-term Horner series (whole-array operations, no per-term work
+    on the small set), then the exact recurrence c_n = 1/n! - z c_{n+2} downwards (stable for
+    z < 1: each step multiplies the error by z). z >= 1: closed forms from cos, sin. One pass
+    over the arrays; no Python loop over cases."""
     small = z < 1.0
     zs = np.where(small, z, 0.0)
-    ser = [sum((-zs) ** k / math.factorial(n + 2 * k) for k in range(14)) for n in range(6)]
+    c4s = _horner(_C4_COEF, zs, len(_C4_COEF))
+    c5s = _horner(_C5_COEF, zs, len(_C5_COEF))
+    c2s = 0.5 - zs * c4s
+    c3s = 1.0 / 6.0 - zs * c5s
+    ser = (1.0 - zs * c2s, 1.0 - zs * c3s, c2s, c3s, c4s, c5s)
+    if small.all():
+        return list(ser)
     zc = np.where(small, 1.0, z)
     s = np.sqrt(zc)
     c0, c1 = np.cos(s), np.sin(s) / s
@@ -360,11 +377,18 @@ def stm(r0, v0, dt, mu: float = MU_EARTH) -> np.ndarray:
     U2 dsigma0 + dF/dalpha dalpha) / r). Universal-function derivatives (Battin §4.5):
     dU_n/dchi = U_{n-1}, dU_n/dalpha = -(chi U_{n+1} - n U_{n+2}) / 2. The full (unreduced) chi is
     used so the secular along-track growth of multi-revolution arcs is included."""
+    return propagate_stm(r0, v0, dt, mu)[2]
+
+
+def propagate_stm(r0, v0, dt, mu: float = MU_EARTH):
+    """(r, v, phi): `propagate` and `stm` of the same states and times in one call (one Kepler
+    solve instead of two); r, v (batch..., 3) are exactly those of `propagate`, phi (batch..., 6,
+    6) exactly that of `stm`."""
     r0, v0, dt, shape = _as_states(r0, v0, dt)
     n = math.prod(shape)
     rv0 = np.broadcast_to(r0, shape + (3,)).reshape(n, 3)
     vv0 = np.broadcast_to(v0, shape + (3,)).reshape(n, 3)
-    _, _, chi = propagate(rv0, vv0, np.broadcast_to(dt, shape).reshape(n), mu, return_chi=True)
+    rt, vt, chi = propagate(rv0, vv0, np.broadcast_to(dt, shape).reshape(n), mu, return_chi=True)
     sqmu = math.sqrt(mu)
     rn, sig, alpha = _orbit_scalars(rv0, vv0, mu, check=False)
     c = _stumpff_all(alpha * chi * chi)
@@ -400,4 +424,4 @@ def stm(r0, v0, dt, mu: float = MU_EARTH) -> np.ndarray:
     phi[:, 3:, 3:] = gd[:, None, None] * eye
     phi[:, :3, :] += rv0[:, :, None] * grad_f[:, None, :] + vv0[:, :, None] * grad_g[:, None, :]
     phi[:, 3:, :] += rv0[:, :, None] * grad_fd[:, None, :] + vv0[:, :, None] * grad_gd[:, None, :]
-    return phi.reshape(shape + (6, 6))
+    return rt.reshape(shape + (3,)), vt.reshape(shape + (3,)), phi.reshape(shape + (6, 6))

@@ -102,6 +102,7 @@ class StateStore:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(SCHEMA)
+        self._pairs: dict[tuple, dict[str, tuple[str, dt.datetime]]] = {}
 
     def close(self) -> None:
         self.db.close()
@@ -126,19 +127,36 @@ class StateStore:
                     (event_key, digest, result.get("object1"), result.get("object2"),
                      result.get("tca"), result.get("creation_date")),
                 )
+        if event_key:
+            pair = (result.get("object1"), result.get("object2"))
+            tca_text = result.get("tca")
+            if pair in self._pairs and tca_text and tca_text not in self._pairs[pair]:
+                self._pairs[pair][tca_text] = (event_key, parse_time(tca_text))
 
     def find_event(self, object1: str, object2: str, tca: dt.datetime,
                    tolerance_s: float) -> str | None:
         """The key of a known event of the same pair whose TCA is within the tolerance."""
-        rows = self.db.execute(
-            "SELECT event_key, tca FROM events WHERE object1=? AND object2=?", (object1, object2)
-        ).fetchall()
         best = None
-        for key, tca_text in rows:
-            gap = abs((parse_time(tca_text) - tca).total_seconds())
+        for key, tca_known in self._pair_events(object1, object2).values():
+            gap = abs((tca_known - tca).total_seconds())
             if gap <= tolerance_s and (best is None or gap < best[0]):
                 best = (gap, key)
         return best[1] if best else None
+
+    def _pair_events(self, object1: str, object2: str) -> dict[str, tuple[str, dt.datetime]]:
+        """{TCA text: (first event key with it, parsed TCA)} of a pair, read once per run and kept
+        up to date by `record` (the run lock makes this process the only writer). Without it every
+        file re-read and re-parsed all rows of its pair: quadratic in the CDMs per pair."""
+        pair = (object1, object2)
+        known = self._pairs.get(pair)
+        if known is None:
+            known = {}
+            for key, tca_text in self.db.execute(
+                    "SELECT event_key, tca FROM events WHERE object1=? AND object2=?", pair):
+                if tca_text not in known:
+                    known[tca_text] = (key, parse_time(tca_text))
+            self._pairs[pair] = known
+        return known
 
     def event_history(self, event_key: str) -> list[dict]:
         """All assessments of one event, oldest CDM first."""
@@ -335,10 +353,12 @@ def _finish(item: WorkItem, result: dict, store: StateStore, out: Path, summary:
     result = dict(result, file=str(item.path), sha256=item.digest)
     key = event_key_for(result, store, tolerance_s)
     result["event_key"] = key
-    history = store.event_history(key) + [result] if key else [result]
     atomic_write_text(out / "results" / f"{item.digest}.json",
                       json.dumps(result, indent=2, sort_keys=True), fsync=False)
     if write_outputs and not result.get("error"):
+        # the history is read only when a report needs it: it grows with the event, and reading
+        # it for every file made a long batch quadratic in the number of CDMs per event
+        history = store.event_history(key) + [result] if key else [result]
         write_outputs(result, history, out)
     store.record(item.digest, item.path, result, key)
     summary.processed += 1

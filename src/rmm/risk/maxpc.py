@@ -11,10 +11,11 @@ Inputs broadcast over leading batch axes exactly as in `foster`; invalid cases g
 single invalid case raises `GeometryError`/`CovarianceError`).
 
 Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 20-point grid
-spanning every plausible optimum, then 40 golden-section iterations inside the bracket around the
-best grid point (bracket ~1e-8 in log k, so Pc at the maximum is exact to ~1e-15 relative beyond
-the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in practice; the grid protects
-against a poor bracket. Cost: ~60 `foster` evaluations per case.
+spanning every plausible optimum, then 7 zoom rounds of 30 points each inside the bracket around
+the best point (bracket ~5e-9 of the grid bracket in log k, so Pc at the maximum is exact to
+~1e-15 relative beyond the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in
+practice; the grid protects against a poor bracket. Cost: ~230 `foster` evaluations per case in 8
+vectorised calls (the per-call overhead, not the point count, dominates for one case).
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ __all__ = [
 ]
 
 _N_GRID = 20
-_N_GOLDEN = 40
-_INVPHI = (math.sqrt(5.0) - 1.0) / 2.0
+_N_ZOOM = 7           # zoom rounds after the grid (see _maximise)
+_N_ZOOM_POINTS = 30
 
 
 class MaxPc(NamedTuple):
@@ -71,7 +72,7 @@ class MaxPc(NamedTuple):
 def _maximise(fun, lo, hi):
     """Vectorised maximisation of fun(x) (n, m) -> (n, m) over x in [lo, hi] (n,).
 
-    Returns (x_best, f_best). Grid search, then golden section around the best grid point."""
+    Returns (x_best, f_best). Grid search, then vectorised zoom rounds around the best point."""
     t = np.linspace(0.0, 1.0, _N_GRID)
     xg = lo[:, None] + (hi - lo)[:, None] * t
     fg = fun(xg)
@@ -82,26 +83,21 @@ def _maximise(fun, lo, hi):
     b = xg[rows, np.minimum(j + 1, _N_GRID - 1)]
     best_x = xg[rows, j]
     best_f = fg[rows, j]
-    c = b - _INVPHI * (b - a)
-    d = a + _INVPHI * (b - a)
-    fc = fun(c[:, None])[:, 0]
-    fd = fun(d[:, None])[:, 0]
-    for _ in range(_N_GOLDEN):
-        left = fc >= fd  # maximum in [a, d]
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        new = np.where(left, b - _INVPHI * (b - a), a + _INVPHI * (b - a))
-        fn = fun(new[:, None])[:, 0]
-        c, fc, d, fd = (
-            np.where(left, new, d), np.where(left, fn, fd),
-            np.where(left, c, new), np.where(left, fc, fn),
-        )
-    fc = np.where(np.isnan(fc), -np.inf, fc)
-    fd = np.where(np.isnan(fd), -np.inf, fd)
-    for x, f in ((c, fc), (d, fd)):
-        better = f > best_f
-        best_x = np.where(better, x, best_x)
-        best_f = np.where(better, f, best_f)
+    # zoom: _N_ZOOM rounds, each evaluating _N_ZOOM_POINTS interior points of the bracket in one
+    # vectorised call and keeping the two neighbours of the best one (the bracket shrinks by
+    # 2/(_N_ZOOM_POINTS+1) per round: 5e-9 of the grid bracket after 7 rounds, as fine as the
+    # golden section this replaces, in 7 array calls instead of 42 scalar ones)
+    s = np.linspace(0.0, 1.0, _N_ZOOM_POINTS + 2)[1:-1]
+    for _ in range(_N_ZOOM):
+        xz = a[:, None] + (b - a)[:, None] * s
+        fz = fun(xz)
+        fz = np.where(np.isnan(fz), -np.inf, fz)
+        jz = np.argmax(fz, axis=1)
+        better = fz[rows, jz] > best_f
+        best_x = np.where(better, xz[rows, jz], best_x)
+        best_f = np.where(better, fz[rows, jz], best_f)
+        h = (b - a) / (_N_ZOOM_POINTS + 1)
+        a, b = np.maximum(best_x - h, a), np.minimum(best_x + h, b)
     return best_x, best_f
 
 

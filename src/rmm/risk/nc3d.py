@@ -210,16 +210,14 @@ class _Event:
         """Relative mean position, velocity and 6×6 covariance at times t (N,)."""
         from rmm import kepler
 
-        n = t.shape[0]
-        states = []
-        for r, v, c in ((self.r1, self.v1, self.c1), (self.r2, self.v2, self.c2)):
-            rb, vb = np.broadcast_to(r, (n, 3)), np.broadcast_to(v, (n, 3))
-            rt, vt = kepler.propagate(rb, vb, t, mu=self.mu)
-            phi = kepler.stm(rb, vb, t, mu=self.mu)
-            states.append((rt, vt, phi @ c @ np.swapaxes(phi, -1, -2)))
-        (ra, va, ca), (rb_, vb_, cb) = states
-        cov = ca + cb
-        return rb_ - ra, vb_ - va, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+        # both objects in one Kepler solve, batch shape (2, N): object 1, object 2
+        r0 = np.stack([self.r1, self.r2])[:, None, :]
+        v0 = np.stack([self.v1, self.v2])[:, None, :]
+        rt, vt, phi = kepler.propagate_stm(r0, v0, t[None, :], mu=self.mu)
+        c = np.stack([self.c1, self.c2])[:, None]
+        cov_i = phi @ c @ np.swapaxes(phi, -1, -2)          # (2, n, 6, 6)
+        cov = cov_i[0] + cov_i[1]
+        return rt[1] - rt[0], vt[1] - vt[0], 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
 
 def _check_cov(c: np.ndarray, which: str) -> tuple[np.ndarray, bool]:
