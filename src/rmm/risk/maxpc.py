@@ -11,10 +11,10 @@ Inputs broadcast over leading batch axes exactly as in `foster`; invalid cases g
 single invalid case raises `GeometryError`/`CovarianceError`).
 
 Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 20-point grid
-spanning every plausible optimum, then 7 zoom rounds of 30 points each inside the bracket around
-the best point (bracket ~5e-9 of the grid bracket in log k, so Pc at the maximum is exact to
-~1e-15 relative beyond the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in
-practice; the grid protects against a poor bracket. Cost: ~230 `foster` evaluations per case in 8
+spanning every plausible optimum, then 3 zoom rounds of 200 points each inside the bracket around
+the best point (bracket ~1e-6 of the grid bracket in log k, so Pc at the maximum is exact to
+~1e-12 relative beyond the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in
+practice; the grid protects against a poor bracket. Cost: ~620 `foster` evaluations per case in 4
 vectorised calls (the per-call overhead, not the point count, dominates for one case).
 """
 
@@ -40,8 +40,8 @@ __all__ = [
 ]
 
 _N_GRID = 20
-_N_ZOOM = 7           # zoom rounds after the grid (see _maximise)
-_N_ZOOM_POINTS = 30
+_N_ZOOM = 3           # zoom rounds after the grid (see _maximise)
+_N_ZOOM_POINTS = 200
 
 
 class MaxPc(NamedTuple):
@@ -85,8 +85,9 @@ def _maximise(fun, lo, hi):
     best_f = fg[rows, j]
     # zoom: _N_ZOOM rounds, each evaluating _N_ZOOM_POINTS interior points of the bracket in one
     # vectorised call and keeping the two neighbours of the best one (the bracket shrinks by
-    # 2/(_N_ZOOM_POINTS+1) per round: 5e-9 of the grid bracket after 7 rounds, as fine as the
-    # golden section this replaces, in 7 array calls instead of 42 scalar ones)
+    # 2/(_N_ZOOM_POINTS+1) per round: 1e-6 of the grid bracket after 3 rounds; Pc is flat at the
+    # maximum, so its error is ~(1e-6)^2 relative — measured <= 2e-13 against 12 rounds of 30 on
+    # the fixtures — in 3 array calls instead of the 42 scalar calls of a golden section)
     s = np.linspace(0.0, 1.0, _N_ZOOM_POINTS + 2)[1:-1]
     for _ in range(_N_ZOOM):
         xz = a[:, None] + (b - a)[:, None] * s

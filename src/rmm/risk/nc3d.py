@@ -271,7 +271,13 @@ def _nc3d_one(r1, v1, cov1, r2, v2, cov2, hbr, window, k, rtol, atol, max_panels
         z = np.zeros_like(t)
         res = Nc3dResult(0.0, 0.0, outer, 0.0, 0.0, t, z, 0.0, 0, nq[0] * nq[1])
     else:
-        res = _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels)
+        res, tried = None, 0
+        if window is None and _compact(lo, hi, tau, half_period):
+            res = _integrate_pulse(ev, lo, hi, nq, rtol, atol)
+            tried = sum(_PULSE_NODES)
+        if res is None:
+            res = _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels)
+            res.n_rate_evals += tried             # a rejected pulse rule still cost its evals
     res.cov_repaired = (rep1, rep2)
     return res
 
@@ -358,6 +364,69 @@ def _sphere_counts(ev: _Event, lo: float, hi: float) -> tuple[int, int]:
 # --------------------------------------------------------------------------------------------
 # Time integration
 # --------------------------------------------------------------------------------------------
+
+# compact encounters: Gauss–Legendre pair on the whole window (see _integrate_pulse)
+_PULSE_NODES = (20, 30)
+_PULSE_MAX_DURATION = 0.01   # window length / orbital period below which the pulse rule is tried
+_PULSE_MAX_PANELS = 16       # window length / rate-width estimate below which it is tried
+_PULSE_ACCEPT = 0.01         # accept when |Q30 − Q20| <= 0.01 rtol Nc (see _integrate_pulse)
+_XG_PULSE = [np.polynomial.legendre.leggauss(n) for n in _PULSE_NODES]
+
+
+def _compact(lo: float, hi: float, tau: float, half_period: float) -> bool:
+    """A-priori classification: the window is a tiny fraction of the orbit (the relative motion is
+    nearly straight, the rate a near-Gaussian pulse) and the rate peak is not narrow compared with
+    the window (so a fixed rule on the whole window resolves it)."""
+    span = hi - lo
+    return span < _PULSE_MAX_DURATION * 2 * half_period and span <= _PULSE_MAX_PANELS * tau
+
+
+def _integrate_pulse(ev, lo, hi, nq, rtol, atol) -> Nc3dResult | None:
+    """Nc over [lo, hi] by two Gauss–Legendre rules (20 and 30 nodes, no shared nodes), all 50 rate
+    evaluations in one vectorised call (time nodes × sphere nodes). The 20-node rule integrates a
+    Gaussian pulse over ±5.5σ to ~3e-9 and the 30-node rule to ~1e-15 (Bernstein-ellipse bound),
+    so |Q30 − Q20| is a (pessimistic) error estimate of Q30. Accepted when it is below
+    0.01·rtol·Nc (or atol); None otherwise (the caller then integrates adaptively). The factor
+    0.01: on smooth pulses the estimate is ~1e-10·Nc (measured on every fast fixture), while a rate
+    that is not smooth in time (e.g. the sphere rule switching node sets between time points,
+    jumps ~1e-7) gives ~5e-7·Nc with Q30 no better than Q20 — those go to the adaptive panels,
+    which isolate the jump. This is the same curvilinear integral over the same window, only with a rule
+    that needs ~3x fewer rate evaluations than the 8-11 G7/K15 panels of the adaptive start."""
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    ts = [mid + half * x for x, _ in _XG_PULSE]
+    rate = rate_at(ev, np.concatenate(ts), nq)
+    r20, r30 = rate[:ts[0].size], rate[ts[0].size:]
+    q20 = half * float(r20 @ _XG_PULSE[0][1])
+    q30 = half * float(r30 @ _XG_PULSE[1][1])
+    err = abs(q30 - q20)
+    if not (np.all(np.isfinite(rate)) and err <= max(_PULSE_ACCEPT * rtol * abs(q30), atol)):
+        return None
+    t = np.concatenate(ts)
+    order = np.argsort(t)
+    t, rate = t[order], rate[order]
+    t_peak, rate_peak = _pulse_peak(t, rate)
+    nc = float(max(q30, 0.0))
+    return Nc3dResult(nc=nc, pc=float(-np.expm1(-nc)), window=(lo, hi),
+                      rate_peak_time=t_peak, rate_peak=rate_peak, t=t, rate=rate,
+                      error=float(err), n_rate_evals=t.size, sphere_nodes=nq[0] * nq[1])
+
+
+def _pulse_peak(t: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
+    """(time, value) of the rate maximum: the vertex of the parabola through log Ṅc at the
+    largest node and its two neighbours (exact for a Gaussian pulse; the 50 nodes alone are ~0.1σ
+    apart near the peak), else the largest node."""
+    i = int(np.argmax(rate))
+    if 0 < i < t.size - 1 and np.all(rate[i - 1:i + 2] > 0):
+        x, y = t[i - 1:i + 2], np.log(rate[i - 1:i + 2])
+        d1, d2 = (y[1] - y[0]) / (x[1] - x[0]), (y[2] - y[1]) / (x[2] - x[1])
+        curv = (d2 - d1) / (x[2] - x[0])            # half the second derivative
+        if curv < 0:
+            tv = 0.5 * (x[0] + x[1]) - 0.5 * d1 / curv
+            if x[0] <= tv <= x[2]:
+                yv = y[1] + (tv - x[1]) * (d1 + curv * (tv - x[0]))
+                return float(tv), float(np.exp(max(yv, y[1])))
+    return float(t[i]), float(rate[i])
+
 
 def _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels) -> Nc3dResult:
     """Adaptive G7/K15 over `outer`: panels of width <= tau on the overlap [lo, hi], 8 panels on
