@@ -186,3 +186,44 @@ def test_fixture_leo_high_pc_nc3d_inside_montecarlo_99():
 def test_fixture_nc3d_inside_montecarlo_99(stem, n, points):
     res, hits, (lo, hi) = _fixture_mc(stem, n, points, seed=41)
     assert lo <= res.nc <= hi
+
+
+def _adaptive_only(monkeypatch):
+    import rmm.risk.nc3d as mod
+
+    monkeypatch.setattr(mod, "_compact", lambda *a: False)
+
+
+@pytest.mark.parametrize("name", ["fast_head_on", "fast_crossing"])
+def test_pulse_rule_matches_tight_adaptive_reference(name, monkeypatch):
+    """The fixed Gauss–Legendre pulse rule for compact encounters against the adaptive G7/K15
+    integration of the same rate at rtol = 1e-11 (an independent rule, far tighter)."""
+    c = case(name)
+    fast = run(c)
+    assert fast.n_rate_evals == 50                      # the pulse rule was used
+    assert fast.error <= 1e-7 * fast.nc
+    _adaptive_only(monkeypatch)
+    ref = nc3d(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], c["c2"], c["hbr"], rtol=1e-11)
+    assert ref.n_rate_evals > 50
+    assert fast.nc == pytest.approx(ref.nc, rel=1e-9)
+    # the peak time (log-parabola vertex) lies within a few percent of the window of the peak
+    # found by a dense scan of the rate
+    import rmm.risk.nc3d as mod
+
+    ev = mod._Event(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], c["c2"], c["hbr"], mod.MU_EARTH)
+    t = np.linspace(*fast.window, 2001)
+    dense = mod.rate_at(ev, t, mod._sphere_counts(ev, *fast.window))
+    span = fast.window[1] - fast.window[0]
+    assert abs(fast.rate_peak_time - t[np.argmax(dense)]) < 0.02 * span
+
+
+def test_pulse_rule_rejected_falls_back_to_adaptive(monkeypatch):
+    """A pulse estimate that fails its error check must not be returned: the adaptive result is."""
+    import rmm.risk.nc3d as mod
+
+    c = case("fast_head_on")
+    monkeypatch.setattr(mod, "_PULSE_ACCEPT", 0.0)      # never accept
+    res = run(c)
+    assert res.n_rate_evals > 50 + 15                   # rejected pulse + adaptive panels
+    _adaptive_only(monkeypatch)
+    assert res.nc == run(c).nc

@@ -80,9 +80,21 @@ Gauss–Kronrod (G7/K15) panels, starting with panels narrower than the rate pea
 ≈ σ_z|ρ / |ū|, milliseconds for fast LEO, hours for GEO) and bisecting the panels with the largest
 error estimate |K15 − G7| until the total error is below ``rtol``·Nc (or ``atol``).
 
+Compact fast encounters first try a fixed rule (``_integrate_pulse``). A-priori classification:
+the window is shorter than 1 % of the orbital period (the relative motion is nearly straight and
+the rate a near-Gaussian pulse) and at most 16 rate-peak widths long. Then Gauss–Legendre rules of
+20 and 30 nodes on the same window (all 50 time nodes × sphere nodes in one vectorised rate
+evaluation) give Nc = Q30, with |Q30 − Q20| as its error estimate; it is accepted when that is
+below 0.01·rtol·Nc (measured ~1e-10·Nc on the fast fixtures, and within 3e-11 of an adaptive
+reference at rtol = 1e-11), else the adaptive panels above run (e.g. when the sphere rule's node
+layout switches between time points and the rate is not smooth at the 1e-7 level). It is the same
+curvilinear integral over the same window, with ~3x fewer rate evaluations.
+
 Cost: rates are evaluated for all nodes of a round at once (vectorised over time points × sphere
 nodes, in memory-bounded chunks); events loop in Python (each has its own window and panels).
-About 25 ms of CPU per event (bench/nc3d.py), half of it in the state-transition matrices.
+About 5 ms of CPU per compact fast event and 12-18 ms per slow or adaptive one (bench/nc3d.py;
+was ~25 ms for every event before the pulse rule, the closed-form Stumpff functions in the STM,
+and one Kepler solve for state + STM of both objects).
 
 Limits (known, not handled): the covariance is Cartesian and linearly propagated, so the curved
 "banana" of a very long along-track uncertainty (tens of km) is represented by its tangent line —
