@@ -218,8 +218,10 @@ class _Event:
     hbr: float
     mu: float
 
-    def moments(self, t: np.ndarray):
-        """Relative mean position, velocity and 6×6 covariance at times t (N,)."""
+    def moments(self, t: np.ndarray, position_only: bool = False):
+        """Relative mean position, velocity and 6×6 covariance at times t (N,); with
+        `position_only` the covariance is the 3×3 position block only (what the window scan and
+        the sphere-node counts use: a quarter of the matrix products)."""
         from rmm import kepler
 
         # both objects in one Kepler solve, batch shape (2, N): object 1, object 2
@@ -227,7 +229,9 @@ class _Event:
         v0 = np.stack([self.v1, self.v2])[:, None, :]
         rt, vt, phi = kepler.propagate_stm(r0, v0, t[None, :], mu=self.mu)
         c = np.stack([self.c1, self.c2])[:, None]
-        cov_i = phi @ c @ np.swapaxes(phi, -1, -2)          # (2, n, 6, 6)
+        if position_only:
+            phi = phi[..., :3, :]
+        cov_i = phi @ c @ np.swapaxes(phi, -1, -2)          # (2, n, 6, 6) or (2, n, 3, 3)
         cov = cov_i[0] + cov_i[1]
         return rt[1] - rt[0], vt[1] - vt[0], 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
@@ -296,8 +300,8 @@ def _nc3d_one(r1, v1, cov1, r2, v2, cov2, hbr, window, k, rtol, atol, max_panels
 
 def _mahalanobis2(ev: _Event, t: np.ndarray) -> np.ndarray:
     """Sphere-inflated squared Mahalanobis distance of the relative mean from the origin."""
-    rho, _, cov = ev.moments(t)
-    c = cov[:, :3, :3] + ev.hbr**2 * np.eye(3)
+    rho, _, cov = ev.moments(t, position_only=True)
+    c = cov + ev.hbr**2 * np.eye(3)
     return np.einsum("ni,ni->n", rho, np.linalg.solve(c, rho[..., None])[..., 0])
 
 
@@ -365,8 +369,8 @@ def _overlap_interval(t: np.ndarray, m2: np.ndarray, k: float):
 def _sphere_counts(ev: _Event, lo: float, hi: float) -> tuple[int, int]:
     """(N_y, N_ϕ) from q = R/√λ₁ (worst over a few times in the window)."""
     t = np.linspace(lo, hi, 9)
-    _, _, cov = ev.moments(np.append(t, 0.0))
-    lam = np.linalg.eigvalsh(cov[:, :3, :3])
+    _, _, cov = ev.moments(np.append(t, 0.0), position_only=True)
+    lam = np.linalg.eigvalsh(cov)
     q = ev.hbr / np.sqrt(max(np.min(lam[:, 1]), 1e-300))
     n_y = 6 * int(np.clip(np.ceil(q / 1.5) + 2, 2, 4))
     n_phi = 2 * int(np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 24))
