@@ -185,6 +185,37 @@ def test_events_grouped_for_history(tmp_path: Path):
     assert len(keys) == 1 and None not in keys
 
 
+def with_tca_shift(text: str, new_id: str, seconds: float) -> str:
+    """A later CDM of the same pair: new MESSAGE_ID, TCA moved by `seconds` (under a minute)."""
+    out = []
+    for line in with_message_id(text, new_id).splitlines(keepends=True):
+        key, _, value = line.partition("=")
+        if key.strip() == "TCA":
+            stamp = value.strip()
+            sec = float(stamp[17:]) + seconds
+            line = f"TCA = {stamp[:17]}{sec:06.3f}\n"
+        out.append(line)
+    return "".join(out)
+
+
+def test_events_grouped_by_pair_and_tca_without_conjunction_id(tmp_path: Path):
+    """CDM 1.0 has no CONJUNCTION_ID: same objects with TCAs within the tolerance are one event."""
+    inbox, out = tmp_path / "inbox", tmp_path / "out"
+    inbox.mkdir()
+    text = (FIXTURES / "leo_head_on.kvn").read_text()
+    (inbox / "a.kvn").write_text(with_tca_shift(text, "EVENT-A", 0.0))
+    (inbox / "b.kvn").write_text(with_tca_shift(text, "EVENT-B", 0.4))
+    (inbox / "c.kvn").write_text((FIXTURES / "leo_high_pc.kvn").read_text())  # another pair
+    first = run_batch(inbox, out)
+    keys = {r["message_id"]: r["event_key"] for r in first.results}
+    assert keys["EVENT-A"] == keys["EVENT-B"]
+    assert len(set(keys.values())) == 2
+    # a later run still finds the event from the state store
+    (inbox / "d.kvn").write_text(with_tca_shift(text, "EVENT-D", 0.8))
+    second = run_batch(inbox, out)
+    assert [r["event_key"] for r in second.results] == [keys["EVENT-A"]]
+
+
 def test_regress_compare_detects_changes():
     base = {"a.kvn": {"pc.foster": 1e-4, "short_term_valid": True},
             "b.kvn": {"pc.foster": 2e-3}}

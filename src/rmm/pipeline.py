@@ -124,11 +124,11 @@ class StateStore:
             if event_key:
                 self.db.execute(
                     "INSERT OR REPLACE INTO events VALUES (?,?,?,?,?,?)",
-                    (event_key, digest, result.get("object1"), result.get("object2"),
+                    (event_key, digest, *object_ids(result),
                      result.get("tca"), result.get("creation_date")),
                 )
         if event_key:
-            pair = (result.get("object1"), result.get("object2"))
+            pair = object_ids(result)
             tca_text = result.get("tca")
             if pair in self._pairs and tca_text and tca_text not in self._pairs[pair]:
                 self._pairs[pair][tca_text] = (event_key, parse_time(tca_text))
