@@ -232,7 +232,10 @@ def maneuver(
         if out is not None:
             result["outputs"] = [str(p) for p in write_grid(out, s, extra)]
     except RmmError as exc:
-        fail(exc.one_line())
+        line = exc.one_line()
+        if not isinstance(exc, ConfigError) and not line.startswith(str(file)):
+            line = f"{file}: {line}"  # e.g. a propagation error deep in the sizing
+        fail(line)
     except OSError as exc:
         fail(f"{out}: cannot write: {exc.strerror}")
     if json_out:

@@ -63,9 +63,29 @@ def conjunction_from_cdm(path: Path | str, settings: Settings,
     for cov, r, v in ((covs[0], r1, v1), (covs[1], r2, v2)):
         if cov is not None:
             pos = pos + np.asarray(cov_rtn_to_inertial(cov, r, v))[:3, :3]
+    pos, note = _repaired_position_cov(pos, hbr)
     tca = cdm.relative.tca
     names = [s.name or s.designator or s.label for s in a.objects]
     return CdmConjunction(
         Conjunction.make(r1, v1, r2, v2, pos, hbr), str(path),
         _iso(tca + timedelta(seconds=float(dt))) if tca is not None else None, source, names,
-        [s.designator for s in a.objects], list(res.warnings) + a.warnings + a.covariance_notes)
+        [s.designator for s in a.objects],
+        list(res.warnings) + a.warnings + a.covariance_notes + ([note] if note else []))
+
+
+def _repaired_position_cov(pos: np.ndarray, hbr: float) -> tuple[np.ndarray, str | None]:
+    """Eigenvalue-clip a combined 3x3 position covariance that is not positive definite.
+
+    The floor is rmm.risk.maxpc.repair_cov2's, (1e-4·HBR)², so every encounter plane the sweep
+    projects it on gets a positive-definite 2x2 (a negative eigenvalue would make the sizing
+    take a square root of a negative determinant). Returns (cov, note or None)."""
+    if not np.isfinite(pos).all() or not pos.any():
+        return pos, None
+    sym = 0.5 * (pos + pos.T)
+    lam, vec = np.linalg.eigh(sym)
+    floor = max((1e-4 * float(hbr)) ** 2, 1e-12 * float(abs(lam).max()))
+    if lam.min() >= floor:
+        return pos, None
+    fixed = (vec * np.maximum(lam, floor)) @ vec.T
+    return fixed, (f"combined position covariance not positive definite (smallest eigenvalue "
+                   f"{lam.min():.4g} m²): eigenvalues clipped to {floor:.3g} m² for the sweep")

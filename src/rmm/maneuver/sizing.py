@@ -109,10 +109,11 @@ def chan_required_mahalanobis(cov_xy, hbr, target_pc):
     mᵀC⁻¹m of the encounter-plane miss (expand σ*² of eq. 3).  Returns √v' (0 if any miss
     meets the target)."""
     det = np.linalg.det(cov_xy)
-    u = hbr**2 / np.sqrt(det)
-    cap = -np.expm1(-0.5 * u)  # 1 − e^{−u/2}
-    v = -2.0 * np.log(np.minimum(target_pc / cap, 1.0))
-    return np.sqrt(v)
+    with np.errstate(invalid="ignore", divide="ignore"):  # det <= 0 (not PD): NaN, no warning
+        u = hbr**2 / np.sqrt(det)
+        cap = -np.expm1(-0.5 * u)  # 1 − e^{−u/2}
+        v = -2.0 * np.log(np.minimum(target_pc / cap, 1.0))
+        return np.sqrt(v)
 
 
 @dataclass

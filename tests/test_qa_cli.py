@@ -1,0 +1,40 @@
+"""New-user QA: CLI behaviour found wrong on real and fixture CDMs (each checked against the input)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from typer.testing import CliRunner
+
+from rmm.cli import app
+
+ROOT = Path(__file__).parents[1]
+FIX = ROOT / "fixtures" / "cdm"
+runner = CliRunner()
+
+
+def _non_pd_copy(tmp_path: Path) -> Path:
+    """leo_high_pc.kvn with OBJECT2's CT_R beyond sqrt(CR_R * CT_T): a non-PD covariance."""
+    lines = (FIX / "leo_high_pc.kvn").read_text().splitlines()
+    idx = [i for i, line in enumerate(lines) if line.startswith("CT_R ")]
+    cr_r = [float(line.split("=")[1].split()[0]) for line in lines if line.startswith("CR_R ")]
+    ct_t = [float(line.split("=")[1].split()[0]) for line in lines if line.startswith("CT_T ")]
+    bad = -3.0 * np.sqrt(cr_r[1] * ct_t[1])
+    lines[idx[1]] = f"CT_R = {bad:.6e} [m**2]"
+    out = tmp_path / "non_pd.kvn"
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def test_maneuver_on_non_pd_covariance_is_repaired_not_a_crash(tmp_path):
+    f = _non_pd_copy(tmp_path)
+    r = runner.invoke(app, ["maneuver", str(f), "--epochs", "0:2h:20min", "--dv", "-0.02:0.02:0.01",
+                            "--json"])
+    assert r.exit_code == 0, r.output
+    assert "RuntimeWarning" not in r.output
+    d = json.loads(r.stdout)
+    assert any("combined position covariance not positive definite" in x for x in d["flags"])
+    pc = np.array(d["pc"], dtype=float)
+    assert np.isfinite(pc).all() and (pc >= 0).all() and (pc <= 1).all()
