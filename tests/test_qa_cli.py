@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from rmm.cli import app
@@ -38,3 +39,31 @@ def test_maneuver_on_non_pd_covariance_is_repaired_not_a_crash(tmp_path):
     assert any("combined position covariance not positive definite" in x for x in d["flags"])
     pc = np.array(d["pc"], dtype=float)
     assert np.isfinite(pc).all() and (pc >= 0).all() and (pc <= 1).all()
+
+
+def _cdm_with(tmp_path: Path, replace: dict[str, str]) -> Path:
+    """tests/data/cdm/skeleton_v1.kvn with the first line of each keyword replaced."""
+    lines = (ROOT / "tests" / "data" / "cdm" / "skeleton_v1.kvn").read_text().splitlines()
+    for key, value in replace.items():
+        i = next(i for i, line in enumerate(lines) if line.split("=")[0].strip() == key)
+        lines[i] = f"{key} = {value}"
+    out = tmp_path / "edited.kvn"
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def test_show_small_relative_speed_keeps_its_digits(tmp_path):
+    f = _cdm_with(tmp_path, {"RELATIVE_SPEED": "0.0008989 [m/s]"})
+    r = runner.invoke(app, ["show", str(f)])
+    assert r.exit_code == 0, r.output
+    speed = next(line for line in r.stdout.splitlines() if "relative speed" in line)
+    assert float(speed.split()[2]) == pytest.approx(0.0008989, rel=1e-4)
+
+
+def test_show_nan_designator_and_negative_zero(tmp_path):
+    f = _cdm_with(tmp_path, {"INTERNATIONAL_DESIGNATOR": "NaN", "Z_DOT": "-0.0000000001 [km/s]"})
+    r = runner.invoke(app, ["show", str(f)])
+    assert r.exit_code == 0, r.output
+    assert "NaN" not in r.stdout
+    assert "not stated" in r.stdout
+    assert "-0.000000" not in r.stdout

@@ -9,6 +9,7 @@ import tempfile
 from datetime import datetime
 from pathlib import Path
 
+import numpy as np
 import typer
 
 from rmm.cli import app
@@ -52,7 +53,17 @@ def validate(
 
 
 def _fmt_m(v: float | None, unit: str = "m") -> str:
-    return "-" if v is None else f"{v:.3f} {unit}"
+    """Millimetres for lengths and speeds from 1 up; 4 significant digits below (GEO relative
+    speeds of a few cm/s or less: 0.0008989 m/s, not 0.001 m/s)."""
+    if v is None:
+        return "-"
+    return f"{v:.3f} {unit}" if abs(v) >= 1 or v == 0 else f"{v:.4g} {unit}"
+
+
+def _text(v) -> str:
+    """A metadata string for the summary: absent, empty or `NaN` reads as 'not stated'."""
+    t = "" if v is None else str(v).strip()
+    return "not stated" if t == "" or t.lower() == "nan" else t
 
 
 def summary(cdm, name: str) -> str:
@@ -64,7 +75,7 @@ def summary(cdm, name: str) -> str:
              f"  miss distance      {_fmt_m(r.miss_distance)}",
              f"  relative speed     {_fmt_m(r.relative_speed, 'm/s')}"]
     if r.relative_position_rtn is not None:
-        p = r.relative_position_rtn
+        p = np.round(r.relative_position_rtn, 3) + 0.0
         lines.append(f"  relative pos RTN   [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m")
     if r.collision_probability is not None:
         method = r.collision_probability_method or "method not stated"
@@ -84,11 +95,14 @@ def summary(cdm, name: str) -> str:
             cov += " + " + "/".join(d.covariance_extra_rows)
         if d.covariance_xyz is not None:
             cov += f", XYZ in {m.alt_cov_ref_frame or m.ref_frame}"
-        lines.append(f"  {label}  {m.object_designator} {m.object_name} "
-                     f"({m.international_designator}, {m.object_type or 'type not stated'})")
+        kind = _text(m.object_type)
+        lines.append(f"  {label}  {m.object_designator} {_text(m.object_name)} "
+                     f"({_text(m.international_designator)}, "
+                     f"{'type not stated' if kind == 'not stated' else kind})")
         lines.append(f"    frame {m.ref_frame}  covariance {cov} ({m.covariance_method})  "
                      f"maneuverable {m.maneuverable}" + (f"  HBR {d.hbr:g} m" if d.hbr else ""))
         s = d.state / 1e3
+        s = np.concatenate([np.round(s[:3], 3), np.round(s[3:], 6)]) + 0.0  # no "-0.000000"
         lines.append(f"    r [{s[0]:.3f}, {s[1]:.3f}, {s[2]:.3f}] km   "
                      f"v [{s[3]:.6f}, {s[4]:.6f}, {s[5]:.6f}] km/s")
     return "\n".join(lines)
