@@ -67,3 +67,14 @@ def test_show_nan_designator_and_negative_zero(tmp_path):
     assert "NaN" not in r.stdout
     assert "not stated" in r.stdout
     assert "-0.000000" not in r.stdout
+
+
+def test_batch_error_line_names_the_file_once(tmp_path):
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    (inbox / "empty.kvn").write_bytes(b"")
+    r = runner.invoke(app, ["batch", str(inbox), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2, r.output
+    line = next(x for x in r.stderr.splitlines() if x.startswith("error"))
+    assert line.count("empty.kvn") == 1, line
+    assert line == f"error  {inbox / 'empty.kvn'}:1: FILE: empty file"

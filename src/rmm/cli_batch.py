@@ -18,7 +18,9 @@ def _progress_printer(total_hint: int | None, as_json: bool):
 
     def log(result: dict) -> None:
         if result.get("error"):
-            print(f"error  {result['file']}: {result['error']}", file=sys.stderr, flush=True)
+            err = str(result["error"])  # usually "FILE:LINE: KEY: reason" already
+            text = err if err.startswith(str(result["file"])) else f"{result['file']}: {err}"
+            print(f"error  {text}", file=sys.stderr, flush=True)
         else:
             pc = (result.get("pc") or {}).get("recommended")
             pc_text = "n/a" if pc is None else f"{pc:.3e}"
