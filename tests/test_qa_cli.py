@@ -78,3 +78,25 @@ def test_batch_error_line_names_the_file_once(tmp_path):
     line = next(x for x in r.stderr.splitlines() if x.startswith("error"))
     assert line.count("empty.kvn") == 1, line
     assert line == f"error  {inbox / 'empty.kvn'}:1: FILE: empty file"
+
+
+def test_maneuver_errors_name_the_file_once(tmp_path):
+    r = runner.invoke(app, ["maneuver", str(FIX / "leo_high_pc.kvn"), "--partner",
+                            str(tmp_path / "nonexist.kvn")])
+    assert r.exit_code == 2
+    assert r.stderr.strip() == f"rmm: {tmp_path / 'nonexist.kvn'}: FILE: no such file"
+
+
+def test_maneuver_planning_error_names_the_cdm(monkeypatch):
+    import rmm.maneuver.plan as plan_module
+    from rmm.errors import GeometryError
+
+    def boom(*a, **k):
+        raise GeometryError("orbit is not elliptic (energy >= 0): two-body propagation refused")
+
+    monkeypatch.setattr(plan_module, "plan", boom)
+    f = FIX / "leo_high_pc.kvn"
+    r = runner.invoke(app, ["maneuver", str(f), "--epochs", "0:1h:30min"])
+    assert r.exit_code == 2
+    assert r.stderr.strip() == (f"rmm: {f}: maneuver planning: orbit is not elliptic (energy >= 0): "
+                                "two-body propagation refused")

@@ -195,6 +195,7 @@ def maneuver(
     from rmm.maneuver.from_cdm import conjunction_from_cdm
     from rmm.maneuver.plan import plan
 
+    planning = False
     try:
         settings = load_config(config)
         m = settings.maneuver
@@ -220,9 +221,11 @@ def maneuver(
         if pc_path is not None:
             pcc = conjunction_from_cdm(pc_path, settings, hbr, lenient)
             pc = pcc.conjunction
+        planning = True
         result, s, extra = plan(cc.conjunction, settings, dv_grid, ep_grid, d, tp, partner=pc,
                                 partner_name=settings.formation.partner or (
                                     pcc.objects[0] if pc is not None else None))
+        planning = False
         if pc is not None and pcc.designators[1] != cc.designators[1]:
             result["flags"].append(f"partner CDM's secondary {pcc.designators[1]} is not "
                                    f"{cc.designators[1]}")
@@ -233,8 +236,8 @@ def maneuver(
             result["outputs"] = [str(p) for p in write_grid(out, s, extra)]
     except RmmError as exc:
         line = exc.one_line()
-        if not isinstance(exc, ConfigError) and not line.startswith(str(file)):
-            line = f"{file}: {line}"  # e.g. a propagation error deep in the sizing
+        if planning:  # e.g. a propagation error deep in the sizing: say which CDM
+            line = f"{file}: maneuver planning: {line}"
         fail(line)
     except OSError as exc:
         fail(f"{out}: cannot write: {exc.strerror}")
