@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from cdm_paths import SAMPLES
 from rmm.cli import app
 
 ROOT = Path(__file__).parents[1]
@@ -100,3 +101,26 @@ def test_maneuver_planning_error_names_the_cdm(monkeypatch):
     assert r.exit_code == 2
     assert r.stderr.strip() == (f"rmm: {f}: maneuver planning: orbit is not elliptic (energy >= 0): "
                                 "two-body propagation refused")
+
+
+def test_maneuver_out_on_a_file_says_not_a_directory(tmp_path):
+    target = tmp_path / "afile"
+    target.write_text("keep me")
+    r = runner.invoke(app, ["maneuver", str(FIX / "leo_high_pc.kvn"), "--epochs", "0:1h:30min",
+                            "--dv", "-0.01:0.01:0.01", "--out", str(target)])
+    assert r.exit_code == 2
+    assert r.stderr.strip() == f"rmm: {target}: cannot write: not a directory"
+    assert target.read_text() == "keep me"
+
+
+def test_maneuver_table_columns_stay_aligned():
+    """CARA's MaxIntrackSigma case needs a Chan in-track Δv of -116.6 m/s 10 min before TCA."""
+    f = SAMPLES / "OmitronTestCase_Test03_MaxIntrackSigma.cdm"
+    if not f.exists():
+        pytest.skip(f"CARA samples not found at {SAMPLES}")
+    r = runner.invoke(app, ["maneuver", "--lenient", str(f), "--epochs", "0:2h:10min"])
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    i = next(k for k, x in enumerate(lines) if "Chan m/s" in x)
+    rows = [x for x in lines[i + 1:] if x.strip().startswith("TCA-")]
+    assert rows and len({len(x) for x in rows + [lines[i]]}) == 1

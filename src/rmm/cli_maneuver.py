@@ -137,7 +137,7 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
     md = r["min_dv_for_target"]
     offs = np.asarray(r["epoch_offsets_s"])
     lines += ["", "  Smallest in-track |dv| reaching the target (and Chan eqs. 4-5, general direction):"]
-    lines.append(f"    {'epoch':>16} {'dv m/s':>9} {'Pc':>9} {'Chan m/s':>9} {'general m/s':>11}")
+    lines.append(f"    {'epoch':>16} {'dv m/s':>9} {'Pc':>9} {'Chan m/s':>10} {'general m/s':>11}")
     picks = sorted(set(np.linspace(0, offs.size - 1, min(offs.size, 7)).round().astype(int)))
     gen = r["general_direction"]["dv_norm_mps"]
     for k in picks:
@@ -147,7 +147,7 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
         ch = r["chan_intrack_dv_mps"][k]
         g = gen[k]
         lines.append(f"    {_hms(offs[k]):>16} {dv:>9} {pc:>9} "
-                     f"{'-' if ch is None else f'{ch:+9.5f}':>9} {'-' if g is None else f'{g:11.5f}':>11}")
+                     f"{'-' if ch is None else f'{ch:+10.5f}':>10} {'-' if g is None else f'{g:11.5f}':>11}")
     ro = r["radial_option"]
     if ro["half_orbits"]:
         lines += ["", f"  Radial separation from +{ro['dv_mps']:g} m/s in-track at odd half orbits "
@@ -240,7 +240,9 @@ def maneuver(
             line = f"{file}: maneuver planning: {line}"
         fail(line)
     except OSError as exc:
-        fail(f"{out}: cannot write: {exc.strerror}")
+        why = "not a directory" if out is not None and out.exists() and not out.is_dir() \
+            else exc.strerror
+        fail(f"{out}: cannot write: {why}")
     if json_out:
         typer.echo(json.dumps(result, separators=(",", ":"), allow_nan=False))
     else:
