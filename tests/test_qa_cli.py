@@ -124,3 +124,12 @@ def test_maneuver_table_columns_stay_aligned():
     i = next(k for k, x in enumerate(lines) if "Chan m/s" in x)
     rows = [x for x in lines[i + 1:] if x.strip().startswith("TCA-")]
     assert rows and len({len(x) for x in rows + [lines[i]]}) == 1
+
+
+@pytest.mark.parametrize(("sec", "text"), [(0, "TCA-0:00:00.0"), (119.98, "TCA-0:02:00.0"),
+                                           (3599.96, "TCA-1:00:00.0"), (21600, "TCA-6:00:00.0"),
+                                           (61.25, "TCA-0:01:01.2"), (5025.5, "TCA-1:23:45.5")])
+def test_maneuver_epoch_labels_never_show_60_seconds(sec, text):
+    from rmm.cli_maneuver import _hms
+
+    assert _hms(sec) == text

@@ -111,8 +111,9 @@ def write_grid(out_dir: Path, s, extra) -> list[Path]:
 
 
 def _hms(sec: float) -> str:
-    sec = float(sec)
-    return f"TCA-{int(sec // 3600):d}:{int(sec % 3600 // 60):02d}:{sec % 60:04.1f}"
+    tenths = round(float(sec) * 10)  # round first: 119.98 s is 0:02:00.0, not 0:01:60.0
+    m, t = divmod(tenths, 600)
+    return f"TCA-{m // 60:d}:{m % 60:02d}:{t // 10:02d}.{t % 10:d}"
 
 
 def _pc(x) -> str:
