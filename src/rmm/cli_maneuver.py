@@ -111,8 +111,9 @@ def write_grid(out_dir: Path, s, extra) -> list[Path]:
 
 
 def _hms(sec: float) -> str:
-    sec = float(sec)
-    return f"TCA-{int(sec // 3600):d}:{int(sec % 3600 // 60):02d}:{sec % 60:04.1f}"
+    tenths = round(float(sec) * 10)  # round first: 119.98 s is 0:02:00.0, not 0:01:60.0
+    m, t = divmod(tenths, 600)
+    return f"TCA-{m // 60:d}:{m % 60:02d}:{t // 10:02d}.{t % 10:d}"
 
 
 def _pc(x) -> str:
@@ -137,7 +138,7 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
     md = r["min_dv_for_target"]
     offs = np.asarray(r["epoch_offsets_s"])
     lines += ["", "  Smallest in-track |dv| reaching the target (and Chan eqs. 4-5, general direction):"]
-    lines.append(f"    {'epoch':>16} {'dv m/s':>9} {'Pc':>9} {'Chan m/s':>9} {'general m/s':>11}")
+    lines.append(f"    {'epoch':>16} {'dv m/s':>9} {'Pc':>9} {'Chan m/s':>10} {'general m/s':>11}")
     picks = sorted(set(np.linspace(0, offs.size - 1, min(offs.size, 7)).round().astype(int)))
     gen = r["general_direction"]["dv_norm_mps"]
     for k in picks:
@@ -147,7 +148,7 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
         ch = r["chan_intrack_dv_mps"][k]
         g = gen[k]
         lines.append(f"    {_hms(offs[k]):>16} {dv:>9} {pc:>9} "
-                     f"{'-' if ch is None else f'{ch:+9.5f}':>9} {'-' if g is None else f'{g:11.5f}':>11}")
+                     f"{'-' if ch is None else f'{ch:+10.5f}':>10} {'-' if g is None else f'{g:11.5f}':>11}")
     ro = r["radial_option"]
     if ro["half_orbits"]:
         lines += ["", f"  Radial separation from +{ro['dv_mps']:g} m/s in-track at odd half orbits "
@@ -195,6 +196,7 @@ def maneuver(
     from rmm.maneuver.from_cdm import conjunction_from_cdm
     from rmm.maneuver.plan import plan
 
+    planning = False
     try:
         settings = load_config(config)
         m = settings.maneuver
@@ -220,9 +222,11 @@ def maneuver(
         if pc_path is not None:
             pcc = conjunction_from_cdm(pc_path, settings, hbr, lenient)
             pc = pcc.conjunction
+        planning = True
         result, s, extra = plan(cc.conjunction, settings, dv_grid, ep_grid, d, tp, partner=pc,
                                 partner_name=settings.formation.partner or (
                                     pcc.objects[0] if pc is not None else None))
+        planning = False
         if pc is not None and pcc.designators[1] != cc.designators[1]:
             result["flags"].append(f"partner CDM's secondary {pcc.designators[1]} is not "
                                    f"{cc.designators[1]}")
@@ -232,9 +236,14 @@ def maneuver(
         if out is not None:
             result["outputs"] = [str(p) for p in write_grid(out, s, extra)]
     except RmmError as exc:
-        fail(exc.one_line())
+        line = exc.one_line()
+        if planning:  # e.g. a propagation error deep in the sizing: say which CDM
+            line = f"{file}: maneuver planning: {line}"
+        fail(line)
     except OSError as exc:
-        fail(f"{out}: cannot write: {exc.strerror}")
+        why = "not a directory" if out is not None and out.exists() and not out.is_dir() \
+            else exc.strerror
+        fail(f"{out}: cannot write: {why}")
     if json_out:
         typer.echo(json.dumps(result, separators=(",", ":"), allow_nan=False))
     else:
