@@ -216,6 +216,25 @@ def test_events_grouped_by_pair_and_tca_without_conjunction_id(tmp_path: Path):
     assert [r["event_key"] for r in second.results] == [keys["EVENT-A"]]
 
 
+def test_batch_lenient_reads_sender_quirks(tmp_path: Path):
+    """Real senders put [m] on relative velocities: strict batch records an error, --lenient reads it."""
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    text = (FIXTURES / "leo_head_on.kvn").read_text()
+    quirky = "".join(
+        line.replace("[m/s]", "[m]") if line.startswith("RELATIVE_VELOCITY_R") else line
+        for line in text.splitlines(keepends=True))
+    assert quirky != text
+    (inbox / "quirky.kvn").write_text(quirky)
+    strict = rmm("batch", inbox, "--out", tmp_path / "strict")
+    assert strict.returncode == 2 and "RELATIVE_VELOCITY_R" in strict.stderr
+    lenient = rmm("batch", inbox, "--out", tmp_path / "lenient", "--lenient", "--json")
+    assert lenient.returncode == 1, lenient.stderr  # read, assessed, and an alert (Pc 4e-4)
+    result = json.loads(lenient.stdout)
+    assert result["error"] is None
+    assert any("RELATIVE_VELOCITY_R" in w for w in result["warnings"])
+
+
 def test_regress_compare_detects_changes():
     base = {"a.kvn": {"pc.foster": 1e-4, "short_term_valid": True},
             "b.kvn": {"pc.foster": 2e-3}}

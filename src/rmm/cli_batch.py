@@ -39,6 +39,10 @@ def batch(
     config: Path = typer.Option(None, "--config", help="TOML config file"),
     wait: bool = typer.Option(False, "--wait", help="wait for another run's lock instead of exiting"),
     as_json: bool = typer.Option(False, "--json", help="one JSON line per processed file"),
+    lenient: bool = typer.Option(
+        False, "--lenient",
+        help="accept recoverable CDM deviations (unknown keys, a wrong unit such as [m] on a "
+             "velocity, as real senders emit) as warnings in the result; also batch.lenient"),
 ) -> None:
     """Assess every CDM in INBOX not processed before; write reports for alerts.
 
@@ -51,7 +55,8 @@ def batch(
     settings = load_config(config)  # fail early, with one line, on a bad config
     summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
                         wait=wait, on_result=_progress_printer(None, as_json),
-                        event_tolerance_s=settings.batch.event_tca_tolerance_s)
+                        event_tolerance_s=settings.batch.event_tca_tolerance_s,
+                        lenient=lenient or settings.batch.lenient)
     if not as_json:
         typer.echo(
             f"found {summary.found}  processed {summary.processed}  alerts {summary.alerts}  "

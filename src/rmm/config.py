@@ -115,6 +115,7 @@ class BatchSettings(Section):
     event_tca_tolerance_s: float = Field(
         300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
     )
+    lenient: bool = Field(False, description="read CDMs leniently (as --lenient) in rmm batch")
 
 
 class ValiditySettings(Section):

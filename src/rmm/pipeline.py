@@ -270,11 +270,11 @@ def _settings(config_path: str | None):
     return load_config(config_path)
 
 
-def assess_path(path_text: str, config_path: str | None) -> dict:
+def assess_path(path_text: str, config_path: str | None, lenient: bool = False) -> dict:
     """Worker: assess one file, returning its JSON result (never raises for bad input)."""
     from rmm.assess import assess_file
 
-    return assess_file(Path(path_text), _settings(config_path)).to_json()
+    return assess_file(Path(path_text), _settings(config_path), lenient=lenient).to_json()
 
 
 def event_key_for(result: dict, store: StateStore, tolerance_s: float) -> str | None:
@@ -318,7 +318,7 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               config_path: Path | None = None, workers: int = 1, wait: bool = False,
               on_result: Callable[[dict], None] | None = None,
               write_outputs: Callable[[dict, list[dict], Path], None] | None = None,
-              event_tolerance_s: float = 300.0) -> BatchSummary:
+              event_tolerance_s: float = 300.0, lenient: bool = False) -> BatchSummary:
     """Process every new CDM in `inbox`; see the module docstring for the guarantees."""
     out = Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
@@ -328,7 +328,7 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
         store = StateStore(state_path)
         try:
             items, summary.found, summary.skipped = plan(Path(inbox), store)
-            for item, result in zip(items, _assess_all(items, config_path, workers), strict=True):
+            for item, result in zip(items, _assess_all(items, config_path, workers, lenient), strict=True):
                 _finish(item, result, store, out, summary, write_outputs, event_tolerance_s)
                 if on_result:
                     on_result(result)
@@ -337,14 +337,16 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
     return summary
 
 
-def _assess_all(items: list[WorkItem], config_path: Path | None, workers: int) -> Iterator[dict]:
+def _assess_all(items: list[WorkItem], config_path: Path | None, workers: int,
+                lenient: bool) -> Iterator[dict]:
     cfg = str(config_path) if config_path else None
     if workers <= 1 or len(items) < 2:
         for item in items:
-            yield assess_path(str(item.path), cfg)
+            yield assess_path(str(item.path), cfg, lenient)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
         yield from pool.map(assess_path, [str(i.path) for i in items], [cfg] * len(items),
+                            [lenient] * len(items),
                             chunksize=max(1, min(64, len(items) // (workers * 8) or 1)))
 
 
