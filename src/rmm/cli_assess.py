@@ -110,6 +110,19 @@ def _m(x: float | None, unit: str = "m", fmt: str = ".1f") -> str:
     return "-" if x is None else f"{x:{fmt}} {unit}"
 
 
+def _length(metres: float) -> str:
+    """A length with 4 significant digits, never '0.0 m' for a 5 mm sigma."""
+    return f"{metres:.1f} m" if abs(metres) >= 100 else f"{metres:.4g} m"
+
+
+def _percent(fraction: float) -> str:
+    """A relative difference as a percentage, with small ones shown as such (not '-0.0 %')."""
+    pct = 100 * fraction
+    if abs(pct) < 0.05:
+        return "< 0.1 %" if pct == 0 or abs(pct) >= 1e-4 else f"{pct:+.1e} %"
+    return f"{pct:+.1f} %"
+
+
 def _indicators(a: Assessment) -> str:
     """name value/cutoff, '!' on those that fired."""
     parts = []
@@ -150,8 +163,8 @@ def format_text(a: Assessment) -> str:
     rows.append(("HBR", f"{_m(a.hbr_m, 'm', 'g')}   (from {a.hbr_source})"))
     if a.encounter is not None:
         e = a.encounter
-        rows.append(("Encounter plane", f"sigma major {e.sigma_major_m:.1f} m, minor "
-                     f"{e.sigma_minor_m:.1f} m, angle {e.angle_deg:.1f} deg, "
+        rows.append(("Encounter plane", f"sigma major {_length(e.sigma_major_m)}, minor "
+                     f"{_length(e.sigma_minor_m)}, angle {e.angle_deg:.1f} deg, "
                      f"Mahalanobis {e.mahalanobis:.3f}"))
     p = a.pc
     rec = f"   <- recommended ({p.recommended_method})" if p.recommended_method else ""
@@ -183,7 +196,7 @@ def format_text(a: Assessment) -> str:
         if a.pc_reported_method:
             rep += f" ({a.pc_reported_method})"
         if a.pc_relative_difference is not None:
-            rep += f"   ours differs by {100 * a.pc_relative_difference:+.1f} %"
+            rep += f"   ours differs by {_percent(a.pc_relative_difference)}"
         rows.append(("Pc reported", rep))
     if a.short_term_valid is None:
         if a.pc.foster is not None:
@@ -191,7 +204,7 @@ def format_text(a: Assessment) -> str:
     else:
         rows.append(("2-D valid", "yes" if a.short_term_valid else
                      "NO: " + ", ".join(a.violations)))
-        rows.append(("Indicators", _indicators(a)))
+        rows.append(("Indicators", "value/cutoff, ! = fired: " + _indicators(a)))
     rows.append(("Covariance", "repaired" if a.covariance_repaired else "ok"))
     rows += [("", note) for note in a.covariance_notes]
     rows += [("Warning", w) for w in a.warnings]
