@@ -42,9 +42,32 @@ class RiskSettings(Section):
     secondary_radius_m: float = Field(5.0, ge=0.0, description="default radius of object 2")
 
 
+class ReportSettings(Section):
+    dpi: int = Field(100, ge=50, le=300, description="PNG resolution; figures are 10 inch wide")
+    workers: int = Field(2, ge=1, le=16, description="processes rendering figures (1 = serial)")
+
+
+class SmtpSettings(Section):
+    """Optional e-mail delivery of summary.eml. The password never lives in the file."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    host: str | None = Field(None, description="SMTP server; unset = no delivery")
+    port: int = Field(25, gt=0, lt=65536)
+    starttls: bool = Field(False, description="upgrade the connection with STARTTLS")
+    sender: str = Field("rmm <rmm@localhost>", alias="from", description="From: address")
+    to: list[str] = Field(default_factory=list, description="recipients")
+    username: str | None = Field(None, description="log in as this user (needs password_env)")
+    password_env: str | None = Field(None, description="environment variable holding the password")
+    timeout_s: float = Field(15.0, gt=0)
+    auto_send: bool = Field(False, description="send every written report without --send")
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
+    report: ReportSettings = ReportSettings()
+    smtp: SmtpSettings = SmtpSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:

@@ -49,3 +49,9 @@ class GeometryError(RmmError):
 
 class CovarianceError(RmmError):
     """A covariance that cannot be used (negative variances, a 'DEFAULT' covariance, missing)."""
+
+
+class DeliveryError(RmmError):
+    """A report that was written but could not be delivered (SMTP down, refused, bad login)."""
+
+    exit_code = 3

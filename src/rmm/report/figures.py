@@ -1,0 +1,425 @@
+"""The report's PNG figures (matplotlib, Agg canvas; imported only inside these functions).
+
+Each `plot_*` takes one input dataclass from `rmm.report.model` and returns PNG bytes. No pyplot global
+state: figures are `matplotlib.figure.Figure` objects rendered on an Agg canvas, so a report can be
+written from any thread and nothing depends on the user's matplotlib backend.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+
+from rmm.report.model import BplaneInput, HistoryInput, ManeuverInput, TradeSpaceInput
+
+PC_FLOOR = 1e-30  # Pc values below this (or 0) are drawn at this value on log axes
+WIDTH_IN = 10.0  # figure width [inch]
+
+
+# --------------------------------------------------------------------------- maths for the plots
+
+def principal_axes(cov_xy: np.ndarray) -> tuple[float, float, float]:
+    """(sigma_major, sigma_minor, angle_deg of the major axis from x) of a 2x2 covariance."""
+    w, v = np.linalg.eigh(np.asarray(cov_xy, dtype=float))
+    w = np.clip(w, 0.0, None)
+    angle = math.degrees(math.atan2(v[1, 1], v[0, 1]))
+    return math.sqrt(w[1]), math.sqrt(w[0]), angle
+
+
+def small_hbr_pc_field(x: np.ndarray, y: np.ndarray, cov_xy: np.ndarray, hbr: float):
+    """Pc at positions (x, y) of the secondary from the small-HBR forms, and l^2.
+
+    Aida eq. 6: l^2 = (x_m/σx)^2 + (y_m/σy)^2 in the principal axes (written as the Mahalanobis form
+    d^T C^-1 d, which is the same in any axes). Aida eq. 4: Pc = Rc^2/(2 σx σy) exp(-l^2/2) where
+    l^2 >= 2; Aida eq. 5: Pc_max = Rc^2/(e σx σy l^2) where l^2 < 2 (the maximum Pc applies there,
+    Aida §2.4). Both agree on l^2 = 2. Clipped to 1.
+    """
+    cov = np.asarray(cov_xy, dtype=float)
+    inv = np.linalg.inv(cov)
+    sxsy = math.sqrt(max(np.linalg.det(cov), 0.0))
+    l2 = inv[0, 0] * x * x + 2.0 * inv[0, 1] * x * y + inv[1, 1] * y * y  # Aida eq. 6
+    pc4 = hbr**2 / (2.0 * sxsy) * np.exp(-0.5 * l2)  # Aida eq. 4
+    with np.errstate(divide="ignore"):
+        pc5 = hbr**2 / (math.e * sxsy * l2)  # Aida eq. 5
+    pc = np.where(l2 < 2.0, pc5, pc4)
+    return np.clip(pc, 0.0, 1.0), l2
+
+
+def along_track_path(miss_xy, along_xy, sigma, n_sigma: float = 3.0) -> np.ndarray:
+    """(2,2) end points of the relative-position path when one object moves ±n_sigma·σT along track.
+
+    A shift s of an object along its track moves the relative position by ±s·û; its projection on
+    the original encounter plane is the path (the out-of-plane part is a TCA shift; Aida §2.4).
+    """
+    miss = np.asarray(miss_xy, dtype=float)
+    u = np.asarray(along_xy, dtype=float)
+    return np.stack([miss - n_sigma * sigma * u, miss + n_sigma * sigma * u])
+
+
+def log_levels(values: np.ndarray, max_decades: int = 8) -> np.ndarray:
+    """Decade levels 10^k covering the finite positive values, at most `max_decades` of them."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v) & (v > 0)]
+    if v.size == 0:
+        return np.array([])
+    v = v[v < 1.0]  # the field is clipped at 1: no level there
+    if v.size == 0:
+        return np.array([])
+    hi = math.floor(math.log10(v.max()))
+    lo = max(math.ceil(math.log10(v.min())), hi - max_decades + 1)
+    return 10.0 ** np.arange(lo, hi + 1)
+
+
+# --------------------------------------------------------------------------- matplotlib helpers
+
+def _figure(height_in: float, dpi: int):
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(WIDTH_IN, height_in), dpi=dpi, layout="constrained")
+
+
+def _png(fig) -> bytes:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def _length_unit(extent_m: float) -> tuple[float, str]:
+    """Divisor and unit name so that plane coordinates read well (m below 5 km, km above)."""
+    return (1000.0, "km") if extent_m >= 5000.0 else (1.0, "m")
+
+
+def _fmt_len(value_m: float) -> str:
+    return f"{value_m / 1000:.3g} km" if abs(value_m) >= 1000 else f"{value_m:.3g} m"
+
+
+def _fmt_pc(pc: float | None) -> str:
+    if pc is None or not np.isfinite(pc):
+        return "n/a"
+    return "0" if pc == 0 else f"{pc:.2e}"
+
+
+def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, with_colorbar, fig):
+    """Pc contours, the l^2 < 2 region, 1σ/3σ ellipses, the hard-body circle, primary marker.
+
+    Returns the legend handles it created.
+    """
+    from matplotlib.colors import LogNorm
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Ellipse, Patch
+
+    (x0, x1), (y0, y1) = box
+    gx = np.linspace(x0, x1, 320)
+    gy = np.linspace(y0, y1, 320)
+    X, Y = np.meshgrid(gx, gy)
+    pc, l2 = small_hbr_pc_field(X, Y, cov_xy, hbr)
+    handles = []
+    ax.contourf(X / div, Y / div, l2, levels=[0.0, 2.0], colors=["#f6c89f"], alpha=0.55, zorder=0)
+    handles.append(Patch(facecolor="#f6c89f", alpha=0.55,
+                         label="max-Pc region, l² < 2 (Aida eq. 5)"))
+    levels = log_levels(pc)
+    if levels.size >= 2:
+        cs = ax.contour(X / div, Y / div, pc, levels=levels, cmap="viridis",
+                        norm=LogNorm(levels[0], levels[-1]), linewidths=1.1, zorder=1)
+        if with_colorbar:
+            cb = fig.colorbar(cs, ax=ax, shrink=0.85, pad=0.02)
+            cb.set_label("Pc contour level (Aida eqs. 4–6), log scale")
+        handles.append(Line2D([], [], color="#3b528b", lw=1.1,
+                              label="Pc contours (decades, Aida eqs. 4–6)"))
+    smaj, smin, ang = principal_axes(cov_xy)
+    for n, ls in ((1, "-"), (3, "--")):
+        ax.add_patch(Ellipse((0, 0), 2 * n * smaj / div, 2 * n * smin / div, angle=ang,
+                             fill=False, ec="#444444", ls=ls, lw=1.3, zorder=2))
+        handles.append(Line2D([], [], color="#444444", ls=ls, lw=1.3,
+                              label=f"combined covariance {n}σ"))
+    ax.add_patch(Circle((0, 0), hbr / div, fill=True, fc="#d62728", alpha=0.25, ec="#d62728",
+                        lw=1.5, zorder=3))
+    ax.plot([0], [0], marker="+", color="black", ms=12, mew=1.8, ls="none", zorder=4)
+    handles.append(Line2D([], [], marker="+", color="black", ms=10, mew=1.8, ls="none",
+                          label="primary (origin)"))
+    handles.append(Line2D([], [], marker="o", mfc="#d62728", mec="#d62728", alpha=0.4, ms=10,
+                          ls="none", label=f"hard-body circle, HBR {_fmt_len(hbr)}"))
+    return handles
+
+
+def _box(points: np.ndarray, margin: float = 0.08, aspect: float = 1.25):
+    """((x0, x1), (y0, y1)) holding `points`, widened to width/height = `aspect` (equal scales)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    span = np.maximum(hi - lo, 1e-9) * (1 + 2 * margin)
+    span = np.maximum(span, [span[1] * aspect, span[0] / aspect])
+    mid = 0.5 * (lo + hi)
+    half = 0.5 * span
+    return (mid[0] - half[0], mid[0] + half[0]), (mid[1] - half[1], mid[1] + half[1])
+
+
+def _ellipse_points(cov_xy: np.ndarray, n_sigma: float) -> np.ndarray:
+    smaj, smin, ang = principal_axes(cov_xy)
+    t = np.linspace(0, 2 * np.pi, 73)
+    a = math.radians(ang)
+    e = np.stack([n_sigma * smaj * np.cos(t), n_sigma * smin * np.sin(t)], axis=-1)
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    return e @ rot.T
+
+
+_PLANE_XLABEL = "x: toward primary's radial direction"
+_PLANE_YLABEL = "y: completes the encounter plane"
+
+
+# --------------------------------------------------------------------------- the figures
+
+def plot_bplane(d: BplaneInput, dpi: int = 100) -> bytes:
+    """bplane.png (Aida §2.4, Fig. 2)."""
+    from matplotlib.lines import Line2D
+
+    miss = np.asarray(d.miss_xy, dtype=float)
+    paths = []
+    if d.along_track_xy1 is not None and d.sigma_t1:
+        paths.append(("primary", along_track_path(miss, d.along_track_xy1, d.sigma_t1),
+                      d.sigma_t1, "#1f77b4"))
+    if d.along_track_xy2 is not None and d.sigma_t2:
+        paths.append(("secondary", along_track_path(miss, d.along_track_xy2, d.sigma_t2),
+                      d.sigma_t2, "#9467bd"))
+    pts = [np.zeros((1, 2)), miss[None], _ellipse_points(d.cov_xy, 3.2)]
+    pts += [p for _, p, _, _ in paths]
+    box = _box(np.concatenate(pts))
+    div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
+
+    fig = _figure(8.0, dpi)
+    ax = fig.add_subplot()
+    handles = _draw_encounter_background(ax, miss, d.cov_xy, d.hbr, box, div,
+                                         with_colorbar=True, fig=fig)
+    for who, p, sig, color in paths:
+        ax.plot(p[:, 0] / div, p[:, 1] / div, color=color, lw=3.0, solid_capstyle="round",
+                zorder=5)
+        handles.append(Line2D([], [], color=color, lw=3.0,
+                              label=f"±3σ along-track path, {who} (σT {_fmt_len(sig)})"))
+    ax.plot([miss[0] / div], [miss[1] / div], "o", ms=9, mfc="#d62728", mec="black", zorder=6)
+    handles.append(Line2D([], [], marker="o", ms=9, mfc="#d62728", mec="black", ls="none",
+                          label=f"secondary: miss {_fmt_len(float(np.hypot(*miss)))}, "
+                                f"Pc {_fmt_pc(d.pc)}"))
+    ax.set_xlim(box[0][0] / div, box[0][1] / div)
+    ax.set_ylim(box[1][0] / div, box[1][1] / div)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel(f"{_PLANE_XLABEL} [{unit}]")
+    ax.set_ylabel(f"{_PLANE_YLABEL} [{unit}]")
+    ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
+    ax.set_title(d.label.title("Collision probability in the encounter plane (B-plane)"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8.5, frameon=False)
+    return _png(fig)
+
+
+_OPTION_STYLES = ["-", "--", "-.", ":"]
+_OPTION_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+                  "#bcbd22"]
+
+
+def _option_style(i: int) -> dict:
+    return {"color": _OPTION_COLORS[i % len(_OPTION_COLORS)],
+            "ls": _OPTION_STYLES[i % len(_OPTION_STYLES)]}
+
+
+def _dv_label(dv: float) -> str:
+    return f"Δv {dv * 100:+.3g} cm/s"
+
+
+def _fmt_hours(seconds: float) -> str:
+    h = seconds / 3600.0
+    return f"{h:.3g} h" if h >= 1 else f"{seconds / 60:.3g} min"
+
+
+def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
+    """maneuver_bplane.png: post-maneuver relative positions in the original plane (Aida Figs. 3, 5)."""
+    from matplotlib.lines import Line2D
+
+    xy = np.asarray(d.xy, dtype=float)
+    err = np.asarray(d.bplane_error, dtype=bool)
+    t = np.asarray(d.epoch_offsets_s, dtype=float)
+    box = _box(np.concatenate([xy.reshape(-1, 2), np.zeros((1, 2)),
+                               _ellipse_points(d.cov_xy, 3.2)]))
+    div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
+    fig = _figure(8.0, dpi)
+    ax = fig.add_subplot()
+    handles = _draw_encounter_background(ax, d.miss_xy, d.cov_xy, d.hbr, box, div,
+                                         with_colorbar=True, fig=fig)
+    hour_idx = _hour_marks(t)
+    for j, dv in enumerate(np.asarray(d.dv_mps, dtype=float)):
+        st = _option_style(j)
+        p = xy[:, j] / div
+        ax.plot(p[:, 0], p[:, 1], lw=1.8, zorder=5, **st)
+        ax.plot(p[hour_idx, 0], p[hour_idx, 1], "o", ms=3.5, color=st["color"], zorder=5)
+        _halo(ax, p[:, 0], p[:, 1], err[:, j])
+        handles.append(Line2D([], [], lw=1.8, **st, label=_dv_label(dv)))
+    ax.plot([d.miss_xy[0] / div], [d.miss_xy[1] / div], "o", ms=9, mfc="#d62728", mec="black",
+            zorder=7)
+    handles.append(Line2D([], [], marker="o", ms=9, mfc="#d62728", mec="black", ls="none",
+                          label="no burn (maneuver at TCA)"))
+    handles.append(Line2D([], [], marker="o", ms=3.5, color="#555555", ls="none",
+                          label="dots: every full hour before TCA"))
+    if err.any():
+        handles.append(Line2D([], [], **_HALO,
+                              label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
+    ax.set_xlim(box[0][0] / div, box[0][1] / div)
+    ax.set_ylim(box[1][0] / div, box[1][1] / div)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel(f"{_PLANE_XLABEL} [{unit}]")
+    ax.set_ylabel(f"{_PLANE_YLABEL} [{unit}]")
+    ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
+    span = f"maneuver epoch TCA−0 to TCA−{_fmt_hours(float(t.max()))}" if t.size else ""
+    ax.set_title(d.label.title(f"Maneuver effect in the original encounter plane "
+                               f"({d.direction} Δv, {span})"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8.5, frameon=False)
+    return _png(fig)
+
+
+_HALO = {"color": "#d62728", "lw": 7.0, "alpha": 0.28, "solid_capstyle": "round"}
+
+
+def _halo(ax, x, y, mask) -> None:
+    """A wide translucent red band behind the points where `mask` is set (B-plane error check)."""
+    mask = np.asarray(mask, dtype=bool)
+    if mask.any():
+        ax.plot(np.where(mask, x, np.nan), np.where(mask, y, np.nan), zorder=4, **_HALO)
+
+
+def _hour_marks(t: np.ndarray) -> np.ndarray:
+    """Indices of the epochs closest to each full hour before TCA (excluding 0)."""
+    if t.size == 0 or t.max() < 3600:
+        return np.array([], dtype=int)
+    hours = np.arange(1, int(t.max() // 3600) + 1) * 3600.0
+    idx = np.abs(t[None, :] - hours[:, None]).argmin(axis=1)
+    return np.unique(idx)
+
+
+def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
+    """maneuver_epoch.png: Pc and R/T/N separations vs maneuver epoch per option (Aida Fig. 4)."""
+    from matplotlib.lines import Line2D
+
+    t_h = np.asarray(d.epoch_offsets_s, dtype=float) / 3600.0
+    pc = np.clip(np.nan_to_num(np.asarray(d.pc, dtype=float), nan=PC_FLOOR), PC_FLOOR, 1.0)
+    sep = np.asarray(d.sep_rtn, dtype=float)
+    err = np.asarray(d.bplane_error, dtype=bool)
+    sep_all = np.abs(sep)
+    div, unit = _length_unit(float(np.nanmax(sep_all)) if sep_all.size else 0.0)
+    fig = _figure(9.5, dpi)
+    axes = fig.subplots(4, 1, sharex=True, height_ratios=[1.6, 1, 1, 1])
+    handles = []
+    for j, dv in enumerate(np.asarray(d.dv_mps, dtype=float)):
+        st = _option_style(j)
+        axes[0].semilogy(t_h, pc[:, j], lw=1.6, **st)
+        _halo(axes[0], t_h, pc[:, j], err[:, j])
+        for k in range(3):
+            axes[k + 1].plot(t_h, sep[:, j, k] / div, lw=1.4, **st)
+        handles.append(Line2D([], [], lw=1.6, **st, label=_dv_label(dv)))
+    axes[0].axhline(d.target_pc, color="black", lw=1.2, ls=(0, (6, 3)))
+    handles.append(Line2D([], [], color="black", lw=1.2, ls=(0, (6, 3)),
+                          label=f"target Pc {d.target_pc:.0e}"))
+    if err.any():
+        handles.append(Line2D([], [], **_HALO,
+                              label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
+    lo = max(float(pc[pc > PC_FLOOR].min()) if (pc > PC_FLOOR).any() else 1e-12, 1e-20)
+    axes[0].set_ylim(min(lo, d.target_pc) / 3, min(1.0, float(pc.max()) * 3))
+    axes[0].set_ylabel("Pc (log)")
+    names = ("radial R", "along-track T", "cross-track N")
+    for k in range(3):
+        axes[k + 1].set_ylabel(f"{names[k]}\nseparation [{unit}]")
+        axes[k + 1].axhline(0, color="#999999", lw=0.7)
+    for ax in axes:
+        ax.grid(True, color="#dddddd", lw=0.6)
+    if t_h.size:
+        axes[-1].set_xlim(float(t_h.max()), float(t_h.min()))  # time runs left to right, TCA right
+    axes[-1].set_xlabel("maneuver epoch [hours before TCA]")
+    axes[0].set_title(d.label.title(f"Pc and R/T/N separation vs maneuver epoch ({d.direction} Δv)"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6),
+               fontsize=9, frameon=False)
+    return _png(fig)
+
+
+def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
+    """tradespace.png: miss distance (and Pc) over Δv × phasing time (McKinley Fig. 2)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    dv_cm = np.asarray(d.dv_mps, dtype=float) * 100.0
+    ph_h = np.asarray(d.phasing_s, dtype=float) / 3600.0
+    miss = np.asarray(d.miss_distance_m, dtype=float)
+    div, unit = _length_unit(float(np.nanmax(miss)))
+    X, Y = np.meshgrid(dv_cm, ph_h)
+    fig = _figure(7.5, dpi)
+    ax = fig.add_subplot()
+    cf = ax.contourf(X, Y, miss / div, levels=14, cmap="Blues")
+    cl = ax.contour(X, Y, miss / div, levels=cf.levels[1::2], colors="#08306b", linewidths=0.6)
+    ax.clabel(cl, fmt="%.3g", fontsize=8, inline=True)
+    cb = fig.colorbar(cf, ax=ax, pad=0.02, location="left")
+    cb.set_label(f"post-maneuver miss distance [{unit}]")
+    cb.ax.yaxis.set_label_position("left")
+    handles = []
+    if np.nanmin(miss) < d.no_burn_miss_m < np.nanmax(miss):
+        ax.contour(X, Y, miss, levels=[d.no_burn_miss_m], colors="black", linewidths=2.2,
+                   linestyles="--")
+        worse = np.where(miss < d.no_burn_miss_m, 1.0, 0.0)
+        if worse.any():
+            ax.contourf(X, Y, worse, levels=[0.5, 1.5], colors="none", hatches=["///"])
+            handles.append(Patch(facecolor="none", hatch="///", edgecolor="#333333",
+                                 label="burn reduces the miss distance"))
+    handles.append(Line2D([], [], color="black", lw=2.2, ls="--",
+                          label=f"no-burn miss distance {_fmt_len(d.no_burn_miss_m)}"))
+    if d.pc is not None:
+        pc = np.asarray(d.pc, dtype=float)
+        levels = log_levels(pc, max_decades=6)
+        if levels.size >= 2:
+            cs = ax.contour(X, Y, pc, levels=levels, colors="#b2182b", linewidths=1.3)
+            ax.clabel(cs, fmt=lambda v: f"Pc {v:.0e}", fontsize=8, inline=True)
+            handles.append(Line2D([], [], color="#b2182b", lw=1.3, label="Pc contours (decades)"))
+    ax.set_xlabel("Δv [cm/s] (+ along velocity)")
+    ax.set_ylabel("phasing time: burn epoch before TCA [h]")
+    if d.ground_track_error_m is not None:
+        ax2 = ax.twinx()
+        ge = np.asarray(d.ground_track_error_m, dtype=float)
+        gdiv, gunit = _length_unit(float(np.nanmax(np.abs(ge))))
+        ax2.plot(dv_cm, ge / gdiv, color="#d62728", lw=2.0, ls=(0, (5, 2)))
+        ax2.set_ylabel(f"max ground-track error [{gunit}] (McKinley eqs. 13–14)", color="#d62728")
+        ax2.tick_params(axis="y", colors="#d62728")
+        handles.append(Line2D([], [], color="#d62728", lw=2.0, ls=(0, (5, 2)),
+                              label="max ground-track error (right axis)"))
+    ax.set_title(d.label.title("Maneuver trade space: miss distance over Δv × phasing time"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=9, frameon=False)
+    return _png(fig)
+
+
+def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
+    """history.png: Pc, miss distance, covariance size vs CDM creation time."""
+    from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
+
+    order = np.argsort(np.array([c.timestamp() for c in d.creation]))
+    t = [d.creation[i] for i in order]
+    pc = np.clip(np.nan_to_num(np.asarray(d.pc, dtype=float)[order], nan=PC_FLOOR), PC_FLOOR, 1)
+    miss = np.asarray(d.miss_distance_m, dtype=float)[order]
+    sig = np.asarray(d.sigma_m, dtype=float)[order]
+    fig = _figure(8.0, dpi)
+    axes = fig.subplots(3, 1, sharex=True)
+    axes[0].semilogy(t, pc, "o-", color="#1f77b4", label="Pc (foster)")
+    axes[0].axhline(d.alert_pc, color="#d62728", ls="--", lw=1.2,
+                    label=f"alert threshold {d.alert_pc:.0e}")
+    axes[0].set_ylabel("Pc (log)")
+    axes[0].legend(loc="best", fontsize=9)
+    mdiv, munit = _length_unit(float(np.nanmax(miss)))
+    axes[1].plot(t, miss / mdiv, "o-", color="#2ca02c")
+    axes[1].set_ylabel(f"miss distance [{munit}]")
+    sdiv, sunit = _length_unit(float(np.nanmax(sig)))
+    axes[2].plot(t, sig / sdiv, "o-", color="#9467bd")
+    axes[2].set_ylabel(f"covariance size\n√(σmaj·σmin) [{sunit}]")
+    loc = AutoDateLocator()
+    axes[2].xaxis.set_major_locator(loc)
+    axes[2].xaxis.set_major_formatter(ConciseDateFormatter(loc))
+    axes[2].set_xlabel("CDM creation time [UTC]")
+    for ax in axes:
+        ax.grid(True, color="#dddddd", lw=0.6)
+    axes[0].set_title(d.label.title(f"Prediction history over {len(t)} CDMs"))
+    return _png(fig)

@@ -1,0 +1,235 @@
+"""The email-ready summary: text, HTML, a MIME message (.eml) and the machine-readable result.json.
+
+Input is the summary dict (what `rmm.report.adapt` builds from an assessment and a maneuver sweep):
+
+  risk, file, message_id, conjunction_id, creation_date, originator,
+  object1 / object2 {designator, name}, tca (ISO 8601 UTC), tca_shift_s,
+  miss_distance_m, miss_rtn_m [R, T, N] | None, relative_speed_mps,
+  hbr_m, hbr_source, pc {foster, chan, max}, pc_reported, covariance_repaired, flags [str],
+  alert_pc, maneuver | None: {direction, target_pc, options [{epoch_offset_s, dv_mps, pc,
+  miss_distance_m, delta_sma_m, ground_track_error_m?}], flags [str]}
+
+result.json holds the same dict plus `pc_headline`, `pc_relative_difference`, `subject` and `files`,
+so the summary and result.json state the same numbers.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from datetime import UTC, datetime
+from email.message import EmailMessage
+from email.utils import format_datetime, make_msgid
+from typing import Any
+
+HEADLINE_METHOD = "foster"
+METHOD_NAMES = {
+    "foster": "Foster, exact 2-D integral (Aida eq. 1)",
+    "chan": "Chan series (Chan eqs. 1-3)",
+    "max": "maximum over covariance scaling (Aida eqs. 2-3)",
+}
+
+
+def fmt_pc(pc: float | None) -> str:
+    if pc is None or (isinstance(pc, float) and not math.isfinite(pc)):
+        return "n/a"
+    return "0" if pc == 0 else f"{pc:.2e}"
+
+
+def fmt_len(m: float | None) -> str:
+    if m is None:
+        return "n/a"
+    return f"{m / 1000:.3f} km" if abs(m) >= 10_000 else f"{m:.1f} m"
+
+
+def fmt_epoch(offset_s: float) -> str:
+    return f"TCA-{offset_s / 3600:.2f} h"
+
+
+def object_name(obj: dict[str, Any] | None) -> str:
+    obj = obj or {}
+    name, des = obj.get("name"), obj.get("designator")
+    if name and des and str(des) not in str(name):
+        return f"{name} ({des})"
+    return str(name or des or "unknown object")
+
+
+def headline_pc(s: dict[str, Any]) -> float | None:
+    return (s.get("pc") or {}).get(HEADLINE_METHOD)
+
+
+def relative_difference(s: dict[str, Any]) -> float | None:
+    """(ours - reported) / reported, None when either is missing or the reported one is 0."""
+    ours, rep = headline_pc(s), s.get("pc_reported")
+    if ours is None or not rep:
+        return None
+    return (ours - rep) / rep
+
+
+def _tca(s: dict[str, Any]) -> str:
+    tca = s.get("tca")
+    if isinstance(tca, datetime):
+        tca = tca.isoformat()
+    try:
+        t = datetime.fromisoformat(str(tca)).astimezone(UTC)
+        return t.strftime("%Y-%m-%d %H:%M:%S.") + f"{t.microsecond // 1000:03d} UTC"
+    except ValueError:
+        return str(tca)
+
+
+def subject(s: dict[str, Any]) -> str:
+    """Severity, objects, TCA and Pc on one line."""
+    return (f"[rmm {s.get('risk', '?')}] {object_name(s.get('object1'))} vs "
+            f"{object_name(s.get('object2'))} - TCA {_tca(s)} - Pc {fmt_pc(headline_pc(s))}")
+
+
+def result_json(s: dict[str, Any], files: list[str]) -> str:
+    out = dict(s)
+    out["pc_headline_method"] = HEADLINE_METHOD
+    out["pc_headline"] = headline_pc(s)
+    out["pc_relative_difference"] = relative_difference(s)
+    out["subject"] = subject(s)
+    out["files"] = sorted(files)
+    return json.dumps(out, indent=2, sort_keys=True, default=str, allow_nan=False) + "\n"
+
+
+# --------------------------------------------------------------------------- rows shared by both bodies
+
+def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
+    rtn = s.get("miss_rtn_m")
+    miss = fmt_len(s.get("miss_distance_m"))
+    if rtn:
+        miss += f"  (R {rtn[0]:+.1f}, T {rtn[1]:+.1f}, N {rtn[2]:+.1f} m)"
+    speed = s.get("relative_speed_mps")
+    shift = s.get("tca_shift_s")
+    event = [("message id", str(s.get("message_id") or "n/a")),
+             ("conjunction id", str(s.get("conjunction_id") or "n/a")),
+             ("CDM file", str(s.get("file") or "n/a")),
+             ("CDM created", str(s.get("creation_date") or "n/a")),
+             ("originator", str(s.get("originator") or "n/a")),
+             ("object 1 (primary)", object_name(s.get("object1"))),
+             ("object 2 (secondary)", object_name(s.get("object2")))]
+    geometry = [("TCA", _tca(s)),
+                ("TCA refinement", "n/a" if shift is None else f"{shift * 1000:+.3f} ms"),
+                ("miss distance", miss),
+                ("relative speed", "n/a" if speed is None else f"{speed / 1000:.3f} km/s")]
+    pcs = s.get("pc") or {}
+    prob = [(f"Pc {m}: {METHOD_NAMES.get(m, m)}", fmt_pc(v)) for m, v in pcs.items()]
+    rd = relative_difference(s)
+    rep = fmt_pc(s.get("pc_reported"))
+    if rd is not None:
+        rep += f"  (ours differs by {rd * 100:+.1f} %)"
+    prob.append(("Pc reported in the CDM", rep))
+    prob.append(("hard-body radius", f"{fmt_len(s.get('hbr_m'))} (source: {s.get('hbr_source')})"))
+    flags = list(s.get("flags") or [])
+    validity = [("covariance repaired", "yes" if s.get("covariance_repaired") else "no"),
+                ("validity flags", "; ".join(flags) if flags else "none")]
+    return [("Event", event), ("Geometry", geometry), ("Collision probability", prob),
+            ("Validity", validity)]
+
+
+_OPTION_COLS = ("epoch", "dv", "Pc", "miss distance", "delta SMA")
+
+
+def _option_rows(s: dict[str, Any]) -> list[tuple[str, ...]]:
+    man = s.get("maneuver") or {}
+    rows = []
+    for o in man.get("options") or []:
+        rows.append((fmt_epoch(o["epoch_offset_s"]), f"{o['dv_mps'] * 100:+.2f} cm/s",
+                     fmt_pc(o.get("pc")), fmt_len(o.get("miss_distance_m")),
+                     fmt_len(o.get("delta_sma_m"))))
+    return rows
+
+
+def _headline(s: dict[str, Any]) -> str:
+    return (f"{s.get('risk', '?')} conjunction: {object_name(s.get('object1'))} vs "
+            f"{object_name(s.get('object2'))}, TCA {_tca(s)}, Pc {fmt_pc(headline_pc(s))} "
+            f"({HEADLINE_METHOD}); alert threshold {fmt_pc(s.get('alert_pc'))}")
+
+
+def summary_text(s: dict[str, Any], figures: list[str]) -> str:
+    lines = [_headline(s), ""]
+    for title, rows in _sections(s):
+        lines.append(title)
+        width = max(len(k) for k, _ in rows)
+        lines += [f"  {k.ljust(width)}  {v}" for k, v in rows]
+        lines.append("")
+    man = s.get("maneuver")
+    if man:
+        lines.append(f"Recommended maneuver options ({man.get('direction', 'intrack')} burn, "
+                     f"target Pc {fmt_pc(man.get('target_pc'))})")
+        rows = _option_rows(s)
+        if rows:
+            widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(_OPTION_COLS)]
+            lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(_OPTION_COLS, widths, strict=False)))
+            lines += ["  " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=False)) for r in rows]
+        else:
+            lines.append("  no option on the sweep grid reaches the target")
+        for f in man.get("flags") or []:
+            lines.append(f"  note: {f}")
+        lines.append("")
+    else:
+        lines += ["Maneuver options: not computed for this report", ""]
+    if figures:
+        lines.append("Figures: " + ", ".join(figures))
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def summary_html(s: dict[str, Any], figures: list[str], *, cids: dict[str, str] | None = None) -> str:
+    """HTML body. With `cids` (file name -> content id) images are embedded for the .eml."""
+    e = html.escape
+    parts = ["<!DOCTYPE html>", '<html><head><meta charset="utf-8">',
+             f"<title>{e(subject(s))}</title>",
+             "<style>body{font-family:sans-serif;max-width:60em}"
+             "table{border-collapse:collapse;margin-bottom:1em}"
+             "td,th{border:1px solid #ccc;padding:2px 8px;text-align:left}"
+             "th{background:#eee}</style></head><body>",
+             f"<h2>{e(_headline(s))}</h2>"]
+    for title, rows in _sections(s):
+        parts.append(f"<h3>{e(title)}</h3><table>")
+        parts += [f"<tr><th>{e(k)}</th><td>{e(v)}</td></tr>" for k, v in rows]
+        parts.append("</table>")
+    man = s.get("maneuver")
+    if man:
+        parts.append(f"<h3>Recommended maneuver options ({e(str(man.get('direction')))} burn, "
+                     f"target Pc {e(fmt_pc(man.get('target_pc')))})</h3>")
+        rows = _option_rows(s)
+        if rows:
+            parts.append("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in _OPTION_COLS)
+                         + "</tr>")
+            parts += ["<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in rows]
+            parts.append("</table>")
+        else:
+            parts.append("<p>No option on the sweep grid reaches the target.</p>")
+        parts += [f"<p>Note: {e(f)}</p>" for f in man.get("flags") or []]
+    for f in figures:
+        src = f"cid:{cids[f][1:-1]}" if cids else f
+        parts.append(f'<h3>{e(f)}</h3><p><img src="{e(src)}" alt="{e(f)}" '
+                     'style="max-width:100%"></p>')
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def summary_eml(s: dict[str, Any], figures: dict[str, bytes], *, sender: str | None = None,
+                recipients: list[str] | None = None, result: str | None = None) -> bytes:
+    """multipart/mixed[ alternative[ text, related[ html, PNGs ] ], result.json ]."""
+    names = sorted(figures)
+    msg = EmailMessage()
+    msg["Subject"] = subject(s)
+    msg["From"] = sender or "rmm <rmm@localhost>"
+    if recipients:
+        msg["To"] = ", ".join(recipients)
+    msg["Date"] = format_datetime(datetime.now(UTC))
+    msg["Message-ID"] = make_msgid(domain="rmm.localhost")
+    msg.set_content(summary_text(s, names))
+    cids = {n: make_msgid(idstring=n.split(".")[0], domain="rmm.localhost") for n in names}
+    msg.add_alternative(summary_html(s, names, cids=cids), subtype="html")
+    html_part = msg.get_payload()[1]
+    for n in names:
+        html_part.add_related(figures[n], maintype="image", subtype="png", cid=cids[n],
+                              filename=n, disposition="inline")
+    if result is not None:
+        msg.add_attachment(result.encode("utf-8"), maintype="application", subtype="json",
+                           filename="result.json")
+    return msg.as_bytes()

@@ -1,0 +1,128 @@
+"""Write a report folder: figures, summaries, result.json — all or nothing.
+
+Layout: OUT_DIR/<conjunction id, else message id, sanitised>/ with bplane.png, maneuver_bplane.png,
+maneuver_epoch.png, tradespace.png, history.png (when several CDMs of the event are given),
+summary.txt, summary.html, summary.eml, result.json.
+
+How a report is replaced: the new folder is built as a hidden temp sibling `.NAME.tmp-*` (every file
+in it written atomically, temp file + os.replace), then swapped in place of `NAME` with
+`rmm.fsutil.replace_dir` (one atomic renameat2 exchange on Linux; two renames elsewhere). A reader
+sees the complete old report or the complete new one. If the process dies while building, the old
+report is untouched and the hidden temp folder is left behind; the next write for the same name
+removes temp folders older than `STALE_TMP_S` (and restores an `.old-*` folder if a crash hit the
+fallback's two-rename window).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import time
+from pathlib import Path
+
+from rmm.config import Settings
+from rmm.fsutil import atomic_write_bytes, atomic_write_text, replace_dir, temp_sibling_dir
+from rmm.report.model import ReportInput
+
+STALE_TMP_S = 600.0
+
+FIGURE_FILES = ("bplane.png", "maneuver_bplane.png", "maneuver_epoch.png", "tradespace.png",
+                "history.png")
+SUMMARY_FILES = ("summary.txt", "summary.html", "summary.eml", "result.json")
+
+
+def report_name(summary: dict) -> str:
+    """Folder name: the conjunction id, else the message id, reduced to [A-Za-z0-9._-]."""
+    raw = str(summary.get("conjunction_id") or summary.get("message_id") or "report")
+    name = re.sub(r"[^A-Za-z0-9._-]+", "_", raw).strip("._-")
+    return name[:120] or "report"
+
+
+def _jobs(inp: ReportInput):
+    from rmm.report import figures as f
+
+    jobs = []
+    if inp.bplane is not None:
+        jobs.append(("bplane.png", f.plot_bplane, inp.bplane))
+    if inp.maneuver is not None:
+        jobs.append(("maneuver_bplane.png", f.plot_maneuver_bplane, inp.maneuver))
+        jobs.append(("maneuver_epoch.png", f.plot_maneuver_epoch, inp.maneuver))
+    if inp.tradespace is not None:
+        jobs.append(("tradespace.png", f.plot_tradespace, inp.tradespace))
+    if inp.history is not None:
+        jobs.append(("history.png", f.plot_history, inp.history))
+    return jobs
+
+
+def _render(job_dpi):
+    (name, fn, data), dpi = job_dpi
+    return name, fn(data, dpi=dpi)
+
+
+def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1) -> dict[str, bytes]:
+    """PNG bytes per file name. With workers > 1 (and fork available) figures render in parallel."""
+    import matplotlib.backends.backend_agg  # noqa: F401  imported once, before any fork
+    import matplotlib.figure  # noqa: F401
+
+    jobs = [(j, dpi) for j in _jobs(inp)]
+    workers = min(workers, len(jobs), os.cpu_count() or 1)
+    if workers > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        if "fork" in mp.get_all_start_methods():
+            with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
+                return dict(pool.map(_render, jobs))
+    return dict(_render(j) for j in jobs)
+
+
+def _clean_stale(target: Path) -> None:
+    from rmm.fsutil import recover_dir
+
+    now = time.time()
+    for tmp in target.parent.glob(f".{target.name}.tmp-*"):
+        try:
+            if now - tmp.stat().st_mtime > STALE_TMP_S:
+                shutil.rmtree(tmp, ignore_errors=True)
+        except FileNotFoundError:
+            pass
+    # restore an .old-* left by a crash inside the two-rename fallback; remove leftover .old-*
+    olds = list(target.parent.glob(f".{target.name}.old-*"))
+    if olds:
+        recover_dir(target)
+
+
+def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings | None = None,
+                       *, name: str | None = None) -> Path:
+    """Write the report for `inp` into OUT_DIR/<name>/, replacing an existing one as a whole."""
+    from rmm.report import summary as sm
+
+    settings = settings or Settings()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / (name or report_name(inp.summary))
+    _clean_stale(target)
+    tmp = temp_sibling_dir(target)
+    try:
+        figures = render_figures(inp, settings.report.dpi, settings.report.workers)
+        for fname in FIGURE_FILES:
+            if fname in figures:
+                atomic_write_bytes(tmp / fname, figures[fname])
+        names = [f for f in FIGURE_FILES if f in figures]
+        s = dict(inp.summary)
+        s.setdefault("alert_pc", settings.risk.alert_pc)
+        s.update(inp.extra_json)
+        result = sm.result_json(s, [*names, *SUMMARY_FILES])
+        atomic_write_text(tmp / "result.json", result)
+        atomic_write_text(tmp / "summary.txt", sm.summary_text(s, names))
+        atomic_write_text(tmp / "summary.html", sm.summary_html(s, names))
+        smtp = settings.smtp
+        eml = sm.summary_eml(s, figures, sender=smtp.sender, recipients=list(smtp.to),
+                             result=result)
+        atomic_write_bytes(tmp / "summary.eml", eml)
+        replace_dir(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return target
