@@ -27,7 +27,9 @@ HEADLINE_METHOD = "foster"
 METHOD_NAMES = {
     "foster": "Foster, exact 2-D integral (Aida eq. 1)",
     "chan": "Chan series (Chan eqs. 1-3)",
-    "max": "maximum over covariance scaling (Aida eqs. 2-3)",
+    "max": "maximum Pc (Alfano covariance scaling, Aida eqs. 2-3, or Frisbee)",
+    "nc3d": "curvilinear 3-D",
+    "montecarlo": "Monte Carlo",
 }
 
 
@@ -55,13 +57,22 @@ def object_name(obj: dict[str, Any] | None) -> str:
     return str(name or des or "unknown object")
 
 
+def headline_method(s: dict[str, Any]) -> str:
+    return str(s.get("pc_headline_method") or HEADLINE_METHOD)
+
+
 def headline_pc(s: dict[str, Any]) -> float | None:
+    """The Pc the risk level uses: `pc_headline` when given, else the foster Pc."""
+    if "pc_headline" in s:
+        return s["pc_headline"]
     return (s.get("pc") or {}).get(HEADLINE_METHOD)
 
 
 def relative_difference(s: dict[str, Any]) -> float | None:
-    """(ours - reported) / reported, None when either is missing or the reported one is 0."""
-    ours, rep = headline_pc(s), s.get("pc_reported")
+    """(foster - reported) / reported, None when either is missing or the reported one is 0."""
+    if s.get("pc_relative_difference") is not None:
+        return s["pc_relative_difference"]
+    ours, rep = (s.get("pc") or {}).get("foster"), s.get("pc_reported")
     if ours is None or not rep:
         return None
     return (ours - rep) / rep
@@ -86,7 +97,7 @@ def subject(s: dict[str, Any]) -> str:
 
 def result_json(s: dict[str, Any], files: list[str]) -> str:
     out = dict(s)
-    out["pc_headline_method"] = HEADLINE_METHOD
+    out["pc_headline_method"] = headline_method(s)
     out["pc_headline"] = headline_pc(s)
     out["pc_relative_difference"] = relative_difference(s)
     out["subject"] = subject(s)
@@ -119,7 +130,7 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
     rd = relative_difference(s)
     rep = fmt_pc(s.get("pc_reported"))
     if rd is not None:
-        rep += f"  (ours differs by {rd * 100:+.1f} %)"
+        rep += f"  (foster differs by {rd * 100:+.1f} %)"
     prob.append(("Pc reported in the CDM", rep))
     prob.append(("hard-body radius", f"{fmt_len(s.get('hbr_m'))} (source: {s.get('hbr_source')})"))
     flags = list(s.get("flags") or [])
@@ -145,7 +156,7 @@ def _option_rows(s: dict[str, Any]) -> list[tuple[str, ...]]:
 def _headline(s: dict[str, Any]) -> str:
     return (f"{s.get('risk', '?')} conjunction: {object_name(s.get('object1'))} vs "
             f"{object_name(s.get('object2'))}, TCA {_tca(s)}, Pc {fmt_pc(headline_pc(s))} "
-            f"({HEADLINE_METHOD}); alert threshold {fmt_pc(s.get('alert_pc'))}")
+            f"({headline_method(s)}); alert threshold {fmt_pc(s.get('alert_pc'))}")
 
 
 def summary_text(s: dict[str, Any], figures: list[str]) -> str:
