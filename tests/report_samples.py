@@ -108,3 +108,38 @@ def report_input(history_too: bool = True) -> ReportInput:
                             "miss_distance_m": 1250.0, "delta_sma_m": -17.8},
                            {"epoch_offset_s": 8460.0, "dv_mps": 0.01, "pc": 2e-8,
                             "miss_distance_m": 1900.0, "delta_sma_m": 17.8}]}})
+
+
+def synthetic_assessment(miss_rtn=(30.0, 150.0, 0.0), sigma_rtn=(40.0, 300.0, 30.0), hbr=10.0,
+                         message_id="SYNTH-LEO-0001", conjunction_id=None,
+                         created=None):
+    """An Assessment of rmm.maneuver.synthetic.leo_crossing built with the public geometry and Pc
+    functions (no CDM reader needed), and the states the maneuver sweep needs."""
+    from rmm.assess import Assessment, ObjectSummary, _encounter2d
+    from rmm.encounter import encounter_geometry
+    from rmm.frames import rtn_basis
+    from rmm.maneuver._deps import foster
+    from rmm.maneuver.synthetic import leo_crossing
+
+    r1, v1, r2, v2, cov, hbr = leo_crossing(miss_rtn=miss_rtn, sigma_rtn=sigma_rtn, hbr=hbr)
+    enc = encounter_geometry(r1, v1, cov, r2, v2, np.zeros((3, 3)))
+    miss_xy, cov_xy = np.asarray(enc.miss_xy), np.asarray(enc.cov_xy)
+    pc = float(np.asarray(foster(miss_xy, cov_xy, np.asarray(hbr))))
+    a = Assessment(file="synthetic", message_id=message_id, conjunction_id=conjunction_id,
+                   originator="TEST", creation_date=(created or TCA - timedelta(days=1)).isoformat(),
+                   tca=TCA.isoformat(), tca_refined=TCA.isoformat(), tca_shift_s=0.0,
+                   miss_distance_m=float(np.linalg.norm(r2 - r1)),
+                   miss_rtn_m=(np.asarray(rtn_basis(r1, v1)) @ (r2 - r1)).tolist(),
+                   relative_speed_mps=float(np.linalg.norm(v2 - v1)),
+                   encounter=_encounter2d(miss_xy, cov_xy), hbr_m=hbr, hbr_source="config",
+                   pc_reported=pc * 1.2, risk="RED" if pc >= 1e-4 else "YELLOW",
+                   alert=pc >= 1e-5, alert_pc=1e-5)
+    a.objects = [ObjectSummary("OBJECT1", "12345", "SAT-A", has_covariance=True),
+                 ObjectSummary("OBJECT2", "31415", "FENGYUN 1C DEB", has_covariance=True)]
+    a.pc.foster = a.pc.chan = a.pc.recommended = pc
+    a.pc.recommended_method = "foster"
+    a.pc.max = min(1.0, hbr**2 / (math.e * math.sqrt(np.linalg.det(cov_xy))
+                                  * float(miss_xy @ np.linalg.solve(cov_xy, miss_xy))))
+    a.pc.max_method = "alfano"
+    a.pc_relative_difference = (pc - a.pc_reported) / a.pc_reported
+    return a, (r1, v1, r2, v2, cov, hbr)

@@ -57,6 +57,13 @@ def assess(
         "--config", help="TOML file overlaid on the built-in defaults.")] = None,
     lenient: Annotated[bool, typer.Option(
         "--lenient", help="Accept recoverable CDM deviations (reported as warnings).")] = False,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Write a report folder under DIR for each event at or above the alert "
+        "threshold (see --report).")] = None,
+    report: Annotated[bool, typer.Option(
+        "--report", help="With --out: write the report even below the alert threshold.")] = False,
+    send: Annotated[bool, typer.Option(
+        "--send", help="With --out: e-mail each written summary.eml via [smtp].")] = False,
 ) -> None:
     """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max), risk level."""
     try:
@@ -64,7 +71,24 @@ def assess(
     except ConfigError as exc:
         fail(exc.one_line())
     emit = emit_json if json_out else emit_text
-    raise typer.Exit(run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit))
+    reporter = _reporter(out, settings, report=report, send=send, lenient=lenient)
+    code = run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit,
+                      after=[reporter.add] if reporter else None)
+    raise typer.Exit(reporter.finish(code) if reporter else code)
+
+
+def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool, lenient: bool):
+    """The report writer for --out (rmm.report.run; matplotlib is imported only when it writes)."""
+    if out is None:
+        if report or send:
+            fail("--report and --send need --out DIR")
+        return None
+    from rmm.report.run import ReportRun
+
+    try:
+        return ReportRun(out, settings, force=report, send=send, lenient=lenient)
+    except ConfigError as exc:
+        fail(exc.one_line())
 
 
 def emit_json(a: Assessment) -> None:

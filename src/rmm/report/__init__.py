@@ -13,7 +13,7 @@ from rmm.report.model import (
     ReportInput,
     TradeSpaceInput,
 )
-from rmm.report.write import report_name, write_report_input
+from rmm.report.write import report_name, write_report, write_report_input
 
 __all__ = ["BplaneInput", "EventLabel", "HistoryInput", "ManeuverInput", "ReportInput",
-           "TradeSpaceInput", "report_name", "write_report_input"]
+           "TradeSpaceInput", "report_name", "write_report", "write_report_input"]

@@ -7,12 +7,19 @@ summaries only see `rmm.report.model` dataclasses and the summary dict.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
 
-from rmm.report.model import BplaneInput, EventLabel, HistoryInput
+from rmm.report.model import (
+    BplaneInput,
+    EventLabel,
+    HistoryInput,
+    ManeuverInput,
+    TradeSpaceInput,
+)
 
 
 def _dt(iso: str | None) -> datetime | None:
@@ -162,3 +169,137 @@ def event_key(a: Any) -> tuple:
     bucket = None if tca is None else round(tca.timestamp() / 600.0)
     ids = tuple(o.designator for o in a.objects)
     return ("pair", ids, bucket)
+
+
+# --------------------------------------------------------------------------- maneuver products
+
+# Sweep defaults when the config has no [maneuver] section (GSOC practice, Aida §3.3):
+# options ±1 and ±2 cm/s in-track, epochs from TCA back to TCA − 6 h every minute.
+DEFAULT_OPTIONS_MPS = (-0.02, -0.01, 0.01, 0.02)
+DEFAULT_EPOCH_MAX_S = 6 * 3600.0
+DEFAULT_EPOCH_STEP_S = 60.0
+DEFAULT_TARGET_PC = 1e-6
+DEFAULT_BPLANE_TOL_M = 1.0
+# trade space (McKinley Fig. 2): Δv from -2 to +2 cm/s every 0.1 cm/s, phasing 0-24 h every 5 min
+TRADE_DV_MPS = np.round(np.arange(-0.02, 0.02 + 1e-9, 0.001), 6)
+TRADE_PHASING_S = np.arange(0.0, 24 * 3600.0 + 1, 300.0)
+
+
+@dataclass
+class ManeuverProducts:
+    """What the maneuver figures and the options table need, from the rmm.maneuver sweep."""
+
+    sweep: Any  # rmm.maneuver.SweepResult over the Δv options × epochs
+    xy0: np.ndarray  # (m,n,2) post-maneuver relative position in the ORIGINAL encounter plane
+    trade: Any | None = None  # SweepResult over TRADE_DV_MPS × TRADE_PHASING_S
+    target_pc: float = DEFAULT_TARGET_PC
+    ground_track_error_m: np.ndarray | None = None
+
+
+def _maneuver_defaults(settings: Any) -> dict[str, Any]:
+    m = getattr(settings, "maneuver", None)
+
+    def get(name, default):
+        return getattr(m, name, default) if m is not None else default
+
+    return {"options": tuple(get("options_mps", DEFAULT_OPTIONS_MPS)),
+            "epoch_max_s": float(get("epoch_max_s", DEFAULT_EPOCH_MAX_S)),
+            "epoch_step_s": float(get("epoch_step_s", DEFAULT_EPOCH_STEP_S)),
+            "target_pc": float(get("target_pc", DEFAULT_TARGET_PC)),
+            "bplane_tol_m": float(get("bplane_tolerance_m", DEFAULT_BPLANE_TOL_M)),
+            "direction": str(get("direction", "intrack"))}
+
+
+def states_from_cdm(cdm: Any):
+    """(r1, v1, r2, v2, combined inertial position covariance (3,3)) at the refined TCA."""
+    from rmm.encounter import refine_tca
+    from rmm.frames import cov_rtn_to_inertial, itrf_to_inertial
+
+    states, covs = [], []
+    for obj in (cdm.object1, cdm.object2):
+        x = np.asarray(obj.data.state, dtype=float)
+        r, v = x[:3], x[3:]
+        frame = str(getattr(obj.metadata.ref_frame, "value", obj.metadata.ref_frame))
+        if frame.upper().startswith("ITRF"):
+            r, v = (np.asarray(u, dtype=float) for u in itrf_to_inertial(r, v))
+        states += [r, v]
+    _, r1, v1, r2, v2 = refine_tca(*states)
+    for obj, r, v in ((cdm.object1, r1, v1), (cdm.object2, r2, v2)):
+        cov = obj.data.covariance_rtn
+        covs.append(np.zeros((3, 3)) if cov is None else
+                    np.asarray(cov_rtn_to_inertial(np.asarray(cov, float), r, v))[:3, :3])
+    return (np.asarray(r1, float), np.asarray(v1, float), np.asarray(r2, float),
+            np.asarray(v2, float), covs[0] + covs[1])
+
+
+def plan_maneuvers(r1, v1, r2, v2, cov_pos, hbr: float, settings: Any) -> ManeuverProducts:
+    """Run the rmm.maneuver sweeps the report shows, with the config defaults."""
+    from rmm.encounter import encounter_basis
+    from rmm.frames import rtn_basis
+    from rmm.maneuver import sweep
+
+    d = _maneuver_defaults(settings)
+    epochs = np.arange(0.0, d["epoch_max_s"] + 0.5 * d["epoch_step_s"], d["epoch_step_s"])
+    s = sweep(r1, v1, r2, v2, cov_pos, hbr, np.asarray(d["options"]), epochs,
+              direction=d["direction"], bplane_tol=d["bplane_tol_m"])
+    trade = sweep(r1, v1, r2, v2, cov_pos, hbr, TRADE_DV_MPS, TRADE_PHASING_S,
+                  direction="intrack", bplane_tol=d["bplane_tol_m"])
+    rtn0 = np.asarray(rtn_basis(r1, v1), dtype=float)
+    plane0 = np.asarray(encounter_basis(r1, v1, r2, v2), dtype=float)[:2]
+    rho = np.asarray(s.miss_rtn_m) @ rtn0  # back to inertial (rtn0 orthonormal)
+    return ManeuverProducts(s, rho @ plane0.T, trade, d["target_pc"])
+
+
+def options_from(p: ManeuverProducts) -> dict[str, Any]:
+    """The options table: per Δv option, the latest burn epoch that reaches the target Pc.
+
+    Epochs whose B-plane error exceeds the tolerance are not recommended. Where an option never
+    reaches the target, its lowest-Pc epoch is listed with a note.
+    """
+    s = p.sweep
+    pc = np.asarray(s.pc, dtype=float)
+    ok = (pc <= p.target_pc) & ~np.asarray(s.bplane_flag, dtype=bool)
+    t = np.asarray(s.epoch_offsets_s, dtype=float)
+    options = []
+    for j, dv in enumerate(np.asarray(s.dv_mps, dtype=float)):
+        hit = np.flatnonzero(ok[:, j])
+        if hit.size:
+            i = int(hit[np.argmin(t[hit])])
+            note = "latest burn reaching the target"
+        else:
+            i = int(np.nanargmin(pc[:, j]))
+            note = "does not reach the target; lowest Pc on the grid"
+        options.append({"epoch_offset_s": float(t[i]), "dv_mps": float(dv),
+                        "pc": float(pc[i, j]),
+                        "miss_distance_m": float(s.miss_distance_m[i, j]),
+                        "delta_sma_m": float(s.delta_sma_m[i, j]),
+                        "radial_separation_m": float(s.radial_separation_m[i, j]),
+                        "reaches_target": bool(hit.size), "note": note})
+    flags = []
+    if np.any(s.bplane_flag):
+        flags.append(f"{int(np.sum(s.bplane_flag))} of {s.bplane_flag.size} sweep points exceed "
+                     f"the B-plane error tolerance {s.bplane_tolerance_m:g} m (Aida §3.4)")
+    return {"direction": s.direction, "target_pc": p.target_pc, "options": options,
+            "dv_mps": [float(x) for x in s.dv_mps],
+            "epoch_offsets_s": [float(t[0]), float(t[-1])] if t.size else [],
+            "pc_no_burn": s.pc0, "miss_no_burn_m": s.miss0_m, "flags": flags}
+
+
+def maneuver_input_from(a: Any, p: ManeuverProducts) -> ManeuverInput:
+    s = p.sweep
+    return ManeuverInput(
+        event_label(a), np.asarray(s.dv_mps), np.asarray(s.epoch_offsets_s), np.asarray(s.pc),
+        p.xy0, np.asarray(s.miss_rtn_m), np.asarray(s.bplane_flag),
+        np.asarray(a.encounter.miss_xy_m, dtype=float),
+        np.asarray(a.encounter.cov_xy_m2, dtype=float), float(a.hbr_m),
+        target_pc=p.target_pc, bplane_tolerance_m=float(s.bplane_tolerance_m),
+        direction=s.direction)
+
+
+def tradespace_from(a: Any, p: ManeuverProducts) -> TradeSpaceInput | None:
+    t = p.trade
+    if t is None:
+        return None
+    return TradeSpaceInput(event_label(a), np.asarray(t.dv_mps), np.asarray(t.epoch_offsets_s),
+                           np.asarray(t.miss_distance_m), float(t.miss0_m), pc=np.asarray(t.pc),
+                           ground_track_error_m=p.ground_track_error_m)

@@ -124,7 +124,8 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, with_color
                          label="max-Pc region, l² < 2 (Aida eq. 5)"))
     levels = log_levels(pc)
     if levels.size >= 2:
-        cs = ax.contour(X / div, Y / div, pc, levels=levels, cmap="viridis",
+        cs = ax.contour(X / div, Y / div, np.ma.masked_less_equal(pc, 0.0), levels=levels,
+                        cmap="viridis",
                         norm=LogNorm(levels[0], levels[-1]), linewidths=1.1, zorder=1)
         if with_colorbar:
             cb = fig.colorbar(cs, ax=ax, shrink=0.85, pad=0.02)
@@ -360,10 +361,12 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
     cb.set_label(f"post-maneuver miss distance [{unit}]")
     cb.ax.yaxis.set_label_position("left")
     handles = []
-    if np.nanmin(miss) < d.no_burn_miss_m < np.nanmax(miss):
-        ax.contour(X, Y, miss, levels=[d.no_burn_miss_m], colors="black", linewidths=2.2,
+    # just below the no-burn value: the level itself is touched along Δv = 0 and phasing = 0
+    worse_level = d.no_burn_miss_m * (1 - 1e-3)
+    if np.nanmin(miss) < worse_level:
+        ax.contour(X, Y, miss, levels=[worse_level], colors="black", linewidths=2.2,
                    linestyles="--")
-        worse = np.where(miss < d.no_burn_miss_m, 1.0, 0.0)
+        worse = np.where(miss < worse_level, 1.0, 0.0)
         if worse.any():
             ax.contourf(X, Y, worse, levels=[0.5, 1.5], colors="none", hatches=["///"])
             handles.append(Patch(facecolor="none", hatch="///", edgecolor="#333333",
@@ -371,9 +374,9 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
     handles.append(Line2D([], [], color="black", lw=2.2, ls="--",
                           label=f"no-burn miss distance {_fmt_len(d.no_burn_miss_m)}"))
     if d.pc is not None:
-        pc = np.asarray(d.pc, dtype=float)
-        levels = log_levels(pc, max_decades=6)
-        if levels.size >= 2:
+        pc = np.ma.masked_less_equal(np.asarray(d.pc, dtype=float), 0.0)
+        levels = np.array([lv for lv in sorted(d.pc_levels) if pc.min() < lv < pc.max()])
+        if levels.size >= 1:
             cs = ax.contour(X, Y, pc, levels=levels, colors="#b2182b", linewidths=1.3)
             ax.clabel(cs, fmt=lambda v: f"Pc {v:.0e}", fontsize=8, inline=True)
             handles.append(Line2D([], [], color="#b2182b", lw=1.3, label="Pc contours (decades)"))
@@ -388,7 +391,8 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
         ax2.tick_params(axis="y", colors="#d62728")
         handles.append(Line2D([], [], color="#d62728", lw=2.0, ls=(0, (5, 2)),
                               label="max ground-track error (right axis)"))
-    ax.set_title(d.label.title("Maneuver trade space: miss distance over Δv × phasing time"))
+    ax.set_title(d.label.title(f"Maneuver trade space: miss distance over Δv × phasing time "
+                               f"({d.source}, in-track burn)"))
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=9, frameon=False)
     return _png(fig)
 

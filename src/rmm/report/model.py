@@ -74,6 +74,8 @@ class TradeSpaceInput:
     no_burn_miss_m: float
     pc: np.ndarray | None = None  # (m, n), optional
     ground_track_error_m: np.ndarray | None = None  # (n,) McKinley eqs. 13-14, when configured
+    source: str = "two-body sweep"  # what computed the grid (shown in the title)
+    pc_levels: tuple[float, ...] = (1e-4, 1e-5, 1e-6, 1e-7)  # Pc contour lines drawn
 
 
 @dataclass(frozen=True)

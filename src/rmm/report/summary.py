@@ -140,7 +140,7 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
             ("Validity", validity)]
 
 
-_OPTION_COLS = ("epoch", "dv", "Pc", "miss distance", "delta SMA")
+_OPTION_COLS = ("epoch", "dv", "Pc", "miss distance", "delta SMA", "reaches target")
 
 
 def _option_rows(s: dict[str, Any]) -> list[tuple[str, ...]]:
@@ -149,7 +149,8 @@ def _option_rows(s: dict[str, Any]) -> list[tuple[str, ...]]:
     for o in man.get("options") or []:
         rows.append((fmt_epoch(o["epoch_offset_s"]), f"{o['dv_mps'] * 100:+.2f} cm/s",
                      fmt_pc(o.get("pc")), fmt_len(o.get("miss_distance_m")),
-                     fmt_len(o.get("delta_sma_m"))))
+                     fmt_len(o.get("delta_sma_m")),
+                     {True: "yes", False: "no"}.get(o.get("reaches_target"), "n/a")))
     return rows
 
 
@@ -174,7 +175,8 @@ def summary_text(s: dict[str, Any], figures: list[str]) -> str:
         if rows:
             widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(_OPTION_COLS)]
             lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(_OPTION_COLS, widths, strict=False)))
-            lines += ["  " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=False)) for r in rows]
+            lines += [("  " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True))).rstrip()
+                      for r in rows]
         else:
             lines.append("  no option on the sweep grid reaches the target")
         for f in man.get("flags") or []:

@@ -126,3 +126,25 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return target
+
+
+def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Settings | None = None,
+                 history: list | None = None, *, cdm=None) -> Path:
+    """Write the report of one assessed CDM into OUT_DIR/<conjunction or message id>/.
+
+    `maneuver_result`: `rmm.report.adapt.ManeuverProducts` from `plan_maneuvers` (or None: no
+    maneuver figures, no options table). `history`: all assessments of the same event (the CDMs
+    given together); two or more give history.png. `cdm`: the parsed CDM, for the along-track paths.
+    """
+    from rmm.report import adapt
+
+    a = assessment
+    man = maneuver_result
+    inp = ReportInput(
+        summary=adapt.summary_from(a, adapt.options_from(man) if man is not None else None),
+        bplane=adapt.bplane_from(a, cdm),
+        maneuver=adapt.maneuver_input_from(a, man) if man is not None else None,
+        tradespace=adapt.tradespace_from(a, man) if man is not None else None,
+        history=adapt.history_from(history) if history else None,
+    )
+    return write_report_input(inp, out_dir, settings)

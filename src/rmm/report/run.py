@@ -1,0 +1,110 @@
+"""The report step of `rmm assess FILE... --out DIR [--report] [--send]`.
+
+Collects the assessments as `rmm assess` produces them, then for each event (CDMs of the same
+conjunction given together are one event: same CONJUNCTION_ID, else the same object pair and TCA
+within 10 minutes) writes one report for the newest CDM (by CREATION_DATE) when that CDM is at or
+above risk.alert_pc or `--report` was given; with two or more CDMs of the event, history.png.
+The maneuver figures and the options table come from the rmm.maneuver sweep with the config
+defaults. Sending: with `--send`, or automatically when `[smtp] auto_send = true` and a host is set.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from rmm.errors import ConfigError, DeliveryError, RmmError
+
+EXIT_DELIVERY = 3
+
+
+def _say(msg: str) -> None:
+    print(f"rmm: {msg}", file=sys.stderr)
+
+
+class ReportRun:
+    def __init__(self, out_dir: Path, settings: Any, *, force: bool = False, send: bool = False,
+                 lenient: bool = False):
+        self.out_dir = Path(out_dir)
+        self.settings = settings
+        self.force = force
+        self.send = send or (settings.smtp.auto_send and bool(settings.smtp.host))
+        self.lenient = lenient
+        self.assessments: list[Any] = []
+        self.written: list[Path] = []
+        if send and not settings.smtp.host:
+            raise ConfigError("--send: no SMTP server configured (set [smtp] host in --config)")
+
+    def add(self, a: Any) -> None:
+        self.assessments.append(a)
+
+    def events(self) -> list[list[Any]]:
+        from rmm.report.adapt import event_key
+
+        groups: dict[tuple, list[Any]] = {}
+        for a in self.assessments:
+            if a.assessed and a.encounter is not None:
+                groups.setdefault(event_key(a), []).append(a)
+        return list(groups.values())
+
+    def finish(self, code: int) -> int:
+        """Write (and send) the reports; returns the exit code (3 when a delivery failed)."""
+        failed = False
+        for group in self.events():
+            latest = max(group, key=lambda a: a.creation_date or "")
+            if not (self.force or latest.alert):
+                continue
+            path = self._write(latest, group)
+            self.written.append(path)
+            _say(f"report written to {path}")
+            if self.send:
+                failed |= not self._send(path)
+        if not self.written and self.assessments:
+            _say(f"no event at or above the alert threshold Pc {self.settings.risk.alert_pc:g}: "
+                 "no report written (use --report to write one anyway)")
+        if failed and code in (0, 1):
+            return EXIT_DELIVERY
+        return code
+
+    def _write(self, a: Any, group: list[Any]) -> Path:
+        from rmm.report.write import write_report
+
+        cdm = self._cdm(a)
+        man = self._maneuvers(a, cdm) if cdm is not None else None
+        try:
+            return write_report(a, man, self.out_dir, self.settings,
+                                history=group if len(group) > 1 else None, cdm=cdm)
+        except OSError as exc:
+            raise RmmError(f"cannot write the report under {self.out_dir}: {exc}") from None
+
+    def _cdm(self, a: Any) -> Any | None:
+        try:
+            from rmm.cdm import read_cdm
+
+            return read_cdm(a.file, lenient=self.lenient,
+                            max_bytes=self.settings.cdm.max_file_bytes).cdm
+        except (ImportError, RmmError, OSError) as exc:
+            a.warnings.append(f"report: CDM not re-read, no maneuver sweep: {exc}")
+            return None
+
+    def _maneuvers(self, a: Any, cdm: Any) -> Any | None:
+        from rmm.report.adapt import plan_maneuvers, states_from_cdm
+
+        try:
+            r1, v1, r2, v2, cov = states_from_cdm(cdm)
+            return plan_maneuvers(r1, v1, r2, v2, cov, float(a.hbr_m), self.settings)
+        except (ImportError, RmmError) as exc:
+            a.warnings.append(f"report: no maneuver sweep: {exc}")
+            return None
+
+    def _send(self, path: Path) -> bool:
+        from rmm.report.smtp import send_eml
+
+        try:
+            to = send_eml(path / "summary.eml", self.settings.smtp)
+        except DeliveryError as exc:
+            _say(exc.one_line())
+            return False
+        _say(f"sent {path / 'summary.eml'} to {', '.join(to)}")
+        return True

@@ -1,0 +1,305 @@
+"""The report folder: every file, PNGs that decode at the expected size, a parseable MIME message
+with its attachments, the same Pc in the summary as in result.json, all-or-nothing replacement.
+
+Independent references: the PNG header is read with `struct` and the pixels decoded by
+matplotlib.image; the .eml is parsed with the standard library's `email` parser; the Pc compared is
+the one the test put into the assessment, not one the report computed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import struct
+import subprocess
+import sys
+import threading
+import time
+from email import policy
+from email.parser import BytesParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import report_samples as samples  # noqa: E402
+from rmm import fsutil  # noqa: E402
+from rmm.config import Settings  # noqa: E402
+from rmm.report import ReportInput, write_report, write_report_input  # noqa: E402
+from rmm.report.adapt import plan_maneuvers  # noqa: E402
+
+FIGURES = ["bplane.png", "maneuver_bplane.png", "maneuver_epoch.png", "tradespace.png",
+           "history.png"]
+SUMMARIES = ["result.json", "summary.eml", "summary.html", "summary.txt"]
+# figure size [inch] x dpi 100 (rmm.report.figures: 10 inch wide)
+EXPECTED_PX = {"bplane.png": (1000, 800), "maneuver_bplane.png": (1000, 800),
+               "maneuver_epoch.png": (1000, 950), "tradespace.png": (1000, 750),
+               "history.png": (1000, 800)}
+
+
+def png_size(data: bytes) -> tuple[int, int]:
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG signature"
+    length, kind = struct.unpack(">I4s", data[8:16])
+    assert kind == b"IHDR" and length == 13
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def full_report(tmp_path_factory):
+    """One report with every figure (history from three CDMs of the same event)."""
+    out = tmp_path_factory.mktemp("reports")
+    settings = Settings()
+    hist = []
+    for k, miss_t in enumerate((400.0, 260.0, 150.0)):
+        a, _ = samples.synthetic_assessment(
+            miss_rtn=(30.0, miss_t, 0.0), message_id=f"SYNTH-{k}", conjunction_id="EVT-42",
+            created=samples.TCA - samples.timedelta(days=3 - k))
+        hist.append(a)
+    a, (r1, v1, r2, v2, cov, hbr) = samples.synthetic_assessment(
+        message_id="SYNTH-2", conjunction_id="EVT-42",
+        created=samples.TCA - samples.timedelta(days=1))
+    man = plan_maneuvers(r1, v1, r2, v2, cov, hbr, settings)
+    path = write_report(a, man, out, settings, history=hist)
+    return path, a
+
+
+def test_report_folder_has_every_file(full_report):
+    path, _ = full_report
+    assert path.name == "EVT-42"
+    assert sorted(os.listdir(path)) == sorted(FIGURES + SUMMARIES)
+    assert [p.name for p in path.parent.iterdir()] == ["EVT-42"]  # no temp folder left behind
+
+
+@pytest.mark.parametrize("name", FIGURES)
+def test_png_decodes_at_expected_size(full_report, name):
+    import matplotlib.image
+
+    path, _ = full_report
+    data = (path / name).read_bytes()
+    assert png_size(data) == EXPECTED_PX[name]
+    img = matplotlib.image.imread(path / name)
+    assert img.shape[:2] == EXPECTED_PX[name][::-1]
+    assert img[..., :3].std() > 0.05  # not a blank canvas
+
+
+def test_eml_parses_and_carries_the_figures(full_report):
+    path, a = full_report
+    msg = BytesParser(policy=policy.default).parse((path / "summary.eml").open("rb"))
+    subj = msg["Subject"]
+    assert "RED" in subj and "SAT-A" in subj and "FENGYUN 1C DEB" in subj
+    assert "2026-12-16 03:14:15" in subj and f"{a.pc.foster:.2e}" in subj
+    assert msg.get_content_type() == "multipart/mixed"
+    types = [p.get_content_type() for p in msg.walk()]
+    assert "multipart/alternative" in types and "multipart/related" in types
+    pngs = {p.get_filename(): p.get_content() for p in msg.walk()
+            if p.get_content_type() == "image/png"}
+    assert sorted(pngs) == sorted(FIGURES)
+    for name, data in pngs.items():
+        assert data == (path / name).read_bytes()
+    text = msg.get_body(preferencelist=("plain",)).get_content()
+    html = msg.get_body(preferencelist=("html",)).get_content()
+    assert "Recommended maneuver options" in text and "Recommended maneuver options" in html
+    for p in msg.walk():  # every image the HTML references by cid is in the message
+        if p.get_content_type() == "image/png":
+            assert f"cid:{p['Content-ID'].strip().strip('<>')}" in html
+    attached = [p.get_filename() for p in msg.iter_attachments()]
+    assert "result.json" in attached
+
+
+def test_summary_states_the_same_pc_as_result_json(full_report):
+    path, a = full_report
+    result = json.loads((path / "result.json").read_text())
+    text = (path / "summary.txt").read_text()
+    html = (path / "summary.html").read_text()
+    assert result["pc"]["foster"] == pytest.approx(a.pc.foster, rel=1e-12)
+    assert result["pc_headline"] == pytest.approx(a.pc.foster, rel=1e-12)
+    shown = re.search(r"Pc foster: .*?\s(\d\.\d\de[-+]\d\d)\n", text).group(1)
+    assert float(shown) == pytest.approx(result["pc"]["foster"], rel=5e-3)
+    assert shown in result["subject"] and shown in html
+    assert f"{a.pc_reported:.2e}" in text
+    assert result["hbr_source"] == "config" and "source: config" in text
+    assert set(result["files"]) == set(FIGURES + SUMMARIES)
+    rows = result["maneuver"]["options"]
+    assert [o["dv_mps"] for o in rows] == [-0.02, -0.01, 0.01, 0.02]
+    for o in rows:  # each row's numbers appear in the text table
+        assert f"{o['dv_mps'] * 100:+.2f} cm/s" in text and f"{o['pc']:.2e}" in text
+
+
+def test_options_table_matches_the_sweep(full_report):
+    """The listed epoch is the latest one on the sweep grid whose Pc is at or below the target."""
+    path, _ = full_report
+    result = json.loads((path / "result.json").read_text())
+    a, (r1, v1, r2, v2, cov, hbr) = samples.synthetic_assessment(message_id="SYNTH-2")
+    man = plan_maneuvers(r1, v1, r2, v2, cov, hbr, Settings())
+    s = man.sweep
+    for j, o in enumerate(result["maneuver"]["options"]):
+        good = (s.pc[:, j] <= 1e-6) & ~s.bplane_flag[:, j]
+        if o["reaches_target"]:
+            assert o["epoch_offset_s"] == s.epoch_offsets_s[good].min()
+        else:
+            assert not good.any()
+
+
+def summary_only(message_id: str, pc: float) -> ReportInput:
+    s = samples.summary()
+    s.update(message_id=message_id, conjunction_id=None, pc={"foster": pc, "chan": pc, "max": pc})
+    return ReportInput(summary=s)
+
+
+def test_no_history_png_for_a_single_cdm(tmp_path):
+    inp = samples.report_input(history_too=False)
+    path = write_report_input(inp, tmp_path, Settings())
+    assert "history.png" not in os.listdir(path)
+    assert "bplane.png" in os.listdir(path)
+
+
+def _reader(target: Path, stop: threading.Event, seen: list, bad: list) -> None:
+    full = sorted(SUMMARIES)
+    while not stop.is_set():
+        try:
+            names = sorted(os.listdir(target))
+        except FileNotFoundError:
+            seen.append("absent")
+            continue
+        if names != full:
+            bad.append(names)
+            continue
+        try:
+            json.loads((target / "result.json").read_text())
+        except FileNotFoundError:
+            seen.append("absent")
+            continue
+        except ValueError as exc:
+            bad.append(f"partial result.json: {exc}")
+        seen.append("full")
+
+
+@pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "two-renames"])
+def test_replacement_never_shows_a_half_report(tmp_path, monkeypatch, exchange):
+    if exchange:
+        a, b = tmp_path / "a", tmp_path / "b"
+        a.mkdir(), b.mkdir(), (a / "in-a").touch()
+        if not fsutil._exchange(a, b):
+            pytest.skip("renameat2(RENAME_EXCHANGE) not available here")
+        assert (b / "in-a").exists()
+        a.rmdir(), (b / "in-a").unlink(), b.rmdir()
+    else:
+        monkeypatch.setattr(fsutil, "_exchange", lambda a, b: False)
+    target = write_report_input(summary_only("EVT-A", 1e-4), tmp_path, Settings())
+    stop, seen, bad = threading.Event(), [], []
+    t = threading.Thread(target=_reader, args=(target, stop, seen, bad))
+    t.start()
+    try:
+        for k in range(40):
+            write_report_input(summary_only("EVT-A", 1e-4 * (k + 2)), tmp_path, Settings())
+    finally:
+        stop.set()
+        t.join()
+    assert not bad, bad[:3]
+    assert seen.count("full") > 10
+    result = json.loads((target / "result.json").read_text())
+    assert result["pc"]["foster"] == pytest.approx(4.1e-3)
+    assert sorted(os.listdir(tmp_path)) == ["EVT-A"]
+
+
+def test_exception_mid_write_leaves_the_old_report(tmp_path, monkeypatch):
+    from rmm.report import summary as sm
+
+    target = write_report_input(summary_only("EVT-B", 1e-4), tmp_path, Settings())
+    before = {p.name: p.read_bytes() for p in target.iterdir()}
+
+    def boom(*args, **kwargs):
+        raise OSError("disk full (simulated)")
+
+    monkeypatch.setattr(sm, "summary_eml", boom)
+    with pytest.raises(OSError, match="simulated"):
+        write_report_input(summary_only("EVT-B", 9e-4), tmp_path, Settings())
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+    assert sorted(os.listdir(tmp_path)) == ["EVT-B"]  # temp folder removed
+
+
+CRASH = """
+import os, sys
+sys.path.insert(0, {tests!r})
+import report_samples as samples
+from rmm.config import Settings
+from rmm.report import ReportInput, write_report_input
+from rmm.report import summary as sm
+def die(*a, **k):
+    os._exit(9)  # the process dies half way: no cleanup, no exception handlers
+sm.summary_eml = die
+s = samples.summary(); s.update(message_id="EVT-C", conjunction_id=None)
+write_report_input(ReportInput(summary=s), {out!r}, Settings())
+"""
+
+
+def test_crash_mid_write_leaves_the_old_report(tmp_path):
+    from rmm.report import write as w
+
+    target = write_report_input(summary_only("EVT-C", 1e-4), tmp_path, Settings())
+    before = {p.name: p.read_bytes() for p in target.iterdir()}
+    code = CRASH.format(tests=str(Path(__file__).parent), out=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert proc.returncode == 9, proc.stderr.decode()
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+    leftovers = [p for p in tmp_path.iterdir() if p.name != "EVT-C"]
+    assert leftovers and all(p.name.startswith(".EVT-C.tmp-") for p in leftovers)
+    # the next write removes temp folders once they are stale
+    old = time.time() - w.STALE_TMP_S - 5
+    for p in leftovers:
+        os.utime(p, (old, old))
+    write_report_input(summary_only("EVT-C", 2e-4), tmp_path, Settings())
+    assert sorted(os.listdir(tmp_path)) == ["EVT-C"]
+
+
+def test_crash_between_fallback_renames_is_recovered(tmp_path):
+    """The two-rename fallback: target moved aside, process dies before the new one lands."""
+    target = write_report_input(summary_only("EVT-D", 1e-4), tmp_path, Settings())
+    before = {p.name: p.read_bytes() for p in target.iterdir()}
+    os.rename(target, tmp_path / ".EVT-D.old-deadbeef")  # state right after the first rename
+    fsutil.recover_dir(target)
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+
+
+def test_atomic_write_leaves_no_partial_file(tmp_path):
+    p = tmp_path / "x.txt"
+    fsutil.atomic_write_text(p, "old")
+
+    with pytest.raises(TypeError):
+        fsutil.atomic_write_bytes(p, object())  # type: ignore[arg-type]
+    assert p.read_text() == "old"
+    assert os.listdir(tmp_path) == ["x.txt"]
+
+
+def test_report_name_is_sanitised():
+    from rmm.report import report_name
+
+    assert report_name({"conjunction_id": "EVT 2026/07:1"}) == "EVT_2026_07_1"
+    assert report_name({"message_id": "../../etc/passwd"}) == "etc_passwd"
+    assert report_name({}) == "report"
+
+
+def test_assess_without_report_does_not_import_matplotlib():
+    code = ("import sys, rmm.cli, rmm.report, rmm.report.run; "
+            "print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "False", out.stderr
+
+
+def test_small_hbr_field_matches_aida_eqs_4_to_6():
+    """Pc field of the contours against eqs. 4-6 written out in principal axes by hand."""
+    from rmm.report.figures import small_hbr_pc_field
+
+    sx, sy, ang, hbr = 50.0, 400.0, np.radians(30.0), 8.0
+    rot = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    cov = rot @ np.diag([sx**2, sy**2]) @ rot.T
+    for xm, ym in ((10.0, 20.0), (200.0, -900.0), (60.0, 0.0)):
+        x, y = rot @ np.array([xm, ym])
+        l2 = (xm / sx) ** 2 + (ym / sy) ** 2  # Aida eq. 6
+        expect = (hbr**2 / (np.e * sx * sy * l2) if l2 < 2  # Aida eq. 5
+                  else hbr**2 / (2 * sx * sy) * np.exp(-l2 / 2))  # Aida eq. 4
+        pc, l2_got = small_hbr_pc_field(np.array(x), np.array(y), cov, hbr)
+        assert l2_got == pytest.approx(l2, rel=1e-10)
+        assert pc == pytest.approx(expect, rel=1e-10)
