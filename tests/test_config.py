@@ -31,7 +31,7 @@ def test_default_toml_is_exactly_the_model_defaults():
 def test_default_toml_documents_every_key():
     # every model key appears in the file (and so is documented there), and nothing else
     file_keys = _keys(tomllib.loads(DEFAULT_TOML.read_text()))
-    model = Settings().model_dump()
+    model = Settings().model_dump(by_alias=True)  # [smtp] from is a keyword in Python
     model["risk"].pop("levels")
     file = tomllib.loads(DEFAULT_TOML.read_text())
     file["risk"].pop("levels")

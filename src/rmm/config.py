@@ -87,13 +87,13 @@ class SmtpSettings(Section):
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
-    host: str | None = Field(None, description="SMTP server; unset = no delivery")
+    host: str = Field("", description="SMTP server; empty = no delivery")
     port: int = Field(25, gt=0, lt=65536)
     starttls: bool = Field(False, description="upgrade the connection with STARTTLS")
     sender: str = Field("rmm <rmm@localhost>", alias="from", description="From: address")
     to: list[str] = Field(default_factory=list, description="recipients")
-    username: str | None = Field(None, description="log in as this user (needs password_env)")
-    password_env: str | None = Field(None, description="environment variable holding the password")
+    username: str = Field("", description="log in as this user (needs password_env); empty = none")
+    password_env: str = Field("", description="NAME of the environment variable holding the password")
     timeout_s: float = Field(15.0, gt=0)
     auto_send: bool = Field(False, description="send every written report without --send")
 
