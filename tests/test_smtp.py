@@ -15,7 +15,6 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 import report_samples as samples  # noqa: E402
-
 from rmm.config import Settings, SmtpSettings  # noqa: E402
 from rmm.errors import ConfigError, DeliveryError  # noqa: E402
 from rmm.report import write_report_input  # noqa: E402
