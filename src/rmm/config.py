@@ -30,7 +30,8 @@ class RiskLevel(Section):
 
 class RiskSettings(Section):
     alert_pc: float = Field(
-        1e-5, ge=0.0, le=1.0, description="Pc at or above which an event alerts")
+        1e-5, ge=0.0, le=1.0, description="Pc at or above which an event alerts"
+    )
     levels: list[RiskLevel] = Field(
         default_factory=lambda: [
             RiskLevel(name="RED", min_pc=1e-4),
