@@ -142,6 +142,10 @@ def test_options_table_matches_the_sweep(full_report):
             assert not good.any()
 
 
+def visible(folder: Path) -> list[str]:
+    return sorted(p for p in os.listdir(folder) if not p.startswith("."))
+
+
 def summary_only(message_id: str, pc: float) -> ReportInput:
     s = samples.summary()
     s.update(message_id=message_id, conjunction_id=None, pc={"foster": pc, "chan": pc, "max": pc})
@@ -201,7 +205,7 @@ def test_replacement_never_shows_a_half_report(tmp_path, monkeypatch, exchange):
     assert seen.count("full") > 10
     result = json.loads((target / "result.json").read_text())
     assert result["pc"]["foster"] == pytest.approx(4.1e-3)
-    assert sorted(os.listdir(tmp_path)) == ["EVT-A"]
+    assert visible(tmp_path) == ["EVT-A"]
 
 
 def test_exception_mid_write_leaves_the_old_report(tmp_path, monkeypatch):
@@ -217,7 +221,7 @@ def test_exception_mid_write_leaves_the_old_report(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="simulated"):
         write_report_input(summary_only("EVT-B", 9e-4), tmp_path, Settings())
     assert {p.name: p.read_bytes() for p in target.iterdir()} == before
-    assert sorted(os.listdir(tmp_path)) == ["EVT-B"]  # temp folder removed
+    assert sorted(os.listdir(tmp_path)) == ["EVT-B"]  # temp folder removed, nothing replaced
 
 
 CRASH = """
@@ -251,7 +255,8 @@ def test_crash_mid_write_leaves_the_old_report(tmp_path):
     for p in leftovers:
         os.utime(p, (old, old))
     write_report_input(summary_only("EVT-C", 2e-4), tmp_path, Settings())
-    assert sorted(os.listdir(tmp_path)) == ["EVT-C"]
+    hidden = [p for p in os.listdir(tmp_path) if p.startswith(".")]
+    assert visible(tmp_path) == ["EVT-C"] and all(".EVT-C.old-" in p for p in hidden)
 
 
 def test_crash_between_fallback_renames_is_recovered(tmp_path):
@@ -259,7 +264,7 @@ def test_crash_between_fallback_renames_is_recovered(tmp_path):
     target = write_report_input(summary_only("EVT-D", 1e-4), tmp_path, Settings())
     before = {p.name: p.read_bytes() for p in target.iterdir()}
     os.rename(target, tmp_path / ".EVT-D.old-deadbeef")  # state right after the first rename
-    fsutil.recover_dir(target)
+    assert fsutil.recover_dir(target)
     assert {p.name: p.read_bytes() for p in target.iterdir()} == before
 
 
@@ -303,3 +308,18 @@ def test_small_hbr_field_matches_aida_eqs_4_to_6():
         pc, l2_got = small_hbr_pc_field(np.array(x), np.array(y), cov, hbr)
         assert l2_got == pytest.approx(l2, rel=1e-10)
         assert pc == pytest.approx(expect, rel=1e-10)
+
+
+def test_replaced_reports_are_purged_after_the_grace_period(tmp_path):
+    from rmm.report import write as w
+
+    for k in range(3):
+        write_report_input(summary_only("EVT-E", 1e-4 * (k + 1)), tmp_path, Settings())
+    hidden = [p for p in tmp_path.iterdir() if p.name.startswith(".EVT-E.old-")]
+    assert len(hidden) == 2
+    old = time.time() - w.OLD_GRACE_S - 1
+    for p in hidden:
+        os.utime(p, (old, old))
+    write_report_input(summary_only("EVT-E", 5e-4), tmp_path, Settings())
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left[-1] == "EVT-E" and len(left) == 2  # only the one just replaced is kept

@@ -10,7 +10,10 @@
   hidden sibling `.NAME.old-*`, then `new` -> `target`. In that fallback there is a short window in
   which `target` does not exist (a reader sees "absent", never a mixture), and a crash inside that
   window leaves the old folder intact under its `.old-*` name: `recover_dir(target)` (called by the
-  report writer before each write) renames it back and removes stale temp siblings.
+  report writer before each write) renames it back.
+  The replaced folder is not emptied while someone may still be listing it: it is moved aside to
+  `.NAME.old-*` and deleted by a later call once older than a grace period (a reader holding the old
+  folder open during the swap would otherwise see it shrink file by file).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import ctypes
 import os
 import shutil
 import tempfile
+import time
 import uuid
 from pathlib import Path
 
@@ -83,41 +87,58 @@ def _exchange(a: Path, b: Path) -> bool:
     return rc == 0
 
 
-def replace_dir(new: Path | str, target: Path | str) -> Path:
+def replace_dir(new: Path | str, target: Path | str, *, grace_s: float = 0.0) -> Path:
     """Put the complete folder `new` (same parent as `target`) in place of `target` as a whole.
 
-    The old folder, if any, is removed after the swap. See the module docstring for the crash behaviour.
+    The old folder is then moved aside to a hidden `.NAME.old-*` sibling and deleted once it is
+    older than `grace_s` (by a later call): a reader that is listing the old folder at the moment of
+    the swap keeps seeing it complete. With grace_s = 0 it is deleted at once, and such a reader may
+    see it being emptied. See the module docstring for the crash behaviour.
     """
     new, target = Path(new), Path(target)
     _fsync_dir(new)
     if not target.exists():
         os.rename(new, target)
         _fsync_dir(target.parent)
+        purge_old(target, grace_s)
         return target
+    aside = target.parent / f".{target.name}.old-{time.time_ns()}-{uuid.uuid4().hex[:6]}"
     if _exchange(new, target):
-        old = new  # after the exchange the old content lives under the temp name
+        os.rename(new, aside)  # after the exchange the old content lives under the temp name
     else:
-        old = target.parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
-        os.rename(target, old)
+        os.rename(target, aside)
         os.rename(new, target)
     _fsync_dir(target.parent)
-    shutil.rmtree(old, ignore_errors=True)
+    if grace_s > 0:
+        os.utime(aside)  # the grace period counts from the swap
+    else:
+        shutil.rmtree(aside, ignore_errors=True)
+    purge_old(target, grace_s)
     return target
 
 
-def recover_dir(target: Path | str) -> None:
-    """Clean up after a crashed `replace_dir`/build for `target`.
+def purge_old(target: Path | str, grace_s: float) -> None:
+    """Delete the `.NAME.old-*` folders of earlier swaps older than `grace_s`."""
+    target = Path(target)
+    now = time.time()
+    for old in target.parent.glob(f".{target.name}.old-*"):
+        try:
+            if now - old.stat().st_mtime >= grace_s:
+                shutil.rmtree(old, ignore_errors=True)
+        except FileNotFoundError:
+            pass
 
-    If `target` is missing but an `.old-*` sibling exists (crash between the two fallback renames), the
-    newest one is renamed back. Stale `.tmp-*` build folders and remaining `.old-*` folders are removed.
+
+def recover_dir(target: Path | str) -> bool:
+    """After a crash inside the two-rename fallback `target` is missing while its last complete
+    version sits in an `.old-*` sibling: rename the newest one back. True when it did.
     Only call this while no other writer works on `target`.
     """
     target = Path(target)
-    parent = target.parent
-    if not parent.is_dir():
-        return
-    olds = sorted(parent.glob(f".{target.name}.old-*"), key=lambda p: p.stat().st_mtime)
-    if not target.exists() and olds:
-        os.rename(olds.pop(), target)
-    for stale in [*olds, *parent.glob(f".{target.name}.tmp-*")]:
-        shutil.rmtree(stale, ignore_errors=True)
+    if target.exists() or not target.parent.is_dir():
+        return False
+    olds = sorted(target.parent.glob(f".{target.name}.old-*"), key=lambda p: p.stat().st_mtime)
+    if not olds:
+        return False
+    os.rename(olds[-1], target)
+    return True

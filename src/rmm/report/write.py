@@ -7,10 +7,12 @@ summary.txt, summary.html, summary.eml, result.json.
 How a report is replaced: the new folder is built as a hidden temp sibling `.NAME.tmp-*` (every file
 in it written atomically, temp file + os.replace), then swapped in place of `NAME` with
 `rmm.fsutil.replace_dir` (one atomic renameat2 exchange on Linux; two renames elsewhere). A reader
-sees the complete old report or the complete new one. If the process dies while building, the old
-report is untouched and the hidden temp folder is left behind; the next write for the same name
-removes temp folders older than `STALE_TMP_S` (and restores an `.old-*` folder if a crash hit the
-fallback's two-rename window).
+sees the complete old report or the complete new one; the replaced folder is kept hidden as
+`.NAME.old-*` for `OLD_GRACE_S` (so a reader in the middle of listing it does not see it emptied)
+and deleted by a later write. If the process dies while building, the old report is untouched and
+the hidden temp folder is left behind; the next write for the same name removes temp folders older
+than `STALE_TMP_S` (and restores the `.old-*` folder if a crash hit the fallback's two-rename
+window, when `NAME` itself is briefly absent).
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from rmm.config import Settings
 from rmm.fsutil import atomic_write_bytes, atomic_write_text, replace_dir, temp_sibling_dir
 from rmm.report.model import ReportInput
 
-STALE_TMP_S = 600.0
+STALE_TMP_S = 600.0  # hidden temp build folders older than this are from a crashed run
+OLD_GRACE_S = 60.0  # a replaced report stays (hidden) this long for readers still listing it
 
 FIGURE_FILES = ("bplane.png", "maneuver_bplane.png", "maneuver_epoch.png", "tradespace.png",
                 "history.png")
@@ -80,6 +83,7 @@ def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1) -> dict[s
 def _clean_stale(target: Path) -> None:
     from rmm.fsutil import recover_dir
 
+    recover_dir(target)  # a crash between the fallback's two renames
     now = time.time()
     for tmp in target.parent.glob(f".{target.name}.tmp-*"):
         try:
@@ -87,10 +91,6 @@ def _clean_stale(target: Path) -> None:
                 shutil.rmtree(tmp, ignore_errors=True)
         except FileNotFoundError:
             pass
-    # restore an .old-* left by a crash inside the two-rename fallback; remove leftover .old-*
-    olds = list(target.parent.glob(f".{target.name}.old-*"))
-    if olds:
-        recover_dir(target)
 
 
 def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings | None = None,
@@ -121,7 +121,7 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
         eml = sm.summary_eml(s, figures, sender=smtp.sender, recipients=list(smtp.to),
                              result=result)
         atomic_write_bytes(tmp / "summary.eml", eml)
-        replace_dir(tmp, target)
+        replace_dir(tmp, target, grace_s=OLD_GRACE_S)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
