@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import report_samples as samples  # noqa: E402
 from rmm import fsutil  # noqa: E402
 from rmm.config import Settings  # noqa: E402
+from rmm.maneuver import Conjunction, sweep  # noqa: E402
 from rmm.report import ReportInput, write_report, write_report_input  # noqa: E402
 from rmm.report.adapt import plan_maneuvers  # noqa: E402
 
@@ -60,7 +61,7 @@ def full_report(tmp_path_factory):
     a, (r1, v1, r2, v2, cov, hbr) = samples.synthetic_assessment(
         message_id="SYNTH-2", conjunction_id="EVT-42",
         created=samples.TCA - samples.timedelta(days=1))
-    man = plan_maneuvers(r1, v1, r2, v2, cov, hbr, settings)
+    man = plan_maneuvers(Conjunction.make(r1, v1, r2, v2, cov, hbr), settings)
     path = write_report(a, man, out, settings, history=hist)
     return path, a
 
@@ -132,14 +133,16 @@ def test_options_table_matches_the_sweep(full_report):
     path, _ = full_report
     result = json.loads((path / "result.json").read_text())
     a, (r1, v1, r2, v2, cov, hbr) = samples.synthetic_assessment(message_id="SYNTH-2")
-    man = plan_maneuvers(r1, v1, r2, v2, cov, hbr, Settings())
-    s = man.sweep
+    s = sweep(r1, v1, r2, v2, cov, hbr, [-0.02, -0.01, 0.01, 0.02],
+              np.arange(0.0, 6 * 3600 + 1, 60.0))
     for j, o in enumerate(result["maneuver"]["options"]):
-        good = (s.pc[:, j] <= 1e-6) & ~s.bplane_flag[:, j]
-        if o["reaches_target"]:
+        good = s.pc[:, j] <= 1e-6
+        if o["meets_target"]:
             assert o["epoch_offset_s"] == s.epoch_offsets_s[good].min()
+            assert o["pc"] == pytest.approx(s.pc[s.epoch_offsets_s == o["epoch_offset_s"], j][0])
         else:
             assert not good.any()
+            assert o["pc"] == pytest.approx(s.pc[:, j].min())
 
 
 def visible(folder: Path) -> list[str]:

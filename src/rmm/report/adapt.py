@@ -173,115 +173,74 @@ def event_key(a: Any) -> tuple:
 
 # --------------------------------------------------------------------------- maneuver products
 
-# Sweep defaults when the config has no [maneuver] section (GSOC practice, Aida §3.3):
-# options ±1 and ±2 cm/s in-track, epochs from TCA back to TCA − 6 h every minute.
-DEFAULT_OPTIONS_MPS = (-0.02, -0.01, 0.01, 0.02)
-DEFAULT_EPOCH_MAX_S = 6 * 3600.0
-DEFAULT_EPOCH_STEP_S = 60.0
-DEFAULT_TARGET_PC = 1e-6
-DEFAULT_BPLANE_TOL_M = 1.0
-# trade space (McKinley Fig. 2): Δv from -2 to +2 cm/s every 0.1 cm/s, phasing 0-24 h every 5 min
+# The sweep behind the maneuver figures uses the [maneuver] config section (Δv options, epochs,
+# direction, target, B-plane tolerance); the trade space (McKinley Fig. 2) spans Δv from -2 to
+# +2 cm/s every 0.1 cm/s and phasing 0-24 h every 5 min, computed with the same two-body sweep.
 TRADE_DV_MPS = np.round(np.arange(-0.02, 0.02 + 1e-9, 0.001), 6)
 TRADE_PHASING_S = np.arange(0.0, 24 * 3600.0 + 1, 300.0)
 
 
 @dataclass
 class ManeuverProducts:
-    """What the maneuver figures and the options table need, from the rmm.maneuver sweep."""
+    """What the maneuver figures and the options table need, from rmm.maneuver."""
 
     sweep: Any  # rmm.maneuver.SweepResult over the Δv options × epochs
     xy0: np.ndarray  # (m,n,2) post-maneuver relative position in the ORIGINAL encounter plane
+    recommendations: list[dict[str, Any]]  # rmm.maneuver.plan.recommendations rows
+    target_pc: float | None
+    target_miss_m: float | None = None
     trade: Any | None = None  # SweepResult over TRADE_DV_MPS × TRADE_PHASING_S
-    target_pc: float = DEFAULT_TARGET_PC
-    ground_track_error_m: np.ndarray | None = None
+    ground_track_error_m: np.ndarray | None = None  # (len(TRADE_DV_MPS),) when configured
 
 
-def _maneuver_defaults(settings: Any) -> dict[str, Any]:
-    m = getattr(settings, "maneuver", None)
-
-    def get(name, default):
-        return getattr(m, name, default) if m is not None else default
-
-    return {"options": tuple(get("options_mps", DEFAULT_OPTIONS_MPS)),
-            "epoch_max_s": float(get("epoch_max_s", DEFAULT_EPOCH_MAX_S)),
-            "epoch_step_s": float(get("epoch_step_s", DEFAULT_EPOCH_STEP_S)),
-            "target_pc": float(get("target_pc", DEFAULT_TARGET_PC)),
-            "bplane_tol_m": float(get("bplane_tolerance_m", DEFAULT_BPLANE_TOL_M)),
-            "direction": str(get("direction", "intrack"))}
-
-
-def states_from_cdm(cdm: Any):
-    """(r1, v1, r2, v2, combined inertial position covariance (3,3)) at the refined TCA."""
-    from rmm.encounter import refine_tca
-    from rmm.frames import cov_rtn_to_inertial, itrf_to_inertial
-
-    states, covs = [], []
-    for obj in (cdm.object1, cdm.object2):
-        x = np.asarray(obj.data.state, dtype=float)
-        r, v = x[:3], x[3:]
-        frame = str(getattr(obj.metadata.ref_frame, "value", obj.metadata.ref_frame))
-        if frame.upper().startswith("ITRF"):
-            r, v = (np.asarray(u, dtype=float) for u in itrf_to_inertial(r, v))
-        states += [r, v]
-    _, r1, v1, r2, v2 = refine_tca(*states)
-    for obj, r, v in ((cdm.object1, r1, v1), (cdm.object2, r2, v2)):
-        cov = obj.data.covariance_rtn
-        covs.append(np.zeros((3, 3)) if cov is None else
-                    np.asarray(cov_rtn_to_inertial(np.asarray(cov, float), r, v))[:3, :3])
-    return (np.asarray(r1, float), np.asarray(v1, float), np.asarray(r2, float),
-            np.asarray(v2, float), covs[0] + covs[1])
-
-
-def plan_maneuvers(r1, v1, r2, v2, cov_pos, hbr: float, settings: Any) -> ManeuverProducts:
-    """Run the rmm.maneuver sweeps the report shows, with the config defaults."""
+def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
+    """Run the rmm.maneuver pieces the report shows for conjunction `c` (rmm.maneuver.Conjunction),
+    with the config defaults. Not `rmm.maneuver.plan.plan` as a whole: its sizing and
+    general-direction searches are not shown in the report and cost most of the time budget."""
     from rmm.encounter import encounter_basis
     from rmm.frames import rtn_basis
     from rmm.maneuver import sweep
+    from rmm.maneuver.analytic import max_ground_track_error
+    from rmm.maneuver.plan import ground_track_inputs, recommendations
 
-    d = _maneuver_defaults(settings)
-    epochs = np.arange(0.0, d["epoch_max_s"] + 0.5 * d["epoch_step_s"], d["epoch_step_s"])
-    s = sweep(r1, v1, r2, v2, cov_pos, hbr, np.asarray(d["options"]), epochs,
-              direction=d["direction"], bplane_tol=d["bplane_tol_m"])
-    trade = sweep(r1, v1, r2, v2, cov_pos, hbr, TRADE_DV_MPS, TRADE_PHASING_S,
-                  direction="intrack", bplane_tol=d["bplane_tol_m"])
-    rtn0 = np.asarray(rtn_basis(r1, v1), dtype=float)
-    plane0 = np.asarray(encounter_basis(r1, v1, r2, v2), dtype=float)[:2]
+    m = settings.maneuver
+    epochs = np.arange(m.epoch_min_s, m.epoch_max_s + 0.5 * m.epoch_step_s, m.epoch_step_s)
+    target_pc = None if m.target_miss_m is not None else m.target_pc
+    s = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, np.asarray(m.options_mps, float), epochs,
+              direction=m.direction, bplane_tol=m.bplane_tolerance_m, mu=c.mu)
+    recs = recommendations(c, epochs, m.options_mps, m.direction, target_pc, m.target_miss_m)
+    trade = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, TRADE_DV_MPS, TRADE_PHASING_S,
+                  direction="intrack", bplane_tol=m.bplane_tolerance_m, mu=c.mu)
+    gt_curve = None
+    gt = ground_track_inputs(settings)
+    if gt is not None:
+        speed = float(np.linalg.norm(c.v1))
+        gt_curve = np.asarray(max_ground_track_error(TRADE_DV_MPS, speed, gt)[0])
+        err = np.asarray(max_ground_track_error(np.array([r["dv_mps"] for r in recs]), speed,
+                                                gt)[0])
+        for r, e in zip(recs, err, strict=True):
+            r["ground_track_error_m"] = float(e)
+    rtn0 = np.asarray(rtn_basis(c.r1, c.v1), dtype=float)
+    plane0 = np.asarray(encounter_basis(c.r1, c.v1, c.r2, c.v2), dtype=float)[:2]
     rho = np.asarray(s.miss_rtn_m) @ rtn0  # back to inertial (rtn0 orthonormal)
-    return ManeuverProducts(s, rho @ plane0.T, trade, d["target_pc"])
+    return ManeuverProducts(s, rho @ plane0.T, recs, target_pc, m.target_miss_m, trade, gt_curve)
 
 
 def options_from(p: ManeuverProducts) -> dict[str, Any]:
-    """The options table: per Δv option, the latest burn epoch that reaches the target Pc.
-
-    Epochs whose B-plane error exceeds the tolerance are not recommended. Where an option never
-    reaches the target, its lowest-Pc epoch is listed with a note.
-    """
+    """The options table and its notes for the summary / result.json."""
     s = p.sweep
-    pc = np.asarray(s.pc, dtype=float)
-    ok = (pc <= p.target_pc) & ~np.asarray(s.bplane_flag, dtype=bool)
-    t = np.asarray(s.epoch_offsets_s, dtype=float)
-    options = []
-    for j, dv in enumerate(np.asarray(s.dv_mps, dtype=float)):
-        hit = np.flatnonzero(ok[:, j])
-        if hit.size:
-            i = int(hit[np.argmin(t[hit])])
-            note = "latest burn reaching the target"
-        else:
-            i = int(np.nanargmin(pc[:, j]))
-            note = "does not reach the target; lowest Pc on the grid"
-        options.append({"epoch_offset_s": float(t[i]), "dv_mps": float(dv),
-                        "pc": float(pc[i, j]),
-                        "miss_distance_m": float(s.miss_distance_m[i, j]),
-                        "delta_sma_m": float(s.delta_sma_m[i, j]),
-                        "radial_separation_m": float(s.radial_separation_m[i, j]),
-                        "reaches_target": bool(hit.size), "note": note})
     flags = []
     if np.any(s.bplane_flag):
         flags.append(f"{int(np.sum(s.bplane_flag))} of {s.bplane_flag.size} sweep points exceed "
                      f"the B-plane error tolerance {s.bplane_tolerance_m:g} m (Aida §3.4)")
-    return {"direction": s.direction, "target_pc": p.target_pc, "options": options,
-            "dv_mps": [float(x) for x in s.dv_mps],
-            "epoch_offsets_s": [float(t[0]), float(t[-1])] if t.size else [],
+    if p.target_pc is not None and s.pc0 <= p.target_pc:
+        flags.append(f"Pc without maneuver {s.pc0:.3e} is already at or below the target")
+    t = np.asarray(s.epoch_offsets_s, dtype=float)
+    return {"direction": s.direction, "target_pc": p.target_pc, "target_miss_m": p.target_miss_m,
+            "options": p.recommendations,
+            "rule": "per option: the latest epoch (closest to TCA) meeting the target, else the "
+                    "epoch where it does best",
+            "epoch_range_s": [float(t.min()), float(t.max())] if t.size else [],
             "pc_no_burn": s.pc0, "miss_no_burn_m": s.miss0_m, "flags": flags}
 
 
@@ -300,6 +259,8 @@ def tradespace_from(a: Any, p: ManeuverProducts) -> TradeSpaceInput | None:
     t = p.trade
     if t is None:
         return None
+    levels = tuple(sorted({lv for lv in (a.alert_pc, p.target_pc) if lv}, reverse=True))
     return TradeSpaceInput(event_label(a), np.asarray(t.dv_mps), np.asarray(t.epoch_offsets_s),
                            np.asarray(t.miss_distance_m), float(t.miss0_m), pc=np.asarray(t.pc),
-                           ground_track_error_m=p.ground_track_error_m)
+                           ground_track_error_m=p.ground_track_error_m,
+                           pc_levels=levels or (1e-4, 1e-6))

@@ -75,9 +75,19 @@ def log_levels(values: np.ndarray, max_decades: int = 8) -> np.ndarray:
 # --------------------------------------------------------------------------- matplotlib helpers
 
 def _figure(height_in: float, dpi: int):
+    """A figure with a fixed layout (positions in figure fractions, set by each plot).
+
+    Not matplotlib's constrained layout: it costs a third of the render time (an extra text-layout
+    pass) and the report's layouts are fixed anyway; every figure was checked by eye at 100 %.
+    """
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(WIDTH_IN, height_in), dpi=dpi, layout="constrained")
+    return Figure(figsize=(WIDTH_IN, height_in), dpi=dpi)
+
+
+# plane figures (10 x 8 inch): plot box, colorbar, legend below
+_PLANE_AX = (0.08, 0.20, 0.74, 0.70)
+_PLANE_CAX = (0.86, 0.22, 0.018, 0.66)
 
 
 def _png(fig) -> bytes:
@@ -104,7 +114,7 @@ def _fmt_pc(pc: float | None) -> str:
     return "0" if pc == 0 else f"{pc:.2e}"
 
 
-def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, with_colorbar, fig):
+def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, cax=None, fig=None):
     """Pc contours, the l^2 < 2 region, 1σ/3σ ellipses, the hard-body circle, primary marker.
 
     Returns the legend handles it created.
@@ -127,8 +137,8 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, with_color
         cs = ax.contour(X / div, Y / div, np.ma.masked_less_equal(pc, 0.0), levels=levels,
                         cmap="viridis",
                         norm=LogNorm(levels[0], levels[-1]), linewidths=1.1, zorder=1)
-        if with_colorbar:
-            cb = fig.colorbar(cs, ax=ax, shrink=0.85, pad=0.02)
+        if cax is not None:
+            cb = fig.colorbar(cs, cax=cax)
             cb.set_label("Pc contour level (Aida eqs. 4–6), log scale")
         handles.append(Line2D([], [], color="#3b528b", lw=1.1,
                               label="Pc contours (decades, Aida eqs. 4–6)"))
@@ -148,7 +158,7 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, with_color
     return handles
 
 
-def _box(points: np.ndarray, margin: float = 0.08, aspect: float = 1.25):
+def _box(points: np.ndarray, margin: float = 0.08, aspect: float = 1.32):
     """((x0, x1), (y0, y1)) holding `points`, widened to width/height = `aspect` (equal scales)."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     p = p[np.all(np.isfinite(p), axis=1)]
@@ -193,15 +203,16 @@ def plot_bplane(d: BplaneInput, dpi: int = 100) -> bytes:
     div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
 
     fig = _figure(8.0, dpi)
-    ax = fig.add_subplot()
+    ax = fig.add_axes(_PLANE_AX)
     handles = _draw_encounter_background(ax, miss, d.cov_xy, d.hbr, box, div,
-                                         with_colorbar=True, fig=fig)
-    for who, p, sig, color in paths:
-        ax.plot(p[:, 0] / div, p[:, 1] / div, color=color, lw=3.0, solid_capstyle="round",
-                zorder=5)
-        handles.append(Line2D([], [], color=color, lw=3.0,
+                                         cax=fig.add_axes(_PLANE_CAX), fig=fig)
+    for who, p, sig, color in paths:  # the primary drawn on top, narrower: they often overlap
+        lw = 2.2 if who == "primary" else 4.5
+        ax.plot(p[:, 0] / div, p[:, 1] / div, color=color, lw=lw, solid_capstyle="round",
+                alpha=1.0 if who == "primary" else 0.55, zorder=6 if who == "primary" else 5)
+        handles.append(Line2D([], [], color=color, lw=lw, alpha=1.0 if who == "primary" else 0.55,
                               label=f"±3σ along-track path, {who} (σT {_fmt_len(sig)})"))
-    ax.plot([miss[0] / div], [miss[1] / div], "o", ms=9, mfc="#d62728", mec="black", zorder=6)
+    ax.plot([miss[0] / div], [miss[1] / div], "o", ms=9, mfc="#d62728", mec="black", zorder=7)
     handles.append(Line2D([], [], marker="o", ms=9, mfc="#d62728", mec="black", ls="none",
                           label=f"secondary: miss {_fmt_len(float(np.hypot(*miss)))}, "
                                 f"Pc {_fmt_pc(d.pc)}"))
@@ -212,7 +223,8 @@ def plot_bplane(d: BplaneInput, dpi: int = 100) -> bytes:
     ax.set_ylabel(f"{_PLANE_YLABEL} [{unit}]")
     ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
     ax.set_title(d.label.title("Collision probability in the encounter plane (B-plane)"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8.5, frameon=False)
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
+               fontsize=8.5, frameon=False)
     return _png(fig)
 
 
@@ -246,9 +258,9 @@ def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
                                _ellipse_points(d.cov_xy, 3.2)]))
     div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
     fig = _figure(8.0, dpi)
-    ax = fig.add_subplot()
+    ax = fig.add_axes(_PLANE_AX)
     handles = _draw_encounter_background(ax, d.miss_xy, d.cov_xy, d.hbr, box, div,
-                                         with_colorbar=True, fig=fig)
+                                         cax=fig.add_axes(_PLANE_CAX), fig=fig)
     hour_idx = _hour_marks(t)
     for j, dv in enumerate(np.asarray(d.dv_mps, dtype=float)):
         st = _option_style(j)
@@ -275,7 +287,8 @@ def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
     span = f"maneuver epoch TCA−0 to TCA−{_fmt_hours(float(t.max()))}" if t.size else ""
     ax.set_title(d.label.title(f"Maneuver effect in the original encounter plane "
                                f"({d.direction} Δv, {span})"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8.5, frameon=False)
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=4,
+               fontsize=8.5, frameon=False)
     return _png(fig)
 
 
@@ -310,6 +323,7 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
     div, unit = _length_unit(float(np.nanmax(sep_all)) if sep_all.size else 0.0)
     fig = _figure(9.5, dpi)
     axes = fig.subplots(4, 1, sharex=True, height_ratios=[1.6, 1, 1, 1])
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.92, bottom=0.11, hspace=0.1)
     handles = []
     for j, dv in enumerate(np.asarray(d.dv_mps, dtype=float)):
         st = _option_style(j)
@@ -337,7 +351,8 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
         axes[-1].set_xlim(float(t_h.max()), float(t_h.min()))  # time runs left to right, TCA right
     axes[-1].set_xlabel("maneuver epoch [hours before TCA]")
     axes[0].set_title(d.label.title(f"Pc and R/T/N separation vs maneuver epoch ({d.direction} Δv)"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6),
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005),
+               ncol=min(len(handles), 6),
                fontsize=9, frameon=False)
     return _png(fig)
 
@@ -353,13 +368,12 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
     div, unit = _length_unit(float(np.nanmax(miss)))
     X, Y = np.meshgrid(dv_cm, ph_h)
     fig = _figure(7.5, dpi)
-    ax = fig.add_subplot()
+    ax = fig.add_axes((0.08, 0.16, 0.70, 0.73))
     cf = ax.contourf(X, Y, miss / div, levels=14, cmap="Blues")
     cl = ax.contour(X, Y, miss / div, levels=cf.levels[1::2], colors="#08306b", linewidths=0.6)
-    ax.clabel(cl, fmt="%.3g", fontsize=8, inline=True)
-    cb = fig.colorbar(cf, ax=ax, pad=0.02, location="left")
+    ax.clabel(cl, fmt="%.0f" if unit == "m" else "%.3g", fontsize=8, inline=True)
+    cb = fig.colorbar(cf, cax=fig.add_axes((0.905, 0.16, 0.018, 0.73)))
     cb.set_label(f"post-maneuver miss distance [{unit}]")
-    cb.ax.yaxis.set_label_position("left")
     handles = []
     # just below the no-burn value: the level itself is touched along Δv = 0 and phasing = 0
     worse_level = d.no_burn_miss_m * (1 - 1e-3)
@@ -368,18 +382,22 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
                    linestyles="--")
         worse = np.where(miss < worse_level, 1.0, 0.0)
         if worse.any():
-            ax.contourf(X, Y, worse, levels=[0.5, 1.5], colors="none", hatches=["///"])
-            handles.append(Patch(facecolor="none", hatch="///", edgecolor="#333333",
-                                 label="burn reduces the miss distance"))
+            import matplotlib
+
+            with matplotlib.rc_context({"hatch.color": "#666666", "hatch.linewidth": 0.6}):
+                ax.contourf(X, Y, worse, levels=[0.5, 1.5], colors="none", hatches=["//"])
+                handles.append(Patch(facecolor="none", hatch="//", edgecolor="#666666", lw=0.6,
+                                     label="burn reduces the miss distance"))
     handles.append(Line2D([], [], color="black", lw=2.2, ls="--",
-                          label=f"no-burn miss distance {_fmt_len(d.no_burn_miss_m)}"))
+                          label=f"miss = no-burn value ({_fmt_len(d.no_burn_miss_m)})"))
     if d.pc is not None:
         pc = np.ma.masked_less_equal(np.asarray(d.pc, dtype=float), 0.0)
         levels = np.array([lv for lv in sorted(d.pc_levels) if pc.min() < lv < pc.max()])
-        if levels.size >= 1:
-            cs = ax.contour(X, Y, pc, levels=levels, colors="#b2182b", linewidths=1.3)
-            ax.clabel(cs, fmt=lambda v: f"Pc {v:.0e}", fontsize=8, inline=True)
-            handles.append(Line2D([], [], color="#b2182b", lw=1.3, label="Pc contours (decades)"))
+        styles = ["-", (0, (4, 2)), ":", "-."]
+        for k, lv in enumerate(levels[::-1]):  # highest first: solid, then dashed, dotted
+            ls = styles[k % len(styles)]
+            ax.contour(X, Y, pc, levels=[lv], colors="#b2182b", linewidths=1.5, linestyles=[ls])
+            handles.append(Line2D([], [], color="#b2182b", lw=1.5, ls=ls, label=f"Pc = {lv:.0e}"))
     ax.set_xlabel("Δv [cm/s] (+ along velocity)")
     ax.set_ylabel("phasing time: burn epoch before TCA [h]")
     if d.ground_track_error_m is not None:
@@ -393,7 +411,8 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
                               label="max ground-track error (right axis)"))
     ax.set_title(d.label.title(f"Maneuver trade space: miss distance over Δv × phasing time "
                                f"({d.source}, in-track burn)"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=9, frameon=False)
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
+               fontsize=9, frameon=False)
     return _png(fig)
 
 
@@ -408,6 +427,7 @@ def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
     sig = np.asarray(d.sigma_m, dtype=float)[order]
     fig = _figure(8.0, dpi)
     axes = fig.subplots(3, 1, sharex=True)
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.91, bottom=0.09, hspace=0.08)
     axes[0].semilogy(t, pc, "o-", color="#1f77b4", label="Pc (foster)")
     axes[0].axhline(d.alert_pc, color="#d62728", ls="--", lw=1.2,
                     label=f"alert threshold {d.alert_pc:.0e}")

@@ -71,7 +71,7 @@ class ReportRun:
         from rmm.report.write import write_report
 
         cdm = self._cdm(a)
-        man = self._maneuvers(a, cdm) if cdm is not None else None
+        man = self._maneuvers(a)
         try:
             return write_report(a, man, self.out_dir, self.settings,
                                 history=group if len(group) > 1 else None, cdm=cdm)
@@ -88,15 +88,22 @@ class ReportRun:
             a.warnings.append(f"report: CDM not re-read, no maneuver sweep: {exc}")
             return None
 
-    def _maneuvers(self, a: Any, cdm: Any) -> Any | None:
-        from rmm.report.adapt import plan_maneuvers, states_from_cdm
+    def _maneuvers(self, a: Any) -> Any | None:
+        """The maneuver products, or None (with the reason in the report's flags)."""
+        from rmm.report.adapt import plan_maneuvers
 
         try:
-            r1, v1, r2, v2, cov = states_from_cdm(cdm)
-            return plan_maneuvers(r1, v1, r2, v2, cov, float(a.hbr_m), self.settings)
+            from rmm.maneuver.from_cdm import conjunction_from_cdm
+
+            c = conjunction_from_cdm(a.file, self.settings, hbr_override=a.hbr_m,
+                                     lenient=self.lenient).conjunction
+            return plan_maneuvers(c, self.settings)
         except (ImportError, RmmError) as exc:
             a.warnings.append(f"report: no maneuver sweep: {exc}")
-            return None
+        except Exception as exc:  # a bug in the sweep must not cost the rest of the report
+            a.warnings.append(f"report: no maneuver sweep (internal error, a bug, please report "
+                              f"it): {type(exc).__name__}: {exc}")
+        return None
 
     def _send(self, path: Path) -> bool:
         from rmm.report.smtp import send_eml

@@ -140,18 +140,30 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
             ("Validity", validity)]
 
 
-_OPTION_COLS = ("epoch", "dv", "Pc", "miss distance", "delta SMA", "reaches target")
+_OPTION_COLS = ("burn epoch", "dv", "Pc", "miss distance", "delta SMA", "meets target")
 
 
-def _option_rows(s: dict[str, Any]) -> list[tuple[str, ...]]:
-    man = s.get("maneuver") or {}
+def _target(man: dict[str, Any]) -> str:
+    if man.get("target_miss_m") is not None:
+        return f"target miss distance {fmt_len(man['target_miss_m'])}"
+    return f"target Pc {fmt_pc(man.get('target_pc'))}"
+
+
+def _option_table(s: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """(column names, rows) of the options table; a ground-track column when it was computed."""
+    opts = (s.get("maneuver") or {}).get("options") or []
+    gt = any(o.get("ground_track_error_m") is not None for o in opts)
+    cols = _OPTION_COLS + (("max ground-track error",) if gt else ())
     rows = []
-    for o in man.get("options") or []:
-        rows.append((fmt_epoch(o["epoch_offset_s"]), f"{o['dv_mps'] * 100:+.2f} cm/s",
-                     fmt_pc(o.get("pc")), fmt_len(o.get("miss_distance_m")),
-                     fmt_len(o.get("delta_sma_m")),
-                     {True: "yes", False: "no"}.get(o.get("reaches_target"), "n/a")))
-    return rows
+    for o in opts:
+        row = (fmt_epoch(o["epoch_offset_s"]), f"{o['dv_mps'] * 100:+.2f} cm/s",
+               fmt_pc(o.get("pc")), fmt_len(o.get("miss_distance_m")),
+               fmt_len(o.get("delta_sma_m")),
+               {True: "yes", False: "no"}.get(o.get("meets_target"), "n/a"))
+        if gt:
+            row += (fmt_len(o.get("ground_track_error_m")),)
+        rows.append(row)
+    return cols, rows
 
 
 def _headline(s: dict[str, Any]) -> str:
@@ -170,11 +182,13 @@ def summary_text(s: dict[str, Any], figures: list[str]) -> str:
     man = s.get("maneuver")
     if man:
         lines.append(f"Recommended maneuver options ({man.get('direction', 'intrack')} burn, "
-                     f"target Pc {fmt_pc(man.get('target_pc'))})")
-        rows = _option_rows(s)
+                     f"{_target(man)})")
+        if man.get("rule"):
+            lines.append(f"  ({man['rule']})")
+        cols, rows = _option_table(s)
         if rows:
-            widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(_OPTION_COLS)]
-            lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(_OPTION_COLS, widths, strict=False)))
+            widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
+            lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)))
             lines += [("  " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True))).rstrip()
                       for r in rows]
         else:
@@ -206,10 +220,12 @@ def summary_html(s: dict[str, Any], figures: list[str], *, cids: dict[str, str] 
     man = s.get("maneuver")
     if man:
         parts.append(f"<h3>Recommended maneuver options ({e(str(man.get('direction')))} burn, "
-                     f"target Pc {e(fmt_pc(man.get('target_pc')))})</h3>")
-        rows = _option_rows(s)
+                     f"{e(_target(man))})</h3>")
+        if man.get("rule"):
+            parts.append(f"<p>{e(man['rule'])}</p>")
+        cols, rows = _option_table(s)
         if rows:
-            parts.append("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in _OPTION_COLS)
+            parts.append("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in cols)
                          + "</tr>")
             parts += ["<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in rows]
             parts.append("</table>")
