@@ -281,6 +281,16 @@ def test_atomic_write_leaves_no_partial_file(tmp_path):
     assert os.listdir(tmp_path) == ["x.txt"]
 
 
+def test_report_files_get_ordinary_permissions(tmp_path):
+    old = os.umask(0o022)
+    try:
+        target = write_report_input(summary_only("EVT-P", 1e-4), tmp_path, Settings())
+    finally:
+        os.umask(old)
+    assert target.stat().st_mode & 0o777 == 0o755
+    assert {p.stat().st_mode & 0o777 for p in target.iterdir()} == {0o644}
+
+
 def test_report_name_is_sanitised():
     from rmm.report import report_name
 

@@ -43,11 +43,21 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: Path | str, data: bytes) -> Path:
-    """Write `data` to `path` atomically (temp file in the same folder + os.replace)."""
+    """Write `data` to `path` atomically (temp file in the same folder + os.replace).
+
+    The file gets the usual permissions (0o666 minus the umask), not mkstemp's private 0o600.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -71,7 +81,9 @@ def temp_sibling_dir(target: Path | str) -> Path:
     """A new empty hidden folder beside `target`, to build a replacement in."""
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private (0o700)
+    return tmp
 
 
 def _exchange(a: Path, b: Path) -> bool:

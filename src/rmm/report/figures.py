@@ -90,13 +90,38 @@ _PLANE_AX = (0.08, 0.20, 0.74, 0.70)
 _PLANE_CAX = (0.86, 0.22, 0.018, 0.66)
 
 
+PNG_COMPRESS_LEVEL = 3  # zlib level: 6 (the default) costs ~0.1 s more per figure for ~10 % size
+
+
 def _png(fig) -> bytes:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     FigureCanvasAgg(fig)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png")
+    fig.savefig(buf, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return buf.getvalue()
+
+
+def _log_formatter():
+    from matplotlib.ticker import FuncFormatter
+
+    return FuncFormatter(lambda v, _pos: f"{v:.0e}" if v > 0 else "0")
+
+
+def _null_formatter():
+    from matplotlib.ticker import NullFormatter
+
+    return NullFormatter()
+
+
+def _plain_log_axis(axis) -> None:
+    """Label a log axis '1e-05' instead of matplotlib's mathtext 10^-5: mathtext parsing costs
+    ~50 ms per distinct label in a fresh process, a large part of a report's render time."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    axis.set_major_locator(LogLocator(base=10.0, numticks=12))
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.0e}" if v > 0 else "0"))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _length_unit(extent_m: float) -> tuple[float, str]:
@@ -139,6 +164,8 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, cax=None, 
                         norm=LogNorm(levels[0], levels[-1]), linewidths=1.1, zorder=1)
         if cax is not None:
             cb = fig.colorbar(cs, cax=cax)
+            cb.ax.yaxis.set_major_formatter(_log_formatter())
+            cb.ax.yaxis.set_minor_formatter(_null_formatter())
             cb.set_label("Pc contour level (Aida eqs. 4–6), log scale")
         handles.append(Line2D([], [], color="#3b528b", lw=1.1,
                               label="Pc contours (decades, Aida eqs. 4–6)"))
@@ -341,6 +368,7 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
     lo = max(float(pc[pc > PC_FLOOR].min()) if (pc > PC_FLOOR).any() else 1e-12, 1e-20)
     axes[0].set_ylim(min(lo, d.target_pc) / 3, min(1.0, float(pc.max()) * 3))
     axes[0].set_ylabel("Pc (log)")
+    _plain_log_axis(axes[0].yaxis)
     names = ("radial R", "along-track T", "cross-track N")
     for k in range(3):
         axes[k + 1].set_ylabel(f"{names[k]}\nseparation [{unit}]")
@@ -428,10 +456,11 @@ def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
     fig = _figure(8.0, dpi)
     axes = fig.subplots(3, 1, sharex=True)
     fig.subplots_adjust(left=0.11, right=0.97, top=0.91, bottom=0.09, hspace=0.08)
-    axes[0].semilogy(t, pc, "o-", color="#1f77b4", label="Pc (foster)")
+    axes[0].semilogy(t, pc, "o-", color="#1f77b4", label="Pc (recommended method)")
     axes[0].axhline(d.alert_pc, color="#d62728", ls="--", lw=1.2,
                     label=f"alert threshold {d.alert_pc:.0e}")
     axes[0].set_ylabel("Pc (log)")
+    _plain_log_axis(axes[0].yaxis)
     axes[0].legend(loc="best", fontsize=9)
     mdiv, munit = _length_unit(float(np.nanmax(miss)))
     axes[1].plot(t, miss / mdiv, "o-", color="#2ca02c")
