@@ -336,3 +336,58 @@ def test_replaced_reports_are_purged_after_the_grace_period(tmp_path):
     write_report_input(summary_only("EVT-E", 5e-4), tmp_path, Settings())
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left[-1] == "EVT-E" and len(left) == 2  # only the one just replaced is kept
+
+
+# --------------------------------------------------------------------------- the CLI, on fixtures
+
+ROOT = Path(__file__).parents[1]
+FIX = ROOT / "fixtures" / "cdm"
+
+
+def rmm(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rmm", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=300)
+
+
+@pytest.mark.skipif(not (FIX / "leo_high_pc.kvn").exists(), reason="fixtures/cdm not present")
+def test_readme_first_command_writes_the_report(tmp_path):
+    """`rmm assess fixtures/cdm/leo_high_pc.kvn --out report`, as in the README."""
+    proc = rmm("assess", str(FIX / "leo_high_pc.kvn"), "--out", "report", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr  # 1 = alert (README exit codes)
+    assert "Pc foster" in proc.stdout  # the table is still printed
+    folders = list((tmp_path / "report").iterdir())
+    assert len(folders) == 1 and "report written to" in proc.stderr
+    files = sorted(os.listdir(folders[0]))
+    assert files == sorted(set(FIGURES + SUMMARIES) - {"history.png"})
+    result = json.loads((folders[0] / "result.json").read_text())
+    assert result["risk"] == "RED" and result["maneuver"]["options"]
+    assert not [f for f in result["flags"] if "no maneuver sweep" in f]
+    ours = json.loads(rmm("assess", str(FIX / "leo_high_pc.kvn"), "--json", cwd=tmp_path).stdout)
+    assert result["pc"]["foster"] == ours["pc"]["foster"]
+    assert result["message_id"] == ours["message_id"]
+
+
+@pytest.mark.skipif(not (FIX / "leo_event_3.kvn").exists(), reason="fixtures/cdm not present")
+def test_three_cdms_of_one_event_give_one_report_with_history(tmp_path):
+    files = [str(FIX / f"leo_event_{k}.kvn") for k in (1, 2, 3)]
+    proc = rmm("assess", *files, "--out", "out", "--json", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    lines = [json.loads(x) for x in proc.stdout.splitlines()]
+    assert len(lines) == 3
+    folders = list((tmp_path / "out").iterdir())
+    assert len(folders) == 1
+    assert "history.png" in os.listdir(folders[0])
+    newest = max(lines, key=lambda r: r["creation_date"])
+    result = json.loads((folders[0] / "result.json").read_text())
+    assert result["message_id"] == newest["message_id"]
+    assert folders[0].name == newest["conjunction_id"]
+
+
+@pytest.mark.skipif(not (FIX / "leo_zero_pc.kvn").exists(), reason="fixtures/cdm not present")
+def test_below_threshold_no_report_unless_asked(tmp_path):
+    proc = rmm("assess", str(FIX / "leo_zero_pc.kvn"), "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "no report written" in proc.stderr
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+    proc = rmm("assess", str(FIX / "leo_zero_pc.kvn"), "--report", cwd=tmp_path)
+    assert proc.returncode == 2 and "need --out" in proc.stderr

@@ -146,3 +146,38 @@ def test_send_without_a_server_configured_is_a_config_error(tmp_path):
 
     with pytest.raises(ConfigError, match="smtp"):
         ReportRun(tmp_path, Settings(), send=True)
+
+
+FIX = Path(__file__).parents[1] / "fixtures" / "cdm" / "leo_high_pc.kvn"
+
+
+def _rmm(tmp_path: Path, port: int, *extra: str):
+    import subprocess
+
+    cfg = tmp_path / "smtp.toml"
+    cfg.write_text(f'[smtp]\nhost = "127.0.0.1"\nport = {port}\nto = ["fd@example.org"]\n'
+                   'timeout_s = 5\n')
+    return subprocess.run([sys.executable, "-m", "rmm", "assess", str(FIX), "--out",
+                           str(tmp_path / "out"), "--config", str(cfg), *extra],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.skipif(not FIX.exists(), reason="fixtures/cdm not present")
+def test_cli_send_delivers_the_report(smtp_server, tmp_path):
+    port, inbox, _ = smtp_server
+    proc = _rmm(tmp_path, port, "--send")
+    assert proc.returncode == 1, proc.stderr  # alert; delivered
+    assert "sent " in proc.stderr
+    msg = message_from_bytes(inbox.messages[0][2], policy=policy.default)
+    assert msg["Subject"].startswith("[rmm RED] RMM-EO-3 (58215) vs SL-8 R/B (11820)")
+    assert "bplane.png" in [p.get_filename() for p in msg.walk()]
+
+
+@pytest.mark.skipif(not FIX.exists(), reason="fixtures/cdm not present")
+def test_cli_server_down_exit_3_one_line(tmp_path):
+    proc = _rmm(tmp_path, free_port(), "--send")
+    assert proc.returncode == 3, proc.stderr
+    errs = [ln for ln in proc.stderr.splitlines() if "could not send" in ln]
+    assert len(errs) == 1 and "Traceback" not in proc.stderr
+    (folder,) = (tmp_path / "out").iterdir()
+    assert (folder / "summary.eml").stat().st_size > 10_000

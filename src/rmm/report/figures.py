@@ -294,6 +294,7 @@ def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
         p = xy[:, j] / div
         ax.plot(p[:, 0], p[:, 1], lw=1.8, zorder=5, **st)
         ax.plot(p[hour_idx, 0], p[hour_idx, 1], "o", ms=3.5, color=st["color"], zorder=5)
+        ax.plot(p[-1:, 0], p[-1:, 1], "s", ms=6, mfc="white", mec=st["color"], mew=1.5, zorder=6)
         _halo(ax, p[:, 0], p[:, 1], err[:, j])
         handles.append(Line2D([], [], lw=1.8, **st, label=_dv_label(dv)))
     ax.plot([d.miss_xy[0] / div], [d.miss_xy[1] / div], "o", ms=9, mfc="#d62728", mec="black",
@@ -302,6 +303,9 @@ def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
                           label="no burn (maneuver at TCA)"))
     handles.append(Line2D([], [], marker="o", ms=3.5, color="#555555", ls="none",
                           label="dots: every full hour before TCA"))
+    if t.size:
+        handles.append(Line2D([], [], marker="s", ms=6, mfc="white", mec="#555555", mew=1.5,
+                              ls="none", label=f"square: burn at TCA−{_fmt_hours(float(t[-1]))}"))
     if err.any():
         handles.append(Line2D([], [], **_HALO,
                               label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
