@@ -61,7 +61,7 @@ def make_range(lo: float, hi: float, step: float, what: str, *, time: bool = Fal
         raise ConfigError(f"{what}: MAX - MIN ({hi - lo:g}) is not a whole number of steps of {step:g}")
     if n + 1 > MAX_POINTS:
         raise ConfigError(f"{what}: {n + 1} points is too many (at most {MAX_POINTS})")
-    return lo + step * np.arange(n + 1)
+    return np.round(lo + step * np.arange(n + 1), 12)  # 0.01, not 0.009999999999999998
 
 
 def _write_atomic(path: Path, write) -> None:
@@ -123,7 +123,7 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
                             else f"miss >= {r['target_miss_m']:g} m"),
              "", "  Recommended options (latest epoch meeting the target, else the best epoch):"]
     gt = any("ground_track_error_m" in x for x in r["recommendations"])
-    head = f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>9} {'miss m':>9} {'dSMA m':>8} {'radial m':>9}"
+    head = f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>9} {'miss m':>9} {'dSMA m':>8} {'R-miss m':>9}"
     lines.append(head + ("  ground-track km" if gt else "") + "  target")
     for x in r["recommendations"]:
         row = (f"    {_hms(x['epoch_offset_s']):>16} {x['dv_mps']:+8.4f} {_pc(x['pc']):>9} "
