@@ -205,12 +205,16 @@ def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
 
     m = settings.maneuver
     epochs = np.arange(m.epoch_min_s, m.epoch_max_s + 0.5 * m.epoch_step_s, m.epoch_step_s)
-    target_pc = None if m.target_miss_m is not None else m.target_pc
+    target_miss = m.target_miss_m if (m.target_miss_m or 0.0) > 0 else None  # 0 = not used
+    target_pc = None if target_miss is not None else m.target_pc
+    kw = {"bplane_tol": m.bplane_tolerance_m, "mu": c.mu}
+    if hasattr(m, "pc_floor"):
+        kw["pc_floor"] = m.pc_floor
     s = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, np.asarray(m.options_mps, float), epochs,
-              direction=m.direction, bplane_tol=m.bplane_tolerance_m, mu=c.mu)
-    recs = recommendations(c, epochs, m.options_mps, m.direction, target_pc, m.target_miss_m)
+              direction=m.direction, **kw)
+    recs = recommendations(c, epochs, m.options_mps, m.direction, target_pc, target_miss)
     trade = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, TRADE_DV_MPS, TRADE_PHASING_S,
-                  direction="intrack", bplane_tol=m.bplane_tolerance_m, mu=c.mu)
+                  direction="intrack", **kw)
     gt_curve = None
     gt = ground_track_inputs(settings)
     if gt is not None:
@@ -223,7 +227,7 @@ def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
     rtn0 = np.asarray(rtn_basis(c.r1, c.v1), dtype=float)
     plane0 = np.asarray(encounter_basis(c.r1, c.v1, c.r2, c.v2), dtype=float)[:2]
     rho = np.asarray(s.miss_rtn_m) @ rtn0  # back to inertial (rtn0 orthonormal)
-    return ManeuverProducts(s, rho @ plane0.T, recs, target_pc, m.target_miss_m, trade, gt_curve)
+    return ManeuverProducts(s, rho @ plane0.T, recs, target_pc, target_miss, trade, gt_curve)
 
 
 def options_from(p: ManeuverProducts) -> dict[str, Any]:

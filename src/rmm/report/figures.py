@@ -363,14 +363,15 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
         for k in range(3):
             axes[k + 1].plot(t_h, sep[:, j, k] / div, lw=1.4, **st)
         handles.append(Line2D([], [], lw=1.6, **st, label=_dv_label(dv)))
-    axes[0].axhline(d.target_pc, color="black", lw=1.2, ls=(0, (6, 3)))
-    handles.append(Line2D([], [], color="black", lw=1.2, ls=(0, (6, 3)),
-                          label=f"target Pc {d.target_pc:.0e}"))
+    if d.target_pc:
+        axes[0].axhline(d.target_pc, color="black", lw=1.2, ls=(0, (6, 3)))
+        handles.append(Line2D([], [], color="black", lw=1.2, ls=(0, (6, 3)),
+                              label=f"target Pc {d.target_pc:.0e}"))
     if err.any():
         handles.append(Line2D([], [], **_HALO,
                               label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
     lo = max(float(pc[pc > PC_FLOOR].min()) if (pc > PC_FLOOR).any() else 1e-12, 1e-20)
-    axes[0].set_ylim(min(lo, d.target_pc) / 3, min(1.0, float(pc.max()) * 3))
+    axes[0].set_ylim(min(lo, d.target_pc or lo) / 3, min(1.0, float(pc.max()) * 3))
     axes[0].set_ylabel("Pc (log)")
     _plain_log_axis(axes[0].yaxis)
     names = ("radial R", "along-track T", "cross-track N")

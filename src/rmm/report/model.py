@@ -58,7 +58,7 @@ class ManeuverInput:
     miss_xy: np.ndarray  # (2,) no-burn position [m]
     cov_xy: np.ndarray  # (2,2) [m^2]
     hbr: float
-    target_pc: float = 1e-6
+    target_pc: float | None = 1e-6  # None when the sizing aims at a miss distance instead
     bplane_tolerance_m: float = 1.0
     direction: str = "intrack"
 
