@@ -31,10 +31,23 @@ def rmm_cmd() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "rmm"]
 
 
-def run(cmd: list[str]) -> float:
+CPU: dict[str, list[float]] = {"base": [], "report": []}
+
+
+def cpu_children() -> float:
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def run(cmd: list[str], kind: str | None = None) -> float:
+    c0 = cpu_children()
     t = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     dt = time.perf_counter() - t
+    if kind:
+        CPU[kind].append(cpu_children() - c0)  # includes the figure worker processes
     if proc.returncode not in (0, 1):  # 1 = alert, expected for a high-Pc fixture
         sys.exit(f"bench: {' '.join(cmd)} failed ({proc.returncode}): {proc.stderr.strip()}")
     return dt
@@ -52,8 +65,8 @@ def main() -> None:
         run([*base_cmd, "--out", str(out)])
         base, report = [], []
         for _ in range(args.repeat):
-            base.append(run(base_cmd))
-            report.append(run([*base_cmd, "--out", str(out)]))
+            base.append(run(base_cmd, "base"))
+            report.append(run([*base_cmd, "--out", str(out)], "report"))
         folders = [p for p in out.iterdir() if not p.name.startswith(".")]
         files = sorted(os.listdir(folders[0])) if folders else []
     finally:
@@ -64,16 +77,18 @@ def main() -> None:
           f"on {os.cpu_count()} CPUs (shared machine: noisy)")
     print(f"report files: {', '.join(files)}")
     print()
-    print(f"{'command':<40} {'min [s]':>8} {'median [s]':>11}")
-    print(f"{'rmm assess FILE (baseline)':<40} {min(base):8.3f} {statistics.median(base):11.3f}")
-    print(f"{'rmm assess FILE --out DIR':<40} {min(report):8.3f} "
-          f"{statistics.median(report):11.3f}")
+    print(f"{'command':<32} {'wall min [s]':>12} {'wall median [s]':>16} {'CPU median [s]':>15}")
+    print(f"{'rmm assess FILE (baseline)':<32} {min(base):12.3f} {statistics.median(base):16.3f} "
+          f"{statistics.median(CPU['base']):15.3f}")
+    print(f"{'rmm assess FILE --out DIR':<32} {min(report):12.3f} "
+          f"{statistics.median(report):16.3f} {statistics.median(CPU['report']):15.3f}")
     extra = statistics.median(report) - statistics.median(base)
-    print(f"{'report cost (median difference)':<40} {'':8} {extra:11.3f}")
+    print(f"{'report cost (median difference)':<32} {'':12} {extra:16.3f}")
     print(f"target: --out <= {TARGET_S:.1f} s: "
           f"{'met' if statistics.median(report) <= TARGET_S else 'NOT met'} (median), "
           f"{'met' if min(report) <= TARGET_S else 'NOT met'} (min)")
     print(f"RESULT report_baseline_assess_s {statistics.median(base):.3f} s")
+    print(f"RESULT report_fresh_process_cpu_s {statistics.median(CPU['report']):.3f} s")
     print(f"RESULT report_fresh_process_s {statistics.median(report):.3f} s")
 
 
