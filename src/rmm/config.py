@@ -132,6 +132,12 @@ class FormationSettings(Section):
         "", description="the partner's CDM with the same secondary ('' = none; --partner overrides)")
 
 
+class BatchSettings(Section):
+    event_tca_tolerance_s: float = Field(
+        300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
+    )
+
+
 class Settings(Section):
     cdm: CdmSettings = CdmSettings()
     risk: RiskSettings = RiskSettings()
@@ -140,6 +146,7 @@ class Settings(Section):
     formation: FormationSettings = FormationSettings()
     report: ReportSettings = ReportSettings()
     smtp: SmtpSettings = SmtpSettings()
+    batch: BatchSettings = BatchSettings()
 
 
 def load_config(path: Path | str | None = None) -> Settings:
