@@ -69,6 +69,9 @@ def _write_atomic(path: Path, write) -> None:
     os.close(fd)
     try:
         write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -176,7 +179,7 @@ def maneuver(
     target_pc: Annotated[float | None, typer.Option(
         "--target-pc", help="Pc the sizing aims at (default maneuver.target_pc).")] = None,
     hbr: Annotated[float | None, typer.Option(
-        "--hbr", help="Hard-body radius of the pair [m]; overrides the CDM and config.")] = None,
+        "--hbr", help="Hard-body radius of the pair (m); overrides the CDM and config.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(
         "--out", help="Directory for the grid as CSV and NPZ.")] = None,
