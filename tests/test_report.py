@@ -391,3 +391,21 @@ def test_below_threshold_no_report_unless_asked(tmp_path):
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
     proc = rmm("assess", str(FIX / "leo_zero_pc.kvn"), "--report", cwd=tmp_path)
     assert proc.returncode == 2 and "need --out" in proc.stderr
+
+
+def test_events_grouped_by_id_else_pair_and_tca():
+    from datetime import timedelta
+
+    from rmm.report.run import ReportRun
+
+    run = ReportRun(Path("unused"), Settings())
+    made = []
+    for k, (cid, dt_s) in enumerate([("E1", 0), ("E1", 5000), (None, 0), (None, 200),
+                                     (None, 450), (None, 4000)]):
+        a, _ = samples.synthetic_assessment(message_id=f"M{k}", conjunction_id=cid)
+        a.tca = (samples.TCA + timedelta(seconds=dt_s)).isoformat()
+        run.add(a)
+        made.append(a)
+    groups = sorted(sorted(a.message_id for a in g) for g in run.events())
+    # M2-M3-M4 chain within 300 s steps; M5 is an hour later; the id groups M0 and M1 regardless
+    assert groups == [["M0", "M1"], ["M2", "M3", "M4"], ["M5"]]

@@ -161,16 +161,6 @@ def history_from(assessments: list[Any]) -> HistoryInput | None:
         alert_pc=latest.alert_pc if latest.alert_pc is not None else 1e-5)
 
 
-def event_key(a: Any) -> tuple:
-    """Which CDMs describe the same event: the conjunction id, else the pair and the TCA (to 10 min)."""
-    if a.conjunction_id:
-        return ("id", a.conjunction_id)
-    tca = _dt(a.tca)
-    bucket = None if tca is None else round(tca.timestamp() / 600.0)
-    ids = tuple(o.designator for o in a.objects)
-    return ("pair", ids, bucket)
-
-
 # --------------------------------------------------------------------------- maneuver products
 
 # The sweep behind the maneuver figures uses the [maneuver] config section (Δv options, epochs,

@@ -1,9 +1,10 @@
 """The report step of `rmm assess FILE... --out DIR [--report] [--send]`.
 
 Collects the assessments as `rmm assess` produces them, then for each event (CDMs of the same
-conjunction given together are one event: same CONJUNCTION_ID, else the same object pair and TCA
-within 10 minutes) writes one report for the newest CDM (by CREATION_DATE) when that CDM is at or
-above risk.alert_pc or `--report` was given; with two or more CDMs of the event, history.png.
+conjunction given together are one event: same CONJUNCTION_ID, else the same object pair and TCAs
+within batch.event_tca_tolerance_s) writes one report for the newest CDM (by CREATION_DATE) when
+that CDM is at or above risk.alert_pc or `--report` was given; with two or more CDMs of the event,
+history.png.
 The maneuver figures and the options table come from the rmm.maneuver sweep with the config
 defaults. Sending: with `--send`, or automatically when `[smtp] auto_send = true` and a host is set.
 """
@@ -40,13 +41,32 @@ class ReportRun:
         self.assessments.append(a)
 
     def events(self) -> list[list[Any]]:
-        from rmm.report.adapt import event_key
+        """The assessed CDMs grouped by event: the same CONJUNCTION_ID; without one, the same
+        object pair with TCAs within batch.event_tca_tolerance_s of each other (chained)."""
+        from rmm.report.adapt import _dt
 
-        groups: dict[tuple, list[Any]] = {}
+        tol = getattr(getattr(self.settings, "batch", None), "event_tca_tolerance_s", 300.0)
+        by_id: dict[str, list[Any]] = {}
+        by_pair: dict[tuple, list[Any]] = {}
         for a in self.assessments:
-            if a.assessed and a.encounter is not None:
-                groups.setdefault(event_key(a), []).append(a)
-        return list(groups.values())
+            if not (a.assessed and a.encounter is not None):
+                continue
+            if a.conjunction_id:
+                by_id.setdefault(a.conjunction_id, []).append(a)
+            else:
+                by_pair.setdefault(tuple(o.designator for o in a.objects), []).append(a)
+        groups = list(by_id.values())
+        for items in by_pair.values():
+            items.sort(key=lambda a: _dt(a.tca).timestamp() if a.tca else 0.0)
+            current = [items[0]]
+            for prev, a in zip(items, items[1:], strict=False):
+                if prev.tca and a.tca and (_dt(a.tca) - _dt(prev.tca)).total_seconds() <= tol:
+                    current.append(a)
+                else:
+                    groups.append(current)
+                    current = [a]
+            groups.append(current)
+        return groups
 
     def finish(self, code: int) -> int:
         """Write (and send) the reports; returns the exit code (3 when a delivery failed)."""
