@@ -370,8 +370,14 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
     if err.any():
         handles.append(Line2D([], [], **_HALO,
                               label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
-    lo = max(float(pc[pc > PC_FLOOR].min()) if (pc > PC_FLOOR).any() else 1e-12, 1e-20)
-    axes[0].set_ylim(min(lo, d.target_pc or lo) / 3, min(1.0, float(pc.max()) * 3))
+    positive = pc > PC_FLOOR
+    lo = max(float(pc[positive].min()) if positive.any() else 1e-12, 1e-20)
+    hi = max(float(pc.max()), d.target_pc or 0.0, lo)
+    axes[0].set_ylim(min(lo, d.target_pc or lo) / 3, min(1.0, hi * 3))
+    if not positive.any():
+        axes[0].text(0.5, 0.5, f"Pc below {PC_FLOOR:.0e} (reported as 0) at every epoch and option",
+                     transform=axes[0].transAxes, ha="center", va="center", fontsize=11,
+                     color="#444444")
     axes[0].set_ylabel("Pc (log)")
     _plain_log_axis(axes[0].yaxis)
     names = ("radial R", "along-track T", "cross-track N")
