@@ -409,3 +409,18 @@ def test_events_grouped_by_id_else_pair_and_tca():
     groups = sorted(sorted(a.message_id for a in g) for g in run.events())
     # M2-M3-M4 chain within 300 s steps; M5 is an hour later; the id groups M0 and M1 regardless
     assert groups == [["M0", "M1"], ["M2", "M3", "M4"], ["M5"]]
+
+
+def test_a_failing_figure_is_flagged_and_the_rest_written(tmp_path, monkeypatch):
+    from rmm.report import figures as f
+
+    def broken(d, dpi=100):
+        raise ValueError("simulated plotting bug")
+
+    monkeypatch.setattr(f, "plot_tradespace", broken)
+    settings = Settings.model_validate({"report": {"workers": 1}})
+    path = write_report_input(samples.report_input(history_too=False), tmp_path, settings)
+    assert "tradespace.png" not in os.listdir(path) and "bplane.png" in os.listdir(path)
+    result = json.loads((path / "result.json").read_text())
+    assert any("tradespace.png not drawn" in x and "simulated" in x for x in result["flags"])
+    assert "tradespace.png not drawn" in (path / "summary.txt").read_text()

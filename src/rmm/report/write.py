@@ -59,12 +59,19 @@ def _jobs(inp: ReportInput):
 
 
 def _render(job_dpi):
+    """(name, PNG bytes or None, error or None): a figure that fails (a bug) must not cost the
+    rest of the report of a dangerous event; the failure is listed in the report's flags."""
     (name, fn, data), dpi = job_dpi
-    return name, fn(data, dpi=dpi)
+    try:
+        return name, fn(data, dpi=dpi), None
+    except Exception as exc:  # noqa: BLE001
+        return name, None, f"{type(exc).__name__}: {exc}"
 
 
-def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1) -> dict[str, bytes]:
-    """PNG bytes per file name. With workers > 1 (and fork available) figures render in parallel."""
+def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1,
+                   errors: dict[str, str] | None = None) -> dict[str, bytes]:
+    """PNG bytes per file name. With workers > 1 (and fork available) figures render in parallel.
+    Figures that failed are left out and their error put in `errors`."""
     import matplotlib.backends.backend_agg  # noqa: F401  imported once, before any fork
     import matplotlib.figure  # noqa: F401
 
@@ -76,8 +83,19 @@ def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1) -> dict[s
 
         if "fork" in mp.get_all_start_methods():
             with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
-                return dict(pool.map(_render, jobs))
-    return dict(_render(j) for j in jobs)
+                results = list(pool.map(_render, jobs))
+            return _collect(results, errors)
+    return _collect([_render(j) for j in jobs], errors)
+
+
+def _collect(results, errors: dict[str, str] | None) -> dict[str, bytes]:
+    out = {}
+    for name, png, err in results:
+        if png is not None:
+            out[name] = png
+        elif errors is not None:
+            errors[name] = err
+    return out
 
 
 def _clean_stale(target: Path) -> None:
@@ -105,13 +123,18 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
     _clean_stale(target)
     tmp = temp_sibling_dir(target)
     try:
-        figures = render_figures(inp, settings.report.dpi, settings.report.workers)
+        failed: dict[str, str] = {}
+        figures = render_figures(inp, settings.report.dpi, settings.report.workers, failed)
         for fname in FIGURE_FILES:
             if fname in figures:
                 atomic_write_bytes(tmp / fname, figures[fname])
         names = [f for f in FIGURE_FILES if f in figures]
         s = dict(inp.summary)
         s.setdefault("alert_pc", settings.risk.alert_pc)
+        if failed:
+            s["flags"] = [*s.get("flags", []), *(f"figure {n} not drawn (internal error, a bug, "
+                                                  f"please report it): {e}"
+                                                  for n, e in sorted(failed.items()))]
         s.update(inp.extra_json)
         result = sm.result_json(s, [*names, *SUMMARY_FILES])
         atomic_write_text(tmp / "result.json", result)
