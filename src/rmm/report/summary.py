@@ -9,8 +9,9 @@ Input is the summary dict (what `rmm.report.adapt` builds from an assessment and
   alert_pc, maneuver | None: {direction, target_pc, options [{epoch_offset_s, dv_mps, pc,
   miss_distance_m, delta_sma_m, ground_track_error_m?}], flags [str]}
 
-result.json holds the same dict plus `pc_headline`, `pc_relative_difference`, `subject` and `files`,
-so the summary and result.json state the same numbers.
+result.json holds the same dict plus `pc_headline`, `pc_relative_difference`, `subject` and `files`
+(and, from `write_report`, the full `assessment` JSON and the `history` points), so the summary and
+result.json state the same numbers.
 """
 
 from __future__ import annotations

@@ -169,5 +169,9 @@ def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Set
         maneuver=adapt.maneuver_input_from(a, man) if man is not None else None,
         tradespace=adapt.tradespace_from(a, man) if man is not None else None,
         history=adapt.history_from(history) if history else None,
+        extra_json={"assessment": a.to_json(),
+                    "history": [{"message_id": h.message_id, "creation_date": h.creation_date,
+                                 "pc": h.pc.recommended, "miss_distance_m": h.miss_distance_m}
+                                for h in history or []]},
     )
     return write_report_input(inp, out_dir, settings)
