@@ -263,6 +263,13 @@ def test_fixture_pc_against_independent_route(path):
     assert _rel(a.pc.foster, ref) < 1e-5 or abs(a.pc.foster - ref) < 1e-300
     assert _rel(a.miss_distance_m, dist) < 1e-8
     assert _rel(a.relative_speed_mps, speed) < 1e-10
+    # plane axes differ between the routes; the invariants of miss and covariance must not
+    cov_ours = np.array(a.encounter.cov_xy_m2)
+    assert _rel(np.linalg.det(cov_ours), np.linalg.det(cov)) < 1e-8
+    assert _rel(np.trace(cov_ours), np.trace(cov)) < 1e-9
+    assert _rel(np.hypot(*a.encounter.miss_xy_m), np.hypot(*miss)) < 1e-9
+    maha = math.sqrt(miss @ np.linalg.solve(cov, miss))
+    assert abs(a.encounter.mahalanobis - maha) < 1e-7 * max(maha, 1.0)
     d = a.to_json()
     assert JSON_KEYS <= set(d) and PC_KEYS <= set(d["pc"])
     json.dumps(d, allow_nan=False)
@@ -476,3 +483,30 @@ def test_cli_lenient_is_passed_to_the_reader(tmp_path):
     lenient = json.loads(_rmm("--json", "--lenient", path).stdout)
     assert strict["error"] is not None
     assert lenient["error"] is None and lenient["warnings"]
+
+
+BAD_FILES = sorted(p for p in (FIXTURES / "bad").glob("*") if p.name != "expected.json")
+
+
+@pytest.mark.skipif(not BAD_FILES, reason="fixtures/cdm/bad/ not present")
+def test_every_bad_fixture_is_one_error_line_never_a_crash():
+    for path in BAD_FILES:
+        a = assess_file(path, SETTINGS)
+        assert a.error, path.name
+        assert "\n" not in a.error and not a.error.startswith("internal error"), (path, a.error)
+        assert a.risk is None and a.pc.recommended is None
+        json.dumps(a.to_json(), allow_nan=False)
+
+
+@needs_fixtures
+def test_cli_refuses_a_default_covariance_file(tmp_path):
+    text = (FIXTURES / "leo_head_on.kvn").read_text().splitlines(keepends=True)
+    idx = [i for i, ln in enumerate(text) if ln.startswith("COVARIANCE_METHOD")]
+    text[idx[1]] = text[idx[1]].replace("CALCULATED", "DEFAULT")
+    bad = tmp_path / "default_cov.kvn"
+    bad.write_text("".join(text))
+    p = _rmm(bad, FIXTURES / "leo_head_on.kvn")
+    assert p.returncode == 2
+    err = p.stderr.strip().splitlines()
+    assert len(err) == 1 and "OBJECT2" in err[0] and "DEFAULT" in err[0]
+    assert "Pc foster" in p.stdout  # the good file is still assessed
