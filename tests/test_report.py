@@ -424,3 +424,25 @@ def test_a_failing_figure_is_flagged_and_the_rest_written(tmp_path, monkeypatch)
     result = json.loads((path / "result.json").read_text())
     assert any("tradespace.png not drawn" in x and "simulated" in x for x in result["flags"])
     assert "tradespace.png not drawn" in (path / "summary.txt").read_text()
+
+
+def test_no_fork_while_other_threads_run(monkeypatch):
+    """Forking beside another thread can deadlock the child (seen once under pytest-xdist)."""
+    import concurrent.futures
+
+    from rmm.report.write import render_figures
+
+    def no_pool(*a, **k):
+        raise AssertionError("forked a process pool while another thread was running")
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", no_pool)
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        inp = ReportInput(summary=samples.summary(), history=samples.history())
+        out = render_figures(inp, dpi=50, workers=2)
+    finally:
+        stop.set()
+        t.join()
+    assert list(out) == ["history.png"]

@@ -75,9 +75,13 @@ def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1,
     import matplotlib.backends.backend_agg  # noqa: F401  imported once, before any fork
     import matplotlib.figure  # noqa: F401
 
+    import threading
+
     jobs = [(j, dpi) for j in _jobs(inp)]
     workers = min(workers, len(jobs), os.cpu_count() or 1)
-    if workers > 1:
+    # fork only a single-threaded process: a child forked while another thread holds a lock (an
+    # import, logging, an SMTP or test-runner thread) can deadlock. Else render serially.
+    if workers > 1 and threading.active_count() == 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
