@@ -72,10 +72,10 @@ def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1,
                    errors: dict[str, str] | None = None) -> dict[str, bytes]:
     """PNG bytes per file name. With workers > 1 (and fork available) figures render in parallel.
     Figures that failed are left out and their error put in `errors`."""
+    import threading
+
     import matplotlib.backends.backend_agg  # noqa: F401  imported once, before any fork
     import matplotlib.figure  # noqa: F401
-
-    import threading
 
     jobs = [(j, dpi) for j in _jobs(inp)]
     workers = min(workers, len(jobs), os.cpu_count() or 1)
