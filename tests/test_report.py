@@ -427,7 +427,8 @@ def test_a_failing_figure_is_flagged_and_the_rest_written(tmp_path, monkeypatch)
 
 
 def test_no_fork_while_other_threads_run(monkeypatch):
-    """Forking beside another thread can deadlock the child (seen once under pytest-xdist)."""
+    """Forking beside another thread can deadlock the child (seen under pytest-xdist in a worker
+    that had loaded a JVM for the Orekit tests: native threads, invisible to `threading`)."""
     import concurrent.futures
 
     from rmm.report.write import render_figures

@@ -68,6 +68,19 @@ def _render(job_dpi):
         return name, None, f"{type(exc).__name__}: {exc}"
 
 
+def _safe_to_fork() -> bool:
+    """No other Python thread runs and no JVM is loaded (jpype: dozens of native threads).
+
+    A child forked while another thread holds a lock can deadlock (seen under pytest-xdist in a
+    worker that had started a JVM for the Orekit tests). numpy's BLAS threads are idle pools with
+    fork handlers and do not count.
+    """
+    import sys
+    import threading
+
+    return threading.active_count() == 1 and "_jpype" not in sys.modules
+
+
 def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1,
                    errors: dict[str, str] | None = None) -> dict[str, bytes]:
     """PNG bytes per file name. With workers > 1 (and fork available) figures render in parallel.
