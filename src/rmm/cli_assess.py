@@ -86,7 +86,7 @@ def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool,
     from rmm.report.run import ReportRun
 
     try:
-        return ReportRun(out, settings, force=report, send=send, lenient=lenient)
+        return ReportRun(out, settings, force=report, send=send, lenient=lenient, parallel=True)
     except ConfigError as exc:
         fail(exc.one_line())
 

@@ -26,12 +26,13 @@ def _say(msg: str) -> None:
 
 class ReportRun:
     def __init__(self, out_dir: Path, settings: Any, *, force: bool = False, send: bool = False,
-                 lenient: bool = False):
+                 lenient: bool = False, parallel: bool = False):
         self.out_dir = Path(out_dir)
         self.settings = settings
         self.force = force
         self.send = send or (settings.smtp.auto_send and bool(settings.smtp.host))
         self.lenient = lenient
+        self.parallel = parallel  # fork figure workers: only from the single-threaded CLI
         self.assessments: list[Any] = []
         self.written: list[Path] = []
         if send and not settings.smtp.host:
@@ -94,7 +95,8 @@ class ReportRun:
         man = self._maneuvers(a)
         try:
             return write_report(a, man, self.out_dir, self.settings,
-                                history=group if len(group) > 1 else None, cdm=cdm)
+                                history=group if len(group) > 1 else None, cdm=cdm,
+                                parallel=self.parallel)
         except OSError as exc:
             raise RmmError(f"cannot write the report under {self.out_dir}: {exc}") from None
 

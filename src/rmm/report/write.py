@@ -129,7 +129,7 @@ def _clean_stale(target: Path) -> None:
 
 
 def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings | None = None,
-                       *, name: str | None = None) -> Path:
+                       *, name: str | None = None, parallel: bool = False) -> Path:
     """Write the report for `inp` into OUT_DIR/<name>/, replacing an existing one as a whole."""
     from rmm.report import summary as sm
 
@@ -141,7 +141,8 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
     tmp = temp_sibling_dir(target)
     try:
         failed: dict[str, str] = {}
-        figures = render_figures(inp, settings.report.dpi, settings.report.workers, failed)
+        workers = settings.report.workers if parallel else 1
+        figures = render_figures(inp, settings.report.dpi, workers, failed)
         for fname in FIGURE_FILES:
             if fname in figures:
                 atomic_write_bytes(tmp / fname, figures[fname])
@@ -169,12 +170,15 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
 
 
 def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Settings | None = None,
-                 history: list | None = None, *, cdm=None) -> Path:
+                 history: list | None = None, *, cdm=None, parallel: bool = False) -> Path:
     """Write the report of one assessed CDM into OUT_DIR/<conjunction or message id>/.
 
     `maneuver_result`: `rmm.report.adapt.ManeuverProducts` from `plan_maneuvers` (or None: no
     maneuver figures, no options table). `history`: all assessments of the same event (the CDMs
     given together); two or more give history.png. `cdm`: the parsed CDM, for the along-track paths.
+    `parallel`: render the figures in `report.workers` forked processes. Only for a caller that
+    knows its process runs no other threads (the `rmm assess` CLI): a fork beside another thread,
+    native ones included, can deadlock the child (seen under pytest-xdist). Default: serial.
     """
     from rmm.report import adapt
 
@@ -191,4 +195,4 @@ def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Set
                                  "pc": h.pc.recommended, "miss_distance_m": h.miss_distance_m}
                                 for h in history or []]},
     )
-    return write_report_input(inp, out_dir, settings)
+    return write_report_input(inp, out_dir, settings, parallel=parallel)
