@@ -63,6 +63,13 @@ def assess(
     mc_samples: Annotated[int | None, typer.Option(
         "--mc-samples", min=1, help="Monte Carlo sample pairs (overrides montecarlo.samples).")
     ] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Write a report folder under DIR for each event at or above the alert "
+        "threshold (see --report).")] = None,
+    report: Annotated[bool, typer.Option(
+        "--report", help="With --out: write the report even below the alert threshold.")] = False,
+    send: Annotated[bool, typer.Option(
+        "--send", help="With --out: e-mail each written summary.eml via [smtp].")] = False,
 ) -> None:
     """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max, nc3d), validity of
     the 2-D assumptions, recommended Pc, risk level."""
@@ -72,7 +79,24 @@ def assess(
         fail(exc.one_line())
     settings = with_montecarlo(settings, mc, mc_samples)
     emit = emit_json if json_out else emit_text
-    raise typer.Exit(run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit))
+    reporter = _reporter(out, settings, report=report, send=send, lenient=lenient)
+    code = run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit,
+                      after=[reporter.add] if reporter else None)
+    raise typer.Exit(reporter.finish(code) if reporter else code)
+
+
+def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool, lenient: bool):
+    """The report writer for --out (rmm.report.run; matplotlib is imported only when it writes)."""
+    if out is None:
+        if report or send:
+            fail("--report and --send need --out DIR")
+        return None
+    from rmm.report.run import ReportRun
+
+    try:
+        return ReportRun(out, settings, force=report, send=send, lenient=lenient, parallel=True)
+    except ConfigError as exc:
+        fail(exc.one_line())
 
 
 def with_montecarlo(settings: Settings, run: bool, samples: int | None) -> Settings:

@@ -78,6 +78,27 @@ class AssessSettings(Section):
         description="relative difference from the CDM's reported Pc above which a warning is given")
 
 
+class ReportSettings(Section):
+    dpi: int = Field(100, ge=50, le=300, description="PNG resolution; figures are 10 inch wide")
+    workers: int = Field(2, ge=1, le=16, description="processes rendering figures (1 = serial)")
+
+
+class SmtpSettings(Section):
+    """Optional e-mail delivery of summary.eml. The password never lives in the file."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    host: str = Field("", description="SMTP server; empty = no delivery")
+    port: int = Field(25, gt=0, lt=65536)
+    starttls: bool = Field(False, description="upgrade the connection with STARTTLS")
+    sender: str = Field("rmm <rmm@localhost>", alias="from", description="From: address")
+    to: list[str] = Field(default_factory=list, description="recipients")
+    username: str = Field("", description="log in as this user (needs password_env); empty = none")
+    password_env: str = Field("", description="NAME of the environment variable holding the password")
+    timeout_s: float = Field(15.0, gt=0)
+    auto_send: bool = Field(False, description="send every written report without --send")
+
+
 class ManeuverSettings(Section):
     dv_min_mps: float = Field(-0.02, description="sweep Δv axis start [m/s] (- = against the direction)")
     dv_max_mps: float = Field(0.02, description="sweep Δv axis end [m/s], inclusive")
@@ -155,6 +176,8 @@ class Settings(Section):
     maneuver: ManeuverSettings = ManeuverSettings()
     formation: FormationSettings = FormationSettings()
     validity: ValiditySettings = ValiditySettings()
+    report: ReportSettings = ReportSettings()
+    smtp: SmtpSettings = SmtpSettings()
     montecarlo: MonteCarloSettings = MonteCarloSettings()
     batch: BatchSettings = BatchSettings()
 

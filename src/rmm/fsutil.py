@@ -1,0 +1,156 @@
+"""Atomic file-system helpers: nothing is ever written half.
+
+- `atomic_write_bytes` / `atomic_write_text`: write to a temp file in the same folder, fsync, then
+  `os.replace` onto the target. A reader sees the old file or the new one, never a partial one; a crash
+  leaves at most a hidden `.NAME.*.tmp` file beside the target (never the target half-written).
+- `replace_dir(new, target)`: put a fully built folder `new` (a sibling of `target`) in place of
+  `target` as a whole. On Linux it uses `renameat2(RENAME_EXCHANGE)`, which swaps the two names in one
+  atomic step: a reader listing `target` sees the complete old folder or the complete new one. Where
+  that call is missing (other kernels, some file systems) it falls back to two renames: `target` ->
+  hidden sibling `.NAME.old-*`, then `new` -> `target`. In that fallback there is a short window in
+  which `target` does not exist (a reader sees "absent", never a mixture), and a crash inside that
+  window leaves the old folder intact under its `.old-*` name: `recover_dir(target)` (called by the
+  report writer before each write) renames it back.
+  The replaced folder is not emptied while someone may still be listing it: it is moved aside to
+  `.NAME.old-*` and deleted by a later call once older than a grace period (a reader holding the old
+  folder open during the swap would otherwise see it shrink file by file).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write_bytes(path: Path | str, data: bytes) -> Path:
+    """Write `data` to `path` atomically (temp file in the same folder + os.replace).
+
+    The file gets the usual permissions (0o666 minus the umask), not mkstemp's private 0o600.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def atomic_write_text(path: Path | str, text: str, encoding: str = "utf-8") -> Path:
+    """Write `text` to `path` atomically."""
+    return atomic_write_bytes(path, text.encode(encoding))
+
+
+def temp_sibling_dir(target: Path | str) -> Path:
+    """A new empty hidden folder beside `target`, to build a replacement in."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private (0o700)
+    return tmp
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap the names `a` and `b` (Linux renameat2); False when not available."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                          ctypes.c_uint]
+    rc = renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    return rc == 0
+
+
+def replace_dir(new: Path | str, target: Path | str, *, grace_s: float = 0.0) -> Path:
+    """Put the complete folder `new` (same parent as `target`) in place of `target` as a whole.
+
+    The old folder is then moved aside to a hidden `.NAME.old-*` sibling and deleted once it is
+    older than `grace_s` (by a later call): a reader that is listing the old folder at the moment of
+    the swap keeps seeing it complete. With grace_s = 0 it is deleted at once, and such a reader may
+    see it being emptied. See the module docstring for the crash behaviour.
+    """
+    new, target = Path(new), Path(target)
+    _fsync_dir(new)
+    if not target.exists():
+        os.rename(new, target)
+        _fsync_dir(target.parent)
+        purge_old(target, grace_s)
+        return target
+    aside = target.parent / f".{target.name}.old-{time.time_ns()}-{uuid.uuid4().hex[:6]}"
+    if _exchange(new, target):
+        os.rename(new, aside)  # after the exchange the old content lives under the temp name
+    else:
+        os.rename(target, aside)
+        os.rename(new, target)
+    _fsync_dir(target.parent)
+    if grace_s > 0:
+        os.utime(aside)  # the grace period counts from the swap
+    else:
+        shutil.rmtree(aside, ignore_errors=True)
+    purge_old(target, grace_s)
+    return target
+
+
+def purge_old(target: Path | str, grace_s: float) -> None:
+    """Delete the `.NAME.old-*` folders of earlier swaps older than `grace_s`."""
+    target = Path(target)
+    now = time.time()
+    for old in target.parent.glob(f".{target.name}.old-*"):
+        try:
+            if now - old.stat().st_mtime >= grace_s:
+                shutil.rmtree(old, ignore_errors=True)
+        except FileNotFoundError:
+            pass
+
+
+def recover_dir(target: Path | str) -> bool:
+    """After a crash inside the two-rename fallback `target` is missing while its last complete
+    version sits in an `.old-*` sibling: rename the newest one back. True when it did.
+    Only call this while no other writer works on `target`.
+    """
+    target = Path(target)
+    if target.exists() or not target.parent.is_dir():
+        return False
+    olds = sorted(target.parent.glob(f".{target.name}.old-*"), key=lambda p: p.stat().st_mtime)
+    if not olds:
+        return False
+    os.rename(olds[-1], target)
+    return True

@@ -1,0 +1,260 @@
+"""Adapters: from an `rmm.assess.Assessment` (and a maneuver sweep) to the report's plain inputs.
+
+This is the only module of the report that knows the shapes of other layers' results; the figures and
+summaries only see `rmm.report.model` dataclasses and the summary dict.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+
+from rmm.report.model import (
+    BplaneInput,
+    EventLabel,
+    HistoryInput,
+    ManeuverInput,
+    TradeSpaceInput,
+)
+
+
+def _dt(iso: str | None) -> datetime | None:
+    if not iso:
+        return None
+    t = datetime.fromisoformat(iso.replace("Z", "+00:00"))
+    return t if t.tzinfo else t.replace(tzinfo=UTC)
+
+
+def _obj(a: Any, i: int) -> dict[str, Any]:
+    if len(a.objects) <= i:
+        return {"designator": None, "name": None}
+    o = a.objects[i]
+    return {"designator": o.designator, "name": o.name, "object_type": o.object_type,
+            "international_designator": o.international_designator,
+            "has_covariance": o.has_covariance, "maneuverable": o.maneuverable}
+
+
+def object_label(o: dict[str, Any]) -> str:
+    name, des = o.get("name"), o.get("designator")
+    if name and des and str(des) not in str(name):
+        return f"{name} ({des})"
+    return str(name or des or "unknown")
+
+
+def event_label(a: Any) -> EventLabel:
+    return EventLabel(object_label(_obj(a, 0)), object_label(_obj(a, 1)),
+                      _dt(a.tca_refined or a.tca) or datetime.now(UTC))
+
+
+def summary_from(a: Any, maneuver: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The summary dict (see rmm.report.summary) from an Assessment."""
+    p = a.pc
+    flags = []
+    if a.short_term_valid is False:
+        flags.append("2-D Pc assumptions violated: " + ", ".join(a.violations))
+    flags += [f"covariance: {n}" for n in a.covariance_notes]
+    flags += list(a.warnings)
+    if p.unavailable_reason:
+        flags.append(f"no 2-D Pc: {p.unavailable_reason}")
+    pcs = {"foster": p.foster, "chan": p.chan, "max": p.max}
+    for extra in ("nc3d", "montecarlo"):
+        if getattr(p, extra, None) is not None:
+            pcs[extra] = getattr(p, extra)
+    return {
+        "risk": a.risk or "UNKNOWN",
+        "alert": a.alert,
+        "alert_pc": a.alert_pc,
+        "file": a.file,
+        "message_id": a.message_id,
+        "conjunction_id": a.conjunction_id,
+        "creation_date": a.creation_date,
+        "originator": a.originator,
+        "object1": _obj(a, 0),
+        "object2": _obj(a, 1),
+        "tca": a.tca_refined or a.tca,
+        "tca_cdm": a.tca,
+        "tca_shift_s": a.tca_shift_s,
+        "miss_distance_m": a.miss_distance_m,
+        "miss_distance_reported_m": a.miss_distance_reported_m,
+        "miss_rtn_m": a.miss_rtn_m,
+        "relative_speed_mps": a.relative_speed_mps,
+        "hbr_m": a.hbr_m,
+        "hbr_source": a.hbr_source,
+        "pc": pcs,
+        "pc_max_method": p.max_method,
+        "pc_headline": p.recommended,
+        "pc_headline_method": p.recommended_method,
+        "pc_reported": a.pc_reported,
+        "pc_reported_method": a.pc_reported_method,
+        "pc_relative_difference": a.pc_relative_difference,
+        "covariance_repaired": a.covariance_repaired,
+        "short_term_valid": a.short_term_valid,
+        "flags": flags,
+        "encounter": None if a.encounter is None else {
+            "sigma_major_m": a.encounter.sigma_major_m,
+            "sigma_minor_m": a.encounter.sigma_minor_m,
+            "angle_deg": a.encounter.angle_deg,
+            "mahalanobis": a.encounter.mahalanobis},
+        "maneuver": maneuver,
+    }
+
+
+def along_track_geometry(cdm: Any) -> dict[str, Any] | None:
+    """Each object's along-track unit vector projected on the encounter plane and its σT [m].
+
+    Recomputed from the CDM the same way as the assessment (inertial states, TCA refinement,
+    encounter basis of rmm.encounter); None when the CDM does not allow it.
+    """
+    try:
+        from rmm.encounter import encounter_basis, refine_tca
+        from rmm.frames import itrf_to_inertial, rtn_basis
+
+        states = []
+        for obj in (cdm.object1, cdm.object2):
+            x = np.asarray(obj.data.state, dtype=float)
+            r, v = x[:3], x[3:]
+            frame = str(getattr(obj.metadata.ref_frame, "value", obj.metadata.ref_frame))
+            if frame.upper().startswith("ITRF"):
+                r, v = (np.asarray(u, dtype=float) for u in itrf_to_inertial(r, v))
+            states += [r, v]
+        r1, v1, r2, v2 = states
+        _, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
+        plane = np.asarray(encounter_basis(r1, v1, r2, v2), dtype=float)[:2]
+        out = {}
+        for k, (obj, r, v) in enumerate(((cdm.object1, r1, v1), (cdm.object2, r2, v2)), 1):
+            t_hat = np.asarray(rtn_basis(r, v), dtype=float)[1]
+            cov = obj.data.covariance_rtn
+            sig = math.sqrt(max(float(cov[1, 1]), 0.0)) if cov is not None else None
+            out[f"along_track_xy{k}"] = plane @ t_hat
+            out[f"sigma_t{k}"] = sig
+        return out
+    except Exception:  # the path is an extra; never fail a report for it
+        return None
+
+
+def bplane_from(a: Any, cdm: Any | None = None) -> BplaneInput | None:
+    if a.encounter is None or a.hbr_m is None:
+        return None
+    extra = along_track_geometry(cdm) if cdm is not None else None
+    return BplaneInput(event_label(a), np.asarray(a.encounter.miss_xy_m, dtype=float),
+                       np.asarray(a.encounter.cov_xy_m2, dtype=float), float(a.hbr_m),
+                       pc=a.pc.recommended, **(extra or {}))
+
+
+def history_from(assessments: list[Any]) -> HistoryInput | None:
+    """history.png input from several assessments of one event (None for fewer than two)."""
+    pts = [a for a in assessments if a.creation_date and a.encounter is not None]
+    if len(pts) < 2:
+        return None
+    latest = max(pts, key=lambda a: _dt(a.creation_date))
+    return HistoryInput(
+        event_label(latest),
+        [_dt(a.creation_date) for a in pts],
+        np.array([np.nan if a.pc.recommended is None else a.pc.recommended for a in pts]),
+        np.array([a.miss_distance_m for a in pts], dtype=float),
+        np.array([math.sqrt(a.encounter.sigma_major_m * a.encounter.sigma_minor_m)
+                  for a in pts]),
+        alert_pc=latest.alert_pc if latest.alert_pc is not None else 1e-5)
+
+
+# --------------------------------------------------------------------------- maneuver products
+
+# The sweep behind the maneuver figures uses the [maneuver] config section (Δv options, epochs,
+# direction, target, B-plane tolerance); the trade space (McKinley Fig. 2) spans Δv from -2 to
+# +2 cm/s every 0.1 cm/s and phasing 0-24 h every 5 min, computed with the same two-body sweep.
+TRADE_DV_MPS = np.round(np.arange(-0.02, 0.02 + 1e-9, 0.001), 6)
+TRADE_PHASING_S = np.arange(0.0, 24 * 3600.0 + 1, 300.0)
+
+
+@dataclass
+class ManeuverProducts:
+    """What the maneuver figures and the options table need, from rmm.maneuver."""
+
+    sweep: Any  # rmm.maneuver.SweepResult over the Δv options × epochs
+    xy0: np.ndarray  # (m,n,2) post-maneuver relative position in the ORIGINAL encounter plane
+    recommendations: list[dict[str, Any]]  # rmm.maneuver.plan.recommendations rows
+    target_pc: float | None
+    target_miss_m: float | None = None
+    trade: Any | None = None  # SweepResult over TRADE_DV_MPS × TRADE_PHASING_S
+    ground_track_error_m: np.ndarray | None = None  # (len(TRADE_DV_MPS),) when configured
+
+
+def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
+    """Run the rmm.maneuver pieces the report shows for conjunction `c` (rmm.maneuver.Conjunction),
+    with the config defaults. Not `rmm.maneuver.plan.plan` as a whole: its sizing and
+    general-direction searches are not shown in the report and cost most of the time budget."""
+    from rmm.encounter import encounter_basis
+    from rmm.frames import rtn_basis
+    from rmm.maneuver import sweep
+    from rmm.maneuver.analytic import max_ground_track_error
+    from rmm.maneuver.plan import ground_track_inputs, recommendations
+
+    m = settings.maneuver
+    epochs = np.arange(m.epoch_min_s, m.epoch_max_s + 0.5 * m.epoch_step_s, m.epoch_step_s)
+    target_miss = m.target_miss_m if (m.target_miss_m or 0.0) > 0 else None  # 0 = not used
+    target_pc = None if target_miss is not None else m.target_pc
+    kw = {"bplane_tol": m.bplane_tolerance_m, "mu": c.mu}
+    if hasattr(m, "pc_floor"):
+        kw["pc_floor"] = m.pc_floor
+    s = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, np.asarray(m.options_mps, float), epochs,
+              direction=m.direction, **kw)
+    recs = recommendations(c, epochs, m.options_mps, m.direction, target_pc, target_miss)
+    trade = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, TRADE_DV_MPS, TRADE_PHASING_S,
+                  direction="intrack", **kw)
+    gt_curve = None
+    gt = ground_track_inputs(settings)
+    if gt is not None:
+        speed = float(np.linalg.norm(c.v1))
+        gt_curve = np.asarray(max_ground_track_error(TRADE_DV_MPS, speed, gt)[0])
+        err = np.asarray(max_ground_track_error(np.array([r["dv_mps"] for r in recs]), speed,
+                                                gt)[0])
+        for r, e in zip(recs, err, strict=True):
+            r["ground_track_error_m"] = float(e)
+    rtn0 = np.asarray(rtn_basis(c.r1, c.v1), dtype=float)
+    plane0 = np.asarray(encounter_basis(c.r1, c.v1, c.r2, c.v2), dtype=float)[:2]
+    rho = np.asarray(s.miss_rtn_m) @ rtn0  # back to inertial (rtn0 orthonormal)
+    return ManeuverProducts(s, rho @ plane0.T, recs, target_pc, target_miss, trade, gt_curve)
+
+
+def options_from(p: ManeuverProducts) -> dict[str, Any]:
+    """The options table and its notes for the summary / result.json."""
+    s = p.sweep
+    flags = []
+    if np.any(s.bplane_flag):
+        flags.append(f"{int(np.sum(s.bplane_flag))} of {s.bplane_flag.size} sweep points exceed "
+                     f"the B-plane error tolerance {s.bplane_tolerance_m:g} m (Aida §3.4)")
+    if p.target_pc is not None and s.pc0 <= p.target_pc:
+        flags.append(f"Pc without maneuver {s.pc0:.3e} is already at or below the target")
+    t = np.asarray(s.epoch_offsets_s, dtype=float)
+    return {"direction": s.direction, "target_pc": p.target_pc, "target_miss_m": p.target_miss_m,
+            "options": p.recommendations,
+            "rule": "per option: the latest epoch (closest to TCA) meeting the target, else the "
+                    "epoch where it does best",
+            "epoch_range_s": [float(t.min()), float(t.max())] if t.size else [],
+            "pc_no_burn": s.pc0, "miss_no_burn_m": s.miss0_m, "flags": flags}
+
+
+def maneuver_input_from(a: Any, p: ManeuverProducts) -> ManeuverInput:
+    s = p.sweep
+    return ManeuverInput(
+        event_label(a), np.asarray(s.dv_mps), np.asarray(s.epoch_offsets_s), np.asarray(s.pc),
+        p.xy0, np.asarray(s.miss_rtn_m), np.asarray(s.bplane_flag),
+        np.asarray(a.encounter.miss_xy_m, dtype=float),
+        np.asarray(a.encounter.cov_xy_m2, dtype=float), float(a.hbr_m),
+        target_pc=p.target_pc, bplane_tolerance_m=float(s.bplane_tolerance_m),
+        direction=s.direction)
+
+
+def tradespace_from(a: Any, p: ManeuverProducts) -> TradeSpaceInput | None:
+    t = p.trade
+    if t is None:
+        return None
+    levels = tuple(sorted({lv for lv in (a.alert_pc, p.target_pc) if lv}, reverse=True))
+    return TradeSpaceInput(event_label(a), np.asarray(t.dv_mps), np.asarray(t.epoch_offsets_s),
+                           np.asarray(t.miss_distance_m), float(t.miss0_m), pc=np.asarray(t.pc),
+                           ground_track_error_m=p.ground_track_error_m,
+                           pc_levels=levels or (1e-4, 1e-6))
