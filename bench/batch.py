@@ -52,7 +52,7 @@ def run(inbox: Path, out: Path, workers: int) -> float:
     shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out),
-                           "--workers", str(workers)], capture_output=True, text=True)
+                           "--workers", str(workers), "--no-reports"], capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     if proc.returncode not in (0, 1):
         sys.exit(f"rmm batch failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")

@@ -123,8 +123,9 @@ def test_lock_refuses_second_run(tmp_path: Path):
 
 
 def many_cdms(folder: Path, n: int) -> None:
+    """n distinct CDMs of a no-alert encounter (no report folders: keeps these runs quick)."""
     folder.mkdir(parents=True, exist_ok=True)
-    text = (FIXTURES / "leo_head_on.kvn").read_text()
+    text = (FIXTURES / "leo_zero_pc.kvn").read_text()
     for i in range(n):
         (folder / f"cdm_{i:04d}.kvn").write_text(with_message_id(text, f"MANY-{i:04d}"))
 
@@ -166,7 +167,7 @@ def test_sigkill_mid_run_then_rerun_completes_exactly_once(tmp_path: Path):
     assert done_before < n, "the run finished before it was killed; make it longer"
 
     rerun = rmm("batch", inbox, "--out", out)
-    assert rerun.returncode == 1, rerun.stderr  # 1: alerts (every copy is a Pc 4e-4 event), no errors
+    assert rerun.returncode == 0, rerun.stderr
     assert "errors 0" in rerun.stdout
     db = sqlite3.connect(out / "rmm-state.sqlite")
     assert db.execute("SELECT COUNT(*), COUNT(DISTINCT hash) FROM files").fetchone() == (n, n)
@@ -233,6 +234,26 @@ def test_batch_lenient_reads_sender_quirks(tmp_path: Path):
     result = json.loads(lenient.stdout)
     assert result["error"] is None
     assert any("RELATIVE_VELOCITY_R" in w for w in result["warnings"])
+
+
+def test_batch_writes_reports_for_alerts_with_event_history(tmp_path: Path):
+    inbox, out = tmp_path / "inbox", tmp_path / "out"
+    inbox.mkdir()
+    for i in (1, 2, 3):  # one event: Pc 5.8e-6 (GREEN), 1.7e-5 (YELLOW), 2.1e-4 (RED)
+        (inbox / f"leo_event_{i}.kvn").write_bytes((FIXTURES / f"leo_event_{i}.kvn").read_bytes())
+    proc = rmm("batch", inbox, "--out", out)
+    assert proc.returncode == 1, proc.stderr  # alerts, no errors
+    assert "alerts 2" in proc.stdout
+    reports = [p for p in (out / "reports").iterdir() if not p.name.startswith(".")]
+    assert len(reports) == 1  # one event, one folder, replaced by the newest alerting CDM
+    folder = reports[0]
+    for name in ("bplane.png", "maneuver_epoch.png", "summary.eml", "result.json", "history.png"):
+        assert (folder / name).is_file(), name
+    result = json.loads((folder / "result.json").read_text())
+    assert result["assessment"]["message_id"].endswith("_03")  # the report is of the newest CDM
+    assert sorted(h["message_id"][-2:] for h in result["history"]) == ["01", "02", "03"]
+    quiet = rmm("batch", inbox, "--out", tmp_path / "quiet", "--no-reports")
+    assert quiet.returncode == 1 and not (tmp_path / "quiet" / "reports").exists()
 
 
 def test_regress_compare_detects_changes():

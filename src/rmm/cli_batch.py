@@ -30,6 +30,33 @@ def _progress_printer(total_hint: int | None, as_json: bool):
     return log
 
 
+def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
+    """`write_outputs` for run_batch: a report folder (and, when SMTP is set up, a mail) per alert.
+
+    The alerting CDM is assessed again in this process (the result dict from the worker is not
+    the Assessment the report needs); the event's earlier CDMs that are still in the inbox with
+    unchanged content are added, so history.png shows the trend. Reports go to OUT/reports/.
+    """
+
+    def write(result: dict, history: list[dict], out: Path) -> None:
+        if not result.get("alert"):
+            return
+        from rmm.assess import assess_file
+        from rmm.pipeline import content_hash
+        from rmm.report.run import ReportRun
+
+        run = ReportRun(Path(out) / "reports", settings, lenient=lenient)
+        run.add(assess_file(Path(result["file"]), settings, lenient=lenient))
+        for past in history[:-1]:
+            path = Path(past.get("file", ""))
+            if path.is_file() and content_hash(path.read_bytes()) == past.get("sha256"):
+                run.add(assess_file(path, settings, lenient=lenient))
+        if run.finish(0) == 3:
+            delivery_failures.append(result["file"])
+
+    return write
+
+
 @app.command()
 def batch(
     inbox: Path = typer.Argument(..., help="folder of incoming CDMs (searched recursively)"),
@@ -39,6 +66,8 @@ def batch(
     config: Path = typer.Option(None, "--config", help="TOML config file"),
     wait: bool = typer.Option(False, "--wait", help="wait for another run's lock instead of exiting"),
     as_json: bool = typer.Option(False, "--json", help="one JSON line per processed file"),
+    no_reports: bool = typer.Option(
+        False, "--no-reports", help="assess only: no report folders (or mails) for alerts"),
     lenient: bool = typer.Option(
         False, "--lenient",
         help="accept recoverable CDM deviations (unknown keys, a wrong unit such as [m] on a "
@@ -53,10 +82,14 @@ def batch(
     from rmm.pipeline import run_batch
 
     settings = load_config(config)  # fail early, with one line, on a bad config
+    lenient = lenient or settings.batch.lenient
+    failed_deliveries: list[str] = []
     summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
                         wait=wait, on_result=_progress_printer(None, as_json),
+                        write_outputs=None if no_reports else _alert_reports(
+                            settings, lenient, failed_deliveries),
                         event_tolerance_s=settings.batch.event_tca_tolerance_s,
-                        lenient=lenient or settings.batch.lenient)
+                        lenient=lenient)
     if not as_json:
         typer.echo(
             f"found {summary.found}  processed {summary.processed}  alerts {summary.alerts}  "
@@ -64,6 +97,8 @@ def batch(
         )
     if summary.errors:
         raise typer.Exit(2)
+    if failed_deliveries:
+        raise typer.Exit(3)
     if summary.alerts:
         raise typer.Exit(1)
 
