@@ -116,7 +116,8 @@ def regress(
     Exit code 0: no change beyond tolerance; 1: changes (a diff table is printed).
     """
     from rmm.config import load_config
-    from rmm.pipeline import assess_path, atomic_write_text
+    from rmm.fsutil import atomic_write_text
+    from rmm.pipeline import assess_path
     from rmm.regress import baseline_text, collect, compare, load_baseline
 
     if not fixtures.is_dir():

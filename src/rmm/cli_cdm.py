@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 from datetime import datetime
 from pathlib import Path
 
@@ -14,6 +12,7 @@ import typer
 
 from rmm.cli import app
 from rmm.errors import CdmError, RmmError
+from rmm.fsutil import atomic_write_text
 
 LENIENT_HELP = "report unknown keywords, bad enumeration values and incompatible units as " \
                "warnings instead of errors"
@@ -155,23 +154,6 @@ def show(
         typer.echo(summary(result.cdm, str(file)))
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write `text` to `path` through a temp file in the same folder and os.replace."""
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
 
 @app.command()
 def convert(
@@ -196,7 +178,7 @@ def convert(
         if out.exists() and file.exists() and out.resolve() == file.resolve():
             raise CdmError("refusing to overwrite the input file", file=str(out))
         try:
-            write_atomic(out, text)
+            atomic_write_text(out, text)
         except OSError as exc:
             raise CdmError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
     except RmmError as exc:

@@ -49,10 +49,12 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_bytes(path: Path | str, data: bytes) -> Path:
+def atomic_write_bytes(path: Path | str, data: bytes, *, fsync: bool = True) -> Path:
     """Write `data` to `path` atomically (temp file in the same folder + os.replace).
 
-    The file gets the usual permissions (0o666 minus the umask), not mkstemp's private 0o600.
+    A reader, or a process killed at any moment, sees the old file or the new one, never a part;
+    `fsync` also makes the new content survive power loss (a disk flush per file). The file gets
+    the usual permissions (0o666 minus the umask), not mkstemp's private 0o600.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -60,8 +62,9 @@ def atomic_write_bytes(path: Path | str, data: bytes) -> Path:
         os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+            if fsync:
+                fh.flush()
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -72,9 +75,10 @@ def atomic_write_bytes(path: Path | str, data: bytes) -> Path:
     return path
 
 
-def atomic_write_text(path: Path | str, text: str, encoding: str = "utf-8") -> Path:
+def atomic_write_text(path: Path | str, text: str, encoding: str = "utf-8", *,
+                      fsync: bool = True) -> Path:
     """Write `text` to `path` atomically."""
-    return atomic_write_bytes(path, text.encode(encoding))
+    return atomic_write_bytes(path, text.encode(encoding), fsync=fsync)
 
 
 def temp_sibling_dir(target: Path | str) -> Path:

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rmm.errors import RmmError
+from rmm.fsutil import atomic_write_text
 
 CDM_SUFFIXES = (".kvn", ".xml", ".cdm", ".txt")
 
@@ -214,27 +215,6 @@ class RunLock:
             self.fd = None
 
 
-# ---------------------------------------------------------------------------------------------
-# Atomic writes
-
-
-def atomic_write_text(path: Path, text: str, *, fsync: bool = True) -> None:
-    """Write `text` to `path` via a temp file in the same folder and rename it into place.
-
-    A reader, or a run killed at any moment, sees the old file or the new one, never a part.
-    `fsync` also makes the new content survive power loss (costs a disk flush per file).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        if fsync:
-            fh.flush()
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def remove_stale_temps(out: Path) -> None:
     """Delete temp files a killed run left behind (only ours: hidden, '.tmp'; under the lock)."""
     if Path(out).is_dir():
@@ -355,7 +335,9 @@ def _finish(item: WorkItem, result: dict, store: StateStore, out: Path, summary:
     result = dict(result, file=str(item.path), sha256=item.digest)
     key = event_key_for(result, store, tolerance_s)
     result["event_key"] = key
-    atomic_write_text(out / "results" / f"{item.digest}.json",
+    results = out / "results"
+    results.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(results / f"{item.digest}.json",
                       json.dumps(result, indent=2, sort_keys=True), fsync=False)
     if write_outputs and not result.get("error"):
         # the history is read only when a report needs it: it grows with the event, and reading
