@@ -256,6 +256,35 @@ def test_batch_writes_reports_for_alerts_with_event_history(tmp_path: Path):
     assert quiet.returncode == 1 and not (tmp_path / "quiet" / "reports").exists()
 
 
+def test_batch_on_a_terminal_shows_a_progress_bar(tmp_path: Path):
+    """On a tty: a rich progress bar, alert lines above it, and the final summary line."""
+    import pty
+
+    inbox = tmp_path / "inbox"
+    many_cdms(inbox, 3)
+    (inbox / "alert.kvn").write_bytes((FIXTURES / "leo_head_on.kvn").read_bytes())
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "rmm", "batch", str(inbox), "--out",
+                             str(tmp_path / "out"), "--no-reports"],
+                            stdout=slave, stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    assert proc.wait(timeout=120) == 1  # one alert
+    text = b"".join(chunks).decode(errors="replace")
+    assert "assessing" in text  # the bar was drawn
+    assert "ALERT" in text and "RMM-EO-1_conj_34427" in text  # the alert line, unwrapped
+    assert "found 4  processed 4  alerts 1  errors 0  skipped 0" in text
+
+
 def test_regress_compare_detects_changes():
     base = {"a.kvn": {"pc.foster": 1e-4, "short_term_valid": True},
             "b.kvn": {"pc.foster": 2e-3}}

@@ -11,8 +11,38 @@ import typer
 from rmm.cli import app, fail
 
 
+class _ProgressBar:
+    """A rich progress bar on a terminal; errors and alerts still get their own lines above it."""
+
+    def __init__(self) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+        self.progress = Progress("[progress.description]{task.description}", BarColumn(),
+                                 MofNCompleteColumn(), TimeRemainingColumn(), transient=True)
+        self.task = None
+
+    def start(self, total: int) -> None:
+        self.progress.start()
+        self.task = self.progress.add_task("assessing", total=total)
+
+    def result(self, result: dict) -> None:
+        if result.get("error"):
+            self.progress.console.print(f"error  {result['error']}", style="red", markup=False,
+                                        highlight=False, soft_wrap=True)
+        elif result.get("alert"):
+            pc = (result.get("pc") or {}).get("recommended")
+            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            self.progress.console.print(f"ALERT  {result['file']}  {result.get('message_id')}  "
+                                        f"Pc={pc_text}", markup=False, highlight=False,
+                                        soft_wrap=True)
+        self.progress.advance(self.task)
+
+    def stop(self) -> None:
+        self.progress.stop()
+
+
 def _progress_printer(total_hint: int | None, as_json: bool):
-    """A per-result callback: JSON lines, a plain log line, or nothing (tty progress bar)."""
+    """A per-result callback: JSON lines, or a plain log line per file (not a terminal)."""
     if as_json:
         return lambda r: print(json.dumps(r, sort_keys=True), flush=True)
 
@@ -84,12 +114,19 @@ def batch(
     settings = load_config(config)  # fail early, with one line, on a bad config
     lenient = lenient or settings.batch.lenient
     failed_deliveries: list[str] = []
-    summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
-                        wait=wait, on_result=_progress_printer(None, as_json),
-                        write_outputs=None if no_reports else _alert_reports(
-                            settings, lenient, failed_deliveries),
-                        event_tolerance_s=settings.batch.event_tca_tolerance_s,
-                        lenient=lenient)
+    bar = _ProgressBar() if sys.stdout.isatty() and not as_json else None
+    try:
+        summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
+                            wait=wait,
+                            on_result=bar.result if bar else _progress_printer(None, as_json),
+                            on_start=bar.start if bar else None,
+                            write_outputs=None if no_reports else _alert_reports(
+                                settings, lenient, failed_deliveries),
+                            event_tolerance_s=settings.batch.event_tca_tolerance_s,
+                            lenient=lenient)
+    finally:
+        if bar:
+            bar.stop()
     if not as_json:
         typer.echo(
             f"found {summary.found}  processed {summary.processed}  alerts {summary.alerts}  "

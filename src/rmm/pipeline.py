@@ -298,7 +298,8 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               config_path: Path | None = None, workers: int = 1, wait: bool = False,
               on_result: Callable[[dict], None] | None = None,
               write_outputs: Callable[[dict, list[dict], Path], None] | None = None,
-              event_tolerance_s: float = 300.0, lenient: bool = False) -> BatchSummary:
+              event_tolerance_s: float = 300.0, lenient: bool = False,
+              on_start: Callable[[int], None] | None = None) -> BatchSummary:
     """Process every new CDM in `inbox`; see the module docstring for the guarantees."""
     out = Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
@@ -308,6 +309,8 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
         store = StateStore(state_path)
         try:
             items, summary.found, summary.skipped = plan(Path(inbox), store)
+            if on_start:
+                on_start(len(items))
             for item, result in zip(items, _assess_all(items, config_path, workers, lenient), strict=True):
                 _finish(item, result, store, out, summary, write_outputs, event_tolerance_s)
                 if on_result:
