@@ -352,15 +352,19 @@ def _fact_consts(n):
     return inv_sq, inv_mix
 
 
-def _series(n, s1, s2, mx, my, r):
-    """Pc by the positive series with n+1 terms (see above)."""
+def _series_arguments(s1, s2, mx, my, r):
+    """The series' arguments from the principal-axes case: R², z = R²/2σ2², u, x_m/σ1², y_m/σ2²."""
     inv1 = 1.0 / (s1 * s1)
     inv2 = 1.0 / (s2 * s2)
     r2 = r * r
     z = 0.5 * r2 * inv2
     u = np.maximum(z - 0.5 * r2 * inv1, 0.0)
-    ax = mx * inv1
-    by = my * inv2
+    return r2, z, u, mx * inv1, my * inv2
+
+
+def _series(n, s1, s2, mx, my, r):
+    """Pc by the positive series with n+1 terms (see above)."""
+    r2, z, u, ax, by = _series_arguments(s1, s2, mx, my, r)
     a2 = r2 * ax * ax
     beta = 0.25 * r2 * by * by
     c0 = 0.5 * u + 0.25 * a2 + beta
@@ -414,13 +418,7 @@ def _series(n, s1, s2, mx, my, r):
 def _classify(s1, s2, mx, my, r, code):
     """Method class per case: series order index, or one of the special classes."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        inv1 = 1.0 / (s1 * s1)
-        inv2 = 1.0 / (s2 * s2)
-        r2 = r * r
-        z = 0.5 * r2 * inv2
-        u = np.maximum(z - 0.5 * r2 * inv1, 0.0)
-        ax = mx * inv1
-        by = my * inv2
+        r2, z, u, ax, by = _series_arguments(s1, s2, mx, my, r)
         rho = r * np.sqrt(ax * ax + by * by)
         nu, nr = _ORDER_TABLE.shape
         # cell index whose upper corner bounds the value; -inf (u = 0) -> 0; NaN only for cases
