@@ -109,7 +109,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rmm.constants import MU_EARTH
-from rmm.errors import CovarianceError, GeometryError
+from rmm.errors import CovarianceError, GeometryError, RmmError
 
 # Gauss–Kronrod 7/15 nodes on [-1, 1] (Kronrod nodes; the Gauss nodes are the odd-indexed ones).
 _XK = np.array([
@@ -182,14 +182,23 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 
     hbr = np.asarray(hbr, dtype=float)
     batch = np.broadcast_shapes(r1.shape[:-1], v1.shape[:-1], r2.shape[:-1], v2.shape[:-1],
                                 cov1.shape[:-2], cov2.shape[:-2], hbr.shape)
-    if batch == ():
+    if window is None:          # the vectorised machinery of nc3d_many
+        res = nc3d_many(r1, v1, cov1, r2, v2, cov2, hbr, sigma_window=sigma_window, rtol=rtol,
+                        atol=atol, max_panels=max_panels, mu=mu)
+        for x in res:
+            if isinstance(x, RmmError):
+                raise x
+        if batch == ():
+            return res[0]
+    elif batch == ():
         return _nc3d_one(r1, v1, cov1, r2, v2, cov2, float(hbr), window, sigma_window, rtol,
                          atol, max_panels, mu)
-    args = [np.broadcast_to(x, batch + x.shape[x.ndim - k:]).reshape((-1,) + x.shape[x.ndim - k:])
-            for x, k in ((r1, 1), (v1, 1), (cov1, 2), (r2, 1), (v2, 1), (cov2, 2))]
-    h = np.broadcast_to(hbr, batch).ravel()
-    res = [_nc3d_one(*(a[i] for a in args), float(h[i]), window, sigma_window, rtol, atol,
-                     max_panels, mu) for i in range(h.size)]
+    else:
+        args = [np.broadcast_to(x, batch + x.shape[x.ndim - k:]).reshape((-1,) + x.shape[x.ndim - k:])
+                for x, k in ((r1, 1), (v1, 1), (cov1, 2), (r2, 1), (v2, 1), (cov2, 2))]
+        h = np.broadcast_to(hbr, batch).ravel()
+        res = [_nc3d_one(*(a[i] for a in args), float(h[i]), window, sigma_window, rtol, atol,
+                         max_panels, mu) for i in range(h.size)]
 
     def stack(name):
         return np.array([getattr(x, name) for x in res]).reshape(batch + (-1,) * (name == "window"))
@@ -201,6 +210,448 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 
         t=[x.t for x in res], rate=[x.rate for x in res], error=stack("error"),
         n_rate_evals=stack("n_rate_evals"), sphere_nodes=stack("sphere_nodes"),
         cov_repaired=[x.cov_repaired for x in res])
+
+
+# --------------------------------------------------------------------------------------------
+# Many events at once (nc3d_many; nc3d with the automatic window uses the same code)
+# --------------------------------------------------------------------------------------------
+
+_EVENT_CHUNK = 256           # events per pass (bounds the events × scan points × 6 × 6 arrays)
+_RATE_CHUNK_NODES = 65_536   # time points × sphere nodes per sphere_rate call (cache-sized)
+_SCIPY_NDTR_EVENTS = 8       # from this many events on, Φ comes from scipy (import ~0.2 s once)
+
+
+def nc3d_many(r1, v1, cov1, r2, v2, cov2, hbr, *, sigma_window: float = 5.0, rtol: float = 1e-5,
+              atol: float = 1e-15, max_panels: int = 4000,
+              mu: float = MU_EARTH) -> list[Nc3dResult | RmmError]:
+    """nc3d of N events at once (automatic windows): element i is nc3d(event i)'s result, or the
+    GeometryError / CovarianceError that nc3d(event i) raises (a bad event never fails the others).
+
+    r, v: (N,3) inertial states at TCA [m, m/s]; cov: (N,6,6) [m², m²/s, m²/s²]; hbr: (N,) [m].
+    Every step (checks, window scans, sphere-node counts, pulse rule, adaptive panels) runs on
+    arrays of events; the rates of all events with the same sphere-node counts are evaluated in
+    one vectorised call per round."""
+    r1, v1, r2, v2 = (np.asarray(x, dtype=float) for x in (r1, v1, r2, v2))
+    cov1, cov2 = np.asarray(cov1, dtype=float), np.asarray(cov2, dtype=float)
+    hbr = np.asarray(hbr, dtype=float)
+    batch = np.broadcast_shapes(r1.shape[:-1], v1.shape[:-1], r2.shape[:-1], v2.shape[:-1],
+                                cov1.shape[:-2], cov2.shape[:-2], hbr.shape)
+    r1, v1, r2, v2 = (np.broadcast_to(x, batch + x.shape[-1:]).reshape(-1, x.shape[-1])
+                      for x in (r1, v1, r2, v2))
+    cov1, cov2 = (np.broadcast_to(c, batch + c.shape[-2:]).reshape((-1,) + c.shape[-2:])
+                  for c in (cov1, cov2))
+    hbr = np.broadcast_to(hbr, batch).ravel()
+    fast_ndtr = hbr.size >= _SCIPY_NDTR_EVENTS
+    out: list = []
+    for s in range(0, hbr.size, _EVENT_CHUNK):
+        sl = slice(s, s + _EVENT_CHUNK)
+        out += _many_chunk(r1[sl], v1[sl], cov1[sl], r2[sl], v2[sl], cov2[sl], hbr[sl],
+                           sigma_window, rtol, atol, max_panels, mu, fast_ndtr)
+    return out
+
+
+@dataclass
+class _Events:
+    """Valid events (M of them), arrays with a leading event axis."""
+
+    r1: np.ndarray
+    v1: np.ndarray
+    c1: np.ndarray
+    r2: np.ndarray
+    v2: np.ndarray
+    c2: np.ndarray
+    hbr: np.ndarray
+    mu: float
+    fast_ndtr: bool = False
+
+    def moments(self, ev: np.ndarray, t: np.ndarray, position_only: bool = False):
+        """Relative mean position, velocity, covariance of events `ev` (m,) at times t (m, K):
+        (m, K, 3), (m, K, 3), (m, K, 6, 6) (or (m, K, 3, 3) with `position_only`)."""
+        from rmm import kepler
+
+        r0 = np.stack([self.r1[ev], self.r2[ev]])[:, :, None, :]     # (2, m, 1, 3)
+        v0 = np.stack([self.v1[ev], self.v2[ev]])[:, :, None, :]
+        rt, vt, phi = kepler.propagate_stm(r0, v0, t[None], mu=self.mu)
+        c = np.stack([self.c1[ev], self.c2[ev]])[:, :, None]           # (2, m, 1, 6, 6)
+        if position_only:
+            phi = phi[..., :3, :]
+        cov_i = phi @ c @ np.swapaxes(phi, -1, -2)
+        cov = cov_i[0] + cov_i[1]
+        return rt[1] - rt[0], vt[1] - vt[0], 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+    def rates(self, ev: np.ndarray, t: np.ndarray, nq: tuple[int, int]) -> np.ndarray:
+        """Ṅc (m, K) [1/s] of events `ev` (m,) that share the sphere-node counts nq, at t (m, K)."""
+        m, k = t.shape
+        out = np.empty((m, k))
+        step = max(1, _RATE_CHUNK_NODES // (k * nq[0] * nq[1]))      # events per call
+        for s in range(0, m, step):
+            sl = slice(s, s + step)
+            rho, u, cov = self.moments(ev[sl], t[sl])
+            rows = rho.shape[0] * k
+            out[sl] = sphere_rate(rho.reshape(rows, 3), u.reshape(rows, 3),
+                                  cov.reshape(rows, 6, 6), np.repeat(self.hbr[ev[sl]], k), nq,
+                                  fast_ndtr=self.fast_ndtr).reshape(-1, k)
+        return out
+
+
+def _rates_by_nodes(events: _Events, ev: np.ndarray, t: np.ndarray, nq: np.ndarray) -> np.ndarray:
+    """Ṅc (m, K) at t (m, K) for events `ev` with per-event node counts nq (m, 2): one
+    vectorised call per distinct (N_y, N_ϕ)."""
+    out = np.empty(t.shape)
+    key = nq[:, 0] * 1000 + nq[:, 1]
+    for k in np.unique(key):
+        rows = np.flatnonzero(key == k)
+        out[rows] = events.rates(ev[rows], t[rows], (int(k // 1000), int(k % 1000)))
+    return out
+
+
+def _many_chunk(r1, v1, cov1, r2, v2, cov2, hbr, k, rtol, atol, max_panels, mu, fast_ndtr):
+    errors, (c1, rep1), (c2, rep2), half_period = _check_many(r1, v1, cov1, r2, v2, cov2, hbr, mu)
+    ok = np.array([e is None for e in errors], dtype=bool)
+    idx = np.flatnonzero(ok)
+    out: list = list(errors)
+    if idx.size == 0:
+        return out
+    events = _Events(r1[idx], v1[idx], c1[idx], r2[idx], v2[idx], c2[idx], hbr[idx], mu,
+                     fast_ndtr)
+    half = half_period[idx]
+    lo, hi, tau = _choose_windows(events, k, -half, half)
+    nq = _sphere_counts_many(events, lo, hi)
+    results = _integrate_many(events, lo, hi, tau, half, nq, rtol, atol, max_panels)
+    for j, i in enumerate(idx):
+        results[j].cov_repaired = (bool(rep1[i]), bool(rep2[i]))
+        out[i] = results[j]
+    return out
+
+
+# checks -------------------------------------------------------------------------------------
+
+def _check_many(r1, v1, cov1, r2, v2, cov2, hbr, mu):
+    """(per-event error or None, (cov1, repaired1), (cov2, repaired2), half period) with the
+    checks and messages of _nc3d_one, in its order (the first failing check names the event)."""
+    n = hbr.size
+    failures = []                                    # (mask, error factory), first check first
+    failures.append((~np.all(np.isfinite(np.concatenate([r1, v1, r2, v2], axis=1)), axis=1),
+                     lambda i: GeometryError("nc3d: states must be finite")))
+    failures.append((~(np.isfinite(hbr) & (hbr >= 0)), lambda i: GeometryError(
+        f"nc3d: hard-body radius must be finite and >= 0, got {float(hbr[i])}")))
+    covs = []
+    for c, which in ((cov1, "primary"), (cov2, "secondary")):
+        fixed, repaired, bad_shape, negative = _check_cov_many(c)
+        covs.append((fixed, repaired))
+        failures.append((bad_shape, lambda i, w=which: CovarianceError(
+            f"nc3d: {w} covariance must be a finite 6x6 matrix")))
+        failures.append((negative, lambda i, w=which: CovarianceError(
+            f"nc3d: {w} covariance has a negative variance")))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        periods = [_periods(r, v, mu) for r, v in ((r1, v1), (r2, v2))]
+    for p in periods:
+        failures.append((~np.isfinite(p), lambda i: GeometryError(
+            "nc3d: orbit is not elliptic (energy >= 0); two-body Nc needs closed orbits")))
+    errors: list = [None] * n
+    for mask, make in reversed(failures):            # the first check wins
+        for i in np.flatnonzero(mask):
+            errors[i] = make(i)
+    return errors, covs[0], covs[1], 0.5 * np.minimum(periods[0], periods[1])
+
+
+def _check_cov_many(c: np.ndarray):
+    """Vectorised _check_cov: (symmetric, repaired covariances (N,6,6); repaired, bad shape or
+    non-finite, negative variance (N,) bool)."""
+    n = c.shape[0]
+    if c.shape[1:] != (6, 6):
+        return np.zeros((n, 6, 6)), np.zeros(n, bool), np.ones(n, bool), np.zeros(n, bool)
+    bad = ~np.all(np.isfinite(c), axis=(1, 2))
+    c = np.where(bad[:, None, None], np.eye(6), c)
+    c = 0.5 * (c + np.swapaxes(c, 1, 2))
+    d = np.diagonal(c, axis1=1, axis2=2)
+    negative = np.any(d < 0, axis=1) & ~bad
+    s = np.sqrt(np.maximum(d, 0.0))
+    inv = np.where(s > 0, 1 / np.where(s > 0, s, 1.0), 0.0)
+    corr = c * inv[:, :, None] * inv[:, None, :]
+    lam, vec = np.linalg.eigh(corr)
+    repaired = (lam[:, 0] < -1e-12) & ~bad & ~negative
+    fixed = (vec * np.maximum(lam, 0.0)[:, None, :]) @ np.swapaxes(vec, 1, 2)
+    fixed = fixed * s[:, :, None] * s[:, None, :]
+    return np.where(repaired[:, None, None], fixed, c), repaired, bad, negative
+
+
+def _periods(r: np.ndarray, v: np.ndarray, mu: float) -> np.ndarray:
+    """Orbital periods (N,) [s]; NaN where the orbit is not elliptic (energy >= 0)."""
+    energy = 0.5 * np.einsum("ni,ni->n", v, v) - mu / np.linalg.norm(r, axis=1)
+    a = np.where(energy < 0, -mu / (2 * np.where(energy < 0, energy, -1.0)), np.nan)
+    return 2 * np.pi * np.sqrt(a**3 / mu)
+
+
+# window ---------------------------------------------------------------------------------------
+
+def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: np.ndarray):
+    """Vectorised _choose_window (automatic windows): (t_start, t_stop, rate-width estimate),
+    each (M,). Every scan round evaluates all events still scanning at once."""
+    m = events.hbr.size
+    u = events.v2 - events.v1
+    speed = np.linalg.norm(u, axis=1)
+    cpp = (events.c1 + events.c2)[:, :3, :3]
+    z = u / np.where(speed > 0, speed, 1.0)[:, None]
+    sig_z = np.sqrt(np.einsum("ni,nij,nj->n", z, cpp, z))
+    trace = np.trace(cpp, axis1=1, axis2=2)
+    a = cpp + (1e-12 * trace + 1e-300)[:, None, None] * np.eye(3)
+    with np.errstate(divide="ignore"):
+        sig_z_cond = 1.0 / np.sqrt(np.einsum("ni,ni->n", z, np.linalg.solve(a, z[..., None])[..., 0]))
+        t_lin = np.where(speed > 0, (k * sig_z + events.hbr) / speed, np.inf)
+        tau = np.where(speed > 0, sig_z_cond / speed, np.inf)
+    lo, hi = np.maximum(-4 * t_lin, lo_limit), np.minimum(4 * t_lin, hi_limit)
+    t_all = np.empty((m, _SCAN_POINTS))
+    m2_all = np.empty((m, _SCAN_POINTS))
+    i_lo, i_hi, i_min = (np.zeros(m, int) for _ in range(3))
+    scanning = np.arange(m)
+    for _ in range(12):
+        if scanning.size == 0:
+            break
+        t = np.linspace(lo[scanning], hi[scanning], _SCAN_POINTS, axis=-1)
+        m2 = _mahalanobis2_many(events, scanning, t)
+        a_lo, a_hi, a_min = _overlap_intervals(t, m2, k)
+        t_all[scanning], m2_all[scanning] = t, m2
+        i_lo[scanning], i_hi[scanning], i_min[scanning] = a_lo, a_hi, a_min
+        s_lo, s_hi = lo[scanning], hi[scanning]
+        grow_lo = (a_lo == 0) & (s_lo > lo_limit[scanning])
+        grow_hi = (a_hi == _SCAN_POINTS - 1) & (s_hi < hi_limit[scanning])
+        grow = grow_lo | grow_hi
+        span = s_hi - s_lo
+        done = ~grow & (a_hi - a_lo >= 30)
+        zoom = ~grow & ~done
+        rows = np.arange(scanning.size)
+        new_lo = np.where(grow_lo, np.maximum(s_lo - span, lo_limit[scanning]), s_lo)
+        new_hi = np.where(grow_hi, np.minimum(s_hi + span, hi_limit[scanning]), s_hi)
+        new_lo = np.where(zoom, t[rows, np.maximum(a_lo - 1, 0)], new_lo)
+        new_hi = np.where(zoom, t[rows, np.minimum(a_hi + 1, _SCAN_POINTS - 1)], new_hi)
+        lo[scanning], hi[scanning] = new_lo, new_hi
+        scanning = scanning[~done]
+    rows = np.arange(m)
+    lo = t_all[rows, np.maximum(i_lo - 1, 0)]
+    hi = t_all[rows, np.minimum(i_hi + 1, _SCAN_POINTS - 1)]
+    # width of the rate peak: where M² is within 1 of its minimum (≈ 2 σ_t for a Gaussian rate)
+    j = np.arange(_SCAN_POINTS)
+    inside = ((j >= i_lo[:, None]) & (j <= i_hi[:, None])
+              & (m2_all <= m2_all[rows, i_min][:, None] + 1.0))
+    first = np.argmax(inside, axis=1)
+    last = _SCAN_POINTS - 1 - np.argmax(inside[:, ::-1], axis=1)
+    w1 = (last - first + 1) * (t_all[:, 1] - t_all[:, 0])
+    return lo, hi, np.minimum(0.5 * w1, tau)
+
+
+def _mahalanobis2_many(events: _Events, ev: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Sphere-inflated squared Mahalanobis distance (m, K) of events `ev` at times t (m, K)."""
+    rho, _, cov = events.moments(ev, t, position_only=True)
+    c = cov + (events.hbr[ev] ** 2)[:, None, None, None] * np.eye(3)
+    return np.einsum("mki,mki->mk", rho, np.linalg.solve(c, rho[..., None])[..., 0])
+
+
+def _overlap_intervals(t: np.ndarray, m2: np.ndarray, k: float):
+    """Vectorised _overlap_interval over rows: (i_lo, i_hi, i_min), each (m,).
+
+    The downhill walk from the scan point nearest TCA only ever continues in its first direction
+    (the point it came from is higher), so the local minimum is the first point, in that
+    direction, whose next neighbour is not lower."""
+    m, p = m2.shape
+    rows = np.arange(m)
+    j = np.arange(p)
+    i0 = np.argmin(np.abs(t), axis=1)
+    here = m2[rows, i0]
+    left = m2[rows, np.maximum(i0 - 1, 0)]
+    right = m2[rows, np.minimum(i0 + 1, p - 1)]
+    go_left = (i0 > 0) & (left < here)
+    go_right = (i0 < p - 1) & (right < np.where(go_left, left, here))
+    stop_right = np.ones((m, p), bool)                   # m2[j+1] >= m2[j] (or the last point)
+    stop_right[:, :-1] = ~(m2[:, 1:] < m2[:, :-1])
+    stop_left = np.ones((m, p), bool)                    # m2[j-1] >= m2[j] (or the first point)
+    stop_left[:, 1:] = ~(m2[:, :-1] < m2[:, 1:])
+    i_right = np.argmax(stop_right & (j >= i0[:, None]), axis=1)
+    i_left = p - 1 - np.argmax((stop_left & (j <= i0[:, None]))[:, ::-1], axis=1)
+    i = np.where(go_right, i_right, np.where(go_left, i_left, i0))
+    above = m2 > (m2[rows, i] + k * k)[:, None]
+    lmask = above & (j < i[:, None])
+    rmask = above & (j > i[:, None])
+    i_lo = np.where(lmask.any(axis=1), p - np.argmax(lmask[:, ::-1], axis=1), 0)
+    i_hi = np.where(rmask.any(axis=1), np.argmax(rmask, axis=1) - 1, p - 1)
+    return i_lo, i_hi, i
+
+
+def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Vectorised _sphere_counts: (M, 2) integer (N_y, N_ϕ)."""
+    t = np.linspace(lo, hi, 9, axis=-1)
+    t = np.concatenate([t, np.zeros((lo.size, 1))], axis=1)
+    _, _, cov = events.moments(np.arange(lo.size), t, position_only=True)
+    lam = np.linalg.eigvalsh(cov)
+    q = events.hbr / np.sqrt(np.maximum(np.min(lam[:, :, 1], axis=1), 1e-300))
+    n_y = 6 * np.clip(np.ceil(q / 1.5) + 2, 2, 4).astype(int)
+    n_phi = 2 * np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 24).astype(int)
+    return np.stack([n_y, n_phi], axis=1)
+
+
+# time integration -------------------------------------------------------------------------------
+
+def _integrate_many(events, lo, hi, tau, half_period, nq, rtol, atol, max_panels) -> list:
+    """Nc3dResult per event: zero for HBR = 0, the pulse rule where it is tried and accepted,
+    adaptive G7/K15 panels for the others (all vectorised across events)."""
+    m = lo.size
+    results: list = [None] * m
+    zero = events.hbr == 0
+    for i in np.flatnonzero(zero):
+        t = np.array([lo[i], hi[i]])
+        results[i] = Nc3dResult(0.0, 0.0, (float(lo[i]), float(hi[i])), 0.0, 0.0, t,
+                                np.zeros(2), 0.0, 0, int(nq[i, 0] * nq[i, 1]))
+    compact = np.broadcast_to(_compact(lo, hi, tau, half_period), (m,)) & ~zero
+    tried = np.flatnonzero(compact)
+    accepted = np.zeros(m, bool)
+    if tried.size:
+        got = _pulse_many(events, tried, lo[tried], hi[tried], nq[tried], rtol, atol)
+        for j, i in enumerate(tried):
+            if got[j] is not None:
+                results[i], accepted[i] = got[j], True
+    rest = np.flatnonzero(~zero & ~accepted)
+    if rest.size:
+        got = _adaptive_many(events, rest, lo[rest], hi[rest], tau[rest], nq[rest], rtol, atol,
+                             max_panels)
+        extra = np.where(compact[rest], sum(_PULSE_NODES), 0)   # a rejected pulse cost its evals
+        for j, i in enumerate(rest):
+            got[j].n_rate_evals += int(extra[j])
+            results[i] = got[j]
+    return results
+
+
+def _pulse_many(events, ev, lo, hi, nq, rtol, atol):
+    """Vectorised _integrate_pulse: a list (Nc3dResult or None when rejected) per event."""
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    x = np.concatenate([xg for xg, _ in _XG_PULSE])
+    t = mid[:, None] + half[:, None] * x
+    rate = _rates_by_nodes(events, ev, t, nq)
+    n20 = _XG_PULSE[0][0].size
+    q20 = half * (rate[:, :n20] @ _XG_PULSE[0][1])
+    q30 = half * (rate[:, n20:] @ _XG_PULSE[1][1])
+    err = np.abs(q30 - q20)
+    ok = np.all(np.isfinite(rate), axis=1) & (err <= np.maximum(_PULSE_ACCEPT * rtol * np.abs(q30),
+                                                                atol))
+    order = np.argsort(t, axis=1, kind="stable")
+    t = np.take_along_axis(t, order, axis=1)
+    rate = np.take_along_axis(rate, order, axis=1)
+    t_peak, rate_peak = _pulse_peaks(t, rate)
+    nc = np.maximum(q30, 0.0)
+    pc = -np.expm1(-nc)
+    out = [None] * ev.size
+    for j in np.flatnonzero(ok):
+        out[j] = Nc3dResult(nc=float(nc[j]), pc=float(pc[j]), window=(float(lo[j]), float(hi[j])),
+                            rate_peak_time=float(t_peak[j]), rate_peak=float(rate_peak[j]),
+                            t=t[j], rate=rate[j], error=float(err[j]), n_rate_evals=t.shape[1],
+                            sphere_nodes=int(nq[j, 0] * nq[j, 1]))
+    return out
+
+
+def _pulse_peaks(t: np.ndarray, rate: np.ndarray):
+    """Vectorised _pulse_peak over rows (sorted t): the log-parabola vertex, else the top node."""
+    m, p = t.shape
+    rows = np.arange(m)
+    i = np.argmax(rate, axis=1)
+    c = np.clip(i, 1, p - 2)
+    x = np.stack([t[rows, c - 1], t[rows, c], t[rows, c + 1]], axis=1)
+    r3 = np.stack([rate[rows, c - 1], rate[rows, c], rate[rows, c + 1]], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.log(r3)
+        d1 = (y[:, 1] - y[:, 0]) / (x[:, 1] - x[:, 0])
+        d2 = (y[:, 2] - y[:, 1]) / (x[:, 2] - x[:, 1])
+        curv = (d2 - d1) / (x[:, 2] - x[:, 0])
+        tv = 0.5 * (x[:, 0] + x[:, 1]) - 0.5 * d1 / curv
+        yv = y[:, 1] + (tv - x[:, 1]) * (d1 + curv * (tv - x[:, 0]))
+        use = ((i > 0) & (i < p - 1) & np.all(r3 > 0, axis=1) & (curv < 0)
+               & (x[:, 0] <= tv) & (tv <= x[:, 2]))
+        peak = np.exp(np.maximum(yv, y[:, 1]))
+    return (np.where(use, tv, t[rows, i]), np.where(use, peak, rate[rows, i]))
+
+
+def _adaptive_many(events, ev, lo, hi, tau, nq, rtol, atol, max_panels) -> list:
+    """Vectorised _integrate (automatic window): adaptive G7/K15 panels for all events at once.
+    Each round evaluates the new panels of every unfinished event in one call per node-count
+    group, then bisects, per event, the panels carrying the largest errors (as _integrate)."""
+    m = ev.size
+    n0 = np.clip(np.ceil((hi - lo) / np.maximum(tau, 1e-300)), 8, 400).astype(int)
+    owner = np.repeat(np.arange(m), n0)                 # initial panels, as np.linspace edges
+    j = np.arange(owner.size) - np.repeat(np.cumsum(n0) - n0, n0)
+    step = ((hi - lo) / n0)[owner]
+    a = lo[owner] + j * step
+    b = np.where(j + 1 == n0[owner], hi[owner], lo[owner] + (j + 1) * step)
+    p_own, p_a, p_b, p_k, p_e = (np.empty(0, int), np.empty(0), np.empty(0), np.empty(0),
+                                 np.empty(0))
+    all_own, all_t, all_r = [], [], []
+    evals = np.zeros(m, int)
+    total = np.zeros(m)
+    err = np.zeros(m)
+    while owner.size:
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        t = mid[:, None] + half[:, None] * _XK
+        rate = _rates_by_panels(events, ev, owner, t, nq)
+        evals += 15 * np.bincount(owner, minlength=m)
+        all_own.append(np.repeat(owner, 15))
+        all_t.append(t.ravel())
+        all_r.append(rate.ravel())
+        k15 = half * (rate @ _WK)
+        g7 = half * (rate[:, 1::2] @ _WG)
+        p_own, p_a, p_b = (np.concatenate([p_own, owner]), np.concatenate([p_a, a]),
+                           np.concatenate([p_b, b]))
+        p_k, p_e = np.concatenate([p_k, k15]), np.concatenate([p_e, np.abs(k15 - g7)])
+        active = np.zeros(m, bool)
+        active[owner] = True
+        total = np.where(active, np.bincount(p_own, p_k, minlength=m), total)
+        err = np.where(active, np.bincount(p_own, p_e, minlength=m), err)
+        count = np.bincount(p_own, minlength=m)
+        target = np.maximum(rtol * np.abs(total), atol)
+        active &= ~((err <= target) | (count >= max_panels))
+        split = _panels_to_split(p_own, p_e, active, err - 0.5 * target,
+                                 np.minimum(max_panels - count, count))
+        sa, sb, owner = p_a[split], p_b[split], p_own[split]
+        sm = 0.5 * (sa + sb)
+        a, b, owner = np.concatenate([sa, sm]), np.concatenate([sm, sb]), np.concatenate([owner,
+                                                                                          owner])
+        keep = ~split
+        p_own, p_a, p_b, p_k, p_e = p_own[keep], p_a[keep], p_b[keep], p_k[keep], p_e[keep]
+    own, t, rate = np.concatenate(all_own), np.concatenate(all_t), np.concatenate(all_r)
+    order = np.lexsort((t, own))
+    own, t, rate = own[order], t[order], rate[order]
+    bounds = np.searchsorted(own, np.arange(m + 1))
+    out = []
+    nc = np.maximum(total, 0.0)
+    for i in range(m):
+        ti, ri = t[bounds[i]:bounds[i + 1]], rate[bounds[i]:bounds[i + 1]]
+        top = int(np.argmax(ri))
+        out.append(Nc3dResult(nc=float(nc[i]), pc=float(-np.expm1(-nc[i])),
+                              window=(float(lo[i]), float(hi[i])), rate_peak_time=float(ti[top]),
+                              rate_peak=float(ri[top]), t=ti, rate=ri, error=float(err[i]),
+                              n_rate_evals=int(evals[i]), sphere_nodes=int(nq[i, 0] * nq[i, 1])))
+    return out
+
+
+def _rates_by_panels(events, ev, owner, t, nq):
+    """Ṅc (P, 15) at the nodes t (P, 15) of panels owned by local events `owner` (P,)."""
+    return _rates_by_nodes(events, ev[owner], t, nq[owner])
+
+
+def _panels_to_split(owner, err, active, excess, cap):
+    """Mask of the panels to bisect: per active event, its panels by decreasing error, as many as
+    needed for the rest to carry less than `excess` (err − target/2), at least one, at most `cap`
+    (the bisection rule of _integrate, for all events at once)."""
+    sel = np.flatnonzero(active[owner])
+    split = np.zeros(owner.size, bool)
+    if sel.size == 0:
+        return split
+    order = sel[np.lexsort((-err[sel], owner[sel]))]   # by event, then error descending
+    own, e = owner[order], err[order]
+    start = np.searchsorted(own, own)                  # first position of each event's run
+    rank = np.arange(own.size) - start
+    cum = np.cumsum(e)
+    before = cum - e - (cum[start] - e[start])         # error of the higher-ranked panels
+    wanted = 1 + np.bincount(own, (rank >= 1) & (before < excess[own]), minlength=active.size)
+    n_split = np.maximum(np.minimum(wanted, cap), 1)
+    split[order[rank < n_split[own]]] = True
+    return split
 
 
 # --------------------------------------------------------------------------------------------
@@ -394,7 +845,7 @@ def _compact(lo: float, hi: float, tau: float, half_period: float) -> bool:
     nearly straight, the rate a near-Gaussian pulse) and the rate peak is not narrow compared with
     the window (so a fixed rule on the whole window resolves it)."""
     span = hi - lo
-    return span < _PULSE_MAX_DURATION * 2 * half_period and span <= _PULSE_MAX_PANELS * tau
+    return (span < _PULSE_MAX_DURATION * 2 * half_period) & (span <= _PULSE_MAX_PANELS * tau)
 
 
 def _integrate_pulse(ev, lo, hi, nq, rtol, atol) -> Nc3dResult | None:
@@ -512,14 +963,19 @@ def rate_at(ev: _Event, t: np.ndarray, nq: tuple[int, int]) -> np.ndarray:
     return out
 
 
-def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
+def sphere_rate(rho, u, cov, hbr, nq: tuple[int, int], *, fast_ndtr: bool = False) -> np.ndarray:
     """Inward probability flux through |ρ| = hbr for N Gaussian relative states (module doc, step 3).
 
-    rho, u: (N,3) relative mean position and velocity; cov: (N,6,6) relative covariance.
+    rho, u: (N,3) relative mean position and velocity; cov: (N,6,6) relative covariance; hbr: a
+    radius or (N,) radii [m]. fast_ndtr: use scipy's vectorised Φ (batches; its import costs ~0.2 s,
+    so a single CLI event uses math.erfc instead).
     """
-    from rmm.risk._ndtr import ndtr  # math.erfc for small arrays: no scipy on the CLI path
+    if fast_ndtr:
+        from scipy.special import ndtr
+    else:
+        from rmm.risk._ndtr import ndtr  # math.erfc for small arrays: no scipy on the CLI path
 
-    R = hbr
+    R = np.broadcast_to(np.asarray(hbr, dtype=float), rho.shape[:1])
     lam, q = np.linalg.eigh(cov[:, :3, :3])
     lam = np.maximum(lam, 1e-14 * lam[:, -1:] + 1e-300)
     mp = np.einsum("nji,nj->ni", q, rho)                       # mean in the eigenframe
@@ -535,6 +991,7 @@ def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
     u_tilde = mv - np.einsum("nij,nj->ni", gain, mp)            # E[u | ρ = 0]
 
     n_y, n_phi = nq
+    col = (slice(None), None, None)
     n = np.empty((rho.shape[0], n_y, n_phi, 3))
     lw = np.empty((rho.shape[0], n_y, n_phi))
     smooth = np.sqrt(lam[:, 0]) > 3 * R
@@ -543,14 +1000,15 @@ def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
     if smooth.any():
         n[smooth], lw[smooth] = _velocity_pole_nodes(u_tilde[smooth], n_y, n_phi)
     if thin.any():
-        n[thin], lw[thin] = _thin_axis_nodes(mp[thin], lam[thin], R, u_tilde[thin], n_y, n_phi)
+        n[thin], lw[thin] = _thin_axis_nodes(mp[thin], lam[thin], R[thin], u_tilde[thin], n_y,
+                                             n_phi)
     if patch.any():
-        n[patch], lw[patch] = _patch_nodes(mp[patch], lam[patch], R, n_y, n_phi)
+        n[patch], lw[patch] = _patch_nodes(mp[patch], lam[patch], R[patch], n_y, n_phi)
+    R = R[col]
 
     # component form (einsum with 3-long axes is slow): m = −n̂·ũ − R n̂ᵀ K n̂ (since
     # E[u | Rn̂] = ū + K(Rn̂ − ρ̄) = ũ + R K n̂), s² = n̂ᵀ Σ n̂, log p = −½ Σᵢ (R nᵢ − ρ̄ᵢ)²/λᵢ + c
     c = np.moveaxis(n, -1, 0)                                   # (3, N, n_y, n_phi)
-    col = (slice(None), None, None)
     log_dens = (lw - 0.5 * np.sum(np.log(2 * np.pi * lam), axis=-1)[col]).copy()
     m = np.zeros_like(log_dens)
     for i in range(3):
@@ -569,7 +1027,7 @@ def sphere_rate(rho, u, cov, hbr: float, nq: tuple[int, int]) -> np.ndarray:
         x = m / np.where(sd > 0, sd, 1.0)
         flux = np.where(sd > 0, m * ndtr(x) + sd * np.exp(-0.5 * x * x) / np.sqrt(2 * np.pi),
                         np.maximum(m, 0.0))
-    return R * R * np.sum(np.exp(log_dens) * flux, axis=(1, 2))
+    return R[:, 0, 0] ** 2 * np.sum(np.exp(log_dens) * flux, axis=(1, 2))
 
 
 def _velocity_pole_nodes(u_tilde, n_y, n_phi):
@@ -638,7 +1096,7 @@ def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
     n = np.stack([np.broadcast_to(w[:, :, None], phi.shape), s[:, :, None] * np.cos(phi),
                   s[:, :, None] * np.sin(phi)], axis=-1)
     # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z/h(w) per unit of the density
-    log_h = -0.5 * (R * w - mp[:, :1]) ** 2 / lam[:, :1] - 0.5 * np.log(2 * np.pi * lam[:, :1])
+    log_h = -0.5 * (R[:, None] * w - mp[:, :1]) ** 2 / lam[:, :1] - 0.5 * np.log(2 * np.pi * lam[:, :1])
     lw = (np.log(np.maximum(wy, 1e-300)) + log_z[:, None] - log_h)[:, :, None] + np.log(wphi)
     pad = n_y - 3 * k
     if pad:
@@ -658,6 +1116,7 @@ def _patch_nodes(mp, lam, R, n_r, n_psi):
     without the R² factor.
     """
     a = 1.0 / lam                                   # C⁻¹ in the eigenframe
+    R = R[:, None]
     d = R * R * a                                   # stationarity: (R²A − x) n = R A ρ̄
     c = R * a * mp
     d_min = d[:, 2]
