@@ -104,6 +104,7 @@ shorter orbital period only (a later pass is another conjunction).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -217,7 +218,7 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, sigma_window: float = 
 # --------------------------------------------------------------------------------------------
 
 _EVENT_CHUNK = 256           # events per pass (bounds the events × scan points × 6 × 6 arrays)
-_RATE_CHUNK_NODES = 65_536   # time points × sphere nodes per sphere_rate call (cache-sized)
+_RATE_CHUNK_NODES = 32768   # time points × sphere nodes per sphere_rate call (cache-sized)
 _SCIPY_NDTR_EVENTS = 8       # from this many events on, Φ comes from scipy (import ~0.2 s once)
 
 
@@ -263,6 +264,37 @@ class _Events:
     hbr: np.ndarray
     mu: float
     fast_ndtr: bool = False
+    smooth_span: np.ndarray | None = None   # (M,) longest interval interpolated (_smooth_spans)
+    lo: np.ndarray | None = None            # (M,) interval of the rate evaluations (set once the
+    hi: np.ndarray | None = None            # windows are known: the window and TCA)
+
+    def __post_init__(self):
+        self.smooth_span = np.minimum(_smooth_spans(self.r1, self.v1, self.mu),
+                                      _smooth_spans(self.r2, self.v2, self.mu))
+
+    def moments_on(self, ev: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                   position_only: bool = False):
+        """`moments` at t (m, K) inside [lo, hi] (m,): exact at 16 Chebyshev points of the
+        interval and interpolated from there where the interval is short enough (module doc,
+        _smooth_spans), exact everywhere otherwise."""
+        short = (hi - lo) <= self.smooth_span[ev]
+        if not short.any():
+            return self.moments(ev, t, position_only)
+        d = 3 if position_only else 6
+        rho, u = np.empty(t.shape + (3,)), np.empty(t.shape + (3,))
+        cov = np.empty(t.shape + (d, d))
+        for rows, interp in ((np.flatnonzero(short), True), (np.flatnonzero(~short), False)):
+            if rows.size == 0:
+                continue
+            if interp:
+                mid, half = 0.5 * (lo[rows] + hi[rows]), 0.5 * (hi[rows] - lo[rows])
+                nodes = self.moments(ev[rows], mid[:, None] + half[:, None] * _CHEB_X,
+                                     position_only)
+                rho[rows], u[rows], cov[rows] = _chebyshev_eval(
+                    nodes, (t[rows] - mid[:, None]) / np.where(half > 0, half, 1.0)[:, None])
+            else:
+                rho[rows], u[rows], cov[rows] = self.moments(ev[rows], t[rows], position_only)
+        return rho, u, cov
 
     def moments(self, ev: np.ndarray, t: np.ndarray, position_only: bool = False):
         """Relative mean position, velocity, covariance of events `ev` (m,) at times t (m, K):
@@ -286,12 +318,52 @@ class _Events:
         step = max(1, _RATE_CHUNK_NODES // (k * nq[0] * nq[1]))      # events per call
         for s in range(0, m, step):
             sl = slice(s, s + step)
-            rho, u, cov = self.moments(ev[sl], t[sl])
+            rho, u, cov = self.moments_on(ev[sl], t[sl], self.lo[ev[sl]], self.hi[ev[sl]])
             rows = rho.shape[0] * k
             out[sl] = sphere_rate(rho.reshape(rows, 3), u.reshape(rows, 3),
                                   cov.reshape(rows, 6, 6), np.repeat(self.hbr[ev[sl]], k), nq,
                                   fast_ndtr=self.fast_ndtr).reshape(-1, k)
         return out
+
+
+# Chebyshev points of the first kind on [−1, 1] and the matrix from values there to Chebyshev
+# coefficients (discrete orthogonality: c_k = (2 − δ_k0)/K Σ_j f_j cos kθ_j, θ_j = π(j + ½)/K)
+_CHEB_N = 16
+_CHEB_THETA = np.pi * (np.arange(_CHEB_N) + 0.5) / _CHEB_N
+_CHEB_X = np.cos(_CHEB_THETA)
+_CHEB_D = (2.0 / _CHEB_N) * np.cos(np.arange(_CHEB_N)[:, None] * _CHEB_THETA[None, :])
+_CHEB_D[0] *= 0.5
+_CHEB_MARGIN = 4.3   # Bernstein-ellipse ratio for 16 points: ρ^−16 <= 1e-15 needs ρ >= 8.7
+
+
+def _smooth_spans(r: np.ndarray, v: np.ndarray, mu: float) -> np.ndarray:
+    """Longest time interval [s] on which 16-point Chebyshev interpolation of two-body motion (and
+    of anything analytic in it: the STM, the propagated covariance) is accurate to ~1e-15.
+
+    The state is an analytic function of the mean anomaly M whose nearest complex singularity
+    (where dM/dE = 1 − e cos E = 0, at perigee) lies d = arccosh(1/e) − √(1 − e²) off the real
+    axis. On an interval of half-width θ = n Δt/2 the interpolation error decays like ρ^−16 with
+    ρ = d/θ + √((d/θ)² + 1) (Bernstein ellipse); d/θ >= 4.3 gives ρ >= 8.7, ρ^−16 <= 1e-15."""
+    rn = np.linalg.norm(r, axis=1)
+    v2 = np.einsum("ni,ni->n", v, v)
+    ecc = ((v2 - mu / rn)[:, None] * r - np.einsum("ni,ni->n", r, v)[:, None] * v) / mu
+    e = np.clip(np.linalg.norm(ecc, axis=1), 1e-12, 1 - 1e-12)
+    d = np.arccosh(1 / e) - np.sqrt(1 - e * e)
+    alpha = 2 / rn - v2 / mu
+    n = np.sqrt(mu * np.maximum(alpha, 1e-300) ** 3)
+    return np.where(alpha > 0, 2 * d / (_CHEB_MARGIN * n), 0.0)
+
+
+def _chebyshev_eval(values, x: np.ndarray):
+    """Interpolate each of the arrays `values` (m, 16, ...) given at _CHEB_X to x (m, K) in
+    [−1, 1]: Σ_k c_k T_k(x), T_k(x) = cos(k arccos x)."""
+    basis = np.cos(np.arange(_CHEB_N) * np.arccos(np.clip(x, -1.0, 1.0))[..., None])  # (m,K,16)
+    op = basis @ _CHEB_D                                                          # (m,K,16)
+    out = []
+    for f in values:
+        flat = f.reshape(f.shape[0], _CHEB_N, -1)
+        out.append((op @ flat).reshape(x.shape + f.shape[2:]))
+    return out
 
 
 def _rates_by_nodes(events: _Events, ev: np.ndarray, t: np.ndarray, nq: np.ndarray) -> np.ndarray:
@@ -316,6 +388,7 @@ def _many_chunk(r1, v1, cov1, r2, v2, cov2, hbr, k, rtol, atol, max_panels, mu, 
                      fast_ndtr)
     half = half_period[idx]
     lo, hi, tau = _choose_windows(events, k, -half, half)
+    events.lo, events.hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
     nq = _sphere_counts_many(events, lo, hi)
     results = _integrate_many(events, lo, hi, tau, half, nq, rtol, atol, max_panels)
     for j, i in enumerate(idx):
@@ -409,7 +482,7 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
         if scanning.size == 0:
             break
         t = np.linspace(lo[scanning], hi[scanning], _SCAN_POINTS, axis=-1)
-        m2 = _mahalanobis2_many(events, scanning, t)
+        m2 = _mahalanobis2_many(events, scanning, t, lo[scanning], hi[scanning])
         a_lo, a_hi, a_min = _overlap_intervals(t, m2, k)
         t_all[scanning], m2_all[scanning] = t, m2
         i_lo[scanning], i_hi[scanning], i_min[scanning] = a_lo, a_hi, a_min
@@ -440,9 +513,11 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
     return lo, hi, np.minimum(0.5 * w1, tau)
 
 
-def _mahalanobis2_many(events: _Events, ev: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Sphere-inflated squared Mahalanobis distance (m, K) of events `ev` at times t (m, K)."""
-    rho, _, cov = events.moments(ev, t, position_only=True)
+def _mahalanobis2_many(events: _Events, ev: np.ndarray, t: np.ndarray, lo: np.ndarray,
+                       hi: np.ndarray) -> np.ndarray:
+    """Sphere-inflated squared Mahalanobis distance (m, K) of events `ev` at times t (m, K) in
+    [lo, hi] (m,)."""
+    rho, _, cov = events.moments_on(ev, t, lo, hi, position_only=True)
     c = cov + (events.hbr[ev] ** 2)[:, None, None, None] * np.eye(3)
     return np.einsum("mki,mki->mk", rho, np.linalg.solve(c, rho[..., None])[..., 0])
 
@@ -481,7 +556,8 @@ def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray) -> np.n
     """Vectorised _sphere_counts: (M, 2) integer (N_y, N_ϕ)."""
     t = np.linspace(lo, hi, 9, axis=-1)
     t = np.concatenate([t, np.zeros((lo.size, 1))], axis=1)
-    _, _, cov = events.moments(np.arange(lo.size), t, position_only=True)
+    _, _, cov = events.moments_on(np.arange(lo.size), t, events.lo, events.hi,
+                                  position_only=True)
     lam = np.linalg.eigvalsh(cov)
     q = events.hbr / np.sqrt(np.maximum(np.min(lam[:, :, 1], axis=1), 1e-300))
     n_y = 6 * np.clip(np.ceil(q / 1.5) + 2, 2, 4).astype(int)
@@ -969,6 +1045,11 @@ def sphere_rate(rho, u, cov, hbr, nq: tuple[int, int], *, fast_ndtr: bool = Fals
     rho, u: (N,3) relative mean position and velocity; cov: (N,6,6) relative covariance; hbr: a
     radius or (N,) radii [m]. fast_ndtr: use scipy's vectorised Φ (batches; its import costs ~0.2 s,
     so a single CLI event uses math.erfc instead).
+
+    Per node three quadratic forms in n̂ are needed (eigenframe of C_ρρ):
+      log p(Rn̂) = −½ Σᵢ (R nᵢ − ρ̄ᵢ)²/λᵢ − ½ Σᵢ log 2πλᵢ,
+      m = −n̂·ũ − R n̂ᵀKn̂  (E[u | Rn̂] = ū + K(Rn̂ − ρ̄) = ũ + R K n̂),    s² = n̂ᵀ Σ n̂,
+    then Ṅc = R² Σ_nodes w p (m Φ(m/s) + s φ(m/s)).
     """
     if fast_ndtr:
         from scipy.special import ndtr
@@ -989,59 +1070,99 @@ def sphere_rate(rho, u, cov, hbr, nq: tuple[int, int], *, fast_ndtr: bool = Fals
     gain = cup / lam[:, None, :]                                # K = C_uρ C_ρρ⁻¹
     sig = cuu - gain @ np.swapaxes(cup, 1, 2)                   # Σ = C_uu − K C_ρu
     u_tilde = mv - np.einsum("nij,nj->ni", gain, mp)            # E[u | ρ = 0]
+    gs = -R[:, None, None] * 0.5 * (gain + np.swapaxes(gain, 1, 2))   # symmetric part of −R K
 
     n_y, n_phi = nq
-    col = (slice(None), None, None)
-    n = np.empty((rho.shape[0], n_y, n_phi, 3))
-    lw = np.empty((rho.shape[0], n_y, n_phi))
     smooth = np.sqrt(lam[:, 0]) > 3 * R
     patch = ~smooth & (np.sqrt(lam[:, 1]) < R / 3)
     thin = ~smooth & ~patch
+    out = np.empty(R.shape)
+    parts = (R, lam, mp, u_tilde, gs, sig)
     if smooth.any():
-        n[smooth], lw[smooth] = _velocity_pole_nodes(u_tilde[smooth], n_y, n_phi)
+        out[smooth] = _rate_velocity_pole(*(x[smooth] for x in parts), n_y, n_phi, ndtr)
     if thin.any():
-        n[thin], lw[thin] = _thin_axis_nodes(mp[thin], lam[thin], R[thin], u_tilde[thin], n_y,
-                                             n_phi)
+        out[thin] = _rate_thin_axis(*(x[thin] for x in parts), n_y, n_phi, ndtr)
     if patch.any():
-        n[patch], lw[patch] = _patch_nodes(mp[patch], lam[patch], R[patch], n_y, n_phi)
-    R = R[col]
+        out[patch] = _rate_patch(*(x[patch] for x in parts), n_y, n_phi, ndtr)
+    return R**2 * out
 
-    # component form (einsum with 3-long axes is slow): m = −n̂·ũ − R n̂ᵀ K n̂ (since
-    # E[u | Rn̂] = ū + K(Rn̂ − ρ̄) = ũ + R K n̂), s² = n̂ᵀ Σ n̂, log p = −½ Σᵢ (R nᵢ − ρ̄ᵢ)²/λᵢ + c
-    c = np.moveaxis(n, -1, 0)                                   # (3, N, n_y, n_phi)
-    log_dens = (lw - 0.5 * np.sum(np.log(2 * np.pi * lam), axis=-1)[col]).copy()
-    m = np.zeros_like(log_dens)
-    for i in range(3):
-        log_dens -= 0.5 * (R * c[i] - mp[:, i][col]) ** 2 / lam[:, i][col]
-        m -= c[i] * u_tilde[:, i][col]
-    gs = -R * 0.5 * (gain + np.swapaxes(gain, 1, 2))            # symmetric part of −R K
-    s2 = np.zeros_like(log_dens)
-    for i in range(3):
-        for j in range(i, 3):
-            prod = c[i] * c[j]
-            f = 1.0 if i == j else 2.0
-            m += f * gs[:, i, j][col] * prod
-            s2 += f * sig[:, i, j][col] * prod
+
+def _flux_sum(log_w, m, s2, ndtr) -> np.ndarray:
+    """Σ_nodes exp(log_w) E[max(0, X)], X ~ N(m, s²): m Φ(m/s) + s φ(m/s) (→ max(m, 0) as s → 0);
+    sums over every axis but the first."""
     sd = np.sqrt(np.maximum(s2, 0.0))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         x = m / np.where(sd > 0, sd, 1.0)
-        flux = np.where(sd > 0, m * ndtr(x) + sd * np.exp(-0.5 * x * x) / np.sqrt(2 * np.pi),
+        flux = np.where(sd > 0, m * ndtr(x) + sd * np.exp(-0.5 * x * x) * _INV_SQRT_2PI,
                         np.maximum(m, 0.0))
-    return R[:, 0, 0] ** 2 * np.sum(np.exp(log_dens) * flux, axis=(1, 2))
+    return np.sum(np.exp(log_w) * flux, axis=tuple(range(1, flux.ndim)))
 
 
-def _velocity_pole_nodes(u_tilde, n_y, n_phi):
-    """Nodes for a position cloud wide compared with R (σ_min > 3R): pole along ũ = E[u | ρ = 0].
+_INV_SQRT_2PI = 1.0 / np.sqrt(2 * np.pi)
 
-    The flux kink (n̂ ⟂ u) is then the equator: Gauss–Legendre in w = cos θ on [−1, 0] and [0, 1]
-    separately, periodic trapezoid in ϕ; the density is smooth on the sphere. Returns (n, log w).
-    """
-    e3 = u_tilde / np.maximum(np.linalg.norm(u_tilde, axis=-1, keepdims=True), 1e-300)
-    e3 = np.where(np.linalg.norm(u_tilde, axis=-1, keepdims=True) > 0, e3, [1.0, 0.0, 0.0])
+
+def _quadratic(a, b, c):
+    """Σᵢⱼ aᵢⱼ cᵢ cⱼ + Σᵢ bᵢ cᵢ for per-row a (N,3,3) symmetric, b (N,3) or None, and node
+    components c = (c₀, c₁, c₂), each broadcastable to (N, ...)."""
+    shape = (a.shape[0],) + (1,) * (np.ndim(c[1]) - 1)
+    out = 0.0
+    for i in range(3):
+        for j in range(i, 3):
+            f = 1.0 if i == j else 2.0
+            out = out + (f * a[:, i, j]).reshape(shape) * (c[i] * c[j])
+        if b is not None:
+            out = out + b[:, i].reshape(shape) * c[i]
+    return out
+
+
+def _rate_velocity_pole(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
+    """Σ w p flux for a cloud wide compared with R (σ_min > 3R), pole along ũ (_velocity_pole_nodes).
+
+    The node directions are a fixed pattern P = (w, s cos ϕ, s sin ϕ) turned by the per-row frame
+    E = [ê₃ ê₁ ê₂] (n̂ = E P), so each quadratic form cᵀAc + bᵀc becomes Pᵀ(EᵀAE)P + (Eᵀb)ᵀP:
+    all three forms for all rows are one matrix product of the 9 fixed monomials of P with the
+    per-row coefficients (9 multiply-adds per node and form, done by BLAS)."""
+    frame = _pole_frame(u_tilde)                                # (N, 3, 3), columns ê₃ ê₁ ê₂
+    monomials, log_w = _velocity_pole_pattern(n_y, n_phi)      # (9, J), (J,)
+    inv = 1.0 / lam
+    a_log = -0.5 * (R * R)[:, None, None] * (inv[:, :, None] * np.eye(3))
+    b_log = (R[:, None] * mp * inv)
+    forms = [(a_log, b_log), (gs, -u_tilde), (sig, None)]
+    coef = np.empty((R.size, 3, 9))
+    ft = np.swapaxes(frame, 1, 2)
+    for k, (a, b) in enumerate(forms):
+        at = ft @ a @ frame
+        coef[:, k, :6] = _pair_coefficients(at)
+        coef[:, k, 6:] = 0.0 if b is None else np.einsum("nji,nj->ni", frame, b)
+    vals = (coef.reshape(-1, 9) @ monomials).reshape(R.size, 3, -1)   # (N, 3, J)
+    const = -0.5 * np.sum(np.log(2 * np.pi * lam) + mp * mp * inv, axis=1)
+    return _flux_sum(vals[:, 0] + const[:, None] + log_w, vals[:, 1], vals[:, 2], ndtr)
+
+
+def _pair_coefficients(a):
+    """(a₀₀, a₁₁, a₂₂, 2a₀₁, 2a₀₂, 2a₁₂) of symmetric a (N,3,3): coefficients of the monomials
+    (p₀², p₁², p₂², p₀p₁, p₀p₂, p₁p₂)."""
+    return np.stack([a[:, 0, 0], a[:, 1, 1], a[:, 2, 2], 2 * a[:, 0, 1], 2 * a[:, 0, 2],
+                     2 * a[:, 1, 2]], axis=1)
+
+
+def _pole_frame(u_tilde):
+    """(N, 3, 3) with columns ê₃ = ũ/|ũ| (x̂ if ũ = 0), ê₁ = ê₃ × helper (normalised), ê₂ = ê₃ × ê₁."""
+    norm = np.linalg.norm(u_tilde, axis=-1, keepdims=True)
+    e3 = u_tilde / np.maximum(norm, 1e-300)
+    e3 = np.where(norm > 0, e3, [1.0, 0.0, 0.0])
     helper = np.where(np.abs(e3[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     e1 = np.cross(e3, helper)
     e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
     e2 = np.cross(e3, e1)
+    return np.stack([e3, e1, e2], axis=-1)
+
+
+@functools.lru_cache(maxsize=64)
+def _velocity_pole_pattern(n_y: int, n_phi: int):
+    """Monomials (9, J) of the fixed node pattern P = (w, s cos ϕ, s sin ϕ) and its log weights (J,)
+    for the velocity-pole rule: Gauss–Legendre in w = cos θ on [−1, 0] and [0, 1] separately (the
+    flux kink n̂ ⟂ ũ is the equator), periodic trapezoid in ϕ."""
     xg, wg = np.polynomial.legendre.leggauss(n_y // 2)
     w = np.concatenate([0.5 * (xg - 1), 0.5 * (xg + 1)])
     ww = np.concatenate([0.5 * wg, 0.5 * wg])
@@ -1049,20 +1170,45 @@ def _velocity_pole_nodes(u_tilde, n_y, n_phi):
         w, ww = np.append(w, 0.0), np.append(ww, 0.0)
     s = np.sqrt(1 - w * w)
     phi = 2 * np.pi * np.arange(n_phi) / n_phi
-    cs = s[:, None] * np.cos(phi)
-    sn = s[:, None] * np.sin(phi)
-    n = (w[None, :, None, None] * e3[:, None, None, :] + cs[None, :, :, None] * e1[:, None, None, :]
-         + sn[None, :, :, None] * e2[:, None, None, :])
-    lw = np.broadcast_to(np.log(np.maximum(ww, 1e-300))[:, None] + np.log(2 * np.pi / n_phi),
-                         (u_tilde.shape[0], n_y, n_phi))
-    return n, lw
+    p = np.stack([np.broadcast_to(w[:, None], (w.size, n_phi)), s[:, None] * np.cos(phi),
+                  s[:, None] * np.sin(phi)]).reshape(3, -1)
+    monomials = np.stack([p[0] * p[0], p[1] * p[1], p[2] * p[2], p[0] * p[1], p[0] * p[2],
+                          p[1] * p[2], p[0], p[1], p[2]])
+    log_w = (np.log(np.maximum(ww, 1e-300))[:, None] + np.log(2 * np.pi / n_phi)
+             + np.zeros(n_phi)).ravel()
+    return monomials, log_w
+
+
+def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
+    """Σ w p flux with the thin-axis nodes (_thin_axis_nodes). The thin axis' Gaussian factor is
+    integrated by the importance map, so it appears in neither the weights nor the density here."""
+    w, c1, c2, log_w = _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi)
+    col = (slice(None), None, None)
+    log_dens = log_w - 0.5 * np.sum(np.log(2 * np.pi * lam[:, 1:]), axis=1)[col]
+    for i, ci in ((1, c1), (2, c2)):
+        log_dens = log_dens - 0.5 * (R[col] * ci - mp[:, i][col]) ** 2 / lam[:, i][col]
+    c = (w[:, :, None], c1, c2)
+    return _flux_sum(log_dens, _quadratic(gs, -u_tilde, c), _quadratic(sig, None, c), ndtr)
+
+
+def _rate_patch(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
+    """Σ w p flux with the patch nodes (_patch_nodes)."""
+    n, log_w = _patch_nodes(mp, lam, R, n_y, n_phi)
+    c = tuple(n[..., i] for i in range(3))
+    col = (slice(None), None, None)
+    log_dens = log_w - 0.5 * np.sum(np.log(2 * np.pi * lam), axis=1)[col]
+    for i in range(3):
+        log_dens = log_dens - 0.5 * (R[col] * c[i] - mp[:, i][col]) ** 2 / lam[:, i][col]
+    return _flux_sum(log_dens, _quadratic(gs, -u_tilde, c), _quadratic(sig, None, c), ndtr)
 
 
 def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
     """Nodes for R comparable with or larger than the thinnest sigma: pole along the thin axis,
     w = cos θ importance-mapped by that axis' Gaussian factor (module doc), the y range split at the
     two latitudes where the flux-kink circle is tangent to a latitude circle, and ϕ on the two arcs
-    between the kink roots (Gauss–Legendre on each). Returns (n, log w) in the eigenframe.
+    between the kink roots (Gauss–Legendre on each). Returns the eigenframe node components
+    w = n̂₀ (N, n_y), n̂₁, n̂₂ (N, n_y, n_ϕ) and log weights (N, n_y, n_ϕ) that include Z, the
+    mass of the thin axis' Gaussian factor (so neither that factor nor 1/h(w) appears).
     """
     from scipy.special import log_ndtr, ndtri_exp
 
@@ -1093,16 +1239,17 @@ def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
     w = np.clip(a[:, None] + b[:, None] * ndtri_exp(log_p), -1.0, 1.0)   # (N, 3k)
     s = np.sqrt(np.maximum(1 - w * w, 0.0))
     phi, wphi = _phi_nodes(w, s, u_tilde, n_phi)
-    n = np.stack([np.broadcast_to(w[:, :, None], phi.shape), s[:, :, None] * np.cos(phi),
-                  s[:, :, None] * np.sin(phi)], axis=-1)
-    # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z/h(w) per unit of the density
-    log_h = -0.5 * (R[:, None] * w - mp[:, :1]) ** 2 / lam[:, :1] - 0.5 * np.log(2 * np.pi * lam[:, :1])
-    lw = (np.log(np.maximum(wy, 1e-300)) + log_z[:, None] - log_h)[:, :, None] + np.log(wphi)
+    c1, c2 = s[:, :, None] * np.cos(phi), s[:, :, None] * np.sin(phi)
+    # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z per unit of the other factors
+    log_w = (np.log(np.maximum(wy, 1e-300)) + log_z[:, None])[:, :, None] + np.log(wphi)
     pad = n_y - 3 * k
     if pad:
-        n = np.concatenate([n, np.broadcast_to(n[:, :1], (n.shape[0], pad) + n.shape[2:])], axis=1)
-        lw = np.concatenate([lw, np.full((lw.shape[0], pad, n_phi), -np.inf)], axis=1)
-    return n, lw
+        rows = (w.shape[0], pad)
+        w = np.concatenate([w, np.broadcast_to(w[:, :1], rows)], axis=1)
+        c1, c2 = (np.concatenate([c, np.broadcast_to(c[:, :1], rows + (n_phi,))], axis=1)
+                  for c in (c1, c2))
+        log_w = np.concatenate([log_w, np.full(rows + (n_phi,), -np.inf)], axis=1)
+    return w, c1, c2, log_w
 
 
 def _patch_nodes(mp, lam, R, n_r, n_psi):

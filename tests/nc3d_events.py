@@ -1,0 +1,82 @@
+"""nc3d inputs exactly as `rmm assess` builds them, for the fixture scenarios and for perturbed
+copies of them (object 2's X/Y/Z moved by up to ±0.3 km, as bench/batch.py makes its 10,000 CDMs).
+
+Each CDM goes through rmm.assess.assess_cdm with rmm.risk.nc3d's entry points replaced by a
+recorder, so the states (frames, TCA refinement), covariances (checked RTN → inertial) and HBR are
+those assess would hand to nc3d; nothing here computes them itself."""
+
+from __future__ import annotations
+
+import random
+import re
+from pathlib import Path
+
+import numpy as np
+
+FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
+_STATE = re.compile(r"^(\s*[XYZ]\s*=\s*)([-+0-9.eE]+)(.*)$")
+
+
+def perturbed(text: str, rng: random.Random) -> str:
+    """`text` with object 2's X/Y/Z moved by up to ±0.3 km (the bench/batch.py perturbation)."""
+    out, in_object2 = [], False
+    for line in text.splitlines():
+        key = line.split("=", 1)[0].strip()
+        if key == "OBJECT":
+            in_object2 = "OBJECT2" in line
+        elif in_object2 and (m := _STATE.match(line)):
+            line = f"{m.group(1)}{float(m.group(2)) + rng.uniform(-0.3, 0.3):.6f}{m.group(3)}"
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+class _Recorded(Exception):
+    pass
+
+
+def nc3d_inputs(text: str, name: str = "<cdm>"):
+    """(r1, v1, cov1, r2, v2, cov2, hbr) that rmm.assess passes to nc3d for this KVN text, or
+    None when assess never gets to nc3d."""
+    import rmm.risk.nc3d as mod
+    from rmm.assess import assess_cdm
+    from rmm.cdm import parse_cdm
+    from rmm.config import Settings
+    from rmm.errors import GeometryError
+
+    seen = []
+
+    def record(r1, v1, cov1, r2, v2, cov2, hbr, **_kw):
+        seen.append(tuple(np.array(x, dtype=float) for x in (r1, v1, cov1, r2, v2, cov2, hbr)))
+        raise GeometryError("recorded")          # an RmmError: assess carries on without nc3d
+
+    saved = mod.nc3d, getattr(mod, "nc3d_many", None)
+    mod.nc3d = record
+    try:
+        cdm = parse_cdm(text.encode(), name=name).cdm
+        assess_cdm(cdm, settings=Settings())
+    finally:
+        mod.nc3d = saved[0]
+    return seen[0] if seen else None
+
+
+def scenario_texts():
+    """{fixture stem: KVN text} for every fixture scenario."""
+    return {p.stem: p.read_text() for p in sorted(FIXTURES.glob("*.kvn"))}
+
+
+def event_mix(n: int, seed: int = 12345):
+    """(names (n,), stacked inputs dict) of n perturbed events, cycling through the scenarios."""
+    texts = scenario_texts()
+    stems = sorted(texts)
+    rng = random.Random(seed)
+    names, rows = [], []
+    i = 0
+    while len(rows) < n:
+        stem = stems[i % len(stems)]
+        i += 1
+        got = nc3d_inputs(perturbed(texts[stem], rng), stem)
+        if got is not None:
+            names.append(stem)
+            rows.append(got)
+    keys = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
+    return names, {k: np.stack([r[j] for r in rows]) for j, k in enumerate(keys)}
