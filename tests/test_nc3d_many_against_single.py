@@ -1,0 +1,170 @@
+"""nc3d_many (all events at once) against nc3d called one event at a time, and against the
+per-event loop implementation (_nc3d_one: its own window scan, exact Kepler moments at every
+point, its own pulse and adaptive integrators), on the inputs rmm.assess builds for the fixture
+scenarios and for perturbed copies of them (tests/nc3d_events.py), with bad events mixed in."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nc3d_events import event_mix, nc3d_inputs, scenario_texts
+from rmm.errors import CovarianceError, GeometryError
+from rmm.risk import nc3d as mod
+from rmm.risk.nc3d import nc3d, nc3d_many
+
+KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
+
+
+@pytest.fixture(scope="module")
+def fixtures():
+    rows = {stem: nc3d_inputs(text, stem) for stem, text in scenario_texts().items()}
+    rows = {k: v for k, v in rows.items() if v is not None}
+    names = sorted(rows)
+    return names, {k: np.stack([rows[n][j] for n in names]) for j, k in enumerate(KEYS)}
+
+
+@pytest.fixture(scope="module")
+def mix():
+    return event_mix(3 * 14, seed=2026)
+
+
+def _args(ev, i):
+    return tuple(ev[k][i] for k in KEYS)
+
+
+def _same(a, b, rel=1e-9):
+    """a, b agree as the nc3d_many contract says: nc, pc relative; window and peak time relative
+    to the window length."""
+    assert a.nc == pytest.approx(b.nc, rel=rel, abs=1e-300)
+    assert a.pc == pytest.approx(b.pc, rel=rel, abs=1e-300)
+    span = b.window[1] - b.window[0]
+    assert np.allclose(a.window, b.window, rtol=0, atol=rel * span)
+    assert abs(a.rate_peak_time - b.rate_peak_time) <= rel * span
+    assert a.cov_repaired == b.cov_repaired
+
+
+def test_fixture_events_match_one_by_one(fixtures):
+    names, ev = fixtures
+    many = nc3d_many(*(ev[k] for k in KEYS))
+    assert len(many) == len(names)
+    for i, name in enumerate(names):
+        one = nc3d(*_args(ev, i))
+        assert not isinstance(many[i], Exception), (name, many[i])
+        _same(many[i], one)
+        assert many[i].n_rate_evals == one.n_rate_evals, name
+
+
+def test_perturbed_mix_matches_one_by_one_and_the_loop_implementation(mix):
+    names, ev = mix
+    many = nc3d_many(*(ev[k] for k in KEYS))
+    paths = set()
+    for i in range(len(names)):
+        _same(many[i], nc3d(*_args(ev, i)))
+        a = _args(ev, i)
+        loop = mod._nc3d_one(*a[:6], float(a[6]), None, 5.0, 1e-5, 1e-15, 4000, mod.MU_EARTH)
+        # different arithmetic (interpolated vs exact moments, other summation orders): the
+        # round-off of |r| ~ 7000 km in ρ = r₂ − r₁ alone moves Nc by ~1e-10
+        _same(many[i], loop, rel=2e-8)
+        paths.add("pulse" if many[i].n_rate_evals == 50 else "adaptive")
+    assert paths == {"pulse", "adaptive"}        # both integrators were exercised
+
+
+def _bad_events(ev):
+    """(index, inputs, expected exception type, message) of events nc3d refuses."""
+    good = _args(ev, 0)
+    nan_state = (good[0] * np.nan,) + good[1:]
+    escape = (good[0], good[1] * 2.0) + good[2:]                  # > escape speed
+    neg = good[2].copy()
+    neg[1, 1] = -1.0
+    inf_cov = good[5].copy()
+    inf_cov[0, 0] = np.inf
+    return [
+        (nan_state, GeometryError, "states must be finite"),
+        (escape, GeometryError, "not elliptic"),
+        (good[:2] + (neg,) + good[3:], CovarianceError, "primary covariance has a negative"),
+        (good[:5] + (inf_cov,) + good[6:], CovarianceError, "secondary covariance must be"),
+        (good[:6] + (np.array(-1.0),), GeometryError, "hard-body radius"),
+    ]
+
+
+def test_bad_events_are_isolated(mix):
+    names, ev = mix
+    clean = nc3d_many(*(ev[k] for k in KEYS))
+    bad = _bad_events(ev)
+    rows = [_args(ev, i) for i in range(len(names))]
+    at = [5, 6, 20, 21, len(rows) - 1]
+    for (b, *_), i in zip(bad, at, strict=True):
+        rows.insert(i, b)
+    got = nc3d_many(*(np.stack([r[j] for r in rows]) for j in range(7)))
+    bad_at = dict(zip(at, bad, strict=True))
+    clean_iter = iter(clean)
+    for i, res in enumerate(got):
+        if i in bad_at:
+            b, kind, text = bad_at[i]
+            assert isinstance(res, kind) and text in str(res), (i, res)
+            with pytest.raises(kind, match=text.split()[0]):   # what nc3d raises for it
+                nc3d(*b)
+            assert str(res) == str(pytest.raises(kind, nc3d, *b).value)
+        else:
+            _same(res, next(clean_iter), rel=1e-12)
+
+
+def test_repaired_covariance_and_zero_radius_in_a_batch(fixtures):
+    names, ev = fixtures
+    ev = {k: v.copy() for k, v in ev.items()}
+    i = names.index("leo_head_on")
+    c = ev["c2"][i]
+    c[0, 3] = c[3, 0] = 2.0 * np.sqrt(c[0, 0] * c[3, 3])         # correlation 2: not PSD
+    j = names.index("leo_high_pc")
+    ev["hbr"][j] = 0.0
+    many = nc3d_many(*(ev[k] for k in KEYS))
+    assert many[i].cov_repaired == (False, True)
+    _same(many[i], nc3d(*_args(ev, i)))
+    assert many[j].nc == 0.0 and many[j].pc == 0.0
+    _same(many[j], nc3d(*_args(ev, j)))
+
+
+def test_interpolated_moments_match_kepler(mix):
+    """16-point Chebyshev moments against exact two-body propagation + STM at every point, on each
+    event's window (and on a 20x longer interval, still within the interpolation limit)."""
+    names, ev = mix
+    events = mod._Events(*(ev[k] for k in KEYS), mod.MU_EARTH)
+    res = nc3d_many(*(ev[k] for k in KEYS))
+    lo = np.array([r.window[0] for r in res])
+    hi = np.array([r.window[1] for r in res])
+    idx = np.arange(len(names))
+    for a, b in ((lo, hi), (lo - 10 * (hi - lo), hi + 10 * (hi - lo))):
+        use = (b - a) <= events.smooth_span
+        assert use.mean() > 0.5
+        t = np.linspace(a, b, 23, axis=-1)
+        exact = events.moments(idx[use], t[use])
+        interp = events.moments_on(idx[use], t[use], a[use], b[use])
+        for x, y in zip(exact, interp, strict=True):
+            scale = np.max(np.abs(x), axis=1, keepdims=True)
+            # the exact values carry the round-off of r₂ − r₁ (|r| ~ 7000 km): ~1e-10 of |ρ|
+            assert np.all(np.abs(x - y) <= 1e-8 * scale + 1e-300)
+
+
+def test_vectorised_overlap_intervals_match_the_scalar_walk():
+    rng = np.random.default_rng(3)
+    t = np.linspace(-1.0, 1.3, 161)
+    rows = []
+    for _ in range(400):
+        a, b, c = rng.normal(size=3)
+        m2 = 30 * (t - a) ** 2 + 3 * np.sin(8 * b * t) + c * 20 * t
+        if rng.random() < 0.2:
+            m2 = np.round(m2)                                    # plateaus: ties
+        rows.append(m2)
+    m2 = np.array(rows)
+    tt = np.broadcast_to(t, m2.shape)
+    lo, hi, imin = mod._overlap_intervals(tt, m2, 5.0)
+    for r in range(m2.shape[0]):
+        assert (lo[r], hi[r], imin[r]) == mod._overlap_interval(t, m2[r], 5.0)
+
+
+def test_batch_nc3d_uses_the_same_results(mix):
+    names, ev = mix
+    res = nc3d(*(ev[k][:6] for k in KEYS))
+    many = nc3d_many(*(ev[k][:6] for k in KEYS))
+    assert np.array_equal(res.nc, [m.nc for m in many])
