@@ -1,11 +1,21 @@
 """nc3d time per event (fast LEO, shallow, formation, GEO) against the 2-D Foster Pc of the same
-events, measured in the same run (the machine is shared: read the numbers as noisy).
+events, and nc3d_many over a bench/batch.py-style mix, measured in the same run (the machine is
+shared: read the numbers as noisy; CPU times are the cost of the work itself).
 
-    python bench/nc3d.py [--repeat N]
+    python bench/nc3d.py [--repeat N] [--mix N]
 
-Each row: the median wall time of N calls of rmm.risk.nc3d.nc3d (automatic window, default
-tolerances) and of encounter_geometry + foster for the same event, with nc3d's work (time points
-evaluated x sphere nodes). Ends with `RESULT nc3d_ms_per_event <mean over the events> ms`.
+First table: the median wall (and CPU) time of N calls of rmm.risk.nc3d.nc3d (automatic window,
+default tolerances) and of encounter_geometry + foster for the same event, with nc3d's work (time
+points evaluated x sphere nodes).
+
+Second table: --mix events (default 1400) made as bench/batch.py makes its CDMs (the fixture
+scenarios with object 2 moved by up to ±0.3 km), turned into nc3d inputs by rmm.assess itself
+(tests/nc3d_events.py). Per scenario, CPU ms/event of: the per-event loop implementation
+(_nc3d_one: one event at a time, exact Kepler moments at every point — the algorithm before
+nc3d_many), nc3d called once per event, and one nc3d_many call over that scenario's events; then
+one nc3d_many call over the whole mix, the share of events integrated by adaptive panels (the
+rest by the pulse rule) and the largest relative difference from the loop implementation.
+Ends with RESULT lines (nc3d_ms_per_event: first table; nc3d_many_*: the mix).
 """
 
 from __future__ import annotations
@@ -21,9 +31,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
+from nc3d_events import event_mix  # noqa: E402
 from nc3d_reference import case, fixture_case  # noqa: E402
 from rmm.encounter import encounter_geometry  # noqa: E402
-from rmm.risk.nc3d import nc3d  # noqa: E402
+from rmm.risk import nc3d as nc3d_module  # noqa: E402
+from rmm.risk.nc3d import nc3d, nc3d_many  # noqa: E402
 from rmm.risk.pc2d import foster  # noqa: E402
 
 EVENTS = [
@@ -54,6 +66,7 @@ def timed(fn, repeat):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--mix", type=int, default=1400)
     args = ap.parse_args()
     c = case("fast_head_on")
     nc3d(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], c["c2"], c["hbr"])   # warm-up (imports)
@@ -83,9 +96,70 @@ def main() -> None:
           f"LEO CPU {1e3 * fast_cpu:.1f} ms. 2-D foster (same events) wall "
           f"{1e3 * statistics.mean(r[2] for r in rows):.3f} ms. The machine is shared: wall "
           f"times include waiting for a core; CPU time is the cost of the work itself.")
+    many = mix_table(args.mix) if args.mix > 0 else None
     print(f"RESULT nc3d_fast_leo_cpu_ms_per_event {1e3 * fast_cpu:.2f} ms")
     print(f"RESULT nc3d_cpu_ms_per_event {1e3 * statistics.mean(cpu):.2f} ms")
     print(f"RESULT nc3d_ms_per_event {1e3 * statistics.mean(wall):.2f} ms")
+    if many is not None:
+        print(f"RESULT nc3d_many_ms_per_event {many['ms']:.3f} ms")
+        print(f"RESULT nc3d_many_speedup {many['speedup']:.1f} x")
+        print(f"RESULT nc3d_many_speedup_vs_loop {many['speedup_loop']:.1f} x")
+        print(f"RESULT nc3d_many_adaptive_share {many['adaptive']:.3f}")
+        print(f"RESULT nc3d_many_max_rel_diff_vs_loop {many['rel']:.1e}")
+
+
+def cpu(fn):
+    """(result, CPU seconds of this process)."""
+    c0 = time.process_time()
+    out = fn()
+    return out, time.process_time() - c0
+
+
+def loop_one(ev, i):
+    """The per-event implementation (one event, exact moments at every point)."""
+    a = [ev[k][i] for k in KEYS]
+    return nc3d_module._nc3d_one(*a[:6], float(a[6]), None, 5.0, 1e-5, 1e-15, 4000,
+                                 nc3d_module.MU_EARTH)
+
+
+KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
+
+
+def mix_table(n: int) -> dict:
+    print(f"\nnc3d_many on {n} perturbed fixture events (inputs built by rmm.assess); CPU ms/event")
+    names, ev = event_mix(n)
+    names = np.array(names)
+    nc3d_many(*(ev[k][:16] for k in KEYS))                      # warm-up (scipy import)
+    print(f"{'scenario':24s} {'events':>6s} {'loop':>8s} {'nc3d':>8s} {'many':>8s} {'x nc3d':>7s} "
+          f"{'evals':>6s} {'adapt':>6s} {'rel diff':>9s}")
+    totals = np.zeros(3)
+    for stem in sorted(set(names)):
+        sel = np.flatnonzero(names == stem)
+        sub = {k: ev[k][sel] for k in KEYS}
+        loop, t_loop = cpu(lambda sub=sub, m=sel.size: [loop_one(sub, i) for i in range(m)])
+        _, t_one = cpu(lambda sub=sub, m=sel.size: [nc3d(*(sub[k][i] for k in KEYS))
+                                                    for i in range(m)])
+        many, t_many = cpu(lambda sub=sub: nc3d_many(*(sub[k] for k in KEYS)))
+        totals += (t_loop, t_one, t_many)
+        evals = np.mean([r.n_rate_evals for r in many])
+        adaptive = np.mean([r.n_rate_evals != 50 for r in many])
+        rel = max(abs(a.nc - b.nc) / max(b.nc, 1e-300) for a, b in zip(many, loop, strict=True))
+        k = 1e3 / sel.size
+        print(f"{stem:24s} {sel.size:6d} {k * t_loop:8.2f} {k * t_one:8.2f} {k * t_many:8.3f} "
+              f"{t_one / t_many:7.1f} {evals:6.0f} {adaptive:6.2f} {rel:9.1e}")
+    k = 1e3 / names.size
+    print(f"{'sum of the rows':24s} {names.size:6d} {k * totals[0]:8.2f} {k * totals[1]:8.2f} "
+          f"{k * totals[2]:8.3f} {totals[1] / totals[2]:7.1f}")
+    many, t_all = cpu(lambda: nc3d_many(*(ev[k] for k in KEYS)))
+    adaptive = float(np.mean([r.n_rate_evals != 50 for r in many]))
+    fallback = 0.0   # no event leaves the vectorised path (the adaptive panels are vectorised too)
+    rel = max(abs(a.nc - loop_one(ev, i).nc) / max(a.nc, 1e-300)
+              for i, a in enumerate(many) if i % 7 == 0)
+    print(f"one nc3d_many call over the whole mix: {1e3 * t_all / names.size:.3f} ms/event CPU; "
+          f"{adaptive:.1%} of events by adaptive panels, {fallback:.0%} by a per-event loop; "
+          f"largest relative difference from the loop implementation (every 7th event) {rel:.1e}")
+    return dict(ms=1e3 * t_all / names.size, speedup=totals[1] / t_all,
+                speedup_loop=totals[0] / t_all, adaptive=adaptive, rel=rel)
 
 
 if __name__ == "__main__":

@@ -194,13 +194,22 @@ def _adaptive_only(monkeypatch):
     monkeypatch.setattr(mod, "_compact", lambda *a: False)
 
 
-@pytest.mark.parametrize("name", ["fast_head_on", "fast_crossing"])
-def test_pulse_rule_matches_tight_adaptive_reference(name, monkeypatch):
-    """The fixed Gauss–Legendre pulse rule for compact encounters against the adaptive G7/K15
-    integration of the same rate at rtol = 1e-11 (an independent rule, far tighter)."""
+@pytest.mark.parametrize("name, rule, evals", [
+    ("fast_crossing", "gauss", 20),          # σ_min > 3R: a wide cloud
+    ("fast_head_on", "legendre", 50),
+    ("fast_crossing", "legendre", 50),
+])
+def test_pulse_rule_matches_tight_adaptive_reference(name, rule, evals, monkeypatch):
+    """The fixed pulse rules for compact encounters (the 8/12-node Gaussian-pulse rule of wide
+    clouds, and the 20/30-node Gauss–Legendre rule) against the adaptive G7/K15 integration of
+    the same rate at rtol = 1e-11 (an independent rule, far tighter)."""
+    import rmm.risk.nc3d as mod
+
     c = case(name)
+    if rule == "legendre":
+        monkeypatch.setattr(mod, "_WIDE_CLOUD", np.inf)          # no Gaussian-pulse rule
     fast = run(c)
-    assert fast.n_rate_evals == 50                      # the pulse rule was used
+    assert fast.n_rate_evals == evals                   # that pulse rule was used
     assert fast.error <= 1e-7 * fast.nc
     _adaptive_only(monkeypatch)
     ref = nc3d(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], c["c2"], c["hbr"], rtol=1e-11)
@@ -208,8 +217,6 @@ def test_pulse_rule_matches_tight_adaptive_reference(name, monkeypatch):
     assert fast.nc == pytest.approx(ref.nc, rel=1e-9)
     # the peak time (log-parabola vertex) lies within a few percent of the window of the peak
     # found by a dense scan of the rate
-    import rmm.risk.nc3d as mod
-
     ev = mod._Event(c["r1"], c["v1"], c["c1"], c["r2"], c["v2"], c["c2"], c["hbr"], mod.MU_EARTH)
     t = np.linspace(*fast.window, 2001)
     dense = mod.rate_at(ev, t, mod._sphere_counts(ev, *fast.window))

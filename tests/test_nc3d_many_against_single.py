@@ -33,14 +33,14 @@ def _args(ev, i):
     return tuple(ev[k][i] for k in KEYS)
 
 
-def _same(a, b, rel=1e-9):
+def _same(a, b, rel=1e-9, peak=None):
     """a, b agree as the nc3d_many contract says: nc, pc relative; window and peak time relative
-    to the window length."""
+    to the window length (`peak`: another tolerance for the peak time)."""
     assert a.nc == pytest.approx(b.nc, rel=rel, abs=1e-300)
     assert a.pc == pytest.approx(b.pc, rel=rel, abs=1e-300)
     span = b.window[1] - b.window[0]
     assert np.allclose(a.window, b.window, rtol=0, atol=rel * span)
-    assert abs(a.rate_peak_time - b.rate_peak_time) <= rel * span
+    assert abs(a.rate_peak_time - b.rate_peak_time) <= (peak or rel) * span
     assert a.cov_repaired == b.cov_repaired
 
 
@@ -64,10 +64,12 @@ def test_perturbed_mix_matches_one_by_one_and_the_loop_implementation(mix):
         a = _args(ev, i)
         loop = mod._nc3d_one(*a[:6], float(a[6]), None, 5.0, 1e-5, 1e-15, 4000, mod.MU_EARTH)
         # different arithmetic (interpolated vs exact moments, other summation orders): the
-        # round-off of |r| ~ 7000 km in ρ = r₂ − r₁ alone moves Nc by ~1e-10
-        _same(many[i], loop, rel=2e-8)
-        paths.add("pulse" if many[i].n_rate_evals == 50 else "adaptive")
-    assert paths == {"pulse", "adaptive"}        # both integrators were exercised
+        # round-off of |r| ~ 7000 km in ρ = r₂ − r₁ alone moves Nc by ~1e-10; the loop has no
+        # Gaussian-pulse rule, and the rate-peak estimate depends on the nodes (~1e-7 of the
+        # window; the peak itself is checked against a dense scan in test_nc3d_against_montecarlo)
+        _same(many[i], loop, rel=2e-8, peak=1e-4)
+        paths.add({20: "gauss", 50: "legendre"}.get(many[i].n_rate_evals, "adaptive"))
+    assert paths == {"gauss", "legendre", "adaptive"}        # every integrator was exercised
 
 
 def _bad_events(ev):

@@ -313,17 +313,15 @@ class _Events:
 
     def rates(self, ev: np.ndarray, t: np.ndarray, nq: tuple[int, int]) -> np.ndarray:
         """Ṅc (m, K) [1/s] of events `ev` (m,) that share the sphere-node counts nq, at t (m, K)."""
-        m, k = t.shape
-        out = np.empty((m, k))
-        step = max(1, _RATE_CHUNK_NODES // (k * nq[0] * nq[1]))      # events per call
-        for s in range(0, m, step):
+        rho, u, cov = (x.reshape((t.size,) + x.shape[2:])
+                       for x in self.moments_on(ev, t, self.lo[ev], self.hi[ev]))
+        hbr = np.repeat(self.hbr[ev], t.shape[1])
+        out = np.empty(t.size)
+        step = max(1, _RATE_CHUNK_NODES // (nq[0] * nq[1]))          # time points per call
+        for s in range(0, t.size, step):
             sl = slice(s, s + step)
-            rho, u, cov = self.moments_on(ev[sl], t[sl], self.lo[ev[sl]], self.hi[ev[sl]])
-            rows = rho.shape[0] * k
-            out[sl] = sphere_rate(rho.reshape(rows, 3), u.reshape(rows, 3),
-                                  cov.reshape(rows, 6, 6), np.repeat(self.hbr[ev[sl]], k), nq,
-                                  fast_ndtr=self.fast_ndtr).reshape(-1, k)
-        return out
+            out[sl] = sphere_rate(rho[sl], u[sl], cov[sl], hbr[sl], nq, fast_ndtr=self.fast_ndtr)
+        return out.reshape(t.shape)
 
 
 # Chebyshev points of the first kind on [−1, 1] and the matrix from values there to Chebyshev
@@ -387,10 +385,11 @@ def _many_chunk(r1, v1, cov1, r2, v2, cov2, hbr, k, rtol, atol, max_panels, mu, 
     events = _Events(r1[idx], v1[idx], c1[idx], r2[idx], v2[idx], c2[idx], hbr[idx], mu,
                      fast_ndtr)
     half = half_period[idx]
-    lo, hi, tau = _choose_windows(events, k, -half, half)
+    lo, hi, tau, shape = _choose_windows(events, k, -half, half)
     events.lo, events.hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
-    nq = _sphere_counts_many(events, lo, hi)
-    results = _integrate_many(events, lo, hi, tau, half, nq, rtol, atol, max_panels)
+    nq, wide = _sphere_counts_many(events, lo, hi)
+    shape = (np.where(wide, shape[0], np.nan), shape[1])    # the Gaussian-pulse rule's domain
+    results = _integrate_many(events, lo, hi, tau, shape, half, nq, rtol, atol, max_panels)
     for j, i in enumerate(idx):
         results[j].cov_repaired = (bool(rep1[i]), bool(rep2[i]))
         out[i] = results[j]
@@ -510,7 +509,23 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
     first = np.argmax(inside, axis=1)
     last = _SCAN_POINTS - 1 - np.argmax(inside[:, ::-1], axis=1)
     w1 = (last - first + 1) * (t_all[:, 1] - t_all[:, 0])
-    return lo, hi, np.minimum(0.5 * w1, tau)
+    return lo, hi, np.minimum(0.5 * w1, tau), _pulse_shape(t_all, m2_all, i_min)
+
+
+def _pulse_shape(t: np.ndarray, m2: np.ndarray, i_min: np.ndarray):
+    """(t₀, σ) (M,) of the Gaussian pulse exp(−M²(t)/2) ∝ exp(−(t − t₀)²/(2σ²)) that the rate
+    resembles near its peak: the parabola through M² at the scan minimum and its neighbours,
+    M² ≈ M²min + (t − t₀)²/σ². NaN where the minimum is at the scan edge or not a parabola."""
+    rows = np.arange(m2.shape[0])
+    i = np.clip(i_min, 1, m2.shape[1] - 2)
+    y0, y1, y2 = m2[rows, i - 1], m2[rows, i], m2[rows, i + 1]
+    h = t[:, 1] - t[:, 0]
+    second = y0 - 2 * y1 + y2                                    # h² d²M²/dt²
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = 0.5 * h * (y0 - y2) / second
+        sigma = h * np.sqrt(2.0 / second)
+    ok = (i == i_min) & (second > 0) & (np.abs(shift) <= h) & (h > 0)
+    return np.where(ok, t[rows, i] + shift, np.nan), np.where(ok, sigma, np.nan)
 
 
 def _mahalanobis2_many(events: _Events, ev: np.ndarray, t: np.ndarray, lo: np.ndarray,
@@ -552,8 +567,14 @@ def _overlap_intervals(t: np.ndarray, m2: np.ndarray, k: float):
     return i_lo, i_hi, i
 
 
-def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Vectorised _sphere_counts: (M, 2) integer (N_y, N_ϕ)."""
+_WIDE_CLOUD = 3.05  # σ_min / R above which the whole window uses the velocity-pole sphere rule
+
+
+def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray):
+    """Vectorised _sphere_counts: (M, 2) integer (N_y, N_ϕ), and (M,) bool: the position cloud is
+    wide compared with the sphere (σ_min > 3.05 R) at all the sampled times, so every rate
+    evaluation uses the velocity-pole rule (smooth in time) and the rate is the Gaussian pulse
+    p(0; ρ̄(t), C_ρρ(t)) πR² E|u| to within O(R²/σ²)."""
     t = np.linspace(lo, hi, 9, axis=-1)
     t = np.concatenate([t, np.zeros((lo.size, 1))], axis=1)
     _, _, cov = events.moments_on(np.arange(lo.size), t, events.lo, events.hi,
@@ -562,14 +583,17 @@ def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray) -> np.n
     q = events.hbr / np.sqrt(np.maximum(np.min(lam[:, :, 1], axis=1), 1e-300))
     n_y = 6 * np.clip(np.ceil(q / 1.5) + 2, 2, 4).astype(int)
     n_phi = 2 * np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 24).astype(int)
-    return np.stack([n_y, n_phi], axis=1)
+    wide = np.sqrt(np.min(lam[:, :, 0], axis=1)) > _WIDE_CLOUD * events.hbr
+    return np.stack([n_y, n_phi], axis=1), wide
 
 
 # time integration -------------------------------------------------------------------------------
 
-def _integrate_many(events, lo, hi, tau, half_period, nq, rtol, atol, max_panels) -> list:
-    """Nc3dResult per event: zero for HBR = 0, the pulse rule where it is tried and accepted,
-    adaptive G7/K15 panels for the others (all vectorised across events)."""
+def _integrate_many(events, lo, hi, tau, shape, half_period, nq, rtol, atol,
+                    max_panels) -> list:
+    """Nc3dResult per event: zero for HBR = 0; for compact encounters the Gaussian-pulse rule
+    (_gauss_pulse_many), else the Gauss–Legendre pulse rule where accepted; adaptive G7/K15
+    panels for the others (all vectorised across events)."""
     m = lo.size
     results: list = [None] * m
     zero = events.hbr == 0
@@ -578,22 +602,101 @@ def _integrate_many(events, lo, hi, tau, half_period, nq, rtol, atol, max_panels
         results[i] = Nc3dResult(0.0, 0.0, (float(lo[i]), float(hi[i])), 0.0, 0.0, t,
                                 np.zeros(2), 0.0, 0, int(nq[i, 0] * nq[i, 1]))
     compact = np.broadcast_to(_compact(lo, hi, tau, half_period), (m,)) & ~zero
-    tried = np.flatnonzero(compact)
     accepted = np.zeros(m, bool)
+    spent = np.zeros(m, int)                     # rate evaluations of rules tried and rejected
+    tried = np.flatnonzero(compact & np.isfinite(shape[0]))
     if tried.size:
-        got = _pulse_many(events, tried, lo[tried], hi[tried], nq[tried], rtol, atol)
-        for j, i in enumerate(tried):
-            if got[j] is not None:
-                results[i], accepted[i] = got[j], True
+        _accept(results, accepted, spent, tried, sum(_GAUSS_PULSE_NODES), _gauss_pulse_many(
+            events, tried, lo[tried], hi[tried], shape[0][tried], shape[1][tried], nq[tried],
+            rtol, atol))
+    tried = np.flatnonzero(compact & ~accepted)
+    if tried.size:
+        _accept(results, accepted, spent, tried, sum(_PULSE_NODES),
+                _pulse_many(events, tried, lo[tried], hi[tried], nq[tried], rtol, atol))
     rest = np.flatnonzero(~zero & ~accepted)
     if rest.size:
         got = _adaptive_many(events, rest, lo[rest], hi[rest], tau[rest], nq[rest], rtol, atol,
                              max_panels)
-        extra = np.where(compact[rest], sum(_PULSE_NODES), 0)   # a rejected pulse cost its evals
-        for j, i in enumerate(rest):
-            got[j].n_rate_evals += int(extra[j])
-            results[i] = got[j]
+        _accept(results, accepted, spent, rest, 0, got)
     return results
+
+
+def _accept(results, accepted, spent, tried, cost, got) -> None:
+    """Store the results `got` (None: rejected) of events `tried`; a rejected rule's `cost` rate
+    evaluations are added to the evaluations of the result that is finally accepted."""
+    for j, i in enumerate(tried):
+        if got[j] is None:
+            spent[i] += cost
+        else:
+            got[j].n_rate_evals += int(spent[i])
+            results[i], accepted[i] = got[j], True
+
+
+# Gaussian-pulse rule: Gauss rules for the weight exp(−x²/2) on the window (see _gauss_pulse_many)
+_GAUSS_PULSE_NODES = (8, 12)
+_GAUSS_PULSE_SPREAD = 10.0
+_STIELTJES_POINTS = 64
+
+
+def _gauss_pulse_many(events, ev, lo, hi, t0, sigma, nq, rtol, atol):
+    """Nc over [lo, hi] for pulse-shaped rates, a list (Nc3dResult or None when rejected).
+
+    With t = t₀ + σx (the Gaussian exp(−M²/2) of the window scan, _pulse_shape) the count is
+    Nc = σ ∫_{xa}^{xb} h(x) e^{−x²/2} dx,  h(x) = Ṅc(t₀ + σx) e^{x²/2},
+    and h is nearly constant (exactly so for a Gaussian pulse of the estimated width). The Gauss
+    rules of 8 and 12 nodes for the weight e^{−x²/2} on [xa, xb] (a truncated normal,
+    _truncated_normal_gauss) give Q8 and Q12 = Nc; like the Gauss–Legendre pulse rule it is
+    accepted when |Q12 − Q8| <= 0.01·rtol·Nc (or atol). A width off by 10 % leaves
+    h = exp(≈0.09 x²), which the 8-node rule integrates to ~1e-8, the 12-node rule to ~1e-12.
+    20 rate evaluations instead of the 50 of _pulse_many."""
+    xa, xb = (lo - t0) / sigma, (hi - t0) / sigma
+    rules = _truncated_normal_gauss(xa, xb, _GAUSS_PULSE_NODES)
+    x = np.concatenate([r[0] for r in rules], axis=1)
+    t = t0[:, None] + sigma[:, None] * x
+    rate = _rates_by_nodes(events, ev, t, nq)
+    with np.errstate(over="ignore", invalid="ignore"):
+        h = rate * np.exp(0.5 * x * x)
+    n8 = _GAUSS_PULSE_NODES[0]
+    q8 = sigma * np.sum(rules[0][1] * h[:, :n8], axis=1)
+    q12 = sigma * np.sum(rules[1][1] * h[:, n8:], axis=1)
+    # the pulse must be the estimated one: h within a factor _GAUSS_PULSE_SPREAD over the nodes
+    # (a width off by 15 % gives ~10 at the outermost node); else Q8 and Q12 could agree on a
+    # rate they both miss (e.g. a narrow entry pulse off the window centre when R >> σ)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        spread = np.max(h, axis=1) / np.min(h, axis=1)
+    q12 = np.where(spread <= _GAUSS_PULSE_SPREAD, q12, np.nan)
+    return _pulse_results(t, rate, q8, q12, lo, hi, nq, rtol, atol)
+
+
+def _truncated_normal_gauss(xa, xb, counts):
+    """Gauss rules (nodes (m, n), weights (m, n)) for the weight e^{−x²/2} on [xa, xb] (m,), for
+    each n in `counts`: the weight is discretised by 64-point Gauss–Legendre on the interval
+    (exact for it to double precision over ±6), the Stieltjes procedure gives the three-term
+    recurrence of its orthonormal polynomials, and the eigen-decomposition of the n×n Jacobi
+    matrix gives nodes (eigenvalues) and weights (μ₀ × first eigenvector components²)."""
+    xg, wg = _leggauss(_STIELTJES_POINTS)
+    mid, half = 0.5 * (xa + xb), 0.5 * (xb - xa)
+    x = mid[:, None] + half[:, None] * xg
+    w = half[:, None] * wg * np.exp(-0.5 * x * x)
+    mu0 = w.sum(axis=1)
+    n = max(counts)
+    alpha, beta = np.zeros((x.shape[0], n)), np.zeros((x.shape[0], n))
+    q_prev, q = np.zeros_like(x), np.ones_like(x) / np.sqrt(mu0)[:, None]
+    for k in range(n):
+        alpha[:, k] = np.sum(w * x * q * q, axis=1)
+        r = (x - alpha[:, k:k + 1]) * q - (beta[:, k:k + 1] * q_prev if k else 0.0)
+        if k + 1 < n:
+            beta[:, k + 1] = np.sqrt(np.sum(w * r * r, axis=1))
+            q_prev, q = q, r / beta[:, k + 1:k + 2]
+    out = []
+    for c in counts:
+        jac = np.zeros((x.shape[0], c, c))
+        i = np.arange(c)
+        jac[:, i, i] = alpha[:, :c]
+        jac[:, i[:-1], i[1:]] = jac[:, i[1:], i[:-1]] = beta[:, 1:c]
+        nodes, vec = np.linalg.eigh(jac)
+        out.append((nodes, mu0[:, None] * vec[:, 0, :] ** 2))
+    return out
 
 
 def _pulse_many(events, ev, lo, hi, nq, rtol, atol):
@@ -605,16 +708,22 @@ def _pulse_many(events, ev, lo, hi, nq, rtol, atol):
     n20 = _XG_PULSE[0][0].size
     q20 = half * (rate[:, :n20] @ _XG_PULSE[0][1])
     q30 = half * (rate[:, n20:] @ _XG_PULSE[1][1])
-    err = np.abs(q30 - q20)
-    ok = np.all(np.isfinite(rate), axis=1) & (err <= np.maximum(_PULSE_ACCEPT * rtol * np.abs(q30),
-                                                                atol))
+    return _pulse_results(t, rate, q20, q30, lo, hi, nq, rtol, atol)
+
+
+def _pulse_results(t, rate, q_low, q_high, lo, hi, nq, rtol, atol):
+    """Results of a pair of fixed rules (Q_high is the answer, |Q_high − Q_low| its error
+    estimate), None where that estimate exceeds _PULSE_ACCEPT·rtol·Nc (and atol)."""
+    err = np.abs(q_high - q_low)
+    limit = np.maximum(_PULSE_ACCEPT * rtol * np.abs(q_high), atol)
+    ok = np.all(np.isfinite(rate), axis=1) & np.isfinite(q_high) & (err <= limit)
     order = np.argsort(t, axis=1, kind="stable")
     t = np.take_along_axis(t, order, axis=1)
     rate = np.take_along_axis(rate, order, axis=1)
     t_peak, rate_peak = _pulse_peaks(t, rate)
-    nc = np.maximum(q30, 0.0)
+    nc = np.maximum(q_high, 0.0)
     pc = -np.expm1(-nc)
-    out = [None] * ev.size
+    out = [None] * lo.size
     for j in np.flatnonzero(ok):
         out[j] = Nc3dResult(nc=float(nc[j]), pc=float(pc[j]), window=(float(lo[j]), float(hi[j])),
                             rate_peak_time=float(t_peak[j]), rate_peak=float(rate_peak[j]),
@@ -1328,7 +1437,7 @@ def _patch_map(nstar, e, ell, det_l, n_r, n_psi):
     scale = np.linalg.norm(dirs, axis=-1)           # θ per unit r along ψ
     r_max = np.pi / scale
     cmax = -np.expm1(-0.5 * r_max**2)               # Rayleigh mass inside θ <= π
-    xv, wv = np.polynomial.legendre.leggauss(n_r)
+    xv, wv = _leggauss(n_r)
     v = 0.5 * (xv + 1)
     wv = 0.5 * wv
     uu = v * v                                      # u = v² removes the √u endpoint behaviour
@@ -1345,11 +1454,19 @@ def _patch_map(nstar, e, ell, det_l, n_r, n_psi):
     return n, lw
 
 
+@functools.lru_cache(maxsize=128)
+def _leggauss(n: int):
+    """Gauss–Legendre nodes and weights on [−1, 1] (cached: the sphere rules ask for the same few
+    counts on every call)."""
+    return np.polynomial.legendre.leggauss(n)
+
+
+@functools.lru_cache(maxsize=128)
 def _cos_gauss(k: int):
     """Gauss–Legendre on [0, 1] after y = (1 − cos πξ)/2: the flux kink through the poles makes the
     latitude integral behave like √(1 − w²) at the ends; the substitution removes that endpoint
     singularity (spectral convergence again instead of N⁻³)."""
-    x, w = np.polynomial.legendre.leggauss(k)
+    x, w = _leggauss(k)
     xi = 0.5 * (x + 1)
     return 0.5 * (1 - np.cos(np.pi * xi)), 0.25 * np.pi * np.sin(np.pi * xi) * w
 
@@ -1362,7 +1479,7 @@ def _phi_nodes(w, s, u0, n_phi):
     at cos(ϕ − ϕᵤ) = c = −w ũ₀ /(s |ũ⊥|); splitting there and using Gauss–Legendre on each arc keeps
     the ϕ integral spectrally accurate (a plain trapezoid would converge only as N⁻²).
     """
-    xg, wg = np.polynomial.legendre.leggauss(n_phi // 2)
+    xg, wg = _leggauss(n_phi // 2)
     u_perp = np.hypot(u0[:, 1], u0[:, 2])
     phi_u = np.arctan2(u0[:, 2], u0[:, 1])
     with np.errstate(divide="ignore", invalid="ignore"):
