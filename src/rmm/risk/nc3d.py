@@ -388,8 +388,8 @@ def _many_chunk(r1, v1, cov1, r2, v2, cov2, hbr, k, rtol, atol, max_panels, mu, 
     lo, hi, tau, shape = _choose_windows(events, k, -half, half)
     events.lo, events.hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
     nq, wide = _sphere_counts_many(events, lo, hi)
-    shape = (np.where(wide, shape[0], np.nan), shape[1])    # the Gaussian-pulse rule's domain
-    results = _integrate_many(events, lo, hi, tau, shape, half, nq, rtol, atol, max_panels)
+    results = _integrate_many(events, lo, hi, tau, shape, wide, half, nq, rtol, atol,
+                              max_panels)
     for j, i in enumerate(idx):
         results[j].cov_repaired = (bool(rep1[i]), bool(rep2[i]))
         out[i] = results[j]
@@ -589,7 +589,7 @@ def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray):
 
 # time integration -------------------------------------------------------------------------------
 
-def _integrate_many(events, lo, hi, tau, shape, half_period, nq, rtol, atol,
+def _integrate_many(events, lo, hi, tau, shape, wide, half_period, nq, rtol, atol,
                     max_panels) -> list:
     """Nc3dResult per event: zero for HBR = 0; for compact encounters the Gaussian-pulse rule
     (_gauss_pulse_many), else the Gauss–Legendre pulse rule where accepted; adaptive G7/K15
@@ -601,10 +601,10 @@ def _integrate_many(events, lo, hi, tau, shape, half_period, nq, rtol, atol,
         t = np.array([lo[i], hi[i]])
         results[i] = Nc3dResult(0.0, 0.0, (float(lo[i]), float(hi[i])), 0.0, 0.0, t,
                                 np.zeros(2), 0.0, 0, int(nq[i, 0] * nq[i, 1]))
-    compact = np.broadcast_to(_compact(lo, hi, tau, half_period), (m,)) & ~zero
+    compact = np.broadcast_to(_compact(lo, hi, tau, half_period, wide), (m,)) & ~zero
     accepted = np.zeros(m, bool)
     spent = np.zeros(m, int)                     # rate evaluations of rules tried and rejected
-    tried = np.flatnonzero(compact & np.isfinite(shape[0]))
+    tried = np.flatnonzero(compact & wide & np.isfinite(shape[0]))
     if tried.size:
         _accept(results, accepted, spent, tried, sum(_GAUSS_PULSE_NODES), _gauss_pulse_many(
             events, tried, lo[tried], hi[tried], shape[0][tried], shape[1][tried], nq[tried],
@@ -1025,12 +1025,15 @@ _PULSE_ACCEPT = 0.01         # accept when |Q30 − Q20| <= 0.01 rtol Nc (see _i
 _XG_PULSE = [np.polynomial.legendre.leggauss(n) for n in _PULSE_NODES]
 
 
-def _compact(lo: float, hi: float, tau: float, half_period: float) -> bool:
+def _compact(lo, hi, tau, half_period, wide=False):
     """A-priori classification: the window is a tiny fraction of the orbit (the relative motion is
-    nearly straight, the rate a near-Gaussian pulse) and the rate peak is not narrow compared with
-    the window (so a fixed rule on the whole window resolves it)."""
+    nearly straight, the rate a near-Gaussian pulse) or the cloud is `wide` compared with the
+    sphere throughout (_sphere_counts_many: the rate is then smooth in time, whatever its
+    shape), and the rate peak is not narrow compared with the window (so a fixed rule on the
+    whole window resolves it). The pulse rules' own error checks decide after that."""
     span = hi - lo
-    return (span < _PULSE_MAX_DURATION * 2 * half_period) & (span <= _PULSE_MAX_PANELS * tau)
+    return (((span < _PULSE_MAX_DURATION * 2 * half_period) | wide)
+            & (span <= _PULSE_MAX_PANELS * tau))
 
 
 def _integrate_pulse(ev, lo, hi, nq, rtol, atol) -> Nc3dResult | None:
@@ -1200,11 +1203,15 @@ def _flux_sum(log_w, m, s2, ndtr) -> np.ndarray:
     """Σ_nodes exp(log_w) E[max(0, X)], X ~ N(m, s²): m Φ(m/s) + s φ(m/s) (→ max(m, 0) as s → 0);
     sums over every axis but the first."""
     sd = np.sqrt(np.maximum(s2, 0.0))
+    spread = bool(np.all(sd > 0))                # the usual case: no deterministic velocity
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        x = m / np.where(sd > 0, sd, 1.0)
-        flux = np.where(sd > 0, m * ndtr(x) + sd * np.exp(-0.5 * x * x) * _INV_SQRT_2PI,
-                        np.maximum(m, 0.0))
-    return np.sum(np.exp(log_w) * flux, axis=tuple(range(1, flux.ndim)))
+        x = m / sd if spread else m / np.where(sd > 0, sd, 1.0)
+        flux = m * ndtr(x)
+        flux += sd * np.exp(-0.5 * x * x) * _INV_SQRT_2PI
+        if not spread:
+            flux = np.where(sd > 0, flux, np.maximum(m, 0.0))
+    flux *= np.exp(log_w)
+    return np.sum(flux, axis=tuple(range(1, flux.ndim)))
 
 
 _INV_SQRT_2PI = 1.0 / np.sqrt(2 * np.pi)
@@ -1290,14 +1297,38 @@ def _velocity_pole_pattern(n_y: int, n_phi: int):
 
 def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     """Σ w p flux with the thin-axis nodes (_thin_axis_nodes). The thin axis' Gaussian factor is
-    integrated by the importance map, so it appears in neither the weights nor the density here."""
+    integrated by the importance map, so it appears in neither the weights nor the density here.
+
+    With n̂ = (w, c₁, c₂) and w constant on a latitude circle, every form is
+    α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂², coefficients per (row, latitude) from
+    _ring_coefficients; the three node products are shared by the three forms."""
     w, c1, c2, log_w = _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi)
+    inv = 1.0 / lam
+    zero = np.zeros_like(lam)
+    # log p without the thin axis: −½ Σ_{i=1,2} (R cᵢ − ρ̄ᵢ)²/λᵢ − ½ Σ_{i=1,2} log 2πλᵢ
+    a_log = np.zeros((R.size, 3, 3))
+    a_log[:, 1, 1], a_log[:, 2, 2] = -0.5 * R * R * inv[:, 1], -0.5 * R * R * inv[:, 2]
+    b_log = R[:, None] * mp * inv
+    b_log[:, 0] = 0.0
+    c_log = -0.5 * np.sum((np.log(2 * np.pi * lam) + mp * mp * inv)[:, 1:], axis=1)
+    p11, p12, p22 = c1 * c1, c1 * c2, c2 * c2
+    forms = []
+    for a, b, c in ((a_log, b_log, c_log), (gs, -u_tilde, 0.0), (sig, zero, 0.0)):
+        al, be, ga, de, ep, ze = _ring_coefficients(a, b, c, w)
+        forms.append(al + be * c1 + ga * c2 + de * p11 + ep * p12 + ze * p22)
+    return _flux_sum(log_w + forms[0], forms[1], forms[2], ndtr)
+
+
+def _ring_coefficients(a, b, c, w):
+    """Coefficients (each (N, n_y, 1)) of cᵀAc + bᵀc + c₀ as α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ +
+    ζ c₂² on the latitude circles n̂₀ = w (N, n_y): α = a₀₀w² + b₀w + c₀, β = 2a₀₁w + b₁,
+    γ = 2a₀₂w + b₂, δ = a₁₁, ε = 2a₁₂, ζ = a₂₂."""
+    w = w[:, :, None]
     col = (slice(None), None, None)
-    log_dens = log_w - 0.5 * np.sum(np.log(2 * np.pi * lam[:, 1:]), axis=1)[col]
-    for i, ci in ((1, c1), (2, c2)):
-        log_dens = log_dens - 0.5 * (R[col] * ci - mp[:, i][col]) ** 2 / lam[:, i][col]
-    c = (w[:, :, None], c1, c2)
-    return _flux_sum(log_dens, _quadratic(gs, -u_tilde, c), _quadratic(sig, None, c), ndtr)
+    alpha = (a[:, 0, 0][col] * w + b[:, 0][col]) * w + np.asarray(c)[..., None, None]
+    beta = 2 * a[:, 0, 1][col] * w + b[:, 1][col]
+    gamma = 2 * a[:, 0, 2][col] * w + b[:, 2][col]
+    return alpha, beta, gamma, a[:, 1, 1][col], 2 * a[:, 1, 2][col], a[:, 2, 2][col]
 
 
 def _rate_patch(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
