@@ -65,9 +65,10 @@ def test_perturbed_mix_matches_one_by_one_and_the_loop_implementation(mix):
         loop = mod._nc3d_one(*a[:6], float(a[6]), None, 5.0, 1e-5, 1e-15, 4000, mod.MU_EARTH)
         # different arithmetic (interpolated vs exact moments, other summation orders): the
         # round-off of |r| ~ 7000 km in ρ = r₂ − r₁ alone moves Nc by ~1e-10; the loop has no
-        # Gaussian-pulse rule, and the rate-peak estimate depends on the nodes (~1e-7 of the
-        # window; the peak itself is checked against a dense scan in test_nc3d_against_montecarlo)
-        _same(many[i], loop, rel=2e-8, peak=1e-4)
+        # Gaussian-pulse rule, and the rate-peak estimate depends on the nodes (a log-parabola
+        # vertex for the pulse rules, the top node for the adaptive panels: up to ~1e-3 of a
+        # long window; test_nc3d_against_montecarlo checks the peak against a dense scan)
+        _same(many[i], loop, rel=2e-8, peak=1e-2)
         paths.add({20: "gauss", 50: "legendre"}.get(many[i].n_rate_evals, "adaptive"))
     assert paths == {"gauss", "legendre", "adaptive"}        # every integrator was exercised
 
