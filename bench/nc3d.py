@@ -125,6 +125,11 @@ def loop_one(ev, i):
 KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
 
 
+def adaptive_path(res) -> bool:
+    """Integrated by adaptive panels (not accepted by a pulse rule: 20, 50 or 20 + 50 evals)."""
+    return res.n_rate_evals not in (20, 50, 70)
+
+
 def mix_table(n: int) -> dict:
     print(f"\nnc3d_many on {n} perturbed fixture events (inputs built by rmm.assess); CPU ms/event")
     names, ev = event_mix(n)
@@ -142,7 +147,7 @@ def mix_table(n: int) -> dict:
         many, t_many = cpu(lambda sub=sub: nc3d_many(*(sub[k] for k in KEYS)))
         totals += (t_loop, t_one, t_many)
         evals = np.mean([r.n_rate_evals for r in many])
-        adaptive = np.mean([r.n_rate_evals != 50 for r in many])
+        adaptive = np.mean([adaptive_path(r) for r in many])
         rel = max(abs(a.nc - b.nc) / max(b.nc, 1e-300) for a, b in zip(many, loop, strict=True))
         k = 1e3 / sel.size
         print(f"{stem:24s} {sel.size:6d} {k * t_loop:8.2f} {k * t_one:8.2f} {k * t_many:8.3f} "
@@ -151,7 +156,7 @@ def mix_table(n: int) -> dict:
     print(f"{'sum of the rows':24s} {names.size:6d} {k * totals[0]:8.2f} {k * totals[1]:8.2f} "
           f"{k * totals[2]:8.3f} {totals[1] / totals[2]:7.1f}")
     many, t_all = cpu(lambda: nc3d_many(*(ev[k] for k in KEYS)))
-    adaptive = float(np.mean([r.n_rate_evals != 50 for r in many]))
+    adaptive = float(np.mean([adaptive_path(r) for r in many]))
     fallback = 0.0   # no event leaves the vectorised path (the adaptive panels are vectorised too)
     rel = max(abs(a.nc - loop_one(ev, i).nc) / max(a.nc, 1e-300)
               for i, a in enumerate(many) if i % 7 == 0)

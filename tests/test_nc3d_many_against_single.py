@@ -129,24 +129,29 @@ def test_repaired_covariance_and_zero_radius_in_a_batch(fixtures):
 
 
 def test_interpolated_moments_match_kepler(mix):
-    """16-point Chebyshev moments against exact two-body propagation + STM at every point, on each
-    event's window (and on a 20x longer interval, still within the interpolation limit)."""
+    """Chebyshev-interpolated moments (16, 32 or 64 points) against exact two-body propagation +
+    STM at every point: on each event's window, on a 20x longer interval, and on intervals 2.5x
+    and 6x the 16-point limit (32 and 64 points; for LEO that is 0.3 and 0.7 of an orbit)."""
     names, ev = mix
     events = mod._Events(*(ev[k] for k in KEYS), mod.MU_EARTH)
     res = nc3d_many(*(ev[k] for k in KEYS))
     lo = np.array([r.window[0] for r in res])
     hi = np.array([r.window[1] for r in res])
     idx = np.arange(len(names))
-    for a, b in ((lo, hi), (lo - 10 * (hi - lo), hi + 10 * (hi - lo))):
-        use = (b - a) <= events.smooth_span
+    lim = events.smooth_span
+    for a, b, points in ((lo, hi, 16), (lo - 10 * (hi - lo), hi + 10 * (hi - lo), 16),
+                         (-1.25 * lim, 1.25 * lim, 32), (-3.0 * lim, 3.0 * lim, 64)):
+        use = (b - a) <= lim * mod._CHEB_MARGIN / mod._CHEB_RULES[points][2]
         assert use.mean() > 0.5
+        fit = events.chebyshev_fit(idx[use], a[use], b[use])
+        assert np.all(fit[3] <= points) and np.any(fit[3] == points)
         t = np.linspace(a, b, 23, axis=-1)
         exact = events.moments(idx[use], t[use])
         interp = events.moments_on(idx[use], t[use], a[use], b[use])
         for x, y in zip(exact, interp, strict=True):
             scale = np.max(np.abs(x), axis=1, keepdims=True)
             # the exact values carry the round-off of r₂ − r₁ (|r| ~ 7000 km): ~1e-10 of |ρ|
-            assert np.all(np.abs(x - y) <= 1e-8 * scale + 1e-300)
+            assert np.all(np.abs(x - y) <= 1e-8 * scale + 1e-300), points
 
 
 def test_vectorised_overlap_intervals_match_the_scalar_walk():

@@ -80,21 +80,44 @@ Gauss–Kronrod (G7/K15) panels, starting with panels narrower than the rate pea
 ≈ σ_z|ρ / |ū|, milliseconds for fast LEO, hours for GEO) and bisecting the panels with the largest
 error estimate |K15 − G7| until the total error is below ``rtol``·Nc (or ``atol``).
 
-Compact fast encounters first try a fixed rule (``_integrate_pulse``). A-priori classification:
-the window is shorter than 1 % of the orbital period (the relative motion is nearly straight and
-the rate a near-Gaussian pulse) and at most 16 rate-peak widths long. Then Gauss–Legendre rules of
-20 and 30 nodes on the same window (all 50 time nodes × sphere nodes in one vectorised rate
-evaluation) give Nc = Q30, with |Q30 − Q20| as its error estimate; it is accepted when that is
-below 0.01·rtol·Nc (measured ~1e-10·Nc on the fast fixtures, and within 3e-11 of an adaptive
-reference at rtol = 1e-11), else the adaptive panels above run (e.g. when the sphere rule's node
-layout switches between time points and the rate is not smooth at the 1e-7 level). It is the same
-curvilinear integral over the same window, with ~3x fewer rate evaluations.
+Compact encounters first try fixed rules. A-priori classification (``_compact``): the window is
+shorter than 1 % of the orbital period (the relative motion is nearly straight and the rate a
+near-Gaussian pulse), or the cloud is wide compared with the sphere (σ_min > 3.05 R at all
+sampled times: every rate evaluation uses the velocity-pole rule, so the rate is smooth in time),
+and the window is at most 16 rate-peak widths long. Each rule gives a pair Q_low, Q_high with
+|Q_high − Q_low| as the error estimate of Q_low; Nc = Q_high is accepted when that estimate is below
+0.01·rtol·Nc, else the next rule runs:
 
-Cost: rates are evaluated for all nodes of a round at once (vectorised over time points × sphere
-nodes, in memory-bounded chunks); events loop in Python (each has its own window and panels).
-About 5 ms of CPU per compact fast event and 12-18 ms per slow or adaptive one (bench/nc3d.py;
-was ~25 ms for every event before the pulse rule, the closed-form Stumpff functions in the STM,
-and one Kepler solve for state + STM of both objects).
+1. wide clouds only, Gaussian-pulse rule (``_gauss_pulse_many``): with t = t₀ + σx from the
+   parabola of M²(t) at the scan minimum, Nc = σ ∫ h(x) e^{−x²/2} dx over the window with
+   h = Ṅc e^{x²/2} nearly constant, by the 8- and 12-node Gauss rules of the truncated normal
+   weight on the window (Stieltjes procedure on a 64-point discretisation, Golub–Welsch);
+   20 rate evaluations. A shape check (h within a factor 10 over the nodes) keeps it from
+   accepting a pulse it does not sample (e.g. a narrow entry pulse off the window centre).
+2. Gauss–Legendre rules of 20 and 30 nodes on the window (``_integrate_pulse``; 50 evaluations;
+   measured ~1e-10·Nc on the fast fixtures, within 3e-11 of an adaptive reference at rtol 1e-11).
+3. the adaptive panels above (e.g. when the sphere rule's node layout changes between time points
+   and the rate is not smooth at the 1e-7 level, or over long curved windows).
+
+All are the same curvilinear integral over the same window. On the bench/batch.py mix every
+result is within 2e-9 of the per-event loop implementation of the rules before nc3d_many.
+
+Many events (``nc3d_many``; ``nc3d`` with the automatic window uses the same code): every step is
+vectorised across events in chunks of 256 — checks and covariance repair, periods, the window scans
+(all events still scanning in one round), sphere-node counts, the pulse rules (all events with the
+same node counts in one rate evaluation) and the adaptive panels (each round evaluates the new
+panels of every unfinished event at once, and bisects per event by segment sums). Errors are per
+event. The moments (ρ̄, ū, C at time t) are interpolated from exact two-body state + STM
+propagation at 16, 32 or 64 Chebyshev points of the interval (``_smooth_spans``: the fewest points
+whose Bernstein-ellipse bound reaches ~1e-15 given the eccentricity and the interval in mean
+anomaly; exact propagation otherwise), so a scan of 161 points costs 16 Kepler solves. The sphere
+rate is written as three quadratic forms in the node directions; for the velocity-pole rule the
+node pattern is fixed and all forms of all time points are one BLAS product.
+
+Cost (bench/nc3d.py, CPU, shared machine): ~0.7 ms per wide-cloud compact event, ~2 ms per other
+compact one, 4-9 ms per slow or adaptive one, ~2 ms per event on the bench/batch.py mix (was
+~8 ms one event at a time). The rest is the sphere quadrature: ~50-100 ns per time point × sphere
+node, 20 to ~200 time points × 324-400 nodes per event.
 
 Limits (known, not handled): the covariance is Cartesian and linearly propagated, so the curved
 "banana" of a very long along-track uncertainty (tens of km) is represented by its tangent line —
@@ -267,6 +290,7 @@ class _Events:
     smooth_span: np.ndarray | None = None   # (M,) longest interval interpolated (_smooth_spans)
     lo: np.ndarray | None = None            # (M,) interval of the rate evaluations (set once the
     hi: np.ndarray | None = None            # windows are known: the window and TCA)
+    fit: tuple | None = None                # chebyshev_fit of the moments on [lo, hi]
 
     def __post_init__(self):
         self.smooth_span = np.minimum(_smooth_spans(self.r1, self.v1, self.mu),
@@ -274,26 +298,51 @@ class _Events:
 
     def moments_on(self, ev: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                    position_only: bool = False):
-        """`moments` at t (m, K) inside [lo, hi] (m,): exact at 16 Chebyshev points of the
-        interval and interpolated from there where the interval is short enough (module doc,
-        _smooth_spans), exact everywhere otherwise."""
-        short = (hi - lo) <= self.smooth_span[ev]
-        if not short.any():
-            return self.moments(ev, t, position_only)
+        """`moments` at t (m, K) inside [lo, hi] (m,): exact at 16, 32 or 64 Chebyshev points of
+        the interval (the fewest that reach ~1e-15 there, _smooth_spans) and interpolated from
+        them; exact at every point where even 64 would not do."""
+        fit = self.chebyshev_fit(ev, lo, hi, position_only)
+        return self.interpolate(fit, np.arange(ev.size), t)
+
+    def chebyshev_fit(self, ev: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                      position_only: bool = False):
+        """Chebyshev coefficients of the moments of events `ev` on [lo, hi] (see moments_on):
+        (ev, lo, hi, points per row (0: exact), {points: (rows, coefficient arrays)})."""
+        span = (hi - lo) / self.smooth_span[ev]          # in units of the 16-point limit
+        points = np.zeros(ev.size, int)
+        for n in sorted(_CHEB_RULES, reverse=True):
+            points[span <= _CHEB_RULES[16][2] / _CHEB_RULES[n][2]] = n
+        groups = {}
+        for n in np.unique(points[points > 0]):
+            rows = np.flatnonzero(points == n)
+            x, op, _ = _CHEB_RULES[n]
+            mid, half = 0.5 * (lo[rows] + hi[rows]), 0.5 * (hi[rows] - lo[rows])
+            values = self.moments(ev[rows], mid[:, None] + half[:, None] * x, position_only)
+            groups[int(n)] = (rows, [op @ v.reshape(rows.size, n, -1) for v in values])
+        return ev, lo, hi, points, groups, position_only
+
+    def interpolate(self, fit, rows: np.ndarray, t: np.ndarray):
+        """Moments at t (m, K) of the rows `rows` (m,) of a chebyshev_fit."""
+        ev, lo, hi, points, groups, position_only = fit
         d = 3 if position_only else 6
         rho, u = np.empty(t.shape + (3,)), np.empty(t.shape + (3,))
         cov = np.empty(t.shape + (d, d))
-        for rows, interp in ((np.flatnonzero(short), True), (np.flatnonzero(~short), False)):
-            if rows.size == 0:
+        where = np.full(ev.size, -1)
+        for n in np.unique(points[rows]):
+            mine = np.flatnonzero(points[rows] == n)
+            sub = rows[mine]
+            if n == 0:
+                rho[mine], u[mine], cov[mine] = self.moments(ev[sub], t[mine], position_only)
                 continue
-            if interp:
-                mid, half = 0.5 * (lo[rows] + hi[rows]), 0.5 * (hi[rows] - lo[rows])
-                nodes = self.moments(ev[rows], mid[:, None] + half[:, None] * _CHEB_X,
-                                     position_only)
-                rho[rows], u[rows], cov[rows] = _chebyshev_eval(
-                    nodes, (t[rows] - mid[:, None]) / np.where(half > 0, half, 1.0)[:, None])
-            else:
-                rho[rows], u[rows], cov[rows] = self.moments(ev[rows], t[rows], position_only)
+            grows, coef = groups[int(n)]
+            where[grows] = np.arange(grows.size)
+            k = where[sub]
+            mid, half = 0.5 * (lo[sub] + hi[sub]), 0.5 * (hi[sub] - lo[sub])
+            x = (t[mine] - mid[:, None]) / np.where(half > 0, half, 1.0)[:, None]
+            basis = _chebyshev_basis(np.clip(x, -1.0, 1.0), n)
+            vals = [(basis @ c[k]).reshape(x.shape + (-1,)) for c in coef]
+            rho[mine], u[mine] = vals[0], vals[1]
+            cov[mine] = vals[2].reshape(x.shape + (d, d))
         return rho, u, cov
 
     def moments(self, ev: np.ndarray, t: np.ndarray, position_only: bool = False):
@@ -313,8 +362,7 @@ class _Events:
 
     def rates(self, ev: np.ndarray, t: np.ndarray, nq: tuple[int, int]) -> np.ndarray:
         """Ṅc (m, K) [1/s] of events `ev` (m,) that share the sphere-node counts nq, at t (m, K)."""
-        rho, u, cov = (x.reshape((t.size,) + x.shape[2:])
-                       for x in self.moments_on(ev, t, self.lo[ev], self.hi[ev]))
+        rho, u, cov = (x.reshape((t.size,) + x.shape[2:]) for x in self.interpolate(self.fit, ev, t))
         hbr = np.repeat(self.hbr[ev], t.shape[1])
         out = np.empty(t.size)
         step = max(1, _RATE_CHUNK_NODES // (nq[0] * nq[1]))          # time points per call
@@ -326,17 +374,37 @@ class _Events:
 
 # Chebyshev points of the first kind on [−1, 1] and the matrix from values there to Chebyshev
 # coefficients (discrete orthogonality: c_k = (2 − δ_k0)/K Σ_j f_j cos kθ_j, θ_j = π(j + ½)/K)
-_CHEB_N = 16
-_CHEB_THETA = np.pi * (np.arange(_CHEB_N) + 0.5) / _CHEB_N
-_CHEB_X = np.cos(_CHEB_THETA)
-_CHEB_D = (2.0 / _CHEB_N) * np.cos(np.arange(_CHEB_N)[:, None] * _CHEB_THETA[None, :])
-_CHEB_D[0] *= 0.5
-_CHEB_MARGIN = 4.3   # Bernstein-ellipse ratio for 16 points: ρ^−16 <= 1e-15 needs ρ >= 8.7
+def _chebyshev_rule(n: int):
+    """(points (n,), values → coefficients matrix (n, n), Bernstein margin) of n-point Chebyshev
+    interpolation: points of the first kind x_j = cos θ_j, θ_j = π(j + ½)/n; coefficients
+    c_k = (2 − δ_k0)/n Σ_j f_j cos kθ_j (discrete orthogonality); the margin y is the distance
+    d/θ of the nearest singularity (in half-widths of the interval) for which the error bound
+    ρ^−n, ρ = y + √(y² + 1), is 1e-15."""
+    theta = np.pi * (np.arange(n) + 0.5) / n
+    op = (2.0 / n) * np.cos(np.arange(n)[:, None] * theta[None, :])
+    op[0] *= 0.5
+    rho = 10.0 ** (15.0 / n)
+    return np.cos(theta), op, 0.5 * (rho - 1.0 / rho)
+
+
+_CHEB_RULES = {n: _chebyshev_rule(n) for n in (16, 32, 64)}   # margins 4.27, 1.30, 0.57
+_CHEB_MARGIN = _CHEB_RULES[16][2]
+
+
+def _chebyshev_basis(x: np.ndarray, n: int) -> np.ndarray:
+    """T_0..T_{n−1} at x (...,) → (..., n) by T_{k+1} = 2x T_k − T_{k−1}."""
+    out = np.empty(x.shape + (n,))
+    out[..., 0] = 1.0
+    out[..., 1] = x
+    for k in range(2, n):
+        out[..., k] = 2 * x * out[..., k - 1] - out[..., k - 2]
+    return out
 
 
 def _smooth_spans(r: np.ndarray, v: np.ndarray, mu: float) -> np.ndarray:
     """Longest time interval [s] on which 16-point Chebyshev interpolation of two-body motion (and
-    of anything analytic in it: the STM, the propagated covariance) is accurate to ~1e-15.
+    of anything analytic in it: the STM, the propagated covariance) is accurate to ~1e-15 (32 and
+    64 points reach 4.27/1.30 and 4.27/0.57 times further, _chebyshev_rule).
 
     The state is an analytic function of the mean anomaly M whose nearest complex singularity
     (where dM/dE = 1 − e cos E = 0, at perigee) lies d = arccosh(1/e) − √(1 − e²) off the real
@@ -350,18 +418,6 @@ def _smooth_spans(r: np.ndarray, v: np.ndarray, mu: float) -> np.ndarray:
     alpha = 2 / rn - v2 / mu
     n = np.sqrt(mu * np.maximum(alpha, 1e-300) ** 3)
     return np.where(alpha > 0, 2 * d / (_CHEB_MARGIN * n), 0.0)
-
-
-def _chebyshev_eval(values, x: np.ndarray):
-    """Interpolate each of the arrays `values` (m, 16, ...) given at _CHEB_X to x (m, K) in
-    [−1, 1]: Σ_k c_k T_k(x), T_k(x) = cos(k arccos x)."""
-    basis = np.cos(np.arange(_CHEB_N) * np.arccos(np.clip(x, -1.0, 1.0))[..., None])  # (m,K,16)
-    op = basis @ _CHEB_D                                                          # (m,K,16)
-    out = []
-    for f in values:
-        flat = f.reshape(f.shape[0], _CHEB_N, -1)
-        out.append((op @ flat).reshape(x.shape + f.shape[2:]))
-    return out
 
 
 def _rates_by_nodes(events: _Events, ev: np.ndarray, t: np.ndarray, nq: np.ndarray) -> np.ndarray:
@@ -387,6 +443,7 @@ def _many_chunk(r1, v1, cov1, r2, v2, cov2, hbr, k, rtol, atol, max_panels, mu, 
     half = half_period[idx]
     lo, hi, tau, shape = _choose_windows(events, k, -half, half)
     events.lo, events.hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+    events.fit = events.chebyshev_fit(np.arange(idx.size), events.lo, events.hi)
     nq, wide = _sphere_counts_many(events, lo, hi)
     results = _integrate_many(events, lo, hi, tau, shape, wide, half, nq, rtol, atol,
                               max_panels)
@@ -534,7 +591,21 @@ def _mahalanobis2_many(events: _Events, ev: np.ndarray, t: np.ndarray, lo: np.nd
     [lo, hi] (m,)."""
     rho, _, cov = events.moments_on(ev, t, lo, hi, position_only=True)
     c = cov + (events.hbr[ev] ** 2)[:, None, None, None] * np.eye(3)
-    return np.einsum("mki,mki->mk", rho, np.linalg.solve(c, rho[..., None])[..., 0])
+    return _inverse_form_3x3(c, rho)
+
+
+def _inverse_form_3x3(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """xᵀ A⁻¹ x for symmetric positive definite 3×3 A (..., 3, 3), x (..., 3): the adjugate over
+    the determinant (cofactors), ~30 multiplications instead of a LAPACK solve per matrix."""
+    a00, a01, a02 = a[..., 0, 0], a[..., 0, 1], a[..., 0, 2]
+    a11, a12, a22 = a[..., 1, 1], a[..., 1, 2], a[..., 2, 2]
+    c00, c11, c22 = a11 * a22 - a12 * a12, a00 * a22 - a02 * a02, a00 * a11 - a01 * a01
+    c01, c02, c12 = a02 * a12 - a01 * a22, a01 * a12 - a02 * a11, a01 * a02 - a00 * a12
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    form = (c00 * x0 * x0 + c11 * x1 * x1 + c22 * x2 * x2
+            + 2 * (c01 * x0 * x1 + c02 * x0 * x2 + c12 * x1 * x2))
+    return form / det
 
 
 def _overlap_intervals(t: np.ndarray, m2: np.ndarray, k: float):
@@ -577,9 +648,8 @@ def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray):
     p(0; ρ̄(t), C_ρρ(t)) πR² E|u| to within O(R²/σ²)."""
     t = np.linspace(lo, hi, 9, axis=-1)
     t = np.concatenate([t, np.zeros((lo.size, 1))], axis=1)
-    _, _, cov = events.moments_on(np.arange(lo.size), t, events.lo, events.hi,
-                                  position_only=True)
-    lam = np.linalg.eigvalsh(cov)
+    _, _, cov = events.interpolate(events.fit, np.arange(lo.size), t)
+    lam = np.linalg.eigvalsh(cov[..., :3, :3])
     q = events.hbr / np.sqrt(np.maximum(np.min(lam[:, :, 1], axis=1), 1e-300))
     n_y = 6 * np.clip(np.ceil(q / 1.5) + 2, 2, 4).astype(int)
     n_phi = 2 * np.clip(np.ceil(1.5 * np.pi * q) + 8, 8, 24).astype(int)
@@ -1378,10 +1448,13 @@ def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
     log_p = log_pb[:, None] + np.log(y + (1 - y) * ratio[:, None])
     w = np.clip(a[:, None] + b[:, None] * ndtri_exp(log_p), -1.0, 1.0)   # (N, 3k)
     s = np.sqrt(np.maximum(1 - w * w, 0.0))
-    phi, wphi = _phi_nodes(w, s, u_tilde, n_phi)
-    c1, c2 = s[:, :, None] * np.cos(phi), s[:, :, None] * np.sin(phi)
+    phi, log_wphi = _phi_nodes(w, s, u_tilde, n_phi)
+    c1, c2 = np.cos(phi), np.sin(phi)
+    c1 *= s[:, :, None]
+    c2 *= s[:, :, None]
     # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z per unit of the other factors
-    log_w = (np.log(np.maximum(wy, 1e-300)) + log_z[:, None])[:, :, None] + np.log(wphi)
+    log_wphi += (np.log(np.maximum(wy, 1e-300)) + log_z[:, None])[:, :, None]
+    log_w = log_wphi
     pad = n_y - 3 * k
     if pad:
         rows = (w.shape[0], pad)
@@ -1503,7 +1576,7 @@ def _cos_gauss(k: int):
 
 
 def _phi_nodes(w, s, u0, n_phi):
-    """ϕ nodes and weights (N, n_y, n_phi) on the two arcs between the roots of n̂(w, ϕ)·ũ = 0.
+    """ϕ nodes and log weights (N, n_y, n_phi) on the two arcs between the roots of n̂(w, ϕ)·ũ = 0.
 
     The flux max(0, −n̂·u) has a kink where n̂ is normal to the velocity; ũ = ū − K ρ̄ is the
     conditional mean velocity (the R n̂ᵀKn̂ part is neglected). On each latitude circle the kink is
@@ -1521,5 +1594,7 @@ def _phi_nodes(w, s, u0, n_phi):
     arc1 = 2 * alpha[..., None]
     arc2 = 2 * np.pi - arc1
     phi = np.concatenate([start + 0.5 * arc1 * (xg + 1), start + arc1 + 0.5 * arc2 * (xg + 1)], axis=-1)
-    wphi = np.concatenate([0.5 * arc1 * wg, 0.5 * arc2 * wg], axis=-1)
-    return phi, wphi
+    with np.errstate(divide="ignore"):
+        log_wphi = np.concatenate([np.log(0.5 * arc1) + np.log(wg), np.log(0.5 * arc2) + np.log(wg)],
+                                  axis=-1)
+    return phi, log_wphi
