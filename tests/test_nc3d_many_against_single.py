@@ -176,3 +176,29 @@ def test_batch_nc3d_uses_the_same_results(mix):
     res = nc3d(*(ev[k][:6] for k in KEYS))
     many = nc3d_many(*(ev[k][:6] for k in KEYS))
     assert np.array_equal(res.nc, [m.nc for m in many])
+
+
+def test_vectorised_panel_bisection_matches_the_scalar_rule():
+    """_panels_to_split (all events at once) against the bisection rule of _integrate written out
+    for one event: the panels with the largest errors until the rest carry less than
+    err − target/2, at least one, at most the cap."""
+    rng = np.random.default_rng(8)
+    sizes = rng.integers(1, 40, size=60)
+    owner = np.repeat(np.arange(sizes.size), sizes)
+    rng.shuffle(owner)
+    err = rng.lognormal(sigma=3.0, size=owner.size)
+    total = np.bincount(owner, err)
+    target = total * rng.choice([1e-3, 0.3, 0.9, 1.5], size=sizes.size)
+    cap = rng.integers(1, 50, size=sizes.size)
+    active = rng.random(sizes.size) < 0.8
+    got = mod._panels_to_split(owner, err, active, total - 0.5 * target, cap)
+    for e in range(sizes.size):
+        mine = np.flatnonzero(owner == e)
+        if not active[e]:
+            assert not got[mine].any()
+            continue
+        order = np.argsort(err[mine])[::-1]
+        cum = np.cumsum(err[mine][order])
+        n_split = int(np.searchsorted(cum, total[e] - 0.5 * target[e]) + 1)
+        n_split = max(min(n_split, cap[e], mine.size), 1)
+        assert set(mine[order[:n_split]]) == set(mine[got[mine]]), e

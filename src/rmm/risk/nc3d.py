@@ -1371,7 +1371,7 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
 
     With n̂ = (w, c₁, c₂) and w constant on a latitude circle, every form is
     α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂², coefficients per (row, latitude) from
-    _ring_coefficients; the three node products are shared by the three forms."""
+    _ring_coefficients."""
     w, c1, c2, log_w = _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi)
     inv = 1.0 / lam
     zero = np.zeros_like(lam)
@@ -1381,12 +1381,22 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     b_log = R[:, None] * mp * inv
     b_log[:, 0] = 0.0
     c_log = -0.5 * np.sum((np.log(2 * np.pi * lam) + mp * mp * inv)[:, 1:], axis=1)
-    p11, p12, p22 = c1 * c1, c1 * c2, c2 * c2
-    forms = []
-    for a, b, c in ((a_log, b_log, c_log), (gs, -u_tilde, 0.0), (sig, zero, 0.0)):
-        al, be, ga, de, ep, ze = _ring_coefficients(a, b, c, w)
-        forms.append(al + be * c1 + ga * c2 + de * p11 + ep * p12 + ze * p22)
-    return _flux_sum(log_w + forms[0], forms[1], forms[2], ndtr)
+    # the node functions (c₁, c₂, c₁², c₁c₂, c₂²) per ring (N, n_y, 5, n_ϕ), the coefficients of
+    # the three forms per ring (N, n_y, 3, 5): one batched matrix product for all nodes
+    basis = np.empty(c1.shape[:2] + (5,) + c1.shape[2:])
+    basis[:, :, 0], basis[:, :, 1] = c1, c2
+    np.multiply(c1, c1, out=basis[:, :, 2])
+    np.multiply(c1, c2, out=basis[:, :, 3])
+    np.multiply(c2, c2, out=basis[:, :, 4])
+    coef = np.empty(w.shape + (3, 5))
+    const = np.empty(w.shape + (3, 1))
+    for k, (a, b, c) in enumerate(((a_log, b_log, c_log), (gs, -u_tilde, 0.0), (sig, zero, 0.0))):
+        terms = _ring_coefficients(a, b, c, w)
+        const[:, :, k, 0] = terms[0][:, :, 0]
+        for j in range(5):
+            coef[:, :, k, j] = terms[j + 1][:, :, 0]
+    forms = coef @ basis + const                                  # (N, n_y, 3, n_ϕ)
+    return _flux_sum(log_w + forms[:, :, 0], forms[:, :, 1], forms[:, :, 2], ndtr)
 
 
 def _ring_coefficients(a, b, c, w):
