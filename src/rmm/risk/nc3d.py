@@ -393,12 +393,14 @@ _CHEB_MARGIN = _CHEB_RULES[16][2]
 
 def _chebyshev_basis(x: np.ndarray, n: int) -> np.ndarray:
     """T_0..T_{n−1} at x (...,) → (..., n) by T_{k+1} = 2x T_k − T_{k−1}."""
-    out = np.empty(x.shape + (n,))
-    out[..., 0] = 1.0
-    out[..., 1] = x
+    out = np.empty((n,) + x.shape)                   # contiguous per k for the recurrence
+    out[0] = 1.0
+    out[1] = x
+    two_x = 2 * x
     for k in range(2, n):
-        out[..., k] = 2 * x * out[..., k - 1] - out[..., k - 2]
-    return out
+        np.multiply(two_x, out[k - 1], out=out[k])
+        out[k] -= out[k - 2]
+    return np.moveaxis(out, 0, -1).copy()
 
 
 def _smooth_spans(r: np.ndarray, v: np.ndarray, mu: float) -> np.ndarray:
