@@ -1271,18 +1271,26 @@ def sphere_rate(rho, u, cov, hbr, nq: tuple[int, int], *, fast_ndtr: bool = Fals
     return R**2 * out
 
 
-def _flux_sum(log_w, m, s2, ndtr) -> np.ndarray:
+def _flux_sum(log_w, m, s2, ndtr, scratch: bool = False) -> np.ndarray:
     """Σ_nodes exp(log_w) E[max(0, X)], X ~ N(m, s²): m Φ(m/s) + s φ(m/s) (→ max(m, 0) as s → 0);
-    sums over every axis but the first."""
-    sd = np.sqrt(np.maximum(s2, 0.0))
+    sums over every axis but the first. `scratch`: the inputs are temporaries and may be
+    overwritten (fewer passes over memory)."""
+    sd = np.maximum(s2, 0.0, out=s2 if scratch else None)
+    np.sqrt(sd, out=sd)
     spread = bool(np.all(sd > 0))                # the usual case: no deterministic velocity
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         x = m / sd if spread else m / np.where(sd > 0, sd, 1.0)
-        flux = m * ndtr(x)
-        flux += sd * np.exp(-0.5 * x * x) * _INV_SQRT_2PI
+        flux = ndtr(x)
+        flux *= m
+        np.square(x, out=x)
+        x *= -0.5
+        np.exp(x, out=x)
+        x *= sd
+        x *= _INV_SQRT_2PI
+        flux += x
         if not spread:
             flux = np.where(sd > 0, flux, np.maximum(m, 0.0))
-    flux *= np.exp(log_w)
+    flux *= np.exp(log_w, out=log_w if scratch else None)
     return np.sum(flux, axis=tuple(range(1, flux.ndim)))
 
 
@@ -1324,7 +1332,8 @@ def _rate_velocity_pole(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
         coef[:, k, 6:] = 0.0 if b is None else np.einsum("nji,nj->ni", frame, b)
     vals = (coef.reshape(-1, 9) @ monomials).reshape(R.size, 3, -1)   # (N, 3, J)
     const = -0.5 * np.sum(np.log(2 * np.pi * lam) + mp * mp * inv, axis=1)
-    return _flux_sum(vals[:, 0] + const[:, None] + log_w, vals[:, 1], vals[:, 2], ndtr)
+    vals[:, 0] += const[:, None] + log_w
+    return _flux_sum(vals[:, 0], vals[:, 1], vals[:, 2], ndtr, scratch=True)
 
 
 def _pair_coefficients(a):
@@ -1397,8 +1406,11 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
         const[:, :, k, 0] = terms[0][:, :, 0]
         for j in range(5):
             coef[:, :, k, j] = terms[j + 1][:, :, 0]
-    forms = coef @ basis + const                                  # (N, n_y, 3, n_ϕ)
-    return _flux_sum(log_w + forms[:, :, 0], forms[:, :, 1], forms[:, :, 2], ndtr)
+    forms = [coef[:, :, k:k + 1] @ basis for k in range(3)]      # each (N, n_y, 1, n_ϕ)
+    for k in range(3):
+        forms[k] += const[:, :, k:k + 1]
+    forms[0] += log_w[:, :, None]
+    return _flux_sum(*forms, ndtr, scratch=True)
 
 
 def _ring_coefficients(a, b, c, w):
