@@ -49,13 +49,20 @@ def nc3d_inputs(text: str, name: str = "<cdm>"):
         seen.append(tuple(np.array(x, dtype=float) for x in (r1, v1, cov1, r2, v2, cov2, hbr)))
         raise GeometryError("recorded")          # an RmmError: assess carries on without nc3d
 
-    saved = mod.nc3d, getattr(mod, "nc3d_many", None)
-    mod.nc3d = record
+    def record_many(r1, v1, cov1, r2, v2, cov2, hbr, **_kw):
+        rows = [np.asarray(x, dtype=float) for x in (r1, v1, cov1, r2, v2, cov2, hbr)]
+        for i in range(rows[-1].size):
+            seen.append(tuple(x.reshape((-1,) + x.shape[x.ndim - k:])[i] for x, k in
+                              zip(rows, (1, 1, 2, 1, 1, 2, 0), strict=True)))
+        return [GeometryError("recorded")] * rows[-1].size
+
+    saved = mod.nc3d, mod.nc3d_many
+    mod.nc3d, mod.nc3d_many = record, record_many   # assess may call either
     try:
         cdm = parse_cdm(text.encode(), name=name).cdm
         assess_cdm(cdm, settings=Settings())
     finally:
-        mod.nc3d = saved[0]
+        mod.nc3d, mod.nc3d_many = saved
     return seen[0] if seen else None
 
 
