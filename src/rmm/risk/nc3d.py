@@ -94,7 +94,7 @@ and the window is at most 16 rate-peak widths long. Each rule gives a pair Q_low
    weight on the window (Stieltjes procedure on a 64-point discretisation, Golub–Welsch);
    20 rate evaluations. A shape check (h within a factor 10 over the nodes) keeps it from
    accepting a pulse it does not sample (e.g. a narrow entry pulse off the window centre).
-2. Gauss–Legendre rules of 20 and 30 nodes on the window (``_integrate_pulse``; 50 evaluations;
+2. Gauss–Legendre rules of 20 and 30 nodes on the window (``_pulse_many``; 50 evaluations;
    measured ~1e-10·Nc on the fast fixtures, within 3e-11 of an adaptive reference at rtol 1e-11).
 3. the adaptive panels above (e.g. when the sphere rule's node layout changes between time points
    and the rate is not smooth at the 1e-7 level, or over long curved windows).
@@ -114,10 +114,14 @@ anomaly; exact propagation otherwise), so a scan of 161 points costs 16 Kepler s
 rate is written as three quadratic forms in the node directions; for the velocity-pole rule the
 node pattern is fixed and all forms of all time points are one BLAS product.
 
-Cost (bench/nc3d.py, CPU, shared machine): ~0.7 ms per wide-cloud compact event, ~2 ms per other
-compact one, 4-9 ms per slow or adaptive one, ~2 ms per event on the bench/batch.py mix (was
-~8 ms one event at a time). The rest is the sphere quadrature: ~50-100 ns per time point × sphere
-node, 20 to ~200 time points × 324-400 nodes per event.
+Cost (bench/nc3d.py, CPU, a loaded 2-core machine): ~0.6 ms per wide-cloud compact event, ~2 ms
+per other compact one, 2-7 ms per slow or adaptive one; 1.9-2.5 ms per event on the bench/batch.py
+mix, against ~8 ms for the per-event code before nc3d_many in the same runs. About 0.4 ms of an
+event is the window scan and bookkeeping, the rest the sphere quadrature: ~50-100 ns per time
+point × sphere node, 20 to ~200 time points × 324-400 nodes. The thin-axis rule's rate is not
+smooth in time at the 1e-7 level (its nodes follow the moving kink), so those events need the
+50-point rule or adaptive panels; a cheaper sphere rule would move Nc by its own error (~1e-5
+there), beyond the regression tolerance.
 
 Limits (known, not handled): the covariance is Cartesian and linearly propagated, so the curved
 "banana" of a very long along-track uncertainty (tens of km) is represented by its tangent line —
