@@ -23,8 +23,23 @@ app = typer.Typer(
 )
 
 
+def _print_version(value: bool) -> None:
+    """`rmm --version`: the version and which CDM reader is in use (compiled or pure Python)."""
+    if not value:
+        return
+    from rmm import __version__
+    from rmm.cdm import accel
+
+    typer.echo(f"rmm {__version__}")
+    typer.echo(f"cdm reader: {accel.reader()}")
+    raise typer.Exit(0)
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version,
+                                 help="Print the version and the CDM reader in use, then exit."),
+) -> None:
     """Conjunction risk assessment and avoidance maneuver planning from CCSDS CDMs."""
 
 

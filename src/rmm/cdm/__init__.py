@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
+from rmm.cdm import accel
 from rmm.cdm.builder import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
@@ -56,6 +57,10 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
         tokens = lex_xml(data, name)
         return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=True),
                           warnings, "xml")
+    if accel.kvn is not None:
+        cdm = _compiled_kvn(data, name, lenient, warnings)
+        if cdm is not None:
+            return ReadResult(cdm, warnings, "kvn")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -64,6 +69,20 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
     tokens = lex_kvn(text, name)
     return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=False),
                       warnings, "kvn")
+
+
+def _compiled_kvn(data: bytes, name: str, lenient: bool, warnings: list[str]) -> Cdm | None:
+    """The compiled reader's model, or None when the Python reader must decide: the compiled one
+    gave up (non-ASCII text, a line that is not KVN, ...) or found an error. Errors always come
+    from the Python reader, so they are the same whichever reader runs (for a file with several
+    problems, the first one the Python reader meets)."""
+    try:
+        cdm = accel.kvn.parse_kvn(data, name, lenient, warnings)
+    except CdmError:
+        cdm = None
+    if cdm is None:
+        warnings.clear()  # the Python reader starts again and gives its own
+    return cdm
 
 
 def read_cdm(path, *, lenient: bool = False, max_bytes: int = 10_000_000) -> ReadResult:

@@ -1,0 +1,36 @@
+"""Build hooks for the optional compiled accelerators; everything else is in pyproject.toml.
+
+Each entry of COMPILED is a Cython module with a pure-Python equivalent in the package: when Cython
+or a C compiler is missing, or the build of a module fails, the install goes on without it and rmm
+runs the pure-Python code (`rmm --version` says which reader is in use). RMM_PURE_PYTHON=1 at
+build time skips the compilation.
+"""
+
+import os
+
+from setuptools import Extension, setup
+
+# (import name, Cython source): add one line per compiled module
+COMPILED = [
+    ("rmm.cdm._kvn_fast", "src/rmm/cdm/_kvn_fast.pyx"),
+]
+
+
+def extensions() -> list[Extension]:
+    if os.environ.get("RMM_PURE_PYTHON", "") not in ("", "0"):
+        print("rmm: RMM_PURE_PYTHON is set: no compiled modules")
+        return []
+    try:
+        from Cython.Build import cythonize
+    except ImportError:
+        print("rmm: Cython is not installed: no compiled modules (pure Python)")
+        return []
+    modules = [Extension(name, [source], extra_compile_args=["-O2"]) for name, source in COMPILED]
+    built = cythonize(modules, language_level=3, quiet=True,
+                      compiler_directives={"boundscheck": False, "wraparound": False})
+    for ext in built:
+        ext.optional = True  # a failed compile (no C compiler) is a warning, not a failed install
+    return built
+
+
+setup(ext_modules=extensions())
