@@ -25,7 +25,7 @@ def extensions() -> list[Extension]:
     except ImportError:
         print("rmm: Cython is not installed: no compiled modules (pure Python)")
         return []
-    modules = [Extension(name, [source], extra_compile_args=["-O2"]) for name, source in COMPILED]
+    modules = [Extension(name, [source], extra_compile_args=["-O3"]) for name, source in COMPILED]
     built = cythonize(modules, language_level=3, quiet=True,
                       compiler_directives={"boundscheck": False, "wraparound": False})
     for ext in built:

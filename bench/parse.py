@@ -6,6 +6,8 @@ Inputs: the hand-written valid CDMs (tests/data/cdm), the generated fixtures (fi
 present), the CARA samples (../shared/cdm-samples, read with lenient=True, when present), and the
 XML conversion of each KVN input. Baselines measured in the same run: a plain `dict` split-parse of
 the same KVN text (no validation, no model) and `lxml.etree.fromstring` alone on the same XML. The
+KVN row uses the compiled reader when it is built (rmm.cdm.accel; the table says which); the
+"pure Python" row forces the Python reader in the same run, for the compiled/pure ratio. The
 machine is shared: numbers are noisy; the median over many runs is reported.
 """
 
@@ -21,7 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from rmm.cdm import read_cdm, to_xml  # noqa: E402
+from rmm.cdm import accel, read_cdm, to_xml  # noqa: E402
 
 
 def inputs() -> tuple[list[tuple[Path, bool]], list[tuple[Path, bool]]]:
@@ -43,16 +45,23 @@ def inputs() -> tuple[list[tuple[Path, bool]], list[tuple[Path, bool]]]:
     return kvn, xml
 
 
-def one_pass_us(files: list[tuple[Path, bool]], fn) -> tuple[float, float]:
-    """(CPU, wall) µs per file of one pass over `files`.
+def one_pass_us(files: list[tuple[Path, bool]], fn, pure: bool = False) -> tuple[float, float]:
+    """(CPU, wall) µs per file of one pass over `files` (with the pure-Python reader if `pure`).
 
     CPU time (time.process_time) is what this process used; on a machine shared with other jobs
     it is steadier than wall-clock time, which also counts the time others had the CPU."""
-    c0, t0 = time.process_time(), time.perf_counter()
-    for p, lenient in files:
-        fn(p, lenient)
+    saved = accel.kvn
+    if pure:
+        accel.kvn = None
+    try:
+        c0, t0 = time.process_time(), time.perf_counter()
+        for p, lenient in files:
+            fn(p, lenient)
+        c1, t1 = time.process_time(), time.perf_counter()
+    finally:
+        accel.kvn = saved
     n = len(files)
-    return (time.process_time() - c0) / n * 1e6, (time.perf_counter() - t0) / n * 1e6
+    return (c1 - c0) / n * 1e6, (t1 - t0) / n * 1e6
 
 
 def dict_split(p: Path, _lenient: bool) -> dict:
@@ -87,24 +96,28 @@ def main() -> None:
     def parse(p, lenient):
         return read_cdm(p, lenient=lenient)
 
-    cases = [("KVN  read_cdm -> model", kvn, parse), ("KVN  baseline dict split", kvn, dict_split),
-             ("XML  read_cdm -> model", xml, parse),
-             ("XML  baseline lxml parse only", xml, lxml_only)]
-    for _name, files, fn in cases:  # warm up (imports, caches)
-        one_pass_us(files, fn)
+    # (row, files, function, pure Python forced); the first four rows keep their RESULT indexes
+    cases = [(f"KVN  read_cdm -> model ({accel.reader()})", kvn, parse, False),
+             ("KVN  baseline dict split", kvn, dict_split, False),
+             ("XML  read_cdm -> model", xml, parse, False),
+             ("XML  baseline lxml parse only", xml, lxml_only, False),
+             ("KVN  read_cdm, pure Python", kvn, parse, True)]
+    for _name, files, fn, pure in cases:  # warm up (imports, caches)
+        one_pass_us(files, fn, pure)
     samples: list[list[tuple[float, float]]] = [[] for _ in cases]
     for _ in range(args.runs):  # interleaved, so each row sees the same machine load
-        for k, (_name, files, fn) in enumerate(cases):
-            samples[k].append(one_pass_us(files, fn))
+        for k, (_name, files, fn, pure) in enumerate(cases):
+            samples[k].append(one_pass_us(files, fn, pure))
     med = [(statistics.median(c for c, _ in s), statistics.median(w for _, w in s),
             min(c for c, _ in s)) for s in samples]
-    print(f"{'what':<32}{'files':>6}{'CPU median':>12}{'CPU min':>10}{'wall median':>13}"
+    print(f"{'what':<40}{'files':>6}{'CPU median':>12}{'CPU min':>10}{'wall median':>13}"
           "   (us per file)")
-    for (name, files, _fn), (cpu, wall, low) in zip(cases, med, strict=True):
-        print(f"{name:<32}{len(files):>6}{cpu:>12.1f}{low:>10.1f}{wall:>13.1f}")
+    for (name, files, _fn, _pure), (cpu, wall, low) in zip(cases, med, strict=True):
+        print(f"{name:<40}{len(files):>6}{cpu:>12.1f}{low:>10.1f}{wall:>13.1f}")
     # the ratios to the same-run baselines are the load-robust figures on a shared machine
     print(f"model / baseline (CPU median): KVN {med[0][0] / med[1][0]:.2f}x dict split, "
           f"XML {med[2][0] / med[3][0]:.2f}x lxml alone")
+    print(f"KVN {accel.reader()} / pure Python (CPU median): {med[0][0] / med[4][0]:.2f}x")
     print(f"model / baseline (wall median): KVN {med[0][1] / med[1][1]:.2f}x dict split, "
           f"XML {med[2][1] / med[3][1]:.2f}x lxml alone")
     print(f"({args.runs} interleaved runs; shared machine, noisy; load average "
@@ -115,6 +128,7 @@ def main() -> None:
     print(f"RESULT parse_xml_over_lxml_alone {med[2][0] / med[3][0]:.2f} x")
     print(f"RESULT parse_kvn_us_per_file {med[0][0]:.1f} us")
     print(f"RESULT parse_xml_us_per_file {med[2][0]:.1f} us")
+    print(f"RESULT parse_kvn_pure_us_per_file {med[4][0]:.1f} us")
 
 if __name__ == "__main__":
     main()
