@@ -11,7 +11,9 @@ rule and message. Every failure is a CdmError "FILE:LINE: KEYWORD: what is wrong
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 from dataclasses import dataclass, field
 
 from rmm.cdm import accel
@@ -85,19 +87,48 @@ def _compiled_kvn(data: bytes, name: str, lenient: bool, warnings: list[str]) ->
     return cdm
 
 
+def _read_bytes(path, name: str, max_bytes: int) -> bytes:
+    """The bytes of the file at `path`, at most max_bytes + 1 of them. os.open / os.read: for a
+    small file a third of the cost of open() and its buffered reader."""
+    fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), name)
+        size = st.st_size
+        if size > max_bytes:
+            raise CdmError(f"file is {size} bytes, over the {max_bytes}-byte limit; refused",
+                           file=name, key="FILE")
+        # read what fstat says (+1 to see growth): reading max_bytes would allocate max_bytes
+        data = os.read(fd, size + 1)
+        if len(data) == size and stat.S_ISREG(st.st_mode):
+            return data  # a regular file at its end (a short read happens only at the end)
+        data = _read_more(fd, data, size + 1)
+        if len(data) > size:
+            data = _read_more(fd, data, max_bytes + 1)
+        return data
+    finally:
+        os.close(fd)
+
+
+def _read_more(fd: int, data: bytes, upto: int) -> bytes:
+    """`data` and what follows from fd, until the end of the file or `upto` bytes in all."""
+    parts = [data]
+    n = len(data)
+    while n < upto:
+        more = os.read(fd, upto - n)
+        if not more:
+            break
+        parts.append(more)
+        n += len(more)
+    return b"".join(parts)
+
+
 def read_cdm(path, *, lenient: bool = False, max_bytes: int = 10_000_000) -> ReadResult:
     """Read and validate the CDM file at `path`; files over `max_bytes` are refused unread."""
     name = str(path)
     try:
-        with open(path, "rb") as f:
-            size = os.fstat(f.fileno()).st_size
-            if size > max_bytes:
-                raise CdmError(f"file is {size} bytes, over the {max_bytes}-byte limit; refused",
-                               file=name, key="FILE")
-            # read what fstat says (+1 to see growth): read(max_bytes) would allocate max_bytes
-            data = f.read(size + 1)
-            if len(data) > size:
-                data += f.read(max_bytes + 1 - len(data))
+        data = _read_bytes(path, name, max_bytes)
     except CdmError:
         raise
     except IsADirectoryError:

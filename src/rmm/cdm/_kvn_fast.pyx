@@ -33,7 +33,19 @@ import numpy as np
 from rmm.cdm.builder import _MANDATORY, FAST, Builder, _Part, comment_hbr
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.keywords import COV_KEYS, EXTRA_ROWS, RELSV_KEYS, ROW_KEYS, SPECS, STATE_KEYS, XYZ_KEYS
-from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
+from rmm.cdm.model import (
+    Cdm,
+    Data,
+    Header,
+    Metadata,
+    ObjectSegment,
+    Relative,
+    _new,
+    _set_extra,
+    _set_fields_set,
+    _set_private,
+    _setattr,
+)
 
 cdef extern from "Python.h":
     double PyOS_string_to_double(const char *s, char **endptr, PyObject *overflow) except? -1.0
@@ -211,11 +223,27 @@ cdef struct Span:
     Py_ssize_t n
 
 
+cdef extern from *:
+    """
+    #include <stdint.h>
+    #include <string.h>
+    /* 1 when the 8 bytes before e are all spaces (the padding of aligned KVN columns) */
+    static inline int rmm_eight_spaces_before(const char *e) {
+        uint64_t w;
+        memcpy(&w, e - 8, 8);
+        return w == 0x2020202020202020ULL;
+    }
+    """
+    bint eight_spaces_before "rmm_eight_spaces_before"(const char *e)
+
+
 cdef inline Span strip(const char *s, const char *e):
     """s..e without leading and trailing blanks (str.strip on this text)."""
     cdef Span out
     while s < e and blank(s[0]):
         s += 1
+    while e - s >= 8 and eight_spaces_before(e):
+        e -= 8
     while e > s and blank(e[-1]):
         e -= 1
     out.s = s
@@ -405,6 +433,33 @@ cdef object array_of(const double *values, object shape, Py_ssize_t n):
     return a
 
 
+# -- models ----------------------------------------------------------------------------------------
+
+
+cdef object model(cls, dict values, dict raw, nan):
+    """_Section.fast (rmm.cdm.model) compiled: the model from values the builder validated."""
+    obj = _new(cls)
+    d = (<dict>cls._defaults).copy()
+    d.update(values)
+    _setattr(obj, "__dict__", d)
+    _set_fields_set(obj, set(values))
+    _set_extra(obj, None)
+    _set_private(obj, {"_raw": raw or {}, "_nan": nan})
+    return obj
+
+
+cdef bint may_name_hbr(list comments):
+    """False when no comment starts with HBR (comment_hbr would return None)."""
+    for t in comments:
+        if (<str>t)[:3].upper() == "HBR":
+            return True
+    return False
+
+
+cdef object hbr_of(list comments):
+    return comment_hbr(comments) if may_name_hbr(comments) else None
+
+
 # -- the reader ----------------------------------------------------------------------------------
 
 
@@ -490,6 +545,8 @@ cdef class Reader:
         cdef Entry *ent
         cdef int p
         if e < 0:
+            if ln.key.n == 14 and memcmp(ln.key.s, b"CCSDS_CDM_VERS", 14) == 0 and self.version(ln):
+                return 0
             return self.reference(ln, -1)
         ent = &ENTRIES[e]
         p = ent.part
@@ -515,6 +572,23 @@ cdef class Reader:
         self.seen[self.slot[p]][e] = ln.lineno
         self.last = part
         return 0
+
+    cdef bint version(self, Line *ln) except -1:
+        """`CCSDS_CDM_VERS = 1.0 | 2.0` first: Builder.other_key's usual case (the unit, if any,
+        is ignored there too). It opens the header and gives it the comments before."""
+        b = self.b
+        if b.version is not None or b.header is not None or ln.value.n != 3:
+            return False
+        value = text(ln.value)
+        if value != "1.0" and value != "2.0":
+            return False
+        b.version = value
+        b.header = header = _Part("H", "header", ln.lineno)
+        b.cur = {"H": header}
+        b.flush(header)
+        b.last = header
+        self.refresh()
+        return True
 
     cdef bint new_relative(self, int lineno) except -1:
         """The first relative keyword right after the header: Builder.part_for's new section."""
@@ -700,7 +774,7 @@ cdef class Reader:
             return None
         rvals["relative_position_rtn"] = pos
         rvals["relative_velocity_rtn"] = vel
-        relative = Relative.fast(rvals, rel.raw, frozenset(rel.nan))
+        relative = model(Relative, rvals, rel.raw, frozenset(rel.nan))
         hvals = header.vals
         hvals["version"] = b.version
         hvals["comment"] = header.comment
@@ -710,8 +784,9 @@ cdef class Reader:
             if seg is None:
                 return None
             segs.append(seg)
-        return Cdm.fast({"header": Header.fast(hvals, header.raw, frozenset(header.nan)),
-                         "relative": relative, "object1": segs[0], "object2": segs[1]})
+        return model(Cdm, {"header": model(Header, hvals, header.raw, frozenset(header.nan)),
+                           "relative": relative, "object1": segs[0], "object2": segs[1]},
+                     None, frozenset())
 
     cdef object segment(self, int i, list rel_comments):
         """Builder.segment for OBJECT1 (i = 0) or OBJECT2, or None when something is missing."""
@@ -761,14 +836,14 @@ cdef class Reader:
         dvals["covariance_xyz"] = xyz
         if self.b.user_defined[i]:
             dvals["user_defined"] = self.b.user_defined[i]
-        own = comment_hbr(meta.comment + data.comment)
-        dvals["comment_hbr"] = own if own is not None else comment_hbr(rel_comments)
+        own = hbr_of(meta.comment + data.comment)
+        dvals["comment_hbr"] = own if own is not None else hbr_of(rel_comments)
         mvals = meta.vals
         mvals["comment"] = meta.comment
-        return ObjectSegment.fast({
-            "metadata": Metadata.fast(mvals, meta.raw, frozenset(meta.nan)),
-            "data": Data.fast(dvals, data.raw, frozenset(data.nan)),
-        })
+        return model(ObjectSegment, {
+            "metadata": model(Metadata, mvals, meta.raw, frozenset(meta.nan)),
+            "data": model(Data, dvals, data.raw, frozenset(data.nan)),
+        }, None, frozenset())
 
 
 def parse_kvn(bytes data, str name, bint lenient, list warnings):
