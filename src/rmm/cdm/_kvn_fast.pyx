@@ -22,7 +22,7 @@ rmm.cdm.times.fast_time; change them together (tests/test_cdm_compiled.py compar
 from cpython.buffer cimport PyBUF_C_CONTIGUOUS, PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
 from cpython.datetime cimport datetime_new, import_datetime
 from cpython.long cimport PyLong_FromLongLong
-from cpython.object cimport PyObject
+from cpython.object cimport PyObject, PyObject_GenericSetAttr
 from libc.math cimport isfinite
 from libc.string cimport memchr, memcmp, memcpy
 
@@ -40,11 +40,6 @@ from rmm.cdm.model import (
     Metadata,
     ObjectSegment,
     Relative,
-    _new,
-    _set_extra,
-    _set_fields_set,
-    _set_private,
-    _setattr,
 )
 
 cdef extern from "Python.h":
@@ -78,20 +73,33 @@ cdef struct Entry:
 cdef Entry ENTRIES[MAXKW]
 cdef int NENTRY = 0
 cdef short HASHED[HASHSIZE]   # entry index + 1; 0 = empty
-KW = []      # entry -> keyword (str), the same object for every file
-ATTR = []    # entry -> model attribute (scalars) or keyword (arrays)
-ENUM = []    # entry -> allowed values (frozenset) or None
-ARRAY_KW = []  # array index -> keyword
+cdef list KW = []        # entry -> keyword (str), the same object for every file
+cdef list ATTR = []      # entry -> model attribute (scalars) or keyword (arrays)
+cdef list ENUM = []      # entry -> allowed values (frozenset) or None
+cdef list ARRAY_KW = []  # array index -> keyword
 PART_CODES = "HRMD"
 
 
-cdef inline unsigned int text_hash(const char *s, Py_ssize_t n):
-    """FNV-1a of the keyword bytes."""
-    cdef unsigned int h = 2166136261u
-    cdef Py_ssize_t i
-    for i in range(n):
-        h = (h ^ <unsigned char>s[i]) * 16777619u
-    return h
+cdef extern from *:
+    """
+    #include <stdint.h>
+    #include <string.h>
+    /* hash of a keyword: its length and its first and last 8 bytes (the bytes themselves for a
+       shorter one), mixed by multiplications; entries with the same hash are told apart by
+       comparing the text */
+    static inline unsigned int rmm_text_hash(const char *s, Py_ssize_t n) {
+        uint64_t a = 0, b = 0;
+        if (n >= 8) {
+            memcpy(&a, s, 8);
+            memcpy(&b, s + n - 8, 8);
+        } else {
+            memcpy(&a, s, (size_t)n);
+        }
+        uint64_t h = (a * 0x9E3779B97F4A7C15ULL) ^ (b * 0xC2B2AE3D27D4EB4FULL) ^ (uint64_t)n;
+        return (unsigned int)((h ^ (h >> 29)) * 0x94D049BB133111EBULL >> 32);
+    }
+    """
+    unsigned int text_hash "rmm_text_hash"(const char *s, Py_ssize_t n)
 
 
 cdef int find_entry(const char *s, Py_ssize_t n):
@@ -433,18 +441,51 @@ cdef object array_of(const double *values, object shape, Py_ssize_t n):
     return a
 
 
+# -- sections and models ---------------------------------------------------------------------------
+
+
+cdef object new_part(str code, str label, int line):
+    """builder._Part(code, label, line) without running its __init__ in Python (same fields)."""
+    part = _Part.__new__(_Part)
+    part.code = code
+    part.label = label
+    part.vals = {}
+    part.arr = {}
+    part.raw = {}
+    part.nan = set()
+    part.seen = {}
+    part.comment = []
+    part.line = line
+    return part
+
+
 # -- models ----------------------------------------------------------------------------------------
 
 
-cdef object model(cls, dict values, dict raw, nan):
-    """_Section.fast (rmm.cdm.model) compiled: the model from values the builder validated."""
-    obj = _new(cls)
-    d = (<dict>cls._defaults).copy()
+cdef extern from *:
+    """
+    /* object.__new__(cls) without the call machinery: what object_new does for a class
+       that is not abstract */
+    static PyObject *rmm_alloc(PyObject *cls) {
+        return ((PyTypeObject *)cls)->tp_alloc((PyTypeObject *)cls, 0);
+    }
+    """
+    object alloc "rmm_alloc"(object cls)
+
+
+DEFAULTS = {m: m._defaults for m in (Cdm, Header, Relative, ObjectSegment, Metadata, Data)}
+
+
+cdef object model(object cls, dict values, dict raw, nan):
+    """_Section.fast (rmm.cdm.model) compiled: the model from values the builder validated. The
+    same steps, with the generic attribute setter (pydantic's __setattr__ is bypassed there too)."""
+    obj = alloc(cls)
+    d = (<dict>DEFAULTS[cls]).copy()
     d.update(values)
-    _setattr(obj, "__dict__", d)
-    _set_fields_set(obj, set(values))
-    _set_extra(obj, None)
-    _set_private(obj, {"_raw": raw or {}, "_nan": nan})
+    PyObject_GenericSetAttr(obj, "__dict__", d)
+    PyObject_GenericSetAttr(obj, "__pydantic_fields_set__", set(values))
+    PyObject_GenericSetAttr(obj, "__pydantic_extra__", None)
+    PyObject_GenericSetAttr(obj, "__pydantic_private__", {"_raw": raw or {}, "_nan": nan})
     return obj
 
 
@@ -477,6 +518,7 @@ cdef class Reader:
     cdef bint v1                       # CCSDS_CDM_VERS = 1.0: 2.0 keywords take the reference path
     cdef object last                   # Builder.last: the section of the last keyword
     cdef list pending                  # Builder.pending: comments waiting for their section
+    cdef object cur                    # the Builder.cur that parts was read from
 
     def __init__(self, builder):
         self.b = builder
@@ -494,6 +536,9 @@ cdef class Reader:
         """The current sections (Builder.cur) and their slots."""
         b = self.b
         cur = b.cur
+        if cur is self.cur:
+            return   # Builder.key stayed in the same section
+        self.cur = cur
         nseg = len(b.segments)
         self.parts = [cur.get("H"), cur.get("R"), cur.get("M"), cur.get("D")]
         self.vals = [None if p is None else p.vals for p in self.parts]
@@ -583,7 +628,7 @@ cdef class Reader:
         if value != "1.0" and value != "2.0":
             return False
         b.version = value
-        b.header = header = _Part("H", "header", ln.lineno)
+        b.header = header = new_part("H", "header", ln.lineno)
         b.cur = {"H": header}
         b.flush(header)
         b.last = header
@@ -595,7 +640,7 @@ cdef class Reader:
         b = self.b
         if self.parts[0] is None or b.relative is not None or b.segments:
             return False
-        b.relative = _Part("R", "relative metadata/data", lineno)
+        b.relative = new_part("R", "relative metadata/data", lineno)
         b.cur = {"R": b.relative}
         self.refresh_parts()
         return True
@@ -606,11 +651,11 @@ cdef class Reader:
         if self.b.version is None:
             return False   # Builder.key: CCSDS_CDM_VERS must come first
         if not (ln.value.n == 7 and memcmp(ln.value.s, b"OBJECT", 6) == 0
-                and ln.value.s[6] == (b'1' if n == 0 else b'2') and n < 2):
+                and ln.value.s[6] - 48 == n + 1):   # OBJECT1 first, then OBJECT2
             return False
         which = "OBJECT1" if n == 0 else "OBJECT2"
-        meta = _Part("M", which + " metadata", ln.lineno)
-        data = _Part("D", which + " data", ln.lineno)
+        meta = new_part("M", which + " metadata", ln.lineno)
+        data = new_part("D", which + " data", ln.lineno)
         self.b.segments.append((meta, data))
         self.b.cur = {"M": meta, "D": data}
         self.refresh_parts()
@@ -629,44 +674,44 @@ cdef class Reader:
                     self.arr[slot][ent.aidx] = v
                     self.have[slot][ent.aidx] = 1
                 elif code == 1:
-                    self.vals[p][ATTR[e]] = v
+                    (<dict>self.vals[p])[ATTR[e]] = v
                 else:
-                    self.raws[p][KW[e]] = text(value)
+                    (<dict>self.raws[p])[KW[e]] = text(value)
                     v *= ent.factor
                     if code == 4:
                         self.arr[slot][ent.aidx] = v
                         self.have[slot][ent.aidx] = 1
                     else:
-                        self.vals[p][ATTR[e]] = v
+                        (<dict>self.vals[p])[ATTR[e]] = v
                 return True
             if kind == 2 and ent.nan_ok:
-                self.nans[p].add(KW[e])
+                (<set>self.nans[p]).add(KW[e])
                 return True
             return False
         if code == 5:
             if value.n == 0:
                 return False
-            self.vals[p][ATTR[e]] = text(value)
+            (<dict>self.vals[p])[ATTR[e]] = text(value)
             return True
         if code == 7:
             t = plain_time(value)
             if t is None:
                 return False
-            self.vals[p][ATTR[e]] = t
+            (<dict>self.vals[p])[ATTR[e]] = t
             return True
         if code == 6:
             up = upper_text(value)
-            if up is None or up not in ENUM[e]:
+            if up is None or up not in <frozenset>ENUM[e]:
                 return False
-            self.vals[p][ATTR[e]] = text(value)
+            (<dict>self.vals[p])[ATTR[e]] = text(value)
             return True
         if value.n == 3 and memcmp(value.s, b"NaN", 3) == 0:
-            self.nans[p].add(KW[e])
+            (<set>self.nans[p]).add(KW[e])
             return True
         i = plain_int(value)
         if i is None:
             return False
-        self.vals[p][ATTR[e]] = i
+        (<dict>self.vals[p])[ATTR[e]] = i
         return True
 
     cdef int reference(self, Line *ln, int e) except -1:
