@@ -9,6 +9,7 @@ reader is built; test_compiled_reader_is_built makes a silent fallback to pure P
 
 import os
 import random
+import re
 import subprocess
 import sys
 
@@ -126,3 +127,31 @@ def test_same_outcome_on_mutations(seed):
         data = mutate(rnd, rnd.choice(SEEDS))
         lenient = rnd.random() < 0.5
         assert_same(*outcomes(data, lenient))
+
+
+def random_number(rnd: random.Random) -> str:
+    """A decimal number text: 1-25 digits, a point anywhere or none, an exponent or none."""
+    digits = "".join(rnd.choice("0123456789") for _ in range(rnd.randint(1, 25)))
+    if rnd.random() < 0.3:
+        digits = "0" * rnd.randint(1, 5) + digits
+    cut = rnd.randint(0, len(digits))
+    text = digits[:cut] + ("." if rnd.random() < 0.8 else "") + digits[cut:]
+    if rnd.random() < 0.6:
+        text += rnd.choice("eE") + rnd.choice(["", "+", "-"]) + str(rnd.randint(0, 40))
+    return rnd.choice(["", "-", "+"]) + text
+
+
+@compiled_only
+@pytest.mark.parametrize("seed", range(4))
+def test_numbers_read_as_float_reads_them(seed):
+    """The compiled number conversion (an exact fast path, else Python's) against float()."""
+    rnd = random.Random(seed)
+    base = (DATA / "skeleton_v1.kvn").read_text()
+    for _ in range(150):
+        a, b = random_number(rnd), random_number(rnd)
+        text = re.sub(r"^MISS_DISTANCE .*$", f"MISS_DISTANCE = {a} [m]", base, count=1, flags=re.M)
+        text = re.sub(r"^CR_R .*$", f"CR_R = {b} [m**2]", text, count=1, flags=re.M)
+        compiled, pure = outcomes(text.encode(), False)
+        assert_same(compiled, pure)
+        if compiled[0] == "ok":
+            assert compiled[1].relative.miss_distance == float(a)

@@ -279,34 +279,76 @@ cdef inline str text(Span t):
 # -- values --------------------------------------------------------------------------------------
 
 
+cdef double POW10[23]   # 1e0 .. 1e22, each exact in a double
+POW10[:] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+            1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22]
+
+
 cdef int number(Span t, double *out):
-    """1: a plain decimal number (what float() reads the same), 2: NaN in any case, 0: else."""
+    """1: a plain decimal number `[+-]digits[.digits][e[+-]digits]` (float() reads those, and
+    this gives its value), 2: NaN in any case, 0: anything else.
+
+    When the digits form a mantissa below 2**53 and the power of ten is at most 22,
+    the value is one exact division or multiplication, so correctly rounded, as
+    float() is (Clinger's fast path, which float() takes too); otherwise float()'s own
+    conversion, PyOS_string_to_double, decides."""
     cdef const char *s = t.s
     cdef Py_ssize_t n = t.n, i = 0, digits = 0
+    cdef unsigned long long w = 0   # the significant digits
+    cdef int kept = 0, frac = 0, e = 0, esign = 1, q, d
+    cdef bint minus = False, exact = True
     cdef char *end
     if i < n and (s[i] == b'+' or s[i] == b'-'):
+        minus = s[i] == b'-'
         i += 1
     while i < n and b'0' <= s[i] <= b'9':
+        d = s[i] - 48
+        if w or d:
+            if kept < 19:
+                w = w * 10 + d
+                kept += 1
+            else:
+                exact = False
         i += 1
         digits += 1
     if i < n and s[i] == b'.':
         i += 1
         while i < n and b'0' <= s[i] <= b'9':
+            d = s[i] - 48
+            if w or d:
+                if kept < 19:
+                    w = w * 10 + d
+                    kept += 1
+                else:
+                    exact = False
+            frac += 1
             i += 1
             digits += 1
     if digits and i < n and (s[i] == b'e' or s[i] == b'E'):
         i += 1
         if i < n and (s[i] == b'+' or s[i] == b'-'):
+            esign = -1 if s[i] == b'-' else 1
             i += 1
         if not (i < n and b'0' <= s[i] <= b'9'):
             return 0
         while i < n and b'0' <= s[i] <= b'9':
+            if e < 100000:
+                e = e * 10 + (s[i] - 48)
             i += 1
     if digits == 0 or i != n:
         i = 1 if n == 4 and (s[0] == b'+' or s[0] == b'-') else 0
         if n - i == 3 and (s[i] | 32) == b'n' and (s[i + 1] | 32) == b'a' and (s[i + 2] | 32) == b'n':
             return 2
         return 0
+    q = esign * e - frac
+    if exact and w == 0:
+        out[0] = -0.0 if minus else 0.0
+        return 1
+    if exact and w < 9007199254740992ULL and -22 <= q <= 22:
+        out[0] = <double>w * POW10[q] if q >= 0 else <double>w / POW10[-q]
+        if minus:
+            out[0] = -out[0]
+        return 1
     out[0] = PyOS_string_to_double(s, &end, NULL)  # the conversion float() uses
     return 1 if end == s + n else 0
 
