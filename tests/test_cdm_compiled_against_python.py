@@ -81,7 +81,8 @@ LINES = ["COMMENT", "COMMENT x", "COMMENTX = 1", "COMMENT\ty", "COMMENT HBR = 3 
          "HBR = 5 [m]", "USER_DEFINED_X = 1", "USER_DEFINED_X = 2", "UNKNOWN_KEY = 1",
          "TCA = 2010-202T12:08:21.000", "X = 1 [km]", "CR_R = 1 [m**2]", "ALT_COV_TYPE = XYZ",
          "CX_X = 1 [m**2]", "CDRG_R = 0 [m**3/kg]", "COMMENT é", "OBJECT_NAME = é", "\xa0",
-         "X\xa0= 1", "OBJECT_NAME = a\u2028b", "=", "= 5", "x = 1", "CONJUNCTION_ID = 7"]
+         "X\xa0= 1", "OBJECT_NAME = a\u2028b", "=", "= 5", "x = 1", "CONJUNCTION_ID = 7",
+         "COMMENT hbr = 2", "COMMENT Hbr: 4 km", "COMMENT HB", "COMMENT \uff28BR = 3 [m]"]
 SEEDS = [p.read_bytes() for p in GOOD + CARA[::3]]
 
 

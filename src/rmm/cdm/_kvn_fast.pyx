@@ -532,15 +532,27 @@ cdef object model(object cls, dict values, dict raw, nan):
 
 
 cdef bint may_name_hbr(list comments):
-    """False when no comment starts with HBR (comment_hbr would return None)."""
+    """False when no comment starts with HBR in any case (comment_hbr would return None); True
+    also when one starts with a non-ASCII character (comment_hbr decides)."""
+    cdef unsigned int a, b, c
     for t in comments:
-        if (<str>t)[:3].upper() == "HBR":
+        if len(<str>t) < 3:
+            continue
+        a = <Py_UCS4>(<str>t)[0]
+        b = <Py_UCS4>(<str>t)[1]
+        c = <Py_UCS4>(<str>t)[2]
+        if a > 127 or b > 127 or c > 127:
+            return True
+        if (a | 32) == 104 and (b | 32) == 98 and (c | 32) == 114:   # h b r
             return True
     return False
 
 
-cdef object hbr_of(list comments):
-    return comment_hbr(comments) if may_name_hbr(comments) else None
+cdef object hbr_of(list first, list second):
+    """comment_hbr(first + second), without the call when no comment can name an HBR."""
+    if may_name_hbr(first) or may_name_hbr(second):
+        return comment_hbr(first + second)
+    return None
 
 
 # -- the reader ----------------------------------------------------------------------------------
@@ -551,7 +563,7 @@ cdef class Reader:
     which keywords each section has (line numbers) and the array values."""
 
     cdef object b
-    cdef int seen[NSLOT][MAXKW]        # line of each keyword per section, 0 = not seen
+    cdef char seen[NSLOT][MAXKW]       # 1: the section has the keyword
     cdef double arr[NSLOT][MAXARR]     # array values stored here (not in part.arr)
     cdef char have[NSLOT][MAXARR]
     cdef list parts                    # current section per code H R M D (Builder.cur), or None
@@ -576,6 +588,7 @@ cdef class Reader:
 
     cdef void refresh_parts(self):
         """The current sections (Builder.cur) and their slots."""
+        cdef int i
         b = self.b
         cur = b.cur
         if cur is self.cur:
@@ -583,9 +596,15 @@ cdef class Reader:
         self.cur = cur
         nseg = len(b.segments)
         self.parts = [cur.get("H"), cur.get("R"), cur.get("M"), cur.get("D")]
-        self.vals = [None if p is None else p.vals for p in self.parts]
-        self.raws = [None if p is None else p.raw for p in self.parts]
-        self.nans = [None if p is None else p.nan for p in self.parts]
+        self.vals = [None, None, None, None]
+        self.raws = [None, None, None, None]
+        self.nans = [None, None, None, None]
+        for i in range(4):
+            part = self.parts[i]
+            if part is not None:
+                self.vals[i] = part.vals
+                self.raws[i] = part.raw
+                self.nans[i] = part.nan
         self.slot[0], self.slot[1], self.slot[2], self.slot[3] = 0, 1, 2 * nseg, 2 * nseg + 1
 
     # -- one line ------------------------------------------------------------------------------
@@ -656,7 +675,7 @@ cdef class Reader:
             self.pending = self.b.pending
         if not self.store(ent, e, p, ln.value):
             return self.reference(ln, e)
-        self.seen[self.slot[p]][e] = ln.lineno
+        self.seen[self.slot[p]][e] = 1
         self.last = part
         return 0
 
@@ -672,7 +691,9 @@ cdef class Reader:
         b.version = value
         b.header = header = new_part("H", "header", ln.lineno)
         b.cur = {"H": header}
-        b.flush(header)
+        if self.pending:  # Builder.flush: the comments before go to the header
+            header.comment.extend([text for text, _hint in self.pending])
+            b.pending = []
         b.last = header
         self.refresh()
         return True
@@ -777,7 +798,7 @@ cdef class Reader:
         self.b.key(kw, value, unit, lineno)
         self.refresh()
         if p >= 0:
-            self.seen[self.slot[p]][e] = lineno
+            self.seen[self.slot[p]][e] = 1
         return 0
 
     cdef int utf8_line(self, const char *s, const char *e, int lineno) except -1:
@@ -882,6 +903,7 @@ cdef class Reader:
         cdef double m9[81]
         cdef double v
         cdef bint got
+        cdef int given
         meta, data = self.b.segments[i]
         if not (self.mandatory_present(meta, ms, "M") and self.mandatory_present(data, ds, "D")):
             return None
@@ -923,8 +945,8 @@ cdef class Reader:
         dvals["covariance_xyz"] = xyz
         if self.b.user_defined[i]:
             dvals["user_defined"] = self.b.user_defined[i]
-        own = hbr_of(meta.comment + data.comment)
-        dvals["comment_hbr"] = own if own is not None else hbr_of(rel_comments)
+        own = hbr_of(meta.comment, data.comment)
+        dvals["comment_hbr"] = own if own is not None else hbr_of(rel_comments, [])
         mvals = meta.vals
         mvals["comment"] = meta.comment
         return model(ObjectSegment, {
