@@ -30,7 +30,7 @@ from datetime import UTC
 
 import numpy as np
 
-from rmm.cdm.builder import _MANDATORY, FAST, Builder, _Part, comment_hbr
+from rmm.cdm.builder import _MANDATORY, FAST, Builder, comment_hbr
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.keywords import COV_KEYS, EXTRA_ROWS, RELSV_KEYS, ROW_KEYS, SPECS, STATE_KEYS, XYZ_KEYS
 from rmm.cdm.model import (
@@ -344,6 +344,9 @@ cdef int number(Span t, double *out):
     if exact and w == 0:
         out[0] = -0.0 if minus else 0.0
         return 1
+    while exact and q < -22 and w % 10 == 0:   # 1.000000000000000e-12 is 1e-12
+        w //= 10
+        q += 1
     if exact and w < 9007199254740992ULL and -22 <= q <= 22:
         out[0] = <double>w * POW10[q] if q >= 0 else <double>w / POW10[-q]
         if minus:
@@ -486,9 +489,19 @@ cdef object array_of(const double *values, object shape, Py_ssize_t n):
 # -- sections and models ---------------------------------------------------------------------------
 
 
-cdef object new_part(str code, str label, int line):
-    """builder._Part(code, label, line) without running its __init__ in Python (same fields)."""
-    part = _Part.__new__(_Part)
+cdef class Part:
+    """builder._Part with C fields: the same attributes, so Builder.key and Builder.finish use
+    it like their own; cheaper to make."""
+    cdef public str code, label
+    cdef public dict vals, arr, raw, seen
+    cdef public set nan
+    cdef public list comment
+    cdef public int line
+
+
+cdef Part new_part(str code, str label, int line):
+    """A new section, as builder._Part(code, label, line)."""
+    cdef Part part = Part.__new__(Part)
     part.code = code
     part.label = label
     part.vals = {}
