@@ -156,3 +156,13 @@ def test_numbers_read_as_float_reads_them(seed):
         assert_same(compiled, pure)
         if compiled[0] == "ok":
             assert compiled[1].relative.miss_distance == float(a)
+
+
+@compiled_only
+def test_bytes_like_inputs():
+    class Data(bytes):
+        pass
+
+    raw = (DATA / "skeleton_v1.kvn").read_bytes()
+    for data in (Data(raw), bytearray(raw), memoryview(raw), raw.decode()):
+        assert_same(*outcomes(data, False))

@@ -78,6 +78,8 @@ def _compiled_kvn(data: bytes, name: str, lenient: bool, warnings: list[str]) ->
     gave up (non-ASCII text, a line that is not KVN, ...) or found an error. Errors always come
     from the Python reader, so they are the same whichever reader runs (for a file with several
     problems, the first one the Python reader meets)."""
+    if type(data) is not bytes:
+        data = bytes(data)  # a bytes subclass
     try:
         cdm = accel.kvn.parse_kvn(data, name, lenient, warnings)
     except CdmError:

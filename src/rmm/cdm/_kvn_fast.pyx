@@ -968,7 +968,7 @@ cdef class Reader:
         }, None, frozenset())
 
 
-def parse_kvn(bytes data, str name, bint lenient, list warnings):
+def parse_kvn(bytes data, name, bint lenient, list warnings):
     """The Cdm of KVN `data` (BOM already removed), or None: then the Python reader decides.
     Warnings (lenient forms, converted units) are appended to `warnings`; a CdmError may be
     raised (the caller then reruns the Python reader, whose error is the reference)."""
