@@ -49,7 +49,7 @@ def assert_same_model(a, b, where: str = "cdm") -> None:
     assert type(a) is type(b), where
     assert a.__pydantic_fields_set__ == b.__pydantic_fields_set__, where
     assert a.__pydantic_private__ == b.__pydantic_private__, where  # _raw texts, _nan keys
-    assert set(a.__dict__) == set(b.__dict__), where
+    assert list(a.__dict__) == list(b.__dict__), where   # the same fields in the same order
     for name, x in a.__dict__.items():
         same_value(x, b.__dict__[name], f"{where}.{name}")
 

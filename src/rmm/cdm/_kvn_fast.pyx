@@ -102,7 +102,7 @@ cdef extern from *:
     unsigned int text_hash "rmm_text_hash"(const char *s, Py_ssize_t n)
 
 
-cdef int find_entry(const char *s, Py_ssize_t n):
+cdef int find_entry(const char *s, Py_ssize_t n) noexcept:
     """The entry of keyword s[:n], or -1."""
     cdef unsigned int h
     cdef int e
@@ -214,7 +214,7 @@ cdef extern from *:
     int text_kind "rmm_text_kind"(const unsigned char *s, Py_ssize_t n)
 
 
-cdef bint has_high(const char *s, const char *e):
+cdef bint has_high(const char *s, const char *e) noexcept:
     while s < e:
         if <unsigned char>s[0] & 0x80:
             return True
@@ -222,7 +222,7 @@ cdef bint has_high(const char *s, const char *e):
     return False
 
 
-cdef inline bint blank(char c):
+cdef inline bint blank(char c) noexcept:
     return c == b' ' or c == b'\t'
 
 
@@ -245,7 +245,7 @@ cdef extern from *:
     bint eight_spaces_before "rmm_eight_spaces_before"(const char *e)
 
 
-cdef inline Span strip(const char *s, const char *e):
+cdef inline Span strip(const char *s, const char *e) noexcept:
     """s..e without leading and trailing blanks (str.strip on this text)."""
     cdef Span out
     while s < e and blank(s[0]):
@@ -259,7 +259,7 @@ cdef inline Span strip(const char *s, const char *e):
     return out
 
 
-cdef inline bint is_comment(Span k):
+cdef inline bint is_comment(Span k) noexcept:
     """`COMMENT` alone or followed by a blank (lex_kvn's test)."""
     return k.n >= 7 and memcmp(k.s, b"COMMENT", 7) == 0 and (k.n == 7 or blank(k.s[7]))
 
@@ -360,11 +360,11 @@ cdef int MONTH_DAYS[12]
 MONTH_DAYS[:] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31]
 
 
-cdef inline int two(const char *s):
+cdef inline int two(const char *s) noexcept:
     return (s[0] - 48) * 10 + (s[1] - 48)
 
 
-cdef bint digits_at(const char *s, int start, int end):
+cdef bint digits_at(const char *s, int start, int end) noexcept:
     cdef int i
     for i in range(start, end):
         if not (b'0' <= s[i] <= b'9'):
@@ -372,7 +372,7 @@ cdef bint digits_at(const char *s, int start, int end):
     return True
 
 
-cdef inline bint leap_year(int year):
+cdef inline bint leap_year(int year) noexcept:
     return year % 4 == 0 and (year % 100 != 0 or year % 400 == 0)
 
 
@@ -388,7 +388,7 @@ cdef object plain_time(Span t):
     return None
 
 
-cdef int fraction(const char *s, int start, int n):
+cdef int fraction(const char *s, int start, int n) noexcept:
     """Microseconds of the digits s[start:n] (at most 6, padded with zeros)."""
     cdef int micro = 0, i
     for i in range(start, start + 6):
@@ -417,7 +417,7 @@ cdef object day_of_year_time(const char *s, int n):
     return datetime_new(year, month + 1, doy, hour, minute, second, fraction(s, 18, n), UTC)
 
 
-cdef inline int month_days(int year, int month):
+cdef inline int month_days(int year, int month) noexcept:
     return 29 if month == 2 and leap_year(year) else MONTH_DAYS[month - 1]
 
 
@@ -900,8 +900,9 @@ cdef class Reader:
         hvals["version"] = b.version
         hvals["comment"] = header.comment
         segs = []
+        rel_hbr = hbr_of(rel.comment, [])
         for i in range(2):
-            seg = self.segment(i, rel.comment)
+            seg = self.segment(i, rel_hbr)
             if seg is None:
                 return None
             segs.append(seg)
@@ -909,7 +910,7 @@ cdef class Reader:
                            "relative": relative, "object1": segs[0], "object2": segs[1]},
                      None, frozenset())
 
-    cdef object segment(self, int i, list rel_comments):
+    cdef object segment(self, int i, rel_hbr):
         """Builder.segment for OBJECT1 (i = 0) or OBJECT2, or None when something is missing."""
         cdef int ms = 2 + 2 * i, ds = 3 + 2 * i, k
         cdef double state[6]
@@ -959,7 +960,7 @@ cdef class Reader:
         if self.b.user_defined[i]:
             dvals["user_defined"] = self.b.user_defined[i]
         own = hbr_of(meta.comment, data.comment)
-        dvals["comment_hbr"] = own if own is not None else hbr_of(rel_comments, [])
+        dvals["comment_hbr"] = own if own is not None else rel_hbr
         mvals = meta.vals
         mvals["comment"] = meta.comment
         return model(ObjectSegment, {
