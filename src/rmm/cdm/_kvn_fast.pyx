@@ -4,19 +4,23 @@
     parse_kvn(data, name, lenient, warnings) -> Cdm | None
 
 It scans the lines in C and stores the common keyword itself: a known keyword, in its section, seen
-for the first time, in the standard unit (or none), with a plain value (number, NaN where the
-Python reader allows it, text, enumeration value, calendar time, integer). Array values (state
-vector, covariances, relative vector) stay C doubles until the numpy arrays are made. Every other
-line goes to the Python reference path, Builder.key, on the same Builder object, so warnings and
-lenient handling are the Python reader's own.
+for the first time, in the standard unit (or none), with a plain value (a number, NaN where the
+Python reader allows it, text, an enumeration value, a calendar or day-of-year time, an integer).
+It also opens the sections in their usual order (CCSDS_CDM_VERS, the first relative keyword,
+OBJECT = OBJECT1 / OBJECT2). Array values (state vector, covariances, relative vector) stay C
+doubles until the numpy arrays are made, and the models are built as _Section.fast builds them.
+Every other line goes to the Python reference path, Builder.key, on the same Builder object, so
+warnings and lenient handling are the Python reader's own; a line with non-ASCII text is lexed by
+lex_kvn itself.
 
 It returns None, and the Python reader then reads the file from scratch, on anything the Python
-lexer would refuse or treat specially (a byte outside printable ASCII / tab / CR / LF, a line
-that is not `KEYWORD = value` or COMMENT) and on a duplicate keyword. A CdmError raised on the way
-also makes rmm.cdm.parse_cdm rerun the Python reader, so errors are always the Python ones.
+lexer refuses (an ASCII control character, a line that is not `KEYWORD = value` or COMMENT), on a
+duplicate keyword, and when a mandatory part is missing. A CdmError raised on the way also makes
+rmm.cdm.parse_cdm rerun the Python reader, so errors are always the Python ones.
 
-The rules are copies of rmm.cdm.kvn.lex_kvn, rmm.cdm.builder.Builder.run / .finish and
-rmm.cdm.times.fast_time; change them together (tests/test_cdm_compiled.py compares both readers).
+The rules are copies of rmm.cdm.kvn.lex_kvn, rmm.cdm.builder.Builder.run / .finish,
+rmm.cdm.times.fast_time and rmm.cdm.model._Section.fast; change them together
+(tests/test_cdm_compiled_against_python.py compares both readers).
 """
 
 from cpython.buffer cimport PyBUF_C_CONTIGUOUS, PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
@@ -33,14 +37,7 @@ import numpy as np
 from rmm.cdm.builder import _MANDATORY, FAST, Builder, comment_hbr
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.keywords import COV_KEYS, EXTRA_ROWS, RELSV_KEYS, ROW_KEYS, SPECS, STATE_KEYS, XYZ_KEYS
-from rmm.cdm.model import (
-    Cdm,
-    Data,
-    Header,
-    Metadata,
-    ObjectSegment,
-    Relative,
-)
+from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
 
 cdef extern from "Python.h":
     double PyOS_string_to_double(const char *s, char **endptr, PyObject *overflow) except? -1.0

@@ -65,7 +65,8 @@ class _Section(BaseModel):
     @classmethod
     def fast(cls, values: dict[str, Any], raw: dict | None = None,
              nan: frozenset = frozenset()):
-        """Build without re-validation (the builder has validated every value already)."""
+        """Build without re-validation (the builder has validated every value already).
+        rmm.cdm._kvn_fast.model does the same steps in C: change them together."""
         obj = _new(cls)
         d = cls._defaults.copy()  # type: ignore[attr-defined]
         d.update(values)
