@@ -121,10 +121,10 @@ def mutate(rnd: random.Random, data: bytes) -> bytes:
 
 
 @compiled_only
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", range(16))
 def test_same_outcome_on_mutations(seed):
     rnd = random.Random(seed)
-    for _ in range(120):
+    for _ in range(150):
         data = mutate(rnd, rnd.choice(SEEDS))
         lenient = rnd.random() < 0.5
         assert_same(*outcomes(data, lenient))
