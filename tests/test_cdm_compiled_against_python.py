@@ -166,3 +166,27 @@ def test_bytes_like_inputs():
     raw = (DATA / "skeleton_v1.kvn").read_bytes()
     for data in (Data(raw), bytearray(raw), memoryview(raw), raw.decode()):
         assert_same(*outcomes(data, False))
+
+
+def random_time(rnd: random.Random) -> str:
+    """A calendar or day-of-year time text, in range or not, with 0-8 fraction digits."""
+    year = rnd.choice(["2000", "1900", "2100", "2024", "0001", "0000", "9999", "2023"])
+    if rnd.random() < 0.5:
+        date = f"{year}-{rnd.randint(0, 13):02d}-{rnd.randint(0, 32):02d}"
+    else:
+        date = f"{year}-{rnd.randint(0, 367):03d}"
+    text = f"{date}T{rnd.randint(0, 25):02d}:{rnd.randint(0, 61):02d}:{rnd.randint(0, 61):02d}"
+    if rnd.random() < 0.7:
+        text += "." + "".join(rnd.choice("0123456789") for _ in range(rnd.randint(0, 8)))
+    return text + ("Z" if rnd.random() < 0.3 else "")
+
+
+@compiled_only
+@pytest.mark.parametrize("seed", range(3))
+def test_times_read_as_the_python_reader_reads_them(seed):
+    """The compiled calendar / day-of-year conversion against times.fast_time / parse_time."""
+    rnd = random.Random(seed)
+    base = (DATA / "skeleton_v1.kvn").read_text()
+    for _ in range(200):
+        text = re.sub(r"^TCA .*$", f"TCA = {random_time(rnd)}", base, count=1, flags=re.M)
+        assert_same(*outcomes(text.encode(), False))
