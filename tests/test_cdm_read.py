@@ -158,3 +158,34 @@ def test_scenario_fixtures_read_strict_and_round_trip(path):
     cdm = res.cdm
     assert parse_cdm(to_xml(cdm).encode()).cdm == cdm
     assert parse_cdm(to_kvn(cdm).encode()).cdm == cdm
+
+
+def test_read_cdm_file_kinds(tmp_path):
+    """read_cdm reads with os.open / os.read: a directory, a missing file, a pipe and an open
+    descriptor behave as with open()."""
+    import os
+    import threading
+
+    with pytest.raises(CdmError, match="is a directory, not a CDM file"):
+        read_cdm(tmp_path)
+    with pytest.raises(CdmError, match="no such file"):
+        read_cdm(tmp_path / "missing.kvn")
+    data = SKELETON_KVN.read_bytes()
+    want = parse_cdm(data).cdm
+    fifo = tmp_path / "pipe.kvn"
+    os.mkfifo(fifo)
+
+    def write() -> None:
+        with open(fifo, "wb") as f:
+            for i in range(0, len(data), 1000):  # in pieces: short reads
+                f.write(data[i:i + 1000])
+                f.flush()
+
+    writer = threading.Thread(target=write)
+    writer.start()
+    assert read_cdm(fifo).cdm == want
+    writer.join()
+    fd = os.open(SKELETON_KVN, os.O_RDONLY)
+    assert read_cdm(fd).cdm == want
+    with pytest.raises(OSError):
+        os.fstat(fd)  # closed by read_cdm

@@ -75,9 +75,9 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
 
 def _compiled_kvn(data: bytes, name: str, lenient: bool, warnings: list[str]) -> Cdm | None:
     """The compiled reader's model, or None when the Python reader must decide: the compiled one
-    gave up (non-ASCII text, a line that is not KVN, ...) or found an error. Errors always come
-    from the Python reader, so they are the same whichever reader runs (for a file with several
-    problems, the first one the Python reader meets)."""
+    gave up (a control character, a line that is not KVN, a duplicate keyword, a missing part) or
+    found an error. Errors always come from the Python reader, so they are the same whichever
+    reader runs (for a file with several problems, the first one the Python reader meets)."""
     if type(data) is not bytes:
         data = bytes(data)  # a bytes subclass
     try:
@@ -91,8 +91,9 @@ def _compiled_kvn(data: bytes, name: str, lenient: bool, warnings: list[str]) ->
 
 def _read_bytes(path, name: str, max_bytes: int) -> bytes:
     """The bytes of the file at `path`, at most max_bytes + 1 of them. os.open / os.read: for a
-    small file a third of the cost of open() and its buffered reader."""
-    fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    small file a third of the cost of open() and its buffered reader. An int is taken as an open
+    file descriptor, which is closed at the end (as open(fd) would)."""
+    fd = path if isinstance(path, int) else os.open(path, os.O_RDONLY | os.O_CLOEXEC)
     try:
         st = os.fstat(fd)
         if stat.S_ISDIR(st.st_mode):
