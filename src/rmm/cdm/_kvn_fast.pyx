@@ -570,7 +570,7 @@ cdef object hbr_of(list first, list second):
 
 cdef class Reader:
     """One file: the Python Builder (sections, comments, the reference path) plus C state:
-    which keywords each section has (line numbers) and the array values."""
+    which keywords each section has and the array values."""
 
     cdef object b
     cdef char seen[NSLOT][MAXKW]       # 1: the section has the keyword
