@@ -680,13 +680,30 @@ cdef class Reader:
         if self.seen[self.slot[p]][e]:
             return self.reference(ln, e)   # a duplicate: Builder.key reports it
         if self.pending:
-            self.b.last = self.last
-            self.b.flush_for_key(KW[e], part)
-            self.pending = self.b.pending
+            self.flush_for_key(e, part)
         if not self.store(ent, e, p, ln.value):
             return self.reference(ln, e)
         self.seen[self.slot[p]][e] = 1
         self.last = part
+        return 0
+
+    cdef int flush_for_key(self, int e, part) except -1:
+        """Builder.flush_for_key for KVN comments (no section hint): the pending comments go to
+        `part`, the section of keyword entry e, or before OBJECT to the section before."""
+        target = part
+        if e == OBJECT_ENTRY and self.last is not None:
+            target = self.last
+        comments = target.comment
+        for text_, hint in self.pending:
+            if hint is not None:   # not from KVN: the Python method decides
+                self.b.last = self.last
+                self.b.flush_for_key(KW[e], part)
+                self.pending = self.b.pending
+                return 0
+        for text_, _hint in self.pending:
+            comments.append(text_)
+        self.pending = []
+        self.b.pending = self.pending
         return 0
 
     cdef bint version(self, Line *ln) except -1:
