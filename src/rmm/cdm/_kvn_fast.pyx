@@ -153,6 +153,7 @@ def _build_table():
 
 ARRAY_INDEX = _build_table()
 ENTRY_INDEX = {kw: i for i, kw in enumerate(KW)}
+cdef list SPEC = [SPECS[kw] for kw in KW]   # entry -> keywords.Spec (for Builder.float_key)
 cdef int OBJECT_ENTRY = ENTRY_INDEX["OBJECT"]   # seen again: the next segment, not a duplicate
 # per section code: the entries of the mandatory keywords and their attributes
 MANDATORY = {p: [(ENTRY_INDEX[s.keyword], s.attr) for s in specs] for p, specs in _MANDATORY.items()}
@@ -670,7 +671,7 @@ cdef class Reader:
             return self.reference(ln, e)
         if ln.has_unit and (ln.has_unit == 2 or ln.unit.n != ent.unit_len
                             or memcmp(ln.unit.s, ent.unit, ln.unit.n) != 0):
-            return self.reference(ln, e)
+            return self.other_unit(ln, e, ent, p)
         if e == OBJECT_ENTRY:
             if not self.new_segment(ln):
                 return self.reference(ln, e)
@@ -683,6 +684,22 @@ cdef class Reader:
             self.flush_for_key(e, part)
         if not self.store(ent, e, p, ln.value):
             return self.reference(ln, e)
+        self.seen[self.slot[p]][e] = 1
+        self.last = part
+        return 0
+
+    cdef int other_unit(self, Line *ln, int e, Entry *ent, int p) except -1:
+        """A number in another unit than the standard one (converted with a warning, or a
+        warning or an error): Builder.float_key, the reference rules, called directly when what
+        Builder.key checks before it holds (the section is current, the keyword new and not
+        empty); anything else goes to Builder.key."""
+        part = self.parts[p]
+        if ent.code > 4 or part is None or self.seen[self.slot[p]][e] or ln.value.n == 0:
+            return self.reference(ln, e)
+        if self.pending:
+            self.flush_for_key(e, part)
+        unit = text(ln.unit) if ln.has_unit == 1 else "[" + text(ln.unit)
+        self.b.float_key(SPEC[e], part, KW[e], text(ln.value), unit, ln.lineno)
         self.seen[self.slot[p]][e] = 1
         self.last = part
         return 0
