@@ -26,7 +26,7 @@ rmm.cdm.times.fast_time and rmm.cdm.model._Section.fast; change them together
 from cpython.buffer cimport PyBUF_C_CONTIGUOUS, PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
 from cpython.datetime cimport datetime_new, import_datetime
 from cpython.long cimport PyLong_FromLongLong
-from cpython.object cimport PyObject, PyObject_GenericSetAttr
+from cpython.object cimport PyObject
 from libc.math cimport isfinite
 from libc.string cimport memchr, memcmp, memcpy
 
@@ -37,6 +37,8 @@ import numpy as np
 from rmm.cdm.builder import _MANDATORY, FAST, Builder, comment_hbr
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.keywords import COV_KEYS, EXTRA_ROWS, RELSV_KEYS, ROW_KEYS, SPECS, STATE_KEYS, XYZ_KEYS
+from pydantic import BaseModel
+
 from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
 
 cdef extern from "Python.h":
@@ -522,23 +524,34 @@ cdef extern from *:
     static PyObject *rmm_alloc(PyObject *cls) {
         return ((PyTypeObject *)cls)->tp_alloc((PyTypeObject *)cls, 0);
     }
+    /* descr.__set__(obj, value) for a slot descriptor */
+    static int rmm_set_slot(PyObject *descr, PyObject *obj, PyObject *value) {
+        return Py_TYPE(descr)->tp_descr_set(descr, obj, value);
+    }
     """
     object alloc "rmm_alloc"(object cls)
+    int set_slot "rmm_set_slot"(object descr, object obj, object value) except -1
+    int PyObject_GenericSetDict(object obj, object value, void *context) except -1
 
 
 DEFAULTS = {m: m._defaults for m in (Cdm, Header, Relative, ObjectSegment, Metadata, Data)}
+# the slots pydantic keeps beside __dict__ (model.py sets them through the same descriptors)
+FIELDS_SET = BaseModel.__dict__["__pydantic_fields_set__"]
+EXTRA = BaseModel.__dict__["__pydantic_extra__"]
+PRIVATE = BaseModel.__dict__["__pydantic_private__"]
 
 
 cdef object model(object cls, dict values, dict raw, nan):
     """_Section.fast (rmm.cdm.model) compiled: the model from values the builder validated. The
-    same steps, with the generic attribute setter (pydantic's __setattr__ is bypassed there too)."""
+    same steps: a new object, __dict__ = defaults updated with the values, the slots set through
+    their descriptors (pydantic's __setattr__ is bypassed there too)."""
     obj = alloc(cls)
     d = (<dict>DEFAULTS[cls]).copy()
     d.update(values)
-    PyObject_GenericSetAttr(obj, "__dict__", d)
-    PyObject_GenericSetAttr(obj, "__pydantic_fields_set__", set(values))
-    PyObject_GenericSetAttr(obj, "__pydantic_extra__", None)
-    PyObject_GenericSetAttr(obj, "__pydantic_private__", {"_raw": raw or {}, "_nan": nan})
+    PyObject_GenericSetDict(obj, d, NULL)
+    set_slot(FIELDS_SET, obj, set(values))
+    set_slot(EXTRA, obj, None)
+    set_slot(PRIVATE, obj, {"_raw": raw or {}, "_nan": nan})
     return obj
 
 
