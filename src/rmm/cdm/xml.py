@@ -24,7 +24,7 @@ def _get_parser():
 
         parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True,
                                  huge_tree=False, dtd_validation=False, remove_comments=True,
-                                 remove_pis=True, collect_ids=False)
+                                 remove_pis=True, collect_ids=False, remove_blank_text=True)
         _local_state.parser = parser
     return parser
 
@@ -34,6 +34,15 @@ def _line_of(data: bytes, offset: int) -> int:
 
 
 def _refuse_declarations(data: bytes, name: str) -> None:
+    # fast pre-check: a declaration starts "<!" and "!" is rare in a CDM, so look for "!" with
+    # memchr (finding a two-byte needle whose first byte, "<", is everywhere is 20x slower)
+    at = data.find(b"!")
+    while at >= 0:
+        if data[at - 1:at] == b"<" and data[at + 1:at + 2] in (b"D", b"E"):
+            break  # a candidate: the exact scan below decides and words the message
+        at = data.find(b"!", at + 1)
+    else:
+        return
     for marker, what in ((b"<!DOCTYPE", "DOCTYPE"), (b"<!ENTITY", "ENTITY")):
         at = data.find(marker)
         if at >= 0:
@@ -46,7 +55,8 @@ def _local(tag: str) -> str:
     return tag.rpartition("}")[2] if tag[:1] == "{" else tag
 
 
-def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
+def _parse(data: bytes, name: str):
+    """The checked root element of `data`, and the first token (the version)."""
     from lxml import etree
 
     _refuse_declarations(data, name)
@@ -73,13 +83,30 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
     if version is None:
         raise CdmError("missing version attribute on <cdm>", file=name, line=root.sourceline,
                        key="CCSDS_CDM_VERS")
-    out: list[tuple] = [(0, "CCSDS_CDM_VERS", version.strip(), None, root.sourceline)]
+    return root, (0, "CCSDS_CDM_VERS", version.strip(), None, root.sourceline)
+
+
+def lex_xml(data: bytes, name: str = "<input>", *, compiled: bool = True) -> list[tuple]:
+    """The tokens of the CDM in `data`. compiled=False forces the pure-Python walk (the tests
+    check both walks give the same tokens); without the compiled module it is always used."""
+    root, first = _parse(data, name)
+    out: list[tuple] = [first]
+    walk = _c_walk if _c_walk is not False else _load_compiled_walk()
+    if compiled and walk is not None:
+        if walk(root, out, _HINT):
+            return out
+        del out[1:]  # something only the Python walk reproduces exactly: start again there
+    _walk_py(root, out)
+    return out
+
+
+def _walk_py(root, out: list) -> None:
+    """Append the tokens of every element under `root`, in document order (the reference walk;
+    rmm.cdm._xmlwalk does the same at C level)."""
     append = out.append
     hint = None
-    it = root.iter()
-    next(it)  # the root itself
     leaf = _LEAF
-    for el in it:
+    for el in root.iterdescendants():
         tag = el.tag
         if tag in leaf:  # the common case: a keyword element without namespace (as below)
             text = el.text
@@ -112,7 +139,6 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
             append((0, "USER_DEFINED_" + param, text, None, el.sourceline))
         else:
             append((0, tag, text, el.get("units"), el.sourceline))
-    return out
 
 
 def _leaf_tags() -> frozenset:
@@ -126,3 +152,22 @@ _LEAF = _leaf_tags()  # keyword elements that take the plain path in lex_xml
 
 # the section a COMMENT belongs to, by the container it is in
 _HINT = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D"}
+
+
+# the compiled walk: False until the first lex_xml call looks for it (importing the extension
+# imports lxml), then rmm.cdm._xmlwalk.walk, or None when it is not built or was built against
+# another lxml (it reads lxml's _Element struct, which is not a stable ABI)
+_c_walk = False
+
+
+def _load_compiled_walk():
+    global _c_walk
+    try:
+        from lxml import etree
+
+        from rmm.cdm import _xmlwalk
+    except ImportError:
+        _c_walk = None
+    else:
+        _c_walk = _xmlwalk.walk if _xmlwalk.LXML_VERSION == etree.__version__ else None
+    return _c_walk
