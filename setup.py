@@ -13,7 +13,20 @@ from setuptools import Extension, setup
 # (import name, Cython source): add one line per compiled module
 COMPILED = [
     ("rmm.cdm._kvn_fast", "src/rmm/cdm/_kvn_fast.pyx"),
+    ("rmm.cdm._xmlwalk", "src/rmm/cdm/_xmlwalk.pyx"),   # cimports lxml: built only with lxml
 ]
+
+
+def include_dirs(name: str) -> list[str] | None:
+    """Extra include directories of a module, or None when it cannot be built here."""
+    if name != "rmm.cdm._xmlwalk":
+        return []
+    try:
+        import lxml  # its .pxd declarations and the libxml2 headers it ships
+    except ImportError:
+        print(f"rmm: lxml is not importable at build time: {name} not compiled")
+        return None
+    return lxml.get_include()
 
 
 def extensions() -> list[Extension]:
@@ -25,7 +38,8 @@ def extensions() -> list[Extension]:
     except ImportError:
         print("rmm: Cython is not installed: no compiled modules (pure Python)")
         return []
-    modules = [Extension(name, [source], extra_compile_args=["-O2"]) for name, source in COMPILED]
+    modules = [Extension(name, [source], include_dirs=dirs, extra_compile_args=["-O2"])
+               for name, source in COMPILED if (dirs := include_dirs(name)) is not None]
     built = cythonize(modules, language_level=3, quiet=True,
                       compiler_directives={"boundscheck": False, "wraparound": False})
     for ext in built:

@@ -155,19 +155,21 @@ _HINT = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D
 
 
 # the compiled walk: False until the first lex_xml call looks for it (importing the extension
-# imports lxml), then rmm.cdm._xmlwalk.walk, or None when it is not built or was built against
-# another lxml (it reads lxml's _Element struct, which is not a stable ABI)
+# imports lxml), then rmm.cdm._xmlwalk.walk, or None: not built, RMM_PURE_PYTHON=1, or built
+# against another lxml/libxml2 (it reads their structs, which are not a stable ABI)
 _c_walk = False
 
 
 def _load_compiled_walk():
     global _c_walk
-    try:
+    from rmm.cdm import accel
+
+    _c_walk = None
+    module = accel._load("rmm.cdm._xmlwalk")
+    if module is not None:
         from lxml import etree
 
-        from rmm.cdm import _xmlwalk
-    except ImportError:
-        _c_walk = None
-    else:
-        _c_walk = _xmlwalk.walk if _xmlwalk.LXML_VERSION == etree.__version__ else None
+        libxml = ".".join(map(str, etree.LIBXML_VERSION))
+        if module.LXML_VERSION == etree.__version__ and module.LIBXML_VERSION == libxml:
+            _c_walk = module.walk
     return _c_walk
