@@ -121,15 +121,22 @@ cdef bint _has_child_element(xmlNode* el) noexcept nogil:
     return False
 
 
-cdef object _emit(list out, xmlNode* el, object hint_table, object hint):
+cdef inline bint _is_container(const char* cname, object tag):
+    """tag[0].islower(): a container (header, segment, ...) rather than a keyword element."""
+    cdef unsigned char first = <unsigned char>cname[0]
+    if first < 128:
+        return 97 <= first <= 122
+    return tag[0].islower()
+
+
+cdef inline object _emit(list out, xmlNode* el, dict hint_table, object hint):
     """Append the token(s) of element `el`; return the comment hint in force after it."""
     cdef const char* cname = <const char*>el.name
-    cdef unsigned char first = <unsigned char>cname[0]
     cdef long line = el.line
     if line <= 0 or line >= 65535:
         raise _Bail()  # lxml reads such lines through xmlGetLineNo's fallbacks
     tag = _cached(cname)
-    if (97 <= first <= 122) if first < 128 else tag[0].islower():
+    if _is_container(cname, tag):
         # a container (header, segment, stateVector, ...)
         h = hint_table.get(tag)
         if h is not None:
