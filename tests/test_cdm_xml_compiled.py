@@ -210,8 +210,25 @@ def test_mutated_inputs_same_outcome(seed):
     seeds = [d for _n, d, _l in CORPUS]
     for _ in range(400):
         data = mutate(rnd, rnd.choice(seeds))
-        assert lexed(data, True) == lexed(data, False)
+        fast = lexed(data, True)
+        assert fast == lexed(data, False)
+        assert fast == plain_tokens(data)
         lenient = rnd.random() < 0.5
         got = parsed(data, lenient)
         with pure_walk():
             assert got == parsed(data, lenient)
+
+
+@needs_compiled
+def test_threads_same_tokens():
+    """One parser per thread, and the walk's string cache shared by all: four threads lexing
+    the corpus at once get the tokens one thread gets."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    seeds = [d for _n, d, _l in CORPUS]
+    expected = [lexed(d, True) for d in seeds]
+    with ThreadPoolExecutor(4) as pool:
+        runs = list(pool.map(lambda k: [lexed(d, True) for d in seeds[k:] + seeds[:k]],
+                             range(0, 40, 5)))
+    for k, got in zip(range(0, 40, 5), runs, strict=True):
+        assert got == expected[k:] + expected[:k]
