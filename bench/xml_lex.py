@@ -137,7 +137,8 @@ def main() -> None:
           f"{lex - med[rows[1][0]]:.1f} us, Python {lex_py - med[rows[1][0]]:.1f} us")
     print(f"parse_cdm XML split (CPU medians): lexer {lex:.1f} us ({lex / parse:.0%}), builder "
           f"loop {loop:.1f} us ({loop / parse:.0%}), finish + model {model - loop:.1f} us "
-          f"({(model - loop) / parse:.0%}), rest {parse - lex - model:.1f} us")
+          f"({(model - loop) / parse:.0%}), rest {parse - lex - model:.1f} us (parse_cdm's "
+          f"own checks, ~5 us, and running lexer and builder back to back on fresh memory)")
     print(f"same-run ratios: lexer / lxml alone {lex / lxml_alone:.2f}x (Python walk "
           f"{lex_py / lxml_alone:.2f}x); parse_cdm / lxml alone {parse / lxml_alone:.2f}x "
           f"(Python walk {med['parse_cdm XML, Python walk'] / lxml_alone:.2f}x)")

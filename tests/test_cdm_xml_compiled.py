@@ -232,3 +232,16 @@ def test_threads_same_tokens():
                              range(0, 40, 5)))
     for k, got in zip(range(0, 40, 5), runs, strict=True):
         assert got == expected[k:] + expected[:k]
+
+
+@needs_compiled
+def test_walk_not_used_under_another_lxml(monkeypatch):
+    """The walk reads lxml's and libxml2's structs: built against another version, it is left
+    unused (pure-Python walk) rather than trusted."""
+    from rmm.cdm import _xmlwalk
+
+    monkeypatch.setattr(_xmlwalk, "LXML_VERSION", "0.0.1")
+    assert X._load_compiled_walk() is None
+    assert X.lex_xml(CORPUS[0][1]) == lexed(CORPUS[0][1], False)[1]
+    monkeypatch.undo()
+    assert X._load_compiled_walk() is WALK
