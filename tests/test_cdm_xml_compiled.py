@@ -127,6 +127,16 @@ def test_edge_case_values_as_lxml_gives_them():
 
 
 @needs_compiled
+def test_other_encoding_same_tokens():
+    """libxml2 holds the tree in UTF-8 whatever the document's encoding: a Latin-1 CDM."""
+    data = ('<?xml version="1.0" encoding="ISO-8859-1"?>\n<cdm version="1.0">'
+            '<ORIGINATOR>Zoé</ORIGINATOR><X units="µm">1</X></cdm>').encode("latin-1")
+    fast = lexed(data, True)
+    assert fast == lexed(data, False)
+    assert fast[1][1:] == [(0, "ORIGINATOR", "Zoé", None, 2), (0, "X", "1", "µm", 2)]
+
+
+@needs_compiled
 def test_lines_past_libxml2_limit_handed_to_python():
     """libxml2 stores lines in 16 bits (65535 = "look elsewhere"): such a document goes to the
     Python walk, whose lxml sourceline handles it; the tokens still carry the true lines."""

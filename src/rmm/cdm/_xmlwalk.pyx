@@ -184,6 +184,6 @@ def walk(cetree._Element root, list out, dict hint_table):
                 if c is top:
                     return True
             c = c.next
-    except _Bail:
+    except (_Bail, UnicodeDecodeError):  # (libxml2 keeps its tree valid UTF-8: never seen)
         return False
     return True
