@@ -6,6 +6,11 @@ line of a token is the element's sourceline. `<USER_DEFINED parameter="NAME">` b
 USER_DEFINED_NAME; the root `<cdm version="1.0">` becomes CCSDS_CDM_VERS. Elements are read flat,
 in document order: a container (lower-case name) gives a SECTION_START token, and a COMMENT token
 carries, in its unit field, the code of the section holding it (H, R, M, D) for the builder.
+
+Speed: the parser drops blank text nodes (the indentation between elements), and when the optional
+extension rmm.cdm._xmlwalk is built, the tree is walked at C level (no Python proxy per element);
+it gives the tokens of the pure-Python walk `_walk_py`, which remains the reference and takes any
+document the compiled walk does not reproduce exactly (tests/test_cdm_xml_compiled.py).
 """
 
 from __future__ import annotations
