@@ -89,6 +89,9 @@ EDGE = [  # (what, body of <cdm version="2.0"> ... </cdm>): things the walk must
                              b'<X units="&#107;m&amp;">1</X>'),
     ("Unicode blank space", "<ORIGINATOR>\u2003\u00a0Zoë\u3000</ORIGINATOR>".encode()),
     ("non-ASCII names", "<Ünknown>1</Ünknown><éléments><X>2</X></éléments>".encode()),
+    ("long names and units", b"<" + b"A" * 70 + b' units="' + b"k" * 70 + b'">1</' + b"A" * 70
+                             + b"><" + b"A" * 64 + b' units="' + b"k" * 64 + b'">2</' + b"A" * 64
+                             + b">"),
     ("empty and blank elements", b'<X/><Y></Y><Z>   </Z><W units="">  </W><V units=" m ">1</V>'),
     ("keyword with children", b"<TCA><X>1</X></TCA><TCA>t<X>1</X></TCA><TCA>  <X/>  </TCA>"),
     ("comment forms", b"<header><COMMENT>a\n  b\r\n c </COMMENT><COMMENT/>"

@@ -41,6 +41,7 @@ class _Bail(Exception):
 # string (FNV-1a) and compares it with the slot's bytes, so a collision only costs a decode.
 cdef enum:
     _SLOTS = 1024  # a power of two
+    _LONGEST = 64  # longer strings are decoded each time, not kept
 cdef list _slot_str = [None] * _SLOTS
 cdef const char* _slot_utf8[_SLOTS]
 
@@ -52,6 +53,8 @@ cdef object _cached(const char* s):
     while p[0]:
         h = (h ^ p[0]) * 16777619u
         p += 1
+    if p - <const unsigned char*>s > _LONGEST:
+        return PyUnicode_DecodeUTF8(s, <Py_ssize_t>(<const char*>p - s), NULL)
     h &= _SLOTS - 1
     cdef const char* known = _slot_utf8[h]
     if known is not NULL and strcmp(known, s) == 0:
