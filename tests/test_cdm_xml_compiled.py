@@ -7,11 +7,14 @@ import random
 from contextlib import contextmanager
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from cdm_paths import BAD, DATA, ROOT, SAMPLES
 from rmm.cdm import parse_cdm, read_cdm, to_xml
 from rmm.cdm import xml as X
 from rmm.errors import CdmError
+from test_cdm_fuzz import mutate as fuzz_mutate
 
 WALK = X._load_compiled_walk()
 needs_compiled = pytest.mark.skipif(WALK is None, reason="rmm.cdm._xmlwalk not built (pure "
@@ -258,3 +261,15 @@ def test_walk_not_used_under_another_lxml(monkeypatch):
     assert X.lex_xml(CORPUS[0][1]) == lexed(CORPUS[0][1], False)[1]
     monkeypatch.undo()
     assert X._load_compiled_walk() is WALK
+
+
+@needs_compiled
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from([d for _n, d, _l in CORPUS if not _n.startswith("xml_")]),
+       st.integers(0, 10**9), st.binary(max_size=16))
+def test_hypothesis_mutations_same_outcome(seed, where, junk):
+    """The fuzz test's insertions (tests/test_cdm_fuzz.py) and its own mutations, compiled walk
+    against Python walk."""
+    i = where % (len(seed) + 1)
+    for data in (seed[:i] + junk + seed[i:], seed[:i], fuzz_mutate(random.Random(where), seed)):
+        assert lexed(data, True) == lexed(data, False)
