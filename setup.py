@@ -38,7 +38,7 @@ def extensions() -> list[Extension]:
     except ImportError:
         print("rmm: Cython is not installed: no compiled modules (pure Python)")
         return []
-    modules = [Extension(name, [source], include_dirs=dirs, extra_compile_args=["-O2"])
+    modules = [Extension(name, [source], include_dirs=dirs, extra_compile_args=["-O3"])
                for name, source in COMPILED if (dirs := include_dirs(name)) is not None]
     built = cythonize(modules, language_level=3, quiet=True,
                       compiler_directives={"boundscheck": False, "wraparound": False})
