@@ -14,12 +14,13 @@ from setuptools import Extension, setup
 COMPILED = [
     ("rmm.cdm._kvn_fast", "src/rmm/cdm/_kvn_fast.pyx"),
     ("rmm.cdm._xmlwalk", "src/rmm/cdm/_xmlwalk.pyx"),   # cimports lxml: built only with lxml
+    ("rmm.cdm._xml_fast", "src/rmm/cdm/_xml_fast.pyx"),  # the two above included, lxml too
 ]
 
 
 def include_dirs(name: str) -> list[str] | None:
     """Extra include directories of a module, or None when it cannot be built here."""
-    if name != "rmm.cdm._xmlwalk":
+    if name not in ("rmm.cdm._xmlwalk", "rmm.cdm._xml_fast"):
         return []
     try:
         import lxml  # its .pxd declarations and the libxml2 headers it ships

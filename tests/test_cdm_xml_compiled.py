@@ -10,15 +10,19 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from cdm_compare import assert_same, outcome
 from cdm_paths import BAD, DATA, ROOT, SAMPLES
-from rmm.cdm import parse_cdm, read_cdm, to_xml
+from rmm.cdm import read_cdm, to_xml
 from rmm.cdm import xml as X
 from rmm.errors import CdmError
 from test_cdm_fuzz import mutate as fuzz_mutate
 
 WALK = X._load_compiled_walk()
+READER = X._load_compiled_reader()
 needs_compiled = pytest.mark.skipif(WALK is None, reason="rmm.cdm._xmlwalk not built (pure "
                                     "Python install or RMM_PURE_PYTHON=1)")
+needs_reader = pytest.mark.skipif(READER is None, reason="rmm.cdm._xml_fast not built (pure "
+                                  "Python install or RMM_PURE_PYTHON=1)")
 
 
 def corpus() -> list[tuple[str, bytes, bool]]:
@@ -47,25 +51,32 @@ def lexed(data: bytes, compiled: bool):
 
 
 @contextmanager
-def pure_walk():
-    saved, X._c_walk = X._c_walk, None
+def pure_xml():
+    """parse_cdm with the pure-Python XML reader: Python walk, Python builder."""
+    saved = X._c_walk, X._c_reader
+    X._c_walk = X._c_reader = None
     try:
         yield
     finally:
-        X._c_walk = saved
+        X._c_walk, X._c_reader = saved
 
 
-def parsed(data: bytes, lenient: bool):
-    warnings: list[str] = []
-    try:
-        res = parse_cdm(data, name="f", lenient=lenient)
-        return "ok", res.cdm, res.warnings
-    except CdmError as exc:
-        return "error", str(exc), warnings
+def same_parse(data: bytes, lenient: bool) -> None:
+    """parse_cdm gives the same model (every field, arrays, raw texts, NaN keys), warnings and
+    error with the compiled XML reader as with the pure-Python one."""
+    got = outcome(data, lenient)
+    with pure_xml():
+        assert_same(got, outcome(data, lenient))
 
 
 def test_corpus_is_all_there():
     assert len(CORPUS) >= 30 + (34 if SAMPLES.is_dir() else 0)
+
+
+def test_both_compiled_modules_or_neither():
+    """Both need Cython and lxml at build time: one without the other is a broken build (and
+    would silently leave the XML reader slow)."""
+    assert (WALK is None) == (READER is None)
 
 
 @needs_compiled
@@ -73,11 +84,20 @@ def test_corpus_is_all_there():
 def test_corpus_same_tokens_models_errors(name, data, lenient):
     fast = lexed(data, True)
     assert fast == lexed(data, False)
-    got = parsed(data, lenient)
-    with pure_walk():
-        assert got == parsed(data, lenient)
+    same_parse(data, lenient)
     if fast[0] == "tokens":
         assert WALK(X._parse(data, "f")[0], [], X._HINT) is True  # taken, not handed back
+
+
+@needs_reader
+@pytest.mark.parametrize("name, data, lenient", CORPUS, ids=[c[0] for c in CORPUS])
+def test_corpus_valid_files_taken_by_compiled_reader(name, data, lenient):
+    """Every valid CDM of the corpus is read by the compiled reader itself (not handed back)."""
+    with pure_xml():
+        if outcome(data, lenient)[0] == "error":
+            pytest.skip("a bad file: the Python reader gives its error")
+    root, first = X._parse(data, "f")
+    assert READER(root, first, "f", lenient, []) is not None
 
 
 EDGE = [  # (what, body of <cdm version="2.0"> ... </cdm>): things the walk must get exactly right
@@ -230,9 +250,7 @@ def test_mutated_inputs_same_outcome(seed):
         assert fast == lexed(data, False)
         assert fast == plain_tokens(data)
         lenient = rnd.random() < 0.5
-        got = parsed(data, lenient)
-        with pure_walk():
-            assert got == parsed(data, lenient)
+        same_parse(data, lenient)
 
 
 @needs_compiled

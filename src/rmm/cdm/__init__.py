@@ -54,11 +54,9 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
                        line=data.count(b"\n", 0, nul) + 1, key="FILE")
     warnings: list[str] = []
     if head == b"<":
-        from rmm.cdm.xml import lex_xml
+        from rmm.cdm.xml import read_xml
 
-        tokens = lex_xml(data, name)
-        return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=True),
-                          warnings, "xml")
+        return ReadResult(read_xml(data, name, lenient, warnings), warnings, "xml")
     if accel.kvn is not None:
         cdm = _compiled_kvn(data, name, lenient, warnings)
         if cdm is not None:

@@ -105,6 +105,31 @@ def lex_xml(data: bytes, name: str = "<input>", *, compiled: bool = True) -> lis
     return out
 
 
+def read_xml(data: bytes, name: str, lenient: bool, warnings: list[str]):
+    """The Cdm of the XML CDM in `data` (rmm.cdm.parse_cdm's XML path). With the compiled reader
+    (rmm.cdm._xml_fast) the tree goes straight to the compiled keyword store; when it hands the
+    document back (None or a CdmError), the tokens go through the Python builder, which then
+    gives the model, or the error, and the warnings."""
+    from rmm.cdm.builder import build
+
+    root, first = _parse(data, name)
+    reader = _c_reader if _c_reader is not False else _load_compiled_reader()
+    if reader is not None:
+        try:
+            cdm = reader(root, first, name, lenient, warnings)
+        except CdmError:
+            cdm = None
+        if cdm is not None:
+            return cdm
+        warnings.clear()  # the Python reader starts again and gives its own
+    out = [first]
+    walk = _c_walk if _c_walk is not False else _load_compiled_walk()
+    if walk is None or not walk(root, out, _HINT):
+        del out[1:]
+        _walk_py(root, out)
+    return build(out, name=name, lenient=lenient, warnings=warnings, xml=True)
+
+
 def _walk_py(root, out: list) -> None:
     """Append the tokens of every element under `root`, in document order (the reference walk;
     rmm.cdm._xmlwalk does the same at C level)."""
@@ -165,16 +190,32 @@ _HINT = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D
 _c_walk = False
 
 
-def _load_compiled_walk():
-    global _c_walk
+_c_reader = False  # the same for rmm.cdm._xml_fast.read_tree
+
+
+def _compiled(module_name: str):
+    """The compiled module when it is built for the lxml and libxml2 in use, else None."""
     from rmm.cdm import accel
 
-    _c_walk = None
-    module = accel._load("rmm.cdm._xmlwalk")
+    module = accel._load(module_name)
     if module is not None:
         from lxml import etree
 
         libxml = ".".join(map(str, etree.LIBXML_VERSION))
         if module.LXML_VERSION == etree.__version__ and module.LIBXML_VERSION == libxml:
-            _c_walk = module.walk
+            return module
+    return None
+
+
+def _load_compiled_walk():
+    global _c_walk
+    module = _compiled("rmm.cdm._xmlwalk")
+    _c_walk = module.walk if module is not None else None
     return _c_walk
+
+
+def _load_compiled_reader():
+    global _c_reader
+    module = _compiled("rmm.cdm._xml_fast")
+    _c_reader = module.read_tree if module is not None else None
+    return _c_reader
