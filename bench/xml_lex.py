@@ -1,4 +1,4 @@
-"""XML lexer benchmark: where the µs of an XML CDM go, lxml parse vs walk vs builder vs model.
+"""XML reader benchmark: where the µs of an XML CDM go (lxml parse, walk, builder, model).
 
     python bench/xml_lex.py [--runs N]
 
@@ -8,10 +8,13 @@ fixtures/cdm, and the to_xml conversion of every KVN file there and of the CARA 
 
     lxml fromstring, default parser    the baseline of bench/parse.py ("lxml alone")
     lxml fromstring, lexer's parser    the parse the lexer does (blank text dropped, safe options)
-    lex_xml, Python walk / compiled    bytes -> tokens (refusal scan, parse, root checks, walk)
-    builder loop                       tokens -> checked values (the builder minus finish())
+    parse + root checks                rmm.cdm.xml._parse: refusal scan, lxml parse, <cdm> checks
+    lex_xml, Python walk / compiled    bytes -> tokens (the above, then the walk)
+    builder loop                       tokens -> checked values (the Python builder minus finish())
     builder + model                    tokens -> Cdm (finish: mandatory keys, arrays, the model)
-    parse_cdm XML, Python / compiled   bytes -> Cdm, end to end
+    parse_cdm XML, pure Python         bytes -> Cdm: Python walk, Python builder
+    parse_cdm XML, compiled walk       compiled walk, Python builder (rmm.cdm._xmlwalk)
+    parse_cdm XML, compiled reader     tree -> Cdm in C (rmm.cdm._xml_fast), the default
 
 The rows run interleaved, so each sees the same machine load; the machine is shared and timings
 are noisy, so the medians over many runs and the same-run ratios are the figures to quote.
@@ -68,6 +71,10 @@ def cases(docs, tokens):
         for d, _ in docs:
             etree.fromstring(d, parser)
 
+    def parse_checks():
+        for d, _ in docs:
+            X._parse(d, "f")
+
     def lex_python():
         for d, _ in docs:
             X.lex_xml(d, compiled=False)
@@ -84,26 +91,28 @@ def cases(docs, tokens):
         for t, lenient in tokens:
             build(t, name="f", lenient=lenient, warnings=[], xml=True)
 
-    def parse_python():
-        saved, X._c_walk = X._c_walk, None
-        try:
-            for d, lenient in docs:
-                parse_cdm(d, lenient=lenient)
-        finally:
-            X._c_walk = saved
-
-    def parse_compiled():
-        for d, lenient in docs:
-            parse_cdm(d, lenient=lenient)
+    def without(walk: bool, reader: bool):
+        def run():
+            saved = X._c_walk, X._c_reader
+            X._c_walk = X._c_walk if walk else None
+            X._c_reader = X._c_reader if reader else None
+            try:
+                for d, lenient in docs:
+                    parse_cdm(d, lenient=lenient)
+            finally:
+                X._c_walk, X._c_reader = saved
+        return run
 
     return [("lxml fromstring, default parser", lxml_default),
             ("lxml fromstring, lexer's parser", lxml_lexer_parser),
+            ("parse + root checks", parse_checks),
             ("lex_xml, Python walk", lex_python),
             ("lex_xml, compiled walk", lex_compiled),
             ("builder loop (no model)", builder_loop),
             ("builder + model", builder_model),
-            ("parse_cdm XML, Python walk", parse_python),
-            ("parse_cdm XML, compiled walk", parse_compiled)]
+            ("parse_cdm XML, pure Python", without(False, False)),
+            ("parse_cdm XML, compiled walk", without(True, False)),
+            ("parse_cdm XML, compiled reader", without(True, True))]
 
 
 def main() -> None:
@@ -111,7 +120,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=200)
     args = ap.parse_args()
     docs = inputs()
-    compiled = X._load_compiled_walk() is not None
+    compiled = X._load_compiled_walk() is not None and X._load_compiled_reader() is not None
     tokens = [(X.lex_xml(d), lenient) for d, lenient in docs]
     rows = cases(docs, tokens)
     for _name, fn in rows:  # warm up
@@ -125,31 +134,37 @@ def main() -> None:
     med = {name: statistics.median(s) for (name, _), s in zip(rows, samples, strict=True)}
     low = {name: min(s) for (name, _), s in zip(rows, samples, strict=True)}
     size = sum(len(d) for d, _ in docs) / len(docs)
-    print(f"{len(docs)} XML CDMs, {size / 1e3:.1f} kB on average; compiled walk "
-          f"{'built' if compiled else 'NOT built (both walk rows are the Python walk)'}")
+    print(f"{len(docs)} XML CDMs, {size / 1e3:.1f} kB on average; compiled walk and reader "
+          f"{'built' if compiled else 'NOT built (the compiled rows are pure Python)'}")
     print(f"{'what':<34}{'CPU median':>12}{'CPU min':>10}   (us per file)")
     for name, _ in rows:
         print(f"{name:<34}{med[name]:>12.1f}{low[name]:>10.1f}")
     lex, lex_py = med["lex_xml, compiled walk"], med["lex_xml, Python walk"]
-    lxml_alone, parse = med["lxml fromstring, default parser"], med["parse_cdm XML, compiled walk"]
+    lxml_alone, checks = med["lxml fromstring, default parser"], med["parse + root checks"]
+    pure, walk = med["parse_cdm XML, pure Python"], med["parse_cdm XML, compiled walk"]
+    fast = med["parse_cdm XML, compiled reader"]
     loop, model = med["builder loop (no model)"], med["builder + model"]
-    print(f"walk + checks beyond the lexer's lxml parse: compiled "
-          f"{lex - med[rows[1][0]]:.1f} us, Python {lex_py - med[rows[1][0]]:.1f} us")
-    print(f"parse_cdm XML split (CPU medians): lexer {lex:.1f} us ({lex / parse:.0%}), builder "
-          f"loop {loop:.1f} us ({loop / parse:.0%}), finish + model {model - loop:.1f} us "
-          f"({(model - loop) / parse:.0%}), rest {parse - lex - model:.1f} us (parse_cdm's "
-          f"own checks, ~5 us, and running lexer and builder back to back on fresh memory)")
-    print(f"same-run ratios: lexer / lxml alone {lex / lxml_alone:.2f}x (Python walk "
-          f"{lex_py / lxml_alone:.2f}x); parse_cdm / lxml alone {parse / lxml_alone:.2f}x "
-          f"(Python walk {med['parse_cdm XML, Python walk'] / lxml_alone:.2f}x)")
+    print(f"walk beyond parse + checks: compiled {lex - checks:.1f} us, Python "
+          f"{lex_py - checks:.1f} us")
+    print(f"compiled walk + Python builder, split (CPU medians): lexer {lex:.1f} us "
+          f"({lex / walk:.0%}), builder loop {loop:.1f} us ({loop / walk:.0%}), finish + model "
+          f"{model - loop:.1f} us ({(model - loop) / walk:.0%}), rest {walk - lex - model:.1f} us "
+          f"(parse_cdm's own checks, ~5 us, and lexer and builder back to back on fresh memory)")
+    print(f"compiled reader, split: parse + root checks {checks:.1f} us ({checks / fast:.0%}), "
+          f"tree -> Cdm {fast - checks:.1f} us ({(fast - checks) / fast:.0%})")
+    print(f"same-run ratios to lxml alone: compiled reader {fast / lxml_alone:.2f}x, compiled "
+          f"walk + Python builder {walk / lxml_alone:.2f}x, pure Python {pure / lxml_alone:.2f}x; "
+          f"lexer {lex / lxml_alone:.2f}x (Python walk {lex_py / lxml_alone:.2f}x)")
     print(f"({args.runs} interleaved runs; shared machine, noisy; load average "
           f"{os.getloadavg()[0]:.1f})")
     print(f"RESULT xml_lex_us_per_file {lex:.1f} us")
     print(f"RESULT xml_lex_python_walk_us_per_file {lex_py:.1f} us")
     print(f"RESULT xml_lex_over_lxml_alone {lex / lxml_alone:.2f} x")
     print(f"RESULT xml_builder_model_us_per_file {model:.1f} us")
-    print(f"RESULT xml_parse_cdm_us_per_file {parse:.1f} us")
-    print(f"RESULT xml_parse_cdm_over_lxml_alone {parse / lxml_alone:.2f} x")
+    print(f"RESULT xml_parse_cdm_pure_us_per_file {pure:.1f} us")
+    print(f"RESULT xml_parse_cdm_walk_us_per_file {walk:.1f} us")
+    print(f"RESULT xml_parse_cdm_us_per_file {fast:.1f} us")
+    print(f"RESULT xml_parse_cdm_over_lxml_alone {fast / lxml_alone:.2f} x")
 
 
 if __name__ == "__main__":
