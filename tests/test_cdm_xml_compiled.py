@@ -254,18 +254,23 @@ def test_mutated_inputs_same_outcome(seed):
 
 
 @needs_compiled
-def test_threads_same_tokens():
-    """One parser per thread, and the walk's string cache shared by all: four threads lexing
-    the corpus at once get the tokens one thread gets."""
+def test_threads_same_tokens_and_models():
+    """One parser per thread, and the walk's string cache shared by all: four threads lexing and
+    reading the corpus at once get what one thread gets."""
     from concurrent.futures import ThreadPoolExecutor
 
-    seeds = [d for _n, d, _l in CORPUS]
-    expected = [lexed(d, True) for d in seeds]
+    seeds = [(d, lenient) for _n, d, lenient in CORPUS]
+    expected = [(lexed(d, True), outcome(d, lenient)) for d, lenient in seeds]
+
+    def run(k):
+        return [(lexed(d, True), outcome(d, lenient)) for d, lenient in seeds[k:] + seeds[:k]]
+
     with ThreadPoolExecutor(4) as pool:
-        runs = list(pool.map(lambda k: [lexed(d, True) for d in seeds[k:] + seeds[:k]],
-                             range(0, 40, 5)))
+        runs = list(pool.map(run, range(0, 40, 5)))
     for k, got in zip(range(0, 40, 5), runs, strict=True):
-        assert got == expected[k:] + expected[:k]
+        for (tok_a, out_a), (tok_b, out_b) in zip(got, expected[k:] + expected[:k], strict=True):
+            assert tok_a == tok_b
+            assert_same(out_a, out_b)
 
 
 @needs_compiled
