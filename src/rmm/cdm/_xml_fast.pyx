@@ -94,12 +94,46 @@ cdef int _keyword(Reader r, xmlNode* el, const char* cname, int line) except -1:
     return r.key_token(tag, _text(el), unit, line, ENTRY_INDEX.get(tag, -1))
 
 
+cdef object _element(Reader r, object b, xmlNode* c, const char* cname, long line,
+                     object hint):
+    """Any other element: a container, a COMMENT, a keyword element with children, USER_DEFINED
+    (what rmm.cdm.xml._walk_py makes of it, then what Builder.run does with that token). Returns
+    the comment hint in force after it; raises _Bail when the Python reader must decide."""
+    tag = _cached(cname)
+    if _is_container(cname, tag):
+        h = _HINT_OF.get(tag)
+        if h is not None:
+            hint = h
+        if tag not in CONTAINERS:
+            b.complain(line, tag, "unexpected element with child elements")
+    elif strcmp(cname, "COMMENT") == 0:
+        text_ = _text(c)
+        if "\n" in text_:  # one comment per line, as KVN can only hold
+            for part in text_.splitlines():
+                r.pending.append((part.strip(), hint))
+        else:
+            r.pending.append((text_, hint))
+    elif _has_child_element(c) and not _text(c):
+        # a keyword-like element with children: Builder.run's SECTION_START test
+        if tag not in CONTAINERS:
+            b.complain(line, tag, "unexpected element with child elements")
+    elif strcmp(cname, "USER_DEFINED") == 0:
+        param = _attr(c, "parameter")
+        param = param.strip() if param else ""
+        if r.key_token("USER_DEFINED_" + param, _text(c), None, line, -1) == BAIL:
+            raise _Bail()
+    elif _keyword(r, c, cname, line) == BAIL:
+        raise _Bail()
+    return hint
+
+
 def read_tree(cetree._Element root, tuple first, str name, bint lenient, list warnings):
     """The Cdm of the checked tree under `root` (`first`: the version token lex_xml starts
     with), or None when the Python reader must decide."""
     cdef xmlNode* top = root._c_node
     cdef xmlNode* c = top.children
     cdef const char* cname
+    cdef unsigned char first_byte
     cdef long line
     b = Builder(name, lenient, warnings, True)
     r = Reader(b)
@@ -113,31 +147,15 @@ def read_tree(cetree._Element root, tuple first, str name, bint lenient, list wa
                 line = c.line
                 if line <= 0 or line >= 65535:
                     return None
-                tag = _cached(cname)
-                if _is_container(cname, tag):
-                    h = _HINT_OF.get(tag)
-                    if h is not None:
-                        hint = h
-                    if tag not in CONTAINERS:
-                        b.complain(line, tag, "unexpected element with child elements")
-                elif strcmp(cname, "COMMENT") == 0:
-                    text_ = _text(c)
-                    if "\n" in text_:  # one comment per line, as KVN can only hold
-                        for part in text_.splitlines():
-                            r.pending.append((part.strip(), hint))
-                    else:
-                        r.pending.append((text_, hint))
-                elif _has_child_element(c) and not _text(c):
-                    # a keyword-like element with children: Builder.run's SECTION_START test
-                    if tag not in CONTAINERS:
-                        b.complain(line, tag, "unexpected element with child elements")
-                elif strcmp(cname, "USER_DEFINED") == 0:
-                    param = _attr(c, "parameter")
-                    param = param.strip() if param else ""
-                    if r.key_token("USER_DEFINED_" + param, _text(c), None, line, -1) == BAIL:
+                first_byte = <unsigned char>cname[0]
+                if (first_byte < 128 and not 97 <= first_byte <= 122
+                        and strcmp(cname, "COMMENT") != 0 and strcmp(cname, "USER_DEFINED") != 0
+                        and not _has_child_element(c)):
+                    # the common case, a keyword element holding only text: no Python name
+                    if _keyword(r, c, cname, line) == BAIL:
                         return None
-                elif _keyword(r, c, cname, line) == BAIL:
-                    return None
+                else:
+                    hint = _element(r, b, c, cname, line, hint)
                 if c.children is not NULL:  # depth first: children, then siblings, then up
                     c = c.children
                     continue
