@@ -7,10 +7,12 @@ USER_DEFINED_NAME; the root `<cdm version="1.0">` becomes CCSDS_CDM_VERS. Elemen
 in document order: a container (lower-case name) gives a SECTION_START token, and a COMMENT token
 carries, in its unit field, the code of the section holding it (H, R, M, D) for the builder.
 
-Speed: the parser drops blank text nodes (the indentation between elements), and when the optional
-extension rmm.cdm._xmlwalk is built, the tree is walked at C level (no Python proxy per element);
-it gives the tokens of the pure-Python walk `_walk_py`, which remains the reference and takes any
-document the compiled walk does not reproduce exactly (tests/test_cdm_xml_compiled.py).
+Speed: the parser drops blank text nodes (the indentation between elements). With the optional
+extensions built, parse_cdm's XML path (read_xml) hands the tree to rmm.cdm._xml_fast, which walks
+it at C level into the compiled KVN reader's keyword store (no tokens, no Python proxy per
+element), and lex_xml walks it with rmm.cdm._xmlwalk. The pure-Python walk `_walk_py` and the
+Python builder remain the reference: they take any document the compiled code hands back, and
+tests/test_cdm_xml_compiled.py checks both give the same tokens, models, warnings and errors.
 """
 
 from __future__ import annotations
