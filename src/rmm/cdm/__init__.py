@@ -11,9 +11,12 @@ rule and message. Every failure is a CdmError "FILE:LINE: KEYWORD: what is wrong
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 from dataclasses import dataclass, field
 
+from rmm.cdm import accel
 from rmm.cdm.builder import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
@@ -51,11 +54,13 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
                        line=data.count(b"\n", 0, nul) + 1, key="FILE")
     warnings: list[str] = []
     if head == b"<":
-        from rmm.cdm.xml import lex_xml
+        from rmm.cdm.xml import read_xml
 
-        tokens = lex_xml(data, name)
-        return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=True),
-                          warnings, "xml")
+        return ReadResult(read_xml(data, name, lenient, warnings), warnings, "xml")
+    if accel.kvn is not None:
+        cdm = _compiled_kvn(data, name, lenient, warnings)
+        if cdm is not None:
+            return ReadResult(cdm, warnings, "kvn")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -66,19 +71,65 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
                       warnings, "kvn")
 
 
+def _compiled_kvn(data: bytes, name: str, lenient: bool, warnings: list[str]) -> Cdm | None:
+    """The compiled reader's model, or None when the Python reader must decide: the compiled one
+    gave up (a control character, a line that is not KVN, a duplicate keyword, a missing part) or
+    found an error. Errors always come from the Python reader, so they are the same whichever
+    reader runs (for a file with several problems, the first one the Python reader meets)."""
+    if type(data) is not bytes:
+        data = bytes(data)  # a bytes subclass
+    try:
+        cdm = accel.kvn.parse_kvn(data, name, lenient, warnings)
+    except CdmError:
+        cdm = None
+    if cdm is None:
+        warnings.clear()  # the Python reader starts again and gives its own
+    return cdm
+
+
+def _read_bytes(path, name: str, max_bytes: int) -> bytes:
+    """The bytes of the file at `path`, at most max_bytes + 1 of them. os.open / os.read: for a
+    small file a third of the cost of open() and its buffered reader. An int is taken as an open
+    file descriptor, which is closed at the end (as open(fd) would)."""
+    fd = path if isinstance(path, int) else os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), name)
+        size = st.st_size
+        if size > max_bytes:
+            raise CdmError(f"file is {size} bytes, over the {max_bytes}-byte limit; refused",
+                           file=name, key="FILE")
+        # read what fstat says (+1 to see growth): reading max_bytes would allocate max_bytes
+        data = os.read(fd, size + 1)
+        if len(data) == size and stat.S_ISREG(st.st_mode):
+            return data  # a regular file at its end (a short read happens only at the end)
+        data = _read_more(fd, data, size + 1)
+        if len(data) > size:
+            data = _read_more(fd, data, max_bytes + 1)
+        return data
+    finally:
+        os.close(fd)
+
+
+def _read_more(fd: int, data: bytes, upto: int) -> bytes:
+    """`data` and what follows from fd, until the end of the file or `upto` bytes in all."""
+    parts = [data]
+    n = len(data)
+    while n < upto:
+        more = os.read(fd, upto - n)
+        if not more:
+            break
+        parts.append(more)
+        n += len(more)
+    return b"".join(parts)
+
+
 def read_cdm(path, *, lenient: bool = False, max_bytes: int = 10_000_000) -> ReadResult:
     """Read and validate the CDM file at `path`; files over `max_bytes` are refused unread."""
     name = str(path)
     try:
-        with open(path, "rb") as f:
-            size = os.fstat(f.fileno()).st_size
-            if size > max_bytes:
-                raise CdmError(f"file is {size} bytes, over the {max_bytes}-byte limit; refused",
-                               file=name, key="FILE")
-            # read what fstat says (+1 to see growth): read(max_bytes) would allocate max_bytes
-            data = f.read(size + 1)
-            if len(data) > size:
-                data += f.read(max_bytes + 1 - len(data))
+        data = _read_bytes(path, name, max_bytes)
     except CdmError:
         raise
     except IsADirectoryError:

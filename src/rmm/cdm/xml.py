@@ -6,6 +6,13 @@ line of a token is the element's sourceline. `<USER_DEFINED parameter="NAME">` b
 USER_DEFINED_NAME; the root `<cdm version="1.0">` becomes CCSDS_CDM_VERS. Elements are read flat,
 in document order: a container (lower-case name) gives a SECTION_START token, and a COMMENT token
 carries, in its unit field, the code of the section holding it (H, R, M, D) for the builder.
+
+Speed: the parser drops blank text nodes (the indentation between elements). With the optional
+extensions built, parse_cdm's XML path (read_xml) hands the tree to rmm.cdm._xml_fast, which walks
+it at C level into the compiled KVN reader's keyword store (no tokens, no Python proxy per
+element), and lex_xml walks it with rmm.cdm._xmlwalk. The pure-Python walk `_walk_py` and the
+Python builder remain the reference: they take any document the compiled code hands back, and
+tests/test_cdm_xml_compiled.py checks both give the same tokens, models, warnings and errors.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ def _get_parser():
 
         parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True,
                                  huge_tree=False, dtd_validation=False, remove_comments=True,
-                                 remove_pis=True, collect_ids=False)
+                                 remove_pis=True, collect_ids=False, remove_blank_text=True)
         _local_state.parser = parser
     return parser
 
@@ -34,6 +41,15 @@ def _line_of(data: bytes, offset: int) -> int:
 
 
 def _refuse_declarations(data: bytes, name: str) -> None:
+    # fast pre-check: a declaration starts "<!" and "!" is rare in a CDM, so look for "!" with
+    # memchr (finding a two-byte needle whose first byte, "<", is everywhere is 20x slower)
+    at = data.find(b"!")
+    while at >= 0:
+        if data[at - 1:at] == b"<" and data[at + 1:at + 2] in (b"D", b"E"):
+            break  # a candidate: the exact scan below decides and words the message
+        at = data.find(b"!", at + 1)
+    else:
+        return
     for marker, what in ((b"<!DOCTYPE", "DOCTYPE"), (b"<!ENTITY", "ENTITY")):
         at = data.find(marker)
         if at >= 0:
@@ -46,7 +62,8 @@ def _local(tag: str) -> str:
     return tag.rpartition("}")[2] if tag[:1] == "{" else tag
 
 
-def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
+def _parse(data: bytes, name: str):
+    """The checked root element of `data`, and the first token (the version)."""
     from lxml import etree
 
     _refuse_declarations(data, name)
@@ -73,13 +90,55 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
     if version is None:
         raise CdmError("missing version attribute on <cdm>", file=name, line=root.sourceline,
                        key="CCSDS_CDM_VERS")
-    out: list[tuple] = [(0, "CCSDS_CDM_VERS", version.strip(), None, root.sourceline)]
+    return root, (0, "CCSDS_CDM_VERS", version.strip(), None, root.sourceline)
+
+
+def lex_xml(data: bytes, name: str = "<input>", *, compiled: bool = True) -> list[tuple]:
+    """The tokens of the CDM in `data`. compiled=False forces the pure-Python walk (the tests
+    check both walks give the same tokens); without the compiled module it is always used."""
+    root, first = _parse(data, name)
+    out: list[tuple] = [first]
+    walk = _c_walk if _c_walk is not False else _load_compiled_walk()
+    if compiled and walk is not None:
+        if walk(root, out, _HINT):
+            return out
+        del out[1:]  # something only the Python walk reproduces exactly: start again there
+    _walk_py(root, out)
+    return out
+
+
+def read_xml(data: bytes, name: str, lenient: bool, warnings: list[str]):
+    """The Cdm of the XML CDM in `data` (rmm.cdm.parse_cdm's XML path). With the compiled reader
+    (rmm.cdm._xml_fast) the tree goes straight to the compiled keyword store; when it hands the
+    document back (None or a CdmError), the tokens go through the Python builder, which then
+    gives the model, or the error, and the warnings."""
+    from rmm.cdm.builder import build
+
+    root, first = _parse(data, name)
+    reader = _c_reader if _c_reader is not False else _load_compiled_reader()
+    if reader is not None:
+        try:
+            cdm = reader(root, first, name, lenient, warnings)
+        except CdmError:
+            cdm = None
+        if cdm is not None:
+            return cdm
+        warnings.clear()  # the Python reader starts again and gives its own
+    out = [first]
+    walk = _c_walk if _c_walk is not False else _load_compiled_walk()
+    if walk is None or not walk(root, out, _HINT):
+        del out[1:]
+        _walk_py(root, out)
+    return build(out, name=name, lenient=lenient, warnings=warnings, xml=True)
+
+
+def _walk_py(root, out: list) -> None:
+    """Append the tokens of every element under `root`, in document order (the reference walk;
+    rmm.cdm._xmlwalk does the same at C level)."""
     append = out.append
     hint = None
-    it = root.iter()
-    next(it)  # the root itself
     leaf = _LEAF
-    for el in it:
+    for el in root.iterdescendants():
         tag = el.tag
         if tag in leaf:  # the common case: a keyword element without namespace (as below)
             text = el.text
@@ -112,7 +171,6 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
             append((0, "USER_DEFINED_" + param, text, None, el.sourceline))
         else:
             append((0, tag, text, el.get("units"), el.sourceline))
-    return out
 
 
 def _leaf_tags() -> frozenset:
@@ -126,3 +184,40 @@ _LEAF = _leaf_tags()  # keyword elements that take the plain path in lex_xml
 
 # the section a COMMENT belongs to, by the container it is in
 _HINT = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D"}
+
+
+# the compiled walk: False until the first lex_xml call looks for it (importing the extension
+# imports lxml), then rmm.cdm._xmlwalk.walk, or None: not built, RMM_PURE_PYTHON=1, or built
+# against another lxml/libxml2 (it reads their structs, which are not a stable ABI)
+_c_walk = False
+
+
+_c_reader = False  # the same for rmm.cdm._xml_fast.read_tree
+
+
+def _compiled(module_name: str):
+    """The compiled module when it is built for the lxml and libxml2 in use, else None."""
+    from rmm.cdm import accel
+
+    module = accel._load(module_name)
+    if module is not None:
+        from lxml import etree
+
+        libxml = ".".join(map(str, etree.LIBXML_VERSION))
+        if module.LXML_VERSION == etree.__version__ and module.LIBXML_VERSION == libxml:
+            return module
+    return None
+
+
+def _load_compiled_walk():
+    global _c_walk
+    module = _compiled("rmm.cdm._xmlwalk")
+    _c_walk = module.walk if module is not None else None
+    return _c_walk
+
+
+def _load_compiled_reader():
+    global _c_reader
+    module = _compiled("rmm.cdm._xml_fast")
+    _c_reader = module.read_tree if module is not None else None
+    return _c_reader
