@@ -15,6 +15,7 @@ COMPILED = [
     ("rmm.cdm._kvn_fast", "src/rmm/cdm/_kvn_fast.pyx"),
     ("rmm.cdm._xmlwalk", "src/rmm/cdm/_xmlwalk.pyx"),   # cimports lxml: built only with lxml
     ("rmm.cdm._xml_fast", "src/rmm/cdm/_xml_fast.pyx"),  # the two above included, lxml too
+    ("rmm.risk._nc3d_fast", "src/rmm/risk/_nc3d_fast.pyx"),  # nc3d's thin-axis sphere sum
 ]
 
 

@@ -132,12 +132,45 @@ shorter orbital period only (a later pass is another conjunction).
 from __future__ import annotations
 
 import functools
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmm.cdm.accel import forced_pure
 from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError, RmmError
+
+
+def _load_kernel():
+    """rmm.risk._nc3d_fast (the compiled thin-axis sum), or None when it is not built or
+    RMM_PURE_PYTHON=1 forces the numpy path."""
+    if forced_pure():
+        return None
+    try:
+        from rmm.risk import _nc3d_fast
+    except ImportError:
+        return None
+    return _nc3d_fast
+
+
+_fast = _load_kernel()
+
+
+def kernel() -> str:
+    """'compiled' or 'numpy': which thin-axis sphere sum runs."""
+    return "compiled" if _fast is not None else "numpy"
+
+
+@contextmanager
+def numpy_kernel():
+    """Run the block with the numpy sphere sum (tests and bench/nc3d.py compare the two)."""
+    global _fast
+    saved, _fast = _fast, None
+    try:
+        yield
+    finally:
+        _fast = saved
 
 # Gauss–Kronrod 7/15 nodes on [-1, 1] (Kronrod nodes; the Gauss nodes are the odd-indexed ones).
 _XK = np.array([
@@ -1387,7 +1420,6 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     With n̂ = (w, c₁, c₂) and w constant on a latitude circle, every form is
     α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂², coefficients per (row, latitude) from
     _ring_coefficients."""
-    w, c1, c2, log_w = _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi)
     inv = 1.0 / lam
     zero = np.zeros_like(lam)
     # log p without the thin axis: −½ Σ_{i=1,2} (R cᵢ − ρ̄ᵢ)²/λᵢ − ½ Σ_{i=1,2} log 2πλᵢ
@@ -1396,6 +1428,15 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     b_log = R[:, None] * mp * inv
     b_log[:, 0] = 0.0
     c_log = -0.5 * np.sum((np.log(2 * np.pi * lam) + mp * mp * inv)[:, 1:], axis=1)
+    if _fast is not None and n_phi % 2 == 0 and n_phi // 2 <= 64:
+        # the same sum node by node in C (rmm.risk._nc3d_fast): no per-node arrays
+        w, log_wy = _thin_axis_latitudes(mp, lam, R, u_tilde, n_y)
+        a = np.ascontiguousarray(np.stack([a_log, gs, sig], axis=1))
+        b = np.ascontiguousarray(np.stack([b_log, -u_tilde, zero], axis=1))
+        c = np.stack([c_log, np.zeros_like(c_log), np.zeros_like(c_log)], axis=1)
+        xg, wg = _leggauss(n_phi // 2)
+        return _fast.thin_axis_sum(w, log_wy, np.ascontiguousarray(u_tilde), a, b, c, xg, wg)
+    w, c1, c2, log_w = _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi)
     # the node functions (c₁, c₂, c₁², c₁c₂, c₂²) per ring (N, n_y, 5, n_ϕ), the coefficients of
     # the three forms per ring (N, n_y, 3, 5): one batched matrix product for all nodes
     basis = np.empty(c1.shape[:2] + (5,) + c1.shape[2:])
@@ -1448,6 +1489,28 @@ def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
     w = n̂₀ (N, n_y), n̂₁, n̂₂ (N, n_y, n_ϕ) and log weights (N, n_y, n_ϕ) that include Z, the
     mass of the thin axis' Gaussian factor (so neither that factor nor 1/h(w) appears).
     """
+    w, log_wy = _thin_axis_latitudes(mp, lam, R, u_tilde, n_y)
+    s = np.sqrt(np.maximum(1 - w * w, 0.0))
+    phi, log_wphi = _phi_nodes(w, s, u_tilde, n_phi)
+    c1, c2 = np.cos(phi), np.sin(phi)
+    c1 *= s[:, :, None]
+    c2 *= s[:, :, None]
+    # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z per unit of the other factors
+    log_wphi += log_wy[:, :, None]
+    log_w = log_wphi
+    pad = n_y - w.shape[1]
+    if pad:
+        rows = (w.shape[0], pad)
+        w = np.concatenate([w, np.broadcast_to(w[:, :1], rows)], axis=1)
+        c1, c2 = (np.concatenate([c, np.broadcast_to(c[:, :1], rows + (n_phi,))], axis=1)
+                  for c in (c1, c2))
+        log_w = np.concatenate([log_w, np.full(rows + (n_phi,), -np.inf)], axis=1)
+    return w, c1, c2, log_w
+
+
+def _thin_axis_latitudes(mp, lam, R, u_tilde, n_y):
+    """The 3·(n_y // 3) latitudes w (N, 3k) of the thin-axis rule (_thin_axis_nodes) and their log
+    weights (N, 3k): the y-panel Gauss weight times Z, the thin axis' Gaussian mass."""
     from scipy.special import log_ndtr, ndtri_exp
 
     a = mp[:, 0] / R
@@ -1475,22 +1538,7 @@ def _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi):
     wy = np.where(single[:, None], w1, wy)
     log_p = log_pb[:, None] + np.log(y + (1 - y) * ratio[:, None])
     w = np.clip(a[:, None] + b[:, None] * ndtri_exp(log_p), -1.0, 1.0)   # (N, 3k)
-    s = np.sqrt(np.maximum(1 - w * w, 0.0))
-    phi, log_wphi = _phi_nodes(w, s, u_tilde, n_phi)
-    c1, c2 = np.cos(phi), np.sin(phi)
-    c1 *= s[:, :, None]
-    c2 *= s[:, :, None]
-    # ∫h(w)F dw = Z ∫F dy with h(w) = N(Rw − ρ̄₀; λ₀): weight Z per unit of the other factors
-    log_wphi += (np.log(np.maximum(wy, 1e-300)) + log_z[:, None])[:, :, None]
-    log_w = log_wphi
-    pad = n_y - 3 * k
-    if pad:
-        rows = (w.shape[0], pad)
-        w = np.concatenate([w, np.broadcast_to(w[:, :1], rows)], axis=1)
-        c1, c2 = (np.concatenate([c, np.broadcast_to(c[:, :1], rows + (n_phi,))], axis=1)
-                  for c in (c1, c2))
-        log_w = np.concatenate([log_w, np.full(rows + (n_phi,), -np.inf)], axis=1)
-    return w, c1, c2, log_w
+    return w, np.log(np.maximum(wy, 1e-300)) + log_z[:, None]
 
 
 def _patch_nodes(mp, lam, R, n_r, n_psi):

@@ -1,0 +1,120 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""Compiled inner sum of nc3d's thin-axis sphere rule (see rmm.risk.nc3d._rate_thin_axis).
+
+    thin_axis_sum(w, log_wy, u_tilde, a, b, c, xg, wg) -> (N,) Σ_nodes exp(log w) E[max(0, X)]
+
+Same nodes, weights and formula as the numpy path (_phi_nodes, _ring_coefficients, _flux_sum),
+evaluated node by node in C loops instead of arrays of (rows × latitudes × ϕ nodes):
+
+  w, log_wy (N, K): the latitudes n̂₀ = w of the K rings and their log weights (importance-map
+      weight and Z, from rmm.risk.nc3d._thin_axis_latitudes); s = √max(1 − w², 0);
+  u_tilde (N, 3): ũ in the eigenframe (the flux-kink roots on each ring, _phi_nodes);
+  a (N, 3, 3, 3), b (N, 3, 3), c (N, 3): the three forms cᵀA_f c + b_fᵀc + c_f (f = log density
+      without the thin axis, mean normal velocity, its variance), turned into ring coefficients
+      α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂² as _ring_coefficients does;
+  xg, wg: Gauss–Legendre nodes and weights of one ϕ arc (n_ϕ/2 of them).
+
+Per node: f₀ = form₀ + log w_ϕ + log w_y, m = form₁, s² = form₂, sd = √max(s², 0),
+flux = m Φ(m/sd) + sd φ(m/sd) (max(m, 0) when sd = 0), sum += exp(f₀) flux (skipped when
+exp(f₀) underflows to 0). Φ(x) = erfc(−x/√2)/2
+(as rmm.risk._ndtr). Results agree with the numpy path up to summation order (~1e-15 relative;
+tests/test_nc3d_compiled_against_numpy.py).
+"""
+
+from libc.math cimport acos, atan2, cos, erfc, exp, hypot, isfinite, log, sin, sqrt, M_PI
+
+import numpy as np
+
+cdef double INV_SQRT_2PI = 1.0 / sqrt(2.0 * M_PI)
+cdef double RSQRT2 = 1.0 / sqrt(2.0)
+
+
+cdef inline double flux(double m, double s2) noexcept nogil:
+    """E[max(0, X)], X ~ N(m, s2) (rmm.risk.nc3d._flux_sum)."""
+    cdef double sd, x
+    if s2 < 0.0:
+        s2 = 0.0
+    sd = sqrt(s2)
+    if sd > 0.0:
+        x = m / sd
+        return 0.5 * erfc(-x * RSQRT2) * m + exp((x * x) * -0.5) * sd * INV_SQRT_2PI
+    return m if m > 0.0 else 0.0
+
+
+def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
+                  const double[:, ::1] u_tilde, const double[:, :, :, ::1] a,
+                  const double[:, :, ::1] b, const double[:, ::1] c,
+                  const double[::1] xg, const double[::1] wg):
+    """Σ_nodes exp(log w) E[max(0, X)] per row (N,) of the thin-axis rule (module doc)."""
+    cdef Py_ssize_t n_rows = w.shape[0], n_rings = w.shape[1], half = xg.shape[0]
+    cdef Py_ssize_t i, r, j, f, arc
+    out = np.empty(n_rows)
+    cdef double[::1] res = out
+    cdef double total, wr, sr, u0, u_perp, phi_u, cr, alpha, start, arc1, arc2, a0, h, lwa, lwy
+    cdef double phi, c1, c2, v0, v1, v2
+    cdef double co[3][6]          # per form: α, β, γ, δ, ε, ζ on the current ring
+    cdef double log_wg[64]
+    if half > 64:
+        raise ValueError("at most 64 ϕ nodes per arc")
+    if b.shape[0] != n_rows or a.shape[0] != n_rows or c.shape[0] != n_rows \
+            or log_wy.shape[0] != n_rows or log_wy.shape[1] != n_rings \
+            or u_tilde.shape[0] != n_rows or wg.shape[0] != half:
+        raise ValueError("inconsistent shapes")
+    with nogil:
+        for j in range(half):
+            log_wg[j] = log(wg[j])
+        for i in range(n_rows):
+            total = 0.0
+            u0 = u_tilde[i, 0]
+            u_perp = hypot(u_tilde[i, 1], u_tilde[i, 2])
+            phi_u = atan2(u_tilde[i, 2], u_tilde[i, 1])
+            for r in range(n_rings):
+                wr = w[i, r]
+                lwy = log_wy[i, r]
+                sr = 1.0 - wr * wr
+                sr = sqrt(sr) if sr > 0.0 else 0.0
+                # _ring_coefficients
+                for f in range(3):
+                    co[f][0] = (a[i, f, 0, 0] * wr + b[i, f, 0]) * wr + c[i, f]
+                    co[f][1] = 2 * a[i, f, 0, 1] * wr + b[i, f, 1]
+                    co[f][2] = 2 * a[i, f, 0, 2] * wr + b[i, f, 2]
+                    co[f][3] = a[i, f, 1, 1]
+                    co[f][4] = 2 * a[i, f, 1, 2]
+                    co[f][5] = a[i, f, 2, 2]
+                # _phi_nodes: the two arcs between the kink roots
+                cr = -wr * u0 / (sr * u_perp)
+                if not isfinite(cr):
+                    cr = 2.0
+                if cr < 1.0 and cr > -1.0:
+                    alpha = acos(cr)
+                else:
+                    alpha = 0.5 * M_PI
+                start = phi_u - alpha
+                arc1 = 2 * alpha
+                arc2 = 2 * M_PI - arc1
+                for arc in range(2):
+                    if arc == 0:
+                        a0 = start
+                        h = 0.5 * arc1
+                    else:
+                        a0 = start + arc1
+                        h = 0.5 * arc2
+                    lwa = log(h)
+                    for j in range(half):
+                        phi = a0 + h * (xg[j] + 1)
+                        c1 = cos(phi)
+                        c1 = c1 * sr
+                        c2 = sin(phi)
+                        c2 = c2 * sr
+                        v0 = (co[0][1] * c1 + co[0][2] * c2 + co[0][3] * (c1 * c1)
+                              + co[0][4] * (c1 * c2) + co[0][5] * (c2 * c2)) + co[0][0]
+                        v0 = v0 + ((lwa + log_wg[j]) + lwy)
+                        if v0 < -746.0:       # exp(v0) == 0: the term is exactly 0
+                            continue
+                        v1 = (co[1][1] * c1 + co[1][2] * c2 + co[1][3] * (c1 * c1)
+                              + co[1][4] * (c1 * c2) + co[1][5] * (c2 * c2)) + co[1][0]
+                        v2 = (co[2][1] * c1 + co[2][2] * c2 + co[2][3] * (c1 * c1)
+                              + co[2][4] * (c1 * c2) + co[2][5] * (c2 * c2)) + co[2][0]
+                        total += flux(v1, v2) * exp(v0)
+            res[i] = total
+    return out

@@ -1,0 +1,209 @@
+"""The compiled thin-axis sphere sum (rmm.risk._nc3d_fast) against the numpy path, its reference:
+same nodes, weights and formula, so the two agree to rounding (≤ 1e-12 relative), on random
+geometries (thin, wide, velocity-pole, offset means, deterministic velocity), on the inputs rmm.assess
+builds for the fixture and perturbed events (tests/nc3d_events.py), and for nc3d_many as a whole
+with the numpy path chosen in-process (numpy_kernel) and by RMM_PURE_PYTHON=1 in a subprocess.
+test_kernel_is_built makes a silent fallback to numpy visible."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nc3d_events import event_mix, nc3d_inputs, scenario_texts
+from rmm.cdm import accel
+from rmm.risk import nc3d as mod
+from rmm.risk.nc3d import nc3d, nc3d_many, sphere_rate
+
+KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
+compiled = pytest.mark.skipif(mod._fast is None, reason="the compiled nc3d kernel is not in use "
+                              "(RMM_PURE_PYTHON=1 or not built: see test_kernel_is_built)")
+
+
+def test_kernel_is_built():
+    """The dev install (pip install -e '.[test]') builds the extension; only the switch may turn
+    it off."""
+    if accel.forced_pure():
+        pytest.skip("RMM_PURE_PYTHON=1 forces the numpy nc3d kernel")
+    import rmm.risk._nc3d_fast  # noqa: F401  (ImportError here: the build failed silently)
+    assert mod.kernel() == "compiled"
+
+
+def test_switch_selects_numpy():
+    with mod.numpy_kernel():
+        assert mod.kernel() == "numpy"
+    env = dict(os.environ, RMM_PURE_PYTHON="1")
+    out = subprocess.run([sys.executable, "-c", "import rmm.risk.nc3d as m; print(m.kernel())"],
+                         env=env, capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "numpy"
+
+
+def _random_states(rng, n, kind):
+    """n relative states (rho, u, cov 6x6, hbr) of one geometry family."""
+    hbr = rng.uniform(2.0, 30.0, n)
+    q = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0]
+    if kind == "thin":        # σ_min ≲ 3 R: the thin-axis rule
+        sp = np.stack([hbr * rng.uniform(0.05, 3.0, n), hbr * rng.uniform(0.4, 20, n),
+                       hbr * rng.uniform(5, 300, n)], axis=1)
+    elif kind == "wide":      # σ_min > 3 R: the velocity-pole rule
+        sp = hbr[:, None] * rng.uniform(3.2, 200, (n, 3))
+    elif kind == "patch":     # two or three σ below R/3
+        sp = np.stack([hbr * rng.uniform(0.01, 0.3, n), hbr * rng.uniform(0.01, 0.3, n),
+                       hbr * rng.uniform(0.01, 30, n)], axis=1)
+    else:                     # mixed scales
+        sp = hbr[:, None] * np.exp(rng.uniform(np.log(0.02), np.log(100), (n, 3)))
+    sv = np.exp(rng.uniform(np.log(1e-3), np.log(20.0), (n, 3)))
+    low = np.zeros((n, 6, 6))
+    low[:, :3, :3] = q * sp[:, None, :]
+    low[:, 3:, :3] = rng.normal(size=(n, 3, 3)) * sv[:, :, None] * 0.5
+    low[:, 3:, 3:] = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0] * sv[:, None, :]
+    cov = low @ np.swapaxes(low, 1, 2)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    scale = np.sqrt(np.linalg.eigvalsh(cov[:, :3, :3])[:, -1])
+    rho = d * scale[:, None] * rng.uniform(0, 4, (n, 1)) + d * hbr[:, None] * rng.uniform(0, 3, (n, 1))
+    speed = np.exp(rng.uniform(np.log(0.01), np.log(15000), n))
+    u = rng.normal(size=(n, 3))
+    u *= (speed / np.linalg.norm(u, axis=1))[:, None]
+    return rho, u, cov, hbr
+
+
+def _both(fn):
+    got = fn()
+    with mod.numpy_kernel():
+        ref = fn()
+    return np.asarray(got), np.asarray(ref)
+
+
+def _close(got, ref, rel=1e-12):
+    """got == ref to `rel` relative, for every rate above 1e-30 of the largest. Below, in the far
+    tails (rates ~1e-100 of the peak and less), m Φ(m/s) + s φ(m/s) cancels for m/s ≲ −30 and Φ
+    turns subnormal near −38, so the reference itself carries relative errors of 1e-11 and more
+    there (both paths do; those rows contribute nothing to Nc)."""
+    floor = 1e-30 * np.max(np.abs(ref), initial=0.0) + 1e-300
+    bad = np.abs(got - ref) > rel * np.abs(ref) + floor
+    assert not bad.any(), (got[bad][:5], ref[bad][:5])
+
+
+def _thin_rows(cov, hbr):
+    lam = np.linalg.eigvalsh(cov[:, :3, :3])
+    return ~(np.sqrt(lam[:, 0]) > 3 * hbr) & ~(np.sqrt(lam[:, 1]) < hbr / 3)
+
+
+@compiled
+@pytest.mark.parametrize("kind", ["thin", "wide", "patch", "mixed"])
+@pytest.mark.parametrize("nq", [(18, 20), (24, 48), (20, 16), (12, 64)])
+@pytest.mark.parametrize("fast_ndtr", [False, True])
+def test_random_geometries(kind, nq, fast_ndtr):
+    rng = np.random.default_rng(zlib.crc32(repr((kind, nq, fast_ndtr)).encode()))
+    rho, u, cov, hbr = _random_states(rng, 300, kind)
+    got, ref = _both(lambda: sphere_rate(rho, u, cov, hbr, nq, fast_ndtr=fast_ndtr))
+    if kind == "thin":
+        assert _thin_rows(cov, hbr).mean() > 0.5         # the compiled branch is exercised
+    assert np.all(np.isfinite(ref)) and np.any(ref > 0)
+    _close(got, ref)
+
+
+@compiled
+def test_deterministic_and_zero_velocity():
+    """Σ = 0 (no velocity uncertainty: flux max(m, 0)) and ũ = 0 (no kink roots)."""
+    rng = np.random.default_rng(11)
+    rho, u, cov, hbr = _random_states(rng, 200, "thin")
+    cov[:, 3:, :] = 0.0
+    cov[:, :, 3:] = 0.0
+    u[::3] = 0.0
+    got, ref = _both(lambda: sphere_rate(rho, u, cov, hbr, (18, 24)))
+    assert _thin_rows(cov, hbr).mean() > 0.5 and np.any(ref > 0)
+    _close(got, ref)
+
+
+@compiled
+def test_a_wrong_sum_would_be_seen():
+    """The comparison above can fail: the numpy sum on half the ϕ weight is far off."""
+    rng = np.random.default_rng(5)
+    rho, u, cov, hbr = _random_states(rng, 50, "thin")
+    got, ref = _both(lambda: sphere_rate(rho, u, cov, hbr, (18, 20)))
+    _close(got, ref)
+    with pytest.raises(AssertionError):
+        _close(got, ref * (1 + 1e-11))
+
+
+@pytest.fixture(scope="module")
+def fixtures():
+    rows = {stem: nc3d_inputs(text, stem) for stem, text in scenario_texts().items()}
+    rows = {k: v for k, v in rows.items() if v is not None}
+    names = sorted(rows)
+    return names, {k: np.stack([rows[n][j] for n in names]) for j, k in enumerate(KEYS)}
+
+
+def _same_results(got, ref):
+    assert len(got) == len(ref)
+    for a, b in zip(got, ref, strict=True):
+        assert type(a) is type(b)
+        if isinstance(b, Exception):
+            continue
+        assert a.nc == pytest.approx(b.nc, rel=1e-12, abs=1e-300)
+        assert a.pc == pytest.approx(b.pc, rel=1e-12, abs=1e-300)
+        assert a.n_rate_evals == b.n_rate_evals
+        assert np.allclose(a.window, b.window, rtol=1e-12, atol=0)
+        _close(np.asarray(a.rate), np.asarray(b.rate))
+
+
+@compiled
+def test_fixture_events(fixtures):
+    names, ev = fixtures
+    got, ref = _both_results(lambda: nc3d_many(*(ev[k] for k in KEYS)))
+    _same_results(got, ref)
+    one, one_ref = _both_results(lambda: [nc3d(*(ev[k][i] for k in KEYS))
+                                          for i in range(len(names))])
+    _same_results(one, one_ref)
+
+
+def _both_results(fn):
+    got = fn()
+    with mod.numpy_kernel():
+        ref = fn()
+    return got, ref
+
+
+@compiled
+def test_perturbed_mix():
+    names, ev = event_mix(3 * 14, seed=77)
+    got, ref = _both_results(lambda: nc3d_many(*(ev[k] for k in KEYS)))
+    _same_results(got, ref)
+
+
+_CHILD = """
+import json, sys
+import numpy as np
+import rmm.risk.nc3d as m
+assert m.kernel() == "numpy"
+KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
+ev = {k: np.array(v) for k, v in json.load(sys.stdin).items()}
+res = m.nc3d_many(*(ev[k] for k in KEYS))
+print(json.dumps([[r.nc, r.pc, r.n_rate_evals] for r in res]))
+"""
+
+
+@compiled
+def test_against_rmm_pure_python(fixtures):
+    """nc3d_many in a process where RMM_PURE_PYTHON=1 chose numpy at import."""
+    names, ev = fixtures
+    env = dict(os.environ, RMM_PURE_PYTHON="1")
+    data = json.dumps({k: ev[k].tolist() for k in KEYS})
+    out = subprocess.run([sys.executable, "-c", _CHILD], input=data, env=env, text=True,
+                         capture_output=True, check=True, cwd=Path(__file__).parent).stdout
+    pure = json.loads(out)
+    got = nc3d_many(*(ev[k] for k in KEYS))
+    assert len(got) == len(pure) == len(names)
+    for a, (nc, pc, evals) in zip(got, pure, strict=True):
+        assert a.nc == pytest.approx(nc, rel=1e-12, abs=1e-300)
+        assert a.pc == pytest.approx(pc, rel=1e-12, abs=1e-300)
+        assert a.n_rate_evals == evals
