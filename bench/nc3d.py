@@ -13,9 +13,14 @@ scenarios with object 2 moved by up to ±0.3 km), turned into nc3d inputs by rmm
 (tests/nc3d_events.py). Per scenario, CPU ms/event of: the per-event loop implementation
 (_nc3d_one: one event at a time, exact Kepler moments at every point — the algorithm before
 nc3d_many), nc3d called once per event, and one nc3d_many call over that scenario's events; then
-one nc3d_many call over the whole mix, the share of events integrated by adaptive panels (the
-rest by the pulse rule) and the largest relative difference from the loop implementation.
-Ends with RESULT lines (nc3d_ms_per_event: first table; nc3d_many_*: the mix).
+one nc3d_many call over the whole mix (and the same call with the numpy sphere sum,
+nc3d.numpy_kernel(), against the default compiled one when it is built), the share of events
+integrated by adaptive panels (the rest by the pulse rule) and the largest relative difference
+from the loop implementation. Columns "many" / "many np": nc3d_many with the default (compiled)
+and the numpy thin-axis sphere sum, "x np" their ratio.
+Ends with RESULT lines (nc3d_ms_per_event: first table; nc3d_many_*: the mix;
+nc3d_many_ms_per_event is the default path, compiled when built, nc3d_many_pure_ms_per_event
+the numpy one).
 """
 
 from __future__ import annotations
@@ -102,6 +107,9 @@ def main() -> None:
     print(f"RESULT nc3d_ms_per_event {1e3 * statistics.mean(wall):.2f} ms")
     if many is not None:
         print(f"RESULT nc3d_many_ms_per_event {many['ms']:.3f} ms")
+        print(f"RESULT nc3d_many_pure_ms_per_event {many['pure_ms']:.3f} ms")
+        print(f"RESULT nc3d_many_compiled_speedup {many['compiled_speedup']:.2f} x")
+        print(f"RESULT nc3d_many_max_rel_diff_vs_numpy {many['rel_np']:.1e}")
         print(f"RESULT nc3d_many_speedup {many['speedup']:.1f} x")
         print(f"RESULT nc3d_many_speedup_vs_loop {many['speedup_loop']:.1f} x")
         print(f"RESULT nc3d_many_adaptive_share {many['adaptive']:.3f}")
@@ -135,9 +143,9 @@ def mix_table(n: int) -> dict:
     names, ev = event_mix(n)
     names = np.array(names)
     nc3d_many(*(ev[k][:16] for k in KEYS))                      # warm-up (scipy import)
-    print(f"{'scenario':24s} {'events':>6s} {'loop':>8s} {'nc3d':>8s} {'many':>8s} {'x nc3d':>7s} "
-          f"{'evals':>6s} {'adapt':>6s} {'rel diff':>9s}")
-    totals = np.zeros(3)
+    print(f"{'scenario':24s} {'events':>6s} {'loop':>8s} {'nc3d':>8s} {'many':>8s} {'many np':>8s} "
+          f"{'x np':>5s} {'x nc3d':>7s} {'evals':>6s} {'adapt':>6s} {'rel diff':>9s} {'vs np':>8s}")
+    totals = np.zeros(4)
     for stem in sorted(set(names)):
         sel = np.flatnonzero(names == stem)
         sub = {k: ev[k][sel] for k in KEYS}
@@ -145,26 +153,45 @@ def mix_table(n: int) -> dict:
         _, t_one = cpu(lambda sub=sub, m=sel.size: [nc3d(*(sub[k][i] for k in KEYS))
                                                     for i in range(m)])
         many, t_many = cpu(lambda sub=sub: nc3d_many(*(sub[k] for k in KEYS)))
-        totals += (t_loop, t_one, t_many)
+        with nc3d_module.numpy_kernel():
+            pure, t_pure = cpu(lambda sub=sub: nc3d_many(*(sub[k] for k in KEYS)))
+        totals += (t_loop, t_one, t_many, t_pure)
         evals = np.mean([r.n_rate_evals for r in many])
         adaptive = np.mean([adaptive_path(r) for r in many])
         rel = max(abs(a.nc - b.nc) / max(b.nc, 1e-300) for a, b in zip(many, loop, strict=True))
+        rel_np = max(abs(a.nc - b.nc) / max(b.nc, 1e-300) for a, b in zip(many, pure, strict=True))
         k = 1e3 / sel.size
         print(f"{stem:24s} {sel.size:6d} {k * t_loop:8.2f} {k * t_one:8.2f} {k * t_many:8.3f} "
-              f"{t_one / t_many:7.1f} {evals:6.0f} {adaptive:6.2f} {rel:9.1e}")
+              f"{k * t_pure:8.3f} {t_pure / t_many:5.2f} {t_one / t_many:7.1f} {evals:6.0f} "
+              f"{adaptive:6.2f} {rel:9.1e} {rel_np:8.1e}")
     k = 1e3 / names.size
     print(f"{'sum of the rows':24s} {names.size:6d} {k * totals[0]:8.2f} {k * totals[1]:8.2f} "
-          f"{k * totals[2]:8.3f} {totals[1] / totals[2]:7.1f}")
-    many, t_all = cpu(lambda: nc3d_many(*(ev[k] for k in KEYS)))
+          f"{k * totals[2]:8.3f} {k * totals[3]:8.3f} {totals[3] / totals[2]:5.2f} "
+          f"{totals[1] / totals[2]:7.1f}")
+    print(f"(many: nc3d_many with the {nc3d_module.kernel()} thin-axis sphere sum; many np: the numpy "
+          f"sum, nc3d.numpy_kernel(); vs np: largest relative difference of Nc between the two)")
+    t_all = t_all_pure = np.inf
+    for _ in range(3):   # alternated, best of three: the machine is shared and CPU times drift
+        many, t = cpu(lambda: nc3d_many(*(ev[k] for k in KEYS)))
+        t_all = min(t_all, t)
+        with nc3d_module.numpy_kernel():
+            pure, t = cpu(lambda: nc3d_many(*(ev[k] for k in KEYS)))
+        t_all_pure = min(t_all_pure, t)
+    rel_np = max(abs(a.nc - b.nc) / max(b.nc, 1e-300) for a, b in zip(many, pure, strict=True))
     adaptive = float(np.mean([adaptive_path(r) for r in many]))
     fallback = 0.0   # no event leaves the vectorised path (the adaptive panels are vectorised too)
     rel = max(abs(a.nc - loop_one(ev, i).nc) / max(a.nc, 1e-300)
               for i, a in enumerate(many) if i % 7 == 0)
-    print(f"one nc3d_many call over the whole mix: {1e3 * t_all / names.size:.3f} ms/event CPU; "
+    print(f"one nc3d_many call over the whole mix (best of 3): {1e3 * t_all / names.size:.3f} ms/event CPU; "
           f"{adaptive:.1%} of events by adaptive panels, {fallback:.0%} by a per-event loop; "
           f"largest relative difference from the loop implementation (every 7th event) {rel:.1e}")
+    print(f"the same call with the numpy sphere sum: {1e3 * t_all_pure / names.size:.3f} ms/event CPU "
+          f"({t_all_pure / t_all:.2f} x the {nc3d_module.kernel()} one); largest relative "
+          f"difference of Nc {rel_np:.1e}")
     return dict(ms=1e3 * t_all / names.size, speedup=totals[1] / t_all,
-                speedup_loop=totals[0] / t_all, adaptive=adaptive, rel=rel)
+                speedup_loop=totals[0] / t_all, adaptive=adaptive, rel=rel,
+                pure_ms=1e3 * t_all_pure / names.size, compiled_speedup=t_all_pure / t_all,
+                rel_np=rel_np)
 
 
 if __name__ == "__main__":
