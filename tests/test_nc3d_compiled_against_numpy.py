@@ -125,6 +125,30 @@ def test_deterministic_and_zero_velocity():
 
 
 @compiled
+@pytest.mark.parametrize("fast_ndtr", [False, True])
+def test_flux_sum(fast_ndtr):
+    """The compiled node sum against _flux_sum's numpy arithmetic, with spread and deterministic
+    (s² <= 0: max(m, 0)) nodes, deep-tail and underflowing weights, strided inputs."""
+    from scipy.special import ndtr as scipy_ndtr
+
+    from rmm.risk._ndtr import ndtr as small_ndtr
+
+    rng = np.random.default_rng(21 + fast_ndtr)
+    vals = np.empty((40, 3, 300))
+    vals[:, 0] = rng.uniform(-800, 5, (40, 300))
+    vals[:, 1] = rng.normal(0, 50, (40, 300))
+    vals[:, 2] = rng.lognormal(2, 3, (40, 300))
+    vals[::4, 2, ::3] = 0.0
+    vals[1::4, 2, ::5] = -1e-9
+    ref = np.empty(40)
+    with mod.numpy_kernel():
+        ndtr = scipy_ndtr if fast_ndtr else small_ndtr
+        ref[:] = mod._flux_sum(vals[:, 0].copy(), vals[:, 1].copy(), vals[:, 2].copy(), ndtr)
+    got = mod._fast.flux_sum(vals[:, 0], vals[:, 1], vals[:, 2])
+    _close(got, ref)
+
+
+@compiled
 def test_a_wrong_sum_would_be_seen():
     """The comparison above can fail: the numpy sum on half the ϕ weight is far off."""
     rng = np.random.default_rng(5)

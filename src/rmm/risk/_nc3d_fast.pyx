@@ -118,3 +118,24 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
                         total += flux(v1, v2) * exp(v0)
             res[i] = total
     return out
+
+
+def flux_sum(const double[:, :] log_w, const double[:, :] m, const double[:, :] s2):
+    """Σ_j exp(log_w) E[max(0, X)], X ~ N(m, s2), per row (N,) (rmm.risk.nc3d._flux_sum, for the
+    velocity-pole and patch rules): one pass over the nodes instead of one per numpy operation."""
+    cdef Py_ssize_t n_rows = log_w.shape[0], n = log_w.shape[1], i, j
+    cdef double total, v0
+    if m.shape[0] != n_rows or s2.shape[0] != n_rows or m.shape[1] != n or s2.shape[1] != n:
+        raise ValueError("inconsistent shapes")
+    out = np.empty(n_rows)
+    cdef double[::1] res = out
+    with nogil:
+        for i in range(n_rows):
+            total = 0.0
+            for j in range(n):
+                v0 = log_w[i, j]
+                if v0 < -746.0:       # exp(v0) == 0: the term is exactly 0
+                    continue
+                total += flux(m[i, j], s2[i, j]) * exp(v0)
+            res[i] = total
+    return out

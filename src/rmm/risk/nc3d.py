@@ -1312,6 +1312,10 @@ def _flux_sum(log_w, m, s2, ndtr, scratch: bool = False) -> np.ndarray:
     """Σ_nodes exp(log_w) E[max(0, X)], X ~ N(m, s²): m Φ(m/s) + s φ(m/s) (→ max(m, 0) as s → 0);
     sums over every axis but the first. `scratch`: the inputs are temporaries and may be
     overwritten (fewer passes over memory)."""
+    if _fast is not None:      # the same sum in one C pass (rmm.risk._nc3d_fast)
+        log_w, m, s2 = np.broadcast_arrays(log_w, m, s2)
+        rows = log_w.shape[0]
+        return _fast.flux_sum(log_w.reshape(rows, -1), m.reshape(rows, -1), s2.reshape(rows, -1))
     sd = np.maximum(s2, 0.0, out=s2 if scratch else None)
     np.sqrt(sd, out=sd)
     spread = bool(np.all(sd > 0))                # the usual case: no deterministic velocity
