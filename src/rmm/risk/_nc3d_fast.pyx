@@ -12,7 +12,11 @@ evaluated node by node in C loops instead of arrays of (rows × latitudes × ϕ 
   a (N, 3, 3, 3), b (N, 3, 3), c (N, 3): the three forms cᵀA_f c + b_fᵀc + c_f (f = log density
       without the thin axis, mean normal velocity, its variance), turned into ring coefficients
       α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂² as _ring_coefficients does;
-  xg, wg: Gauss–Legendre nodes and weights of one ϕ arc (n_ϕ/2 of them).
+  xg, wg: Gauss–Legendre nodes and weights of one ϕ arc (n_ϕ/2 of them, symmetric about 0).
+
+cos ϕ and sin ϕ of the node pairs ϕ = mid ± h|x_j| come from one sincos of h|x_j| and the addition
+theorem (half the trigonometric calls; within an ulp or two of cos/sin of the rounded ϕ, the same
+size as the rounding of ϕ itself).
 
 Per node: f₀ = form₀ + log w_ϕ + log w_y, m = form₁, s² = form₂, sd = √max(s², 0),
 flux = m Φ(m/sd) + sd φ(m/sd) (max(m, 0) when sd = 0), sum += exp(f₀) flux (skipped when
@@ -21,7 +25,7 @@ exp(f₀) underflows to 0). Φ(x) = erfc(−x/√2)/2
 tests/test_nc3d_compiled_against_numpy.py).
 """
 
-from libc.math cimport acos, atan2, cos, erfc, exp, hypot, isfinite, log, sin, sqrt, M_PI
+from libc.math cimport M_PI, acos, atan2, cos, erfc, exp, hypot, isfinite, log, sin, sqrt
 
 import numpy as np
 
@@ -51,7 +55,9 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
     out = np.empty(n_rows)
     cdef double[::1] res = out
     cdef double total, wr, sr, u0, u_perp, phi_u, cr, alpha, start, arc1, arc2, a0, h, lwa, lwy
-    cdef double phi, c1, c2, v0, v1, v2
+    cdef double c1, c2, v0, v1, v2, mid, cm, sm, d, cd, sd
+    cdef double cphi[64]
+    cdef double sphi[64]
     cdef double co[3][6]          # per form: α, β, γ, δ, ε, ζ on the current ring
     cdef double log_wg[64]
     if half > 64:
@@ -60,6 +66,9 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
             or log_wy.shape[0] != n_rows or log_wy.shape[1] != n_rings \
             or u_tilde.shape[0] != n_rows or wg.shape[0] != half:
         raise ValueError("inconsistent shapes")
+    for j in range(half):
+        if xg[j] != -xg[half - 1 - j]:
+            raise ValueError("the ϕ rule must be symmetric (x_j = −x_{n−1−j})")
     with nogil:
         for j in range(half):
             log_wg[j] = log(wg[j])
@@ -100,12 +109,25 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
                         a0 = start + arc1
                         h = 0.5 * arc2
                     lwa = log(h)
+                    # cos, sin of ϕ_j = a0 + h (x_j + 1) = mid ± h|x_j| (the Gauss nodes are
+                    # symmetric): one sincos per pair by the addition theorem (~1 ulp from cos ϕ_j)
+                    mid = a0 + h
+                    cm = cos(mid)
+                    sm = sin(mid)
+                    for j in range(half // 2):
+                        d = h * xg[half - 1 - j]
+                        cd = cos(d)
+                        sd = sin(d)
+                        cphi[half - 1 - j] = cm * cd - sm * sd
+                        sphi[half - 1 - j] = sm * cd + cm * sd
+                        cphi[j] = cm * cd + sm * sd
+                        sphi[j] = sm * cd - cm * sd
+                    if half % 2:
+                        cphi[half // 2] = cm
+                        sphi[half // 2] = sm
                     for j in range(half):
-                        phi = a0 + h * (xg[j] + 1)
-                        c1 = cos(phi)
-                        c1 = c1 * sr
-                        c2 = sin(phi)
-                        c2 = c2 * sr
+                        c1 = cphi[j] * sr
+                        c2 = sphi[j] * sr
                         v0 = (co[0][1] * c1 + co[0][2] * c2 + co[0][3] * (c1 * c1)
                               + co[0][4] * (c1 * c2) + co[0][5] * (c2 * c2)) + co[0][0]
                         v0 = v0 + ((lwa + log_wg[j]) + lwy)
