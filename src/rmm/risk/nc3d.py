@@ -138,20 +138,21 @@ shorter orbital period only (a later pass is another conjunction).
 from __future__ import annotations
 
 import functools
+import os
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmm.cdm.accel import forced_pure
 from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError, RmmError
 
 
 def _load_kernel():
-    """rmm.risk._nc3d_fast (the compiled thin-axis sum), or None when it is not built or
-    RMM_PURE_PYTHON=1 forces the numpy path."""
-    if forced_pure():
+    """rmm.risk._nc3d_fast (the compiled sphere sums), or None when it is not built or
+    RMM_PURE_PYTHON=1 forces the numpy path (the rule of rmm.cdm.accel.forced_pure, not imported:
+    rmm.cdm would add ~0.1 s to importing nc3d on its own)."""
+    if os.environ.get("RMM_PURE_PYTHON", "") not in ("", "0"):
         return None
     try:
         from rmm.risk import _nc3d_fast
@@ -164,7 +165,7 @@ _fast = _load_kernel()
 
 
 def kernel() -> str:
-    """'compiled' or 'numpy': which thin-axis sphere sum runs."""
+    """'compiled' or 'numpy': which sphere sums run."""
     return "compiled" if _fast is not None else "numpy"
 
 
