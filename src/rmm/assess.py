@@ -136,6 +136,22 @@ class Assessment:
         """A JSON-ready dict (NaN and infinities become null)."""
         return _json_safe(asdict(self))
 
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Assessment:
+        """The Assessment back from `to_json` (keys it does not know, e.g. batch's, are ignored)."""
+        fields = _known(cls, data)
+        fields["objects"] = [ObjectSummary(**_known(ObjectSummary, o))
+                             for o in data.get("objects") or []]
+        fields["pc"] = PcResult(**_known(PcResult, data.get("pc") or {}))
+        enc = data.get("encounter")
+        fields["encounter"] = None if enc is None else Encounter2D(**_known(Encounter2D, enc))
+        return cls(**fields)
+
+
+def _known(kind: type, data: dict[str, Any]) -> dict[str, Any]:
+    names = kind.__dataclass_fields__
+    return {k: v for k, v in data.items() if k in names}
+
 
 def _json_safe(x: Any) -> Any:
     if isinstance(x, dict):
@@ -157,32 +173,62 @@ def _json_safe(x: Any) -> Any:
 def assess_file(path: Path | str, settings: Settings, hbr_override: float | None = None,
                 lenient: bool = False) -> Assessment:
     """Read and assess one CDM file. Never raises for a bad file: `error` holds the reason."""
-    name = str(path)
-    try:
-        from rmm.cdm import read_cdm
+    return assess_files([path], settings, hbr_override=hbr_override, lenient=lenient)[0]
 
-        result = read_cdm(path, lenient=lenient, max_bytes=settings.cdm.max_file_bytes)
-    except RmmError as exc:
-        return Assessment(file=name, error=exc.one_line())
-    except Exception as exc:  # a bug in the reader must not stop the other files
-        return Assessment(file=name, error=_internal(exc))
-    a = assess_cdm(result.cdm, settings=settings, hbr_override=hbr_override, source=name)
-    a.warnings[:0] = list(result.warnings)
-    return a
+
+def assess_files(paths: list[Path | str], settings: Settings, hbr_override: float | None = None,
+                 lenient: bool = False) -> list[Assessment]:
+    """Read and assess CDM files together (`assess_many`); element i is `assess_file(paths[i])`."""
+    from rmm.cdm import read_cdm
+
+    out: list[Assessment | None] = []
+    read, where = [], []
+    for path in paths:
+        name = str(path)
+        try:
+            result = read_cdm(path, lenient=lenient, max_bytes=settings.cdm.max_file_bytes)
+        except RmmError as exc:
+            out.append(Assessment(file=name, error=exc.one_line()))
+            continue
+        except Exception as exc:  # a bug in the reader must not stop the other files
+            out.append(Assessment(file=name, error=_internal(exc)))
+            continue
+        where.append(len(out))
+        out.append(None)
+        read.append((name, result))
+    done = assess_many([r.cdm for _, r in read], settings, hbr_override=hbr_override,
+                       sources=[name for name, _ in read])
+    for k, a, (_, result) in zip(where, done, read, strict=True):
+        a.warnings[:0] = list(result.warnings)
+        out[k] = a
+    return out
 
 
 def assess_cdm(cdm: Any, *, settings: Settings, hbr_override: float | None = None,
                source: str | None = None) -> Assessment:
     """Assess a parsed CDM. A CDM that cannot be assessed gives an Assessment with `error` set."""
-    a = Assessment(file=source)
+    return assess_many([cdm], settings, hbr_override=hbr_override, sources=[source])[0]
+
+
+def assess_many(cdms: list[Any], settings: Settings, *, hbr_override: float | None = None,
+                sources: list[str | None] | None = None) -> list[Assessment]:
+    """Assess parsed CDMs together, one array call per step across all of them.
+
+    Element i is what assessing cdms[i] alone gives (`assess_cdm` is this with one CDM). A CDM
+    that cannot be assessed gets `error` set (the same one-line reason as alone) and never affects
+    the others.
+    """
+    sources = list(sources) if sources is not None else [None] * len(cdms)
+    out = [Assessment(file=s) for s in sources]
     try:
-        _describe(cdm, a)
-        _assess(cdm, a, settings, hbr_override)
-    except RmmError as exc:
-        a.error = exc.one_line()
-    except Exception as exc:  # never let one CDM take down a batch
-        a.error = _internal(exc)
-    return a
+        _assess_chunk(cdms, out, settings, hbr_override)
+    except Exception as exc:
+        if len(cdms) == 1:  # never let one CDM take down a batch
+            out[0].error = exc.one_line() if isinstance(exc, RmmError) else _internal(exc)
+        else:  # a bug, or an input no step foresaw: alone, it fails only its own CDM
+            out = [assess_many([c], settings, hbr_override=hbr_override, sources=[s])[0]
+                   for c, s in zip(cdms, sources, strict=True)]
+    return out
 
 
 def _internal(exc: Exception) -> str:
@@ -190,7 +236,7 @@ def _internal(exc: Exception) -> str:
     return f"internal error (a bug, please report it): {type(exc).__name__}: {text}"
 
 
-# ----------------------------------------------------------------------------- steps
+# ----------------------------------------------------------------------------- per-CDM inputs
 
 
 def _get(obj: Any, name: str, default: Any = None) -> Any:
@@ -236,100 +282,264 @@ def _str(x: Any) -> str | None:
     return str(getattr(x, "value", x))
 
 
-def _assess(cdm: Any, a: Assessment, settings: Settings, hbr_override: float | None) -> None:
-    from rmm.encounter import encounter_geometry, refine_tca
-    from rmm.frames import cov_rtn_to_inertial, rtn_basis
-    from rmm.risk.maxpc import alfano_max, frisbee_max, repair_cov2
-    from rmm.risk.pc2d import chan, foster
+class _Events:
+    """The CDMs of a chunk that passed the per-CDM checks, stacked: row i is assessment a[i].
+
+    r1, v1, r2, v2 (n, 3) inertial [m, m/s]; cov1, cov2 (n, 6, 6) RTN (zeros when absent, has1 /
+    has2 False); cin1, cin2 the same in the inertial frame (filled by the steps); hbr (n,) [m].
+    `alive` is cleared for an event that a step refuses (its `error` is then set)."""
+
+    def __init__(self, rows: list[tuple]):
+        a, tca, r1, v1, r2, v2, c1, c2, hbr = zip(*rows, strict=True)
+        self.a, self.tca = list(a), list(tca)
+        self.r1, self.v1, self.r2, self.v2 = (np.array(x, dtype=float) for x in (r1, v1, r2, v2))
+        self.has1 = np.array([c is not None for c in c1])
+        self.has2 = np.array([c is not None for c in c2])
+        zero = np.zeros((6, 6))
+        self.cov1 = np.array([zero if c is None else c for c in c1], dtype=float)
+        self.cov2 = np.array([zero if c is None else c for c in c2], dtype=float)
+        self.cin1 = np.zeros_like(self.cov1)
+        self.cin2 = np.zeros_like(self.cov2)
+        self.hbr = np.array(hbr, dtype=float)
+        n = len(self.a)
+        self.miss_xy = np.zeros((n, 2))
+        self.cov_xy = np.zeros((n, 2, 2))
+        self.alive = np.ones(n, dtype=bool)
+
+    def refuse(self, i: int, exc: Exception) -> None:
+        self.a[i].error = exc.one_line() if isinstance(exc, RmmError) else _internal(exc)
+        self.alive[i] = False
+
+    def refuse_where(self, ix: np.ndarray, bad: np.ndarray, scalar_call) -> np.ndarray:
+        """Events ix[bad] get the error that `scalar_call(i)` (the single-event computation)
+        raises; the ones for which it does not raise stay. Returns the events still alive."""
+        for i in ix[bad]:
+            try:
+                scalar_call(int(i))
+            except Exception as exc:
+                self.refuse(int(i), exc)
+        return ix[self.alive[ix]]
+
+
+def _gather(cdms: list[Any], out: list[Assessment], settings: Settings,
+            hbr_override: float | None) -> _Events | None:
+    """Per CDM: identity, states, covariances, HBR; the refusals (one CDM each) happen here."""
+    rows = []
+    for cdm, a in zip(cdms, out, strict=True):
+        try:
+            _describe(cdm, a)
+            r1, v1, r2, v2 = _inertial_states(cdm, a)
+            covs = [_checked_covariance(obj, summary, a)
+                    for obj, summary in ((cdm.object1, a.objects[0]), (cdm.object2, a.objects[1]))]
+            if covs[0] is None and covs[1] is None:
+                raise CovarianceError("neither object has a covariance: no Pc can be computed")
+            a.hbr_m, a.hbr_source = resolve_hbr(cdm, settings.risk, hbr_override)
+        except RmmError as exc:
+            a.error = exc.one_line()
+            continue
+        except Exception as exc:  # never let one CDM take down a batch
+            a.error = _internal(exc)
+            continue
+        rows.append((a, _get(cdm.relative, "tca"), r1, v1, r2, v2, covs[0], covs[1], a.hbr_m))
+    return _Events(rows) if rows else None
+
+
+# ----------------------------------------------------------------------------- array steps
+
+
+def _assess_chunk(cdms: list[Any], out: list[Assessment], settings: Settings,
+                  hbr_override: float | None) -> None:
+    ev = _gather(cdms, out, settings, hbr_override)
+    if ev is None:
+        return
+    speed = np.linalg.norm(ev.v2 - ev.v1, axis=-1)
+    for a, s in zip(ev.a, speed.tolist(), strict=True):
+        a.relative_speed_mps = s
+    slow = speed < settings.assess.min_relative_speed_mps
+    _no_encounter_plane(ev, np.flatnonzero(slow), settings)
+    ix = np.flatnonzero(~slow)
+    for step in (_refine_tca, _relative_rtn, _inertial_covariances, _encounter_plane, _pc_2d):
+        ix = step(ev, ix, settings)
+    _checks_3d(ev, np.flatnonzero(ev.alive), settings, slow)
+    for i in ix[ev.alive[ix]].tolist():
+        _compare_reported(ev.a[i], settings.assess.max_pc_difference)
+        _risk(ev.a[i], settings.risk)
+
+
+def _no_encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> None:
+    """Relative speed below assess.min_relative_speed_mps: no 2-D Pc, only the 3-D checks."""
+    cfg = settings.assess
+    miss = np.linalg.norm(ev.r2[ix] - ev.r1[ix], axis=-1).tolist()
+    for i, m in zip(ix.tolist(), miss, strict=True):
+        a = ev.a[i]
+        a.miss_distance_m = m
+        a.pc.unavailable_reason = (
+            f"relative speed {a.relative_speed_mps:.3g} m/s is below "
+            f"assess.min_relative_speed_mps = {cfg.min_relative_speed_mps:g}: the encounter plane "
+            f"is undefined, no 2-D Pc")
+        a.warnings.append(a.pc.unavailable_reason)
+
+
+def _refine_tca(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
+    """Shift both states linearly to the closest approach (the CDM TCA is rounded)."""
+    from rmm.encounter import MIN_RELATIVE_SPEED, refine_tca
 
     cfg = settings.assess
-    r1, v1, r2, v2 = _inertial_states(cdm, a)
-    covs = [_checked_covariance(obj, summary, a)
-            for obj, summary in ((cdm.object1, a.objects[0]), (cdm.object2, a.objects[1]))]
-    if covs[0] is None and covs[1] is None:
-        raise CovarianceError("neither object has a covariance: no Pc can be computed")
-    a.hbr_m, a.hbr_source = resolve_hbr(cdm, settings.risk, hbr_override)
+    speed = np.linalg.norm(ev.v2[ix] - ev.v1[ix], axis=-1)
+    ix = ev.refuse_where(ix, ~(speed > MIN_RELATIVE_SPEED), lambda i: refine_tca(
+        ev.r1[i], ev.v1[i], ev.r2[i], ev.v2[i]))
+    dt, ev.r1[ix], ev.v1[ix], ev.r2[ix], ev.v2[ix] = refine_tca(ev.r1[ix], ev.v1[ix], ev.r2[ix],
+                                                                  ev.v2[ix])
+    for i, shift in zip(ix.tolist(), dt.tolist(), strict=True):
+        a = ev.a[i]
+        a.tca_shift_s = shift
+        if ev.tca[i] is not None:
+            a.tca_refined = _iso(ev.tca[i] + timedelta(seconds=shift))
+        if abs(shift) > cfg.max_tca_shift_s:
+            a.warnings.append(f"TCA refinement moved the closest approach by {shift:+.3f} s "
+                              f"(more than assess.max_tca_shift_s = {cfg.max_tca_shift_s:g} s)")
+    return ix
 
-    dv = float(np.linalg.norm(v2 - v1))
-    a.relative_speed_mps = dv
-    if dv < cfg.min_relative_speed_mps:
-        a.miss_distance_m = float(np.linalg.norm(r2 - r1))
-        a.pc.unavailable_reason = (
-            f"relative speed {dv:.3g} m/s is below assess.min_relative_speed_mps = "
-            f"{cfg.min_relative_speed_mps:g}: the encounter plane is undefined, no 2-D Pc")
-        a.warnings.append(a.pc.unavailable_reason)
-        _checks_3d(a, r1, v1, covs[0], r2, v2, covs[1], settings)
-        return
 
-    # TCA refinement: shift both states linearly to the closest approach (CDM TCA is rounded)
-    dt, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
-    a.tca_shift_s = float(dt)
-    tca = _get(cdm.relative, "tca")
-    if tca is not None:
-        a.tca_refined = _iso(tca + timedelta(seconds=a.tca_shift_s))
-    if abs(a.tca_shift_s) > cfg.max_tca_shift_s:
-        a.warnings.append(f"TCA refinement moved the closest approach by {a.tca_shift_s:+.3f} s "
-                          f"(more than assess.max_tca_shift_s = {cfg.max_tca_shift_s:g} s)")
+def _rtn_refusals(ev: _Events, ix: np.ndarray, r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Refuse the events whose RTN frame does not exist (zero position or r × v)."""
+    from rmm.frames import rtn_basis
 
-    basis1 = np.asarray(rtn_basis(r1, v1))
-    a.miss_rtn_m = (basis1 @ (r2 - r1)).tolist()
-    a.relative_velocity_rtn_mps = (basis1 @ (v2 - v1)).tolist()
-    a.miss_distance_m = float(np.linalg.norm(r2 - r1))
+    with np.errstate(invalid="ignore", over="ignore"):
+        ok = ((np.linalg.norm(r[ix], axis=-1) > 0)
+              & (np.linalg.norm(np.cross(r[ix], v[ix]), axis=-1) > 0))
+    return ev.refuse_where(ix, ~ok, lambda i: rtn_basis(r[i], v[i]))
 
-    pos = []
-    for cov, r, v in ((covs[0], r1, v1), (covs[1], r2, v2)):
-        pos.append(np.zeros((3, 3)) if cov is None
-                   else np.asarray(cov_rtn_to_inertial(cov, r, v))[:3, :3])
-    enc = encounter_geometry(r1, v1, pos[0], r2, v2, pos[1])
-    miss_xy = np.asarray(enc.miss_xy, dtype=float)
+
+def _relative_rtn(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
+    """Object 2 relative to object 1, in object 1's RTN frame, and the miss distance."""
+    from rmm.frames import rtn_basis
+
+    ix = _rtn_refusals(ev, ix, ev.r1, ev.v1)
+    basis1 = rtn_basis(ev.r1[ix], ev.v1[ix])
+    dr, dv = ev.r2[ix] - ev.r1[ix], ev.v2[ix] - ev.v1[ix]
+    rtn_r = (basis1 @ dr[..., None])[..., 0].tolist()
+    rtn_v = (basis1 @ dv[..., None])[..., 0].tolist()
+    miss = np.linalg.norm(dr, axis=-1).tolist()
+    for k, i in enumerate(ix.tolist()):
+        a = ev.a[i]
+        a.miss_rtn_m, a.relative_velocity_rtn_mps, a.miss_distance_m = rtn_r[k], rtn_v[k], miss[k]
+    return ix
+
+
+def _inertial_covariances(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
+    """Each object's RTN covariance in the inertial frame (rmm.frames.cov_rtn_to_inertial)."""
+    from rmm.frames import cov_rtn_to_inertial
+
+    for r, v, has, cov, cin in ((ev.r1, ev.v1, ev.has1, ev.cov1, ev.cin1),
+                                (ev.r2, ev.v2, ev.has2, ev.cov2, ev.cin2)):
+        ix = np.concatenate([_rtn_refusals(ev, ix[has[ix]], r, v), ix[~has[ix]]])
+        ix.sort()
+        j = ix[has[ix]]
+        cin[j] = cov_rtn_to_inertial(cov[j], r[j], v[j])
+    return ix
+
+
+def _encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
+    """Encounter-plane miss and combined covariance (Aida §2.4), repaired when not PD."""
+    from rmm.encounter import encounter_geometry
+    from rmm.risk.maxpc import repair_cov2
+
+    enc = encounter_geometry(ev.r1[ix], ev.v1[ix], ev.cin1[ix, :3, :3],
+                             ev.r2[ix], ev.v2[ix], ev.cin2[ix, :3, :3])
     cov_raw = np.asarray(enc.cov_xy, dtype=float)
-
-    cov_xy, repaired = repair_cov2(cov_raw, a.hbr_m)
-    cov_xy = np.asarray(cov_xy, dtype=float)
-    if bool(np.asarray(repaired)):
+    cov_xy, repaired = repair_cov2(cov_raw, ev.hbr[ix])
+    ev.miss_xy[ix] = enc.miss_xy
+    ev.cov_xy[ix] = cov_xy
+    rep = np.flatnonzero(repaired)
+    for i, e in zip(ix[rep].tolist(), np.linalg.eigvalsh(cov_raw[rep]).tolist(), strict=True):
+        a = ev.a[i]
         a.covariance_repaired = True
-        ev = np.linalg.eigvalsh(cov_raw)
         a.covariance_notes.append(
             f"combined encounter-plane covariance not positive definite (eigenvalues "
-            f"{ev[0]:.4g}, {ev[1]:.4g} m²): repaired by eigenvalue clipping")
-    a.encounter = _encounter2d(miss_xy, cov_xy)
+            f"{e[0]:.4g}, {e[1]:.4g} m²): repaired by eigenvalue clipping")
+    for i, e in zip(ix.tolist(), _encounter2d_many(ev.miss_xy[ix], ev.cov_xy[ix]), strict=True):
+        ev.a[i].encounter = e
+    return ix
 
-    hbr = a.hbr_m
+
+def _pc_2d(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
+    """Foster (Aida eq. 1), Chan (Chan eqs. 1-3), and the maximum Pc: Alfano's (Aida eqs. 2-3)
+    when both objects have a covariance, Frisbee's when one has none."""
+    from rmm.risk.maxpc import alfano_max, frisbee_max
+    from rmm.risk.pc2d import chan, foster
+
+    miss, cov, hbr = ev.miss_xy[ix], ev.cov_xy[ix], ev.hbr[ix]
+    p_foster, p_chan = foster(miss, cov, hbr), chan(miss, cov, hbr)
+    one = ~(ev.has1[ix] & ev.has2[ix])  # one object without covariance: Frisbee
+    p_max = np.full(ix.size, np.nan)
+    k2 = np.full(ix.size, np.nan)
+    dil = np.zeros(ix.size, dtype=bool)
+    p_max[one] = frisbee_max(miss[one], cov[one], hbr[one])
+    m = alfano_max(miss[~one], cov[~one], hbr[~one])
+    p_max[~one], k2[~one], dil[~one] = m.pc, m.k2, m.dilution_side
+
+    def alone(k: int) -> None:  # the single-event calls, which raise for an invalid case
+        foster(miss[k], cov[k], hbr[k])
+        chan(miss[k], cov[k], hbr[k])
+        (frisbee_max if one[k] else alfano_max)(miss[k], cov[k], hbr[k])
+
+    invalid = np.isnan(p_foster) | np.isnan(p_max)
+    for k in np.flatnonzero(invalid).tolist():
+        try:
+            alone(k)
+        except Exception as exc:
+            ev.refuse(int(ix[k]), exc)
+    values = zip(ix.tolist(), one.tolist(), p_foster.tolist(), p_chan.tolist(), p_max.tolist(),
+                 k2.tolist(), dil.tolist(), strict=True)
+    for i, frisbee, pf, pch, pm, k2i, dli in values:
+        if ev.alive[i]:
+            _fill_pc(ev.a[i], frisbee, pf, pch, pm, k2i, dli)
+    return ix[ev.alive[ix]]
+
+
+def _fill_pc(a: Assessment, frisbee: bool, pf: float, pch: float, pm: float, k2: float,
+             dilution: bool) -> None:
     pc = a.pc
-    pc.foster = _f(foster(miss_xy, cov_xy, hbr))
-    pc.chan = _f(chan(miss_xy, cov_xy, hbr))
-    missing = [s.label for s, c in zip(a.objects, covs, strict=True) if c is None]
-    if missing:
-        pc.frisbee_max = _clip_pc(frisbee_max(miss_xy, cov_xy, hbr))
+    pc.foster, pc.chan = _f(pf), _f(pch)
+    if frisbee:
+        pc.frisbee_max = _clip_pc(pm)
         pc.max, pc.max_method = pc.frisbee_max, "frisbee"
-        known = a.objects[1 if missing[0] == "OBJECT1" else 0].label
+        missing, known = ((a.objects[0].label, a.objects[1].label) if not a.objects[0].has_covariance
+                          else (a.objects[1].label, a.objects[0].label))
         a.covariance_notes.append(
-            f"{missing[0]} has no covariance: foster and chan use {known}'s covariance only; "
+            f"{missing} has no covariance: foster and chan use {known}'s covariance only; "
             f"the recommended Pc is Frisbee's maximum Pc")
         pc.recommended, pc.recommended_method = pc.frisbee_max, "frisbee_max"
     else:
-        m = alfano_max(miss_xy, cov_xy, hbr)
-        pc.alfano_max = _clip_pc(m.pc)
-        pc.alfano_k2 = _f(m.k2)
-        pc.dilution_side = bool(np.asarray(m.dilution_side))
+        pc.alfano_max = _clip_pc(pm)
+        pc.alfano_k2 = _f(k2)
+        pc.dilution_side = bool(dilution)
         pc.max, pc.max_method = pc.alfano_max, "alfano"
         pc.recommended, pc.recommended_method = pc.foster, "foster"
 
-    _checks_3d(a, r1, v1, covs[0], r2, v2, covs[1], settings)
-    _compare_reported(a, cfg.max_pc_difference)
-    _risk(a, settings.risk)
 
+def _checks_3d(ev: _Events, ix: np.ndarray, settings: Settings, slow: np.ndarray) -> None:
+    """nc3d, usage-violation indicators, Monte Carlo and the recommendation (rmm.assess3d).
 
-def _checks_3d(a: Assessment, r1, v1, cov1_rtn, r2, v2, cov2_rtn, settings: Settings) -> None:
-    """nc3d, usage-violation indicators, Monte Carlo and the recommendation (rmm.assess3d)."""
-    from rmm.assess3d import apply_3d
+    The events without an encounter plane (`slow`) get their inertial covariances here, from
+    the CDM's states (they were not moved to a refined TCA)."""
+    from rmm.assess3d import apply_3d_many
     from rmm.frames import cov_rtn_to_inertial
 
-    inertial = [np.zeros((6, 6)) if c is None else np.asarray(cov_rtn_to_inertial(c, r, v))
-                for c, r, v in ((cov1_rtn, r1, v1), (cov2_rtn, r2, v2))]
-    apply_3d(a, r1, v1, inertial[0], r2, v2, inertial[1], settings)
-    if a.pc.unavailable_reason and a.pc.recommended is not None:
-        _risk(a, settings.risk)
+    first = ix[slow[ix]]
+    for r, v, has, cov, cin in ((ev.r1, ev.v1, ev.has1, ev.cov1, ev.cin1),
+                                (ev.r2, ev.v2, ev.has2, ev.cov2, ev.cin2)):
+        first = np.concatenate([_rtn_refusals(ev, first[has[first]], r, v), first[~has[first]]])
+        j = first[has[first]]
+        cin[j] = cov_rtn_to_inertial(cov[j], r[j], v[j])
+    ix = ix[ev.alive[ix]]
+    apply_3d_many([ev.a[i] for i in ix.tolist()], ev.r1[ix], ev.v1[ix], ev.cin1[ix],
+                  ev.r2[ix], ev.v2[ix], ev.cin2[ix], settings)
+    for i in ix[slow[ix]].tolist():
+        a = ev.a[i]
+        if a.pc.unavailable_reason and a.pc.recommended is not None:
+            _risk(a, settings.risk)
 
 
 def _f(x: Any) -> float | None:
@@ -424,6 +634,19 @@ def _encounter2d(miss_xy: np.ndarray, cov_xy: np.ndarray) -> Encounter2D:
         miss_xy_m=miss_xy.tolist(), cov_xy_m2=cov_xy.tolist(),
         sigma_major_m=float(major), sigma_minor_m=float(minor),
         angle_deg=math.degrees(float(angle)), mahalanobis=float(mahalanobis_2d(miss_xy, cov_xy)))
+
+
+def _encounter2d_many(miss_xy: np.ndarray, cov_xy: np.ndarray) -> list[Encounter2D]:
+    """`_encounter2d` of (n, 2) misses and (n, 2, 2) covariances, in array calls."""
+    from rmm.encounter import mahalanobis_2d, principal_axes
+
+    major, minor, angle = principal_axes(cov_xy)
+    maha = mahalanobis_2d(miss_xy, cov_xy)
+    cols = (miss_xy.tolist(), cov_xy.tolist(), major.tolist(), minor.tolist(),
+            np.degrees(angle).tolist(), maha.tolist())
+    return [Encounter2D(miss_xy_m=m, cov_xy_m2=c, sigma_major_m=s1, sigma_minor_m=s2,
+                        angle_deg=ang, mahalanobis=q)
+            for m, c, s1, s2, ang, q in zip(*cols, strict=True)]
 
 
 def _compare_reported(a: Assessment, max_diff: float) -> None:

@@ -63,26 +63,23 @@ def _progress_printer(total_hint: int | None, as_json: bool):
 def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
     """`write_outputs` for run_batch: a report folder (and, when SMTP is set up, a mail) per alert.
 
-    The alerting CDM is assessed again in this process (the result dict from the worker is not
-    the Assessment the report needs); the event's earlier CDMs that are still in the inbox with
-    unchanged content are added, so history.png shows the trend. Reports go to OUT/reports/.
+    The report is built from the worker's result (`Assessment.from_json`; the CDM is not assessed
+    again) and the event's earlier results from the state store, so history.png shows the trend.
+    Reports go to OUT/reports/. Returns True when a report was written.
     """
 
-    def write(result: dict, history: list[dict], out: Path) -> None:
+    def write(result: dict, history: list[dict], out: Path) -> bool:
         if not result.get("alert"):
-            return
-        from rmm.assess import assess_file
-        from rmm.pipeline import content_hash
+            return False
+        from rmm.assess import Assessment
         from rmm.report.run import ReportRun
 
         run = ReportRun(Path(out) / "reports", settings, lenient=lenient)
-        run.add(assess_file(Path(result["file"]), settings, lenient=lenient))
-        for past in history[:-1]:
-            path = Path(past.get("file", ""))
-            if path.is_file() and content_hash(path.read_bytes()) == past.get("sha256"):
-                run.add(assess_file(path, settings, lenient=lenient))
+        for past in history:
+            run.add(Assessment.from_json(past))
         if run.finish(0) == 3:
             delivery_failures.append(result["file"])
+        return True
 
     return write
 
@@ -123,7 +120,7 @@ def batch(
                             write_outputs=None if no_reports else _alert_reports(
                                 settings, lenient, failed_deliveries),
                             event_tolerance_s=settings.batch.event_tca_tolerance_s,
-                            lenient=lenient)
+                            lenient=lenient, chunk_size=settings.batch.chunk_size)
     finally:
         if bar:
             bar.stop()

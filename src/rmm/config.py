@@ -137,6 +137,8 @@ class BatchSettings(Section):
         300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
     )
     lenient: bool = Field(False, description="read CDMs leniently (as --lenient) in rmm batch")
+    chunk_size: int = Field(
+        128, ge=1, description="CDMs a batch worker assesses together (one array call per step)")
 
 
 class ValiditySettings(Section):

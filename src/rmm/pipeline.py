@@ -4,11 +4,15 @@
   file is not processed again, a changed one is.
 - State lives in SQLite (`--state`, default `OUT/rmm-state.sqlite`). A file's row is committed
   only after its outputs are in place (each written atomically: temp file + rename), so a run
-  killed at any moment leaves no partial output and the next run completes the work.
+  killed at any moment leaves no partial output and the next run completes the work. Rows are
+  committed once per chunk of files (`batch.chunk_size`), and at once after a file that wrote a
+  report (so a killed run never repeats a report or a mail); a file's JSON line / progress line
+  is emitted after its row is committed, so each file is reported exactly once.
 - A lock (`flock` on `STATE.lock`) keeps two runs from processing the same inbox at once; the
   second run waits (`--wait`) or exits with code 4.
-- Assessments run in worker processes; outputs and state are written by the parent in input
-  order, so results are identical to a serial run.
+- Workers assess chunks of files (`rmm.assess.assess_files`: one array call per step across the
+  chunk); outputs and state are written by the parent in input order, so results are identical
+  to a serial run (and to `rmm assess` of the same file).
 - Inputs are only ever read.
 """
 
@@ -111,23 +115,36 @@ class StateStore:
     def seen(self, digest: str) -> bool:
         return self.db.execute("SELECT 1 FROM files WHERE hash=?", (digest,)).fetchone() is not None
 
-    def record(self, digest: str, path: Path, result: dict, event_key: str | None) -> None:
-        """Commit one processed file (and its event membership) in one transaction."""
+    def begin(self) -> None:
+        """Open a transaction: the `record`s that follow are committed together by `commit`."""
+        if not self.db.in_transaction:
+            self.db.execute("BEGIN IMMEDIATE")
+
+    def commit(self) -> None:
+        if self.db.in_transaction:
+            self.db.commit()
+
+    def record(self, digest: str, path: Path, result: dict, event_key: str | None,
+               text: str | None = None) -> None:
+        """Record one processed file (and its event membership): inside the transaction `begin`
+        opened, else in a transaction of its own. `text`: the result as JSON, if already made."""
         status = "error" if result.get("error") else ("alert" if result.get("alert") else "ok")
         now = dt.datetime.now(dt.UTC).isoformat().replace("+00:00", "Z")
-        with self.db:
-            self.db.execute("BEGIN IMMEDIATE")
+        own = not self.db.in_transaction
+        self.begin()
+        self.db.execute(
+            "INSERT OR REPLACE INTO files VALUES (?,?,?,?,?,?,?,?)",
+            (digest, str(path), status, result.get("error"), result.get("message_id"),
+             event_key, now, text or json.dumps(result, sort_keys=True)),
+        )
+        if event_key:
             self.db.execute(
-                "INSERT OR REPLACE INTO files VALUES (?,?,?,?,?,?,?,?)",
-                (digest, str(path), status, result.get("error"), result.get("message_id"),
-                 event_key, now, json.dumps(result, sort_keys=True)),
+                "INSERT OR REPLACE INTO events VALUES (?,?,?,?,?,?)",
+                (event_key, digest, *object_ids(result),
+                 result.get("tca"), result.get("creation_date")),
             )
-            if event_key:
-                self.db.execute(
-                    "INSERT OR REPLACE INTO events VALUES (?,?,?,?,?,?)",
-                    (event_key, digest, *object_ids(result),
-                     result.get("tca"), result.get("creation_date")),
-                )
+        if own:
+            self.commit()
         if event_key:
             pair = object_ids(result)
             tca_text = result.get("tca")
@@ -169,9 +186,12 @@ class StateStore:
 
     def record_delivery(self, digest: str, ok: bool, detail: str | None) -> None:
         now = dt.datetime.now(dt.UTC).isoformat().replace("+00:00", "Z")
-        with self.db:
-            self.db.execute("INSERT OR REPLACE INTO deliveries VALUES (?,?,?,?)",
-                            (digest, "sent" if ok else "failed", detail, now))
+        own = not self.db.in_transaction
+        self.begin()
+        self.db.execute("INSERT OR REPLACE INTO deliveries VALUES (?,?,?,?)",
+                        (digest, "sent" if ok else "failed", detail, now))
+        if own:
+            self.commit()
 
     def counts(self) -> dict[str, int]:
         rows = self.db.execute("SELECT status, COUNT(*) FROM files GROUP BY status").fetchall()
@@ -251,10 +271,18 @@ def _settings(config_path: str | None):
 
 
 def assess_path(path_text: str, config_path: str | None, lenient: bool = False) -> dict:
-    """Worker: assess one file, returning its JSON result (never raises for bad input)."""
-    from rmm.assess import assess_file
+    """Assess one file, returning its JSON result (never raises for bad input)."""
+    return assess_chunk([path_text], config_path, lenient)[0]
 
-    return assess_file(Path(path_text), _settings(config_path), lenient=lenient).to_json()
+
+def assess_chunk(path_texts: list[str], config_path: str | None,
+                 lenient: bool = False) -> list[dict]:
+    """Worker: assess a chunk of files together (rmm.assess.assess_files), JSON results in order
+    (element i is `assess_path(path_texts[i])`; never raises for bad input)."""
+    from rmm.assess import assess_files
+
+    done = assess_files([Path(p) for p in path_texts], _settings(config_path), lenient=lenient)
+    return [a.to_json() for a in done]
 
 
 def event_key_for(result: dict, store: StateStore, tolerance_s: float) -> str | None:
@@ -297,10 +325,14 @@ def plan(inbox: Path, store: StateStore) -> tuple[list[WorkItem], int, int]:
 def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               config_path: Path | None = None, workers: int = 1, wait: bool = False,
               on_result: Callable[[dict], None] | None = None,
-              write_outputs: Callable[[dict, list[dict], Path], None] | None = None,
+              write_outputs: Callable[[dict, list[dict], Path], bool | None] | None = None,
               event_tolerance_s: float = 300.0, lenient: bool = False,
-              on_start: Callable[[int], None] | None = None) -> BatchSummary:
-    """Process every new CDM in `inbox`; see the module docstring for the guarantees."""
+              on_start: Callable[[int], None] | None = None,
+              chunk_size: int = 128) -> BatchSummary:
+    """Process every new CDM in `inbox`; see the module docstring for the guarantees.
+
+    `write_outputs(result, history, out)` returns True when it wrote a report (the state is then
+    committed at once)."""
     out = Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
     summary = BatchSummary()
@@ -311,44 +343,82 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
             items, summary.found, summary.skipped = plan(Path(inbox), store)
             if on_start:
                 on_start(len(items))
-            for item, result in zip(items, _assess_all(items, config_path, workers, lenient), strict=True):
-                _finish(item, result, store, out, summary, write_outputs, event_tolerance_s)
-                if on_result:
-                    on_result(result)
+            chunks = split(items, chunk_size, workers)
+            finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result)
+            for chunk, results in zip(chunks, _assess_chunks(chunks, config_path, workers, lenient),
+                                      strict=True):
+                finish.chunk(chunk, results)
         finally:
             store.close()
     return summary
 
 
-def _assess_all(items: list[WorkItem], config_path: Path | None, workers: int,
-                lenient: bool) -> Iterator[dict]:
+def split(items: list, chunk_size: int, workers: int) -> list[list]:
+    """Chunks of at most `chunk_size` items, and at least about 4 chunks per worker when there are
+    few items (so that every worker has work and the last chunk is not a long tail)."""
+    if not items:
+        return []
+    size = max(1, min(chunk_size, -(-len(items) // (4 * workers)) if workers > 1 else chunk_size))
+    return [items[k:k + size] for k in range(0, len(items), size)]
+
+
+def _assess_chunks(chunks: list[list[WorkItem]], config_path: Path | None, workers: int,
+                   lenient: bool) -> Iterator[list[dict]]:
     cfg = str(config_path) if config_path else None
-    if workers <= 1 or len(items) < 2:
-        for item in items:
-            yield assess_path(str(item.path), cfg, lenient)
+    paths = [[str(i.path) for i in chunk] for chunk in chunks]
+    if workers <= 1 or len(chunks) < 2:
+        for p in paths:
+            yield assess_chunk(p, cfg, lenient)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(assess_path, [str(i.path) for i in items], [cfg] * len(items),
-                            [lenient] * len(items),
-                            chunksize=max(1, min(64, len(items) // (workers * 8) or 1)))
+        yield from pool.map(assess_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
 
 
-def _finish(item: WorkItem, result: dict, store: StateStore, out: Path, summary: BatchSummary,
-            write_outputs, tolerance_s: float) -> None:
-    result = dict(result, file=str(item.path), sha256=item.digest)
-    key = event_key_for(result, store, tolerance_s)
-    result["event_key"] = key
-    results = out / "results"
-    results.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(results / f"{item.digest}.json",
-                      json.dumps(result, indent=2, sort_keys=True), fsync=False)
-    if write_outputs and not result.get("error"):
-        # the history is read only when a report needs it: it grows with the event, and reading
-        # it for every file made a long batch quadratic in the number of CDMs per event
-        history = store.event_history(key) + [result] if key else [result]
-        write_outputs(result, history, out)
-    store.record(item.digest, item.path, result, key)
-    summary.processed += 1
-    summary.errors += bool(result.get("error"))
-    summary.alerts += bool(result.get("alert"))
-    summary.results.append(result)
+class _Finisher:
+    """The parent's side: outputs, then state, then the per-file callback, for each chunk."""
+
+    def __init__(self, store: StateStore, out: Path, summary: BatchSummary, write_outputs,
+                 tolerance_s: float, on_result: Callable[[dict], None] | None):
+        self.store, self.out, self.summary = store, out, summary
+        self.write_outputs, self.tolerance_s, self.on_result = write_outputs, tolerance_s, on_result
+        self.results_dir = out / "results"
+        self.pending: list[dict] = []
+
+    def chunk(self, items: list[WorkItem], results: list[dict]) -> None:
+        """One transaction per chunk; committed early after a file that wrote a report."""
+        self.results_dir.mkdir(parents=True, exist_ok=True)
+        self.store.begin()
+        for item, result in zip(items, results, strict=True):
+            if self.file(item, result):
+                self.flush()
+                self.store.begin()
+        self.flush()
+
+    def flush(self) -> None:
+        """Commit, then report the committed files (so none is reported twice after a kill)."""
+        self.store.commit()
+        for result in self.pending:
+            self.summary.processed += 1
+            self.summary.errors += bool(result.get("error"))
+            self.summary.alerts += bool(result.get("alert"))
+            self.summary.results.append(result)
+            if self.on_result:
+                self.on_result(result)
+        self.pending.clear()
+
+    def file(self, item: WorkItem, result: dict) -> bool:
+        """Write one file's outputs and record it (uncommitted); True when a report was written."""
+        result = dict(result, file=str(item.path), sha256=item.digest)
+        key = event_key_for(result, self.store, self.tolerance_s)
+        result["event_key"] = key
+        text = json.dumps(result, indent=2, sort_keys=True)
+        atomic_write_text(self.results_dir / f"{item.digest}.json", text, fsync=False)
+        reported = False
+        if self.write_outputs and not result.get("error"):
+            # the history is read only when a report needs it: it grows with the event, and
+            # reading it for every file made a long batch quadratic in the number of CDMs per event
+            history = self.store.event_history(key) + [result] if key else [result]
+            reported = bool(self.write_outputs(result, history, self.out))
+        self.store.record(item.digest, item.path, result, key, text)
+        self.pending.append(result)
+        return reported

@@ -1,0 +1,140 @@
+"""`assess_many` / `rmm batch` (chunks of CDMs assessed with one array call per step) against the
+independent reference of each CDM assessed alone (`assess_file`, one file per call): the fixtures,
+a few hundred perturbed CDMs from bench/batch.py's generator, the bad corpus, and synthetic
+events that each break one step (their refusal must stay theirs). JSON must be equal exactly."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from assess_reference import crossing_states, fake_cdm, rtn_cov
+from rmm.assess import Assessment, assess_cdm, assess_file, assess_files, assess_many
+from rmm.config import Settings
+from rmm.pipeline import run_batch
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURES = ROOT / "fixtures" / "cdm"
+SETTINGS = Settings()
+
+
+def _bench_generator():
+    spec = importlib.util.spec_from_file_location("bench_batch", ROOT / "bench" / "batch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory) -> list[Path]:
+    """Fixtures (KVN, XML), the bad corpus, and 240 perturbed CDMs, shuffled together."""
+    folder = tmp_path_factory.mktemp("perturbed")
+    bench = _bench_generator()
+    bench.make_inbox(folder, 240)
+    files = [p for p in FIXTURES.rglob("*") if p.is_file() and p.suffix not in (".json", ".md")]
+    files += sorted(folder.rglob("*.kvn"))
+    random.Random(3).shuffle(files)
+    return files
+
+
+def _text(results) -> list[str]:
+    return [json.dumps(r if isinstance(r, dict) else r.to_json(), sort_keys=True)
+            for r in results]
+
+
+def test_chunks_equal_each_file_alone(corpus):
+    alone = _text(assess_file(p, SETTINGS) for p in corpus)
+    assert any('"error": null' in t for t in alone) and any('"error": "' in t for t in alone)
+    together = _text(assess_files(corpus, SETTINGS))
+    assert together == alone
+    for size in (7, 64):  # other chunk boundaries, other neighbours
+        chunked = []
+        for k in range(0, len(corpus), size):
+            chunked += assess_files(corpus[k:k + size], SETTINGS)
+        assert _text(chunked) == alone
+
+
+def test_batch_with_two_workers_equals_rmm_assess_of_each_file(corpus, tmp_path):
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    for i, p in enumerate(corpus):
+        (inbox / f"{i:04d}_{p.name}").write_bytes(p.read_bytes())
+    summary = run_batch(inbox, tmp_path / "out", workers=2, chunk_size=50)
+    assert summary.processed + summary.skipped == summary.found > 250  # (.bin is not a CDM name)
+    for result in summary.results:
+        own = assess_file(Path(result["file"]), SETTINGS).to_json()
+        assert {k: v for k, v in result.items() if k not in ("sha256", "event_key")} == own
+    on_disk = json.loads((tmp_path / "out" / "results" / f"{result['sha256']}.json").read_text())
+    assert on_disk == result
+
+
+def _synthetic_events() -> list:
+    """Good crossings with, between them, one event per refusal or failure a step can have."""
+    s1, s2 = crossing_states()
+    c = rtn_cov(40.0, 400.0, 30.0)
+    good = [fake_cdm(*crossing_states(miss_r=10.0 * k, dt_off=0.01 * k), c, c,
+                     message_id=f"GOOD-{k}") for k in range(1, 6)]
+    radial = np.r_[s1[:3], s1[:3] / np.linalg.norm(s1[:3]) * 7.5e3]  # r × v = 0: no RTN frame
+    hyper = np.r_[s2[:3], s2[3:] * 1.6]  # escape speed: nc3d refuses, 2-D Pc stays
+    bad = [
+        fake_cdm(s1, s2, None, None, message_id="NO-COV"),
+        fake_cdm(s1, s2, c, c, method2="DEFAULT", message_id="DEFAULT-COV"),
+        fake_cdm(s1, s1, c, c, message_id="SAME-STATE"),  # zero relative speed
+        fake_cdm(radial, s2, c, c, message_id="RADIAL-1"),
+        fake_cdm(s1, radial, c, c, message_id="RADIAL-2"),
+        fake_cdm(s1, radial, c, None, message_id="RADIAL-2-NO-COV"),
+        fake_cdm(s1, hyper, c, c, message_id="HYPERBOLIC"),
+        fake_cdm(s1, s2, c, None, message_id="FRISBEE"),
+        fake_cdm(s1, s2, c, np.diag([-1.0, 1, 1, 1, 1, 1]), message_id="NEGATIVE-VARIANCE"),
+        fake_cdm(s1, np.r_[s2[:3], np.nan, 0, 0], c, c, message_id="NAN-STATE"),
+        fake_cdm(s1, s2, c, c, hbr1=0.0, hbr2=0.0, message_id="ZERO-HBR"),
+    ]
+    events = []
+    for k, b in enumerate(bad):
+        events += [good[k % len(good)], b]
+    return events
+
+
+def test_a_bad_event_changes_nothing_for_the_others():
+    events = _synthetic_events()
+    alone = _text(assess_cdm(e, settings=SETTINGS) for e in events)
+    assert _text(assess_many(events, SETTINGS)) == alone
+    errors = {json.loads(t)["message_id"]: json.loads(t)["error"] for t in alone}
+    assert errors["GOOD-1"] is None and errors["HYPERBOLIC"] is None
+    assert "neither object has a covariance" in errors["NO-COV"]
+    assert "DEFAULT" in errors["DEFAULT-COV"]
+    assert "unit vector" in errors["RADIAL-1"]
+
+
+def test_an_unforeseen_failure_fails_only_its_cdm(monkeypatch):
+    """A step that raises for one event (here a poisoned foster) costs that event only."""
+    import rmm.risk.pc2d as pc2d
+
+    events = _synthetic_events()
+    alone = _text(assess_cdm(e, settings=SETTINGS) for e in events)
+    real = pc2d.foster
+    poison = 0.123  # the HBR of the one event that makes the step raise
+
+    def foster(miss, cov, hbr):
+        if np.any(np.asarray(hbr) == poison):
+            raise ValueError("poisoned")
+        return real(miss, cov, hbr)
+
+    monkeypatch.setattr(pc2d, "foster", foster)
+    s1, s2 = crossing_states()
+    c = rtn_cov(40.0, 400.0, 30.0)
+    mixed = events[:4] + [fake_cdm(s1, s2, c, c, hbr1=poison, hbr2=0.0)] + events[4:]
+    got = assess_many(mixed, SETTINGS)
+    assert got[4].error.startswith("internal error (a bug, please report it): ValueError")
+    assert _text(got[:4] + got[5:]) == alone
+
+
+def test_assessment_round_trips_through_json(corpus):
+    for p in corpus[:60]:
+        data = assess_file(p, SETTINGS).to_json()
+        assert Assessment.from_json(dict(data, sha256="x", event_key=None)).to_json() == data
