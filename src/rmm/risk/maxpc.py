@@ -11,11 +11,12 @@ Inputs broadcast over leading batch axes exactly as in `foster`; invalid cases g
 single invalid case raises `GeometryError`/`CovarianceError`).
 
 Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 20-point grid
-spanning every plausible optimum, then 3 zoom rounds of 200 points each inside the bracket around
-the best point (bracket ~1e-6 of the grid bracket in log k, so Pc at the maximum is exact to
+spanning every plausible optimum, then 9 zoom rounds of 10 points each inside the bracket around
+the best point (bracket ~2e-7 of the grid bracket in log k, so Pc at the maximum is exact to
 ~1e-12 relative beyond the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in
-practice; the grid protects against a poor bracket. Cost: ~620 `foster` evaluations per case in 4
-vectorised calls (the per-call overhead, not the point count, dominates for one case).
+practice; the grid protects against a poor bracket. Cost: ~110 `foster` evaluations per case in 10
+vectorised calls: for a chunk of events (rmm batch) the point count dominates, for one event the
+per-call overhead (~0.1 ms a call).
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ __all__ = [
 ]
 
 _N_GRID = 20
-_N_ZOOM = 3           # zoom rounds after the grid (see _maximise)
-_N_ZOOM_POINTS = 200
+_N_ZOOM = 9           # zoom rounds after the grid (see _maximise)
+_N_ZOOM_POINTS = 10
 
 
 class MaxPc(NamedTuple):
@@ -85,9 +86,11 @@ def _maximise(fun, lo, hi):
     best_f = fg[rows, j]
     # zoom: _N_ZOOM rounds, each evaluating _N_ZOOM_POINTS interior points of the bracket in one
     # vectorised call and keeping the two neighbours of the best one (the bracket shrinks by
-    # 2/(_N_ZOOM_POINTS+1) per round: 1e-6 of the grid bracket after 3 rounds; Pc is flat at the
-    # maximum, so its error is ~(1e-6)^2 relative — measured <= 2e-13 against 12 rounds of 30 on
-    # the fixtures — in 3 array calls instead of the 42 scalar calls of a golden section)
+    # 2/(_N_ZOOM_POINTS+1) per round: 2.2e-7 of the grid bracket after 9 rounds; Pc is flat at
+    # the maximum, so its error is ~(1e-7)^2 relative. Measured against 12 rounds of 30 on 4000
+    # random encounters (sigma ratio 1-1e3, HBR 1e-3..10 sigma_minor, Mahalanobis 0-8): Pc within
+    # 1.4e-11 (3 rounds of 200: 2.1e-11), at a quarter of the cost (90 points instead of 600:
+    # chunks of events pay per point, one event pays per call)
     s = np.linspace(0.0, 1.0, _N_ZOOM_POINTS + 2)[1:-1]
     for _ in range(_N_ZOOM):
         xz = a[:, None] + (b - a)[:, None] * s
