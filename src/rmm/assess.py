@@ -19,7 +19,7 @@ HBR precedence (the first that applies):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, is_dataclass
 from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -133,8 +133,9 @@ class Assessment:
         return self.error is None and self.pc.recommended is not None
 
     def to_json(self) -> dict[str, Any]:
-        """A JSON-ready dict (NaN and infinities become null)."""
-        return _json_safe(asdict(self))
+        """A JSON-ready dict (NaN and infinities become null); equal to _json_safe(asdict(self)),
+        without asdict's deep copies (a batch makes one per CDM)."""
+        return _json_safe(self)
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> Assessment:
@@ -154,6 +155,10 @@ def _known(kind: type, data: dict[str, Any]) -> dict[str, Any]:
 
 
 def _json_safe(x: Any) -> Any:
+    if isinstance(x, str | bool | int | None):
+        return x
+    if is_dataclass(x) and not isinstance(x, type):
+        return {name: _json_safe(getattr(x, name)) for name in x.__dataclass_fields__}
     if isinstance(x, dict):
         return {k: _json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
