@@ -411,7 +411,9 @@ class _Finisher:
         result = dict(result, file=str(item.path), sha256=item.digest)
         key = event_key_for(result, self.store, self.tolerance_s)
         result["event_key"] = key
-        text = json.dumps(result, indent=2, sort_keys=True)
+        # one line, sorted keys: json's C encoder (indent= would select its pure-Python one,
+        # which made this dump most of the parent's time per file)
+        text = json.dumps(result, sort_keys=True)
         atomic_write_text(self.results_dir / f"{item.digest}.json", text, fsync=False)
         reported = False
         if self.write_outputs and not result.get("error"):
