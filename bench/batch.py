@@ -3,7 +3,11 @@
 The CDMs are made from the fixture scenarios (KVN) with object 2's position perturbed by up to a
 few hundred metres and a unique MESSAGE_ID, so every file is new to the state store.
 
-    python bench/batch.py [--n 10000]
+    python bench/batch.py [--n 10000] [--config FILE]
+
+CPU ms/CDM is the user + system time of the `rmm batch` process and its workers together (the
+load-robust view on a shared machine). `--config` passes a TOML file to rmm batch (e.g. one with
+`[validity] nc3d = false` shows what the rest of the pipeline costs; `[batch] chunk_size`).
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 import argparse
 import random
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -48,37 +53,56 @@ def make_inbox(folder: Path, n: int) -> None:
         (sub / f"cdm_{i:05d}.kvn").write_text(perturbed(texts[i % len(texts)], rng, f"BENCH-{i:05d}"))
 
 
-def run(inbox: Path, out: Path, workers: int) -> float:
+def _children_cpu() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
+def run(inbox: Path, out: Path, workers: int, config: str | None = None) -> tuple[float, float]:
+    """(wall s, CPU s) of one fresh `rmm batch --no-reports` run."""
     shutil.rmtree(out, ignore_errors=True)
+    extra = ["--config", config] if config else []
+    cpu = _children_cpu()
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out),
-                           "--workers", str(workers), "--no-reports"], capture_output=True, text=True)
+                           "--workers", str(workers), "--no-reports", *extra],
+                          capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     if proc.returncode not in (0, 1):
         sys.exit(f"rmm batch failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
-    return elapsed
+    return elapsed, _children_cpu() - cpu
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=10_000)
+    parser.add_argument("--config", help="TOML config file passed to rmm batch")
     args = parser.parse_args()
+    n = args.n
     with tempfile.TemporaryDirectory() as tmp:
         inbox, out = Path(tmp) / "inbox", Path(tmp) / "out"
-        make_inbox(inbox, args.n)
-        serial = run(inbox, out, 1)
-        parallel = run(inbox, out, 2)
+        make_inbox(inbox, n)
+        serial, serial_cpu = run(inbox, out, 1, args.config)
+        parallel, parallel_cpu = run(inbox, out, 2, args.config)
+        extra = ["--config", args.config] if args.config else []
         rerun_start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out)],
-                       capture_output=True)
+        subprocess.run([sys.executable, "-m", "rmm", "batch", str(inbox), "--out", str(out),
+                        *extra], capture_output=True)
         rerun = time.perf_counter() - rerun_start
-    print(f"{'case':<34}{'wall s':>10}{'files/s':>12}")
-    print(f"{'batch, 1 worker (baseline)':<34}{serial:>10.2f}{args.n / serial:>12.0f}")
-    print(f"{'batch, 2 workers':<34}{parallel:>10.2f}{args.n / parallel:>12.0f}")
-    print(f"{'rerun, all skipped':<34}{rerun:>10.2f}{args.n / rerun:>12.0f}")
+    print(f"{n} CDMs{' with ' + args.config if args.config else ''} (machine shared: noisy)")
+    print(f"{'case':<34}{'wall s':>10}{'files/s':>12}{'CPU ms/CDM':>12}")
+    print(f"{'batch, 1 worker (baseline)':<34}{serial:>10.2f}{n / serial:>12.0f}"
+          f"{1e3 * serial_cpu / n:>12.2f}")
+    print(f"{'batch, 2 workers':<34}{parallel:>10.2f}{n / parallel:>12.0f}"
+          f"{1e3 * parallel_cpu / n:>12.2f}")
+    print(f"{'rerun, all skipped':<34}{rerun:>10.2f}{n / rerun:>12.0f}")
     print(f"speed-up of 2 workers over 1: {serial / parallel:.2f}x")
-    print(f"RESULT batch_10k_2workers_s {parallel:.2f} s")
-    print(f"RESULT batch_files_per_s {args.n / parallel:.0f} 1/s")
+    scaled = parallel * 10_000 / n
+    print(f"RESULT batch_10k_2workers_s {scaled:.2f} s" + ("" if n == 10_000 else
+                                                          f" (scaled from {n} CDMs)"))
+    print(f"RESULT batch_files_per_s {n / parallel:.0f} 1/s")
+    print(f"RESULT batch_files_per_s_1worker {n / serial:.0f} 1/s")
+    print(f"RESULT batch_cpu_ms_per_cdm {1e3 * parallel_cpu / n:.2f} ms")
 
 
 if __name__ == "__main__":
