@@ -1,7 +1,11 @@
 """`assess_many` / `rmm batch` (chunks of CDMs assessed with one array call per step) against the
 independent reference of each CDM assessed alone (`assess_file`, one file per call): the fixtures,
 a few hundred perturbed CDMs from bench/batch.py's generator, the bad corpus, and synthetic
-events that each break one step (their refusal must stay theirs). JSON must be equal exactly."""
+events that each break one step (their refusal must stay theirs).
+
+Everything must be equal exactly except the numbers nc3d gives: rmm.risk.nc3d.nc3d_many's result
+for an event may depend on the other events of its chunk within its contract (relative 1e-9), so
+those compare to 1e-9; every text, flag, method name and error is still compared exactly."""
 
 from __future__ import annotations
 
@@ -42,21 +46,58 @@ def corpus(tmp_path_factory) -> list[Path]:
     return files
 
 
+NC3D_NUMBERS = ("pc.nc3d", "pc.nc3d_nc", "pc.nc3d_poisson", "pc.nc3d_window_s",
+                "pc.nc3d_rate_peak_s", "indicators.offset", "indicators.inaccurate")
+NC3D_RTOL = 1e-9
+
+
+def _json(r) -> dict:
+    return r if isinstance(r, dict) else r.to_json()
+
+
+def _nc3d_free(data: dict) -> dict:
+    """`data` with the nc3d numbers (and pc.recommended when it is nc3d's) taken out."""
+    out = json.loads(json.dumps(data))
+    for name in NC3D_NUMBERS:
+        section, key = name.split(".")
+        out[section].pop(key, None)
+    if out["pc"].get("recommended_method") == "nc3d":
+        out["pc"].pop("recommended")
+    return out
+
+
+def _nc3d_numbers(data: dict) -> np.ndarray:
+    values = [data[s].get(k) for s, k in (n.split(".") for n in NC3D_NUMBERS)]
+    if data["pc"].get("recommended_method") == "nc3d":
+        values.append(data["pc"]["recommended"])
+    flat = np.hstack([np.nan if v is None else v for v in values]).astype(float)
+    return flat
+
+
+def assert_same(got, expected) -> None:
+    """Equal exactly, but for the nc3d numbers (equal to NC3D_RTOL; null where the other is)."""
+    got, expected = [_json(r) for r in got], [_json(r) for r in expected]
+    assert len(got) == len(expected)
+    for g, e in zip(got, expected, strict=True):
+        assert _nc3d_free(g) == _nc3d_free(e), e.get("file") or e.get("message_id")
+        a, b = _nc3d_numbers(g), _nc3d_numbers(e)
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a, b, rtol=NC3D_RTOL, atol=0.0)
+
+
 def _text(results) -> list[str]:
-    return [json.dumps(r if isinstance(r, dict) else r.to_json(), sort_keys=True)
-            for r in results]
+    return [json.dumps(_json(r), sort_keys=True) for r in results]
 
 
 def test_chunks_equal_each_file_alone(corpus):
-    alone = _text(assess_file(p, SETTINGS) for p in corpus)
-    assert any('"error": null' in t for t in alone) and any('"error": "' in t for t in alone)
-    together = _text(assess_files(corpus, SETTINGS))
-    assert together == alone
+    alone = [assess_file(p, SETTINGS) for p in corpus]
+    assert any(a.error is None for a in alone) and any(a.error for a in alone)
+    assert_same(assess_files(corpus, SETTINGS), alone)
     for size in (7, 64):  # other chunk boundaries, other neighbours
         chunked = []
         for k in range(0, len(corpus), size):
             chunked += assess_files(corpus[k:k + size], SETTINGS)
-        assert _text(chunked) == alone
+        assert_same(chunked, alone)
 
 
 def test_batch_with_two_workers_equals_rmm_assess_of_each_file(corpus, tmp_path):
@@ -66,11 +107,12 @@ def test_batch_with_two_workers_equals_rmm_assess_of_each_file(corpus, tmp_path)
         (inbox / f"{i:04d}_{p.name}").write_bytes(p.read_bytes())
     summary = run_batch(inbox, tmp_path / "out", workers=2, chunk_size=50)
     assert summary.processed + summary.skipped == summary.found > 250  # (.bin is not a CDM name)
+    own = [assess_file(Path(r["file"]), SETTINGS) for r in summary.results]
+    assert_same([{k: v for k, v in r.items() if k not in ("sha256", "event_key")}
+                 for r in summary.results], own)
     for result in summary.results:
-        own = assess_file(Path(result["file"]), SETTINGS).to_json()
-        assert {k: v for k, v in result.items() if k not in ("sha256", "event_key")} == own
-    on_disk = json.loads((tmp_path / "out" / "results" / f"{result['sha256']}.json").read_text())
-    assert on_disk == result
+        on_disk = tmp_path / "out" / "results" / f"{result['sha256']}.json"
+        assert json.loads(on_disk.read_text()) == result
 
 
 def _synthetic_events() -> list:
@@ -103,7 +145,7 @@ def _synthetic_events() -> list:
 def test_a_bad_event_changes_nothing_for_the_others():
     events = _synthetic_events()
     alone = _text(assess_cdm(e, settings=SETTINGS) for e in events)
-    assert _text(assess_many(events, SETTINGS)) == alone
+    assert_same(assess_many(events, SETTINGS), [json.loads(t) for t in alone])
     errors = {json.loads(t)["message_id"]: json.loads(t)["error"] for t in alone}
     assert errors["GOOD-1"] is None and errors["HYPERBOLIC"] is None
     assert "neither object has a covariance" in errors["NO-COV"]
@@ -131,7 +173,7 @@ def test_an_unforeseen_failure_fails_only_its_cdm(monkeypatch):
     mixed = events[:4] + [fake_cdm(s1, s2, c, c, hbr1=poison, hbr2=0.0)] + events[4:]
     got = assess_many(mixed, SETTINGS)
     assert got[4].error.startswith("internal error (a bug, please report it): ValueError")
-    assert _text(got[:4] + got[5:]) == alone
+    assert_same(got[:4] + got[5:], [json.loads(t) for t in alone])
 
 
 def test_assessment_round_trips_through_json(corpus):

@@ -343,7 +343,7 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
             items, summary.found, summary.skipped = plan(Path(inbox), store)
             if on_start:
                 on_start(len(items))
-            chunks = split(items, chunk_size, workers)
+            chunks = split(items, chunk_size)
             finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result)
             for chunk, results in zip(chunks, _assess_chunks(chunks, config_path, workers, lenient),
                                       strict=True):
@@ -353,12 +353,14 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
     return summary
 
 
-def split(items: list, chunk_size: int, workers: int) -> list[list]:
-    """Chunks of at most `chunk_size` items, and at least about 4 chunks per worker when there are
-    few items (so that every worker has work and the last chunk is not a long tail)."""
+def split(items: list, chunk_size: int) -> list[list]:
+    """Chunks of at most `chunk_size` items, at least 8 chunks when there are few items (so that
+    every worker has work and the last chunk is not a long tail). The chunks depend on the items
+    only, not on the number of workers: nc3d_many's results can depend on an event's chunk (within
+    its 1e-9 contract), and a parallel run must equal a serial one exactly."""
     if not items:
         return []
-    size = max(1, min(chunk_size, -(-len(items) // (4 * workers)) if workers > 1 else chunk_size))
+    size = max(16, min(chunk_size, -(-len(items) // 8)))
     return [items[k:k + size] for k in range(0, len(items), size)]
 
 
