@@ -70,13 +70,15 @@ class MaxPc(NamedTuple):
     k2_approx: np.ndarray
 
 
-def _maximise(fun, lo, hi):
+def _maximise(fun, lo, hi, log_bound=None):
     """Vectorised maximisation of fun(x) (n, m) -> (n, m) over x in [lo, hi] (n,).
 
+    fun(x, rows) evaluates the cases `rows` at the flat points x (k,); `log_bound(x)` (n, m), when
+    given, is the log of an upper bound of fun (see _grid_values).
     Returns (x_best, f_best). Grid search, then vectorised zoom rounds around the best point."""
     t = np.linspace(0.0, 1.0, _N_GRID)
     xg = lo[:, None] + (hi - lo)[:, None] * t
-    fg = fun(xg)
+    fg = _grid_values(fun, xg, log_bound)
     fg = np.where(np.isnan(fg), -np.inf, fg)
     j = np.argmax(fg, axis=1)
     rows = np.arange(len(lo))
@@ -103,6 +105,30 @@ def _maximise(fun, lo, hi):
         h = (b - a) / (_N_ZOOM_POINTS + 1)
         a, b = np.maximum(best_x - h, a), np.minimum(best_x + h, b)
     return best_x, best_f
+
+
+_NEGLIGIBLE = 1e-250
+_LOG_NEGLIGIBLE = math.log(_NEGLIGIBLE)
+
+
+def _grid_values(fun, xg, log_bound):
+    """fun on the grid xg (n, m). With a bound, a point whose bound is below _NEGLIGIBLE is not
+    evaluated (-inf) when another grid point of its case exceeds 2 _NEGLIGIBLE: it cannot be the
+    maximum (nor tie with it), so the argmax and the result are those of the full grid. These are
+    the small scale factors where the Gaussian sits far inside the gap to the disk, the costly
+    quadrature cases of `foster`, and three quarters of them on the fixture scenarios."""
+    if log_bound is None:
+        return fun(xg)
+    fg = np.full(xg.shape, -np.inf)
+    skip = log_bound(xg) < _LOG_NEGLIGIBLE
+    rows, cols = np.nonzero(~skip)
+    fg[rows, cols] = fun(xg[rows, cols], rows)
+    with np.errstate(invalid="ignore"):
+        unsure = np.max(np.where(np.isnan(fg), -np.inf, fg), axis=1) <= 2 * _NEGLIGIBLE
+    rows, cols = np.nonzero(skip & unsure[:, None])
+    if rows.size:
+        fg[rows, cols] = fun(xg[rows, cols], rows)
+    return fg
 
 
 def _eq2_eq3(s1, s2, mx, my, r):
@@ -149,11 +175,19 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
         lo = np.log(1e-3 * gap / s1[work])
         hi = np.log(10.0 * (dist[work] + rw) / s2[work])
 
-        def fun(x):
+        def fun(x, rows=None):
             k2x = np.exp(2.0 * x)
+            if rows is not None:
+                return foster(m[rows], cv[rows] * k2x[:, None, None], rw[rows])
             return foster(m[:, None, :], cv[:, None] * k2x[..., None, None], rw[:, None])
 
-        x, f = _maximise(fun, lo, hi)
+        def log_bound(x):
+            # every disk point is at least dist - R from the mean, and for X ~ N(0, k^2 C) in
+            # 2-D, P(|X| >= g) <= P(chi2_2 >= g^2 / (k^2 s1^2)) = exp(-g^2 / (2 k^2 s1^2))
+            g = (dist[work] - rw)[:, None]
+            return -0.5 * (g * g) / (np.exp(2.0 * x) * (s1[work] ** 2)[:, None])
+
+        x, f = _maximise(fun, lo, hi, log_bound)
         p1 = foster(m, cv, rw)
         pc[work] = np.maximum(f, p1)
         k2[work] = np.where(f >= p1, np.exp(2.0 * x), 1.0)
