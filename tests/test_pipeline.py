@@ -320,3 +320,29 @@ def test_regress_committed_baseline_matches_fixtures():
     """The project's own regression check over fixtures/cdm/ (the CI regression gate)."""
     proc = rmm("regress", FIXTURES, "--baseline", ROOT / "tests" / "regress_baseline.json")
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_state_committed_at_once_after_a_report(tmp_path: Path):
+    """Rows are committed per chunk, but at once after a file that wrote a report: a run that dies
+    in the next report leaves the earlier reports recorded, so a rerun does not repeat them."""
+    inbox, out = tmp_path / "inbox", tmp_path / "out"
+    inbox.mkdir()
+    for i in range(6):  # alerts (Pc ~1e-3), one chunk
+        text = with_message_id((FIXTURES / "leo_high_pc.kvn").read_text(), f"ALERT-{i}")
+        (inbox / f"a{i}.kvn").write_text(text)
+    reported = []
+
+    def write_outputs(result, history, out_dir):
+        if len(reported) == 2:
+            raise KeyboardInterrupt  # "killed" while writing the third report
+        reported.append(result["message_id"])
+        return True
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(inbox, out, write_outputs=write_outputs, chunk_size=64)
+    db = sqlite3.connect(out / "rmm-state.sqlite")
+    done = sorted(r[0] for r in db.execute("SELECT message_id FROM files"))
+    assert done == sorted(reported) == ["ALERT-0", "ALERT-1"]
+    again = []
+    run_batch(inbox, out, write_outputs=lambda r, h, o: again.append(r["message_id"]) or True)
+    assert sorted(again) == [f"ALERT-{i}" for i in range(2, 6)]  # no report repeated
