@@ -180,3 +180,20 @@ def test_assessment_round_trips_through_json(corpus):
     for p in corpus[:60]:
         data = assess_file(p, SETTINGS).to_json()
         assert Assessment.from_json(dict(data, sha256="x", event_key=None)).to_json() == data
+
+
+def test_no_chunk_falls_back_to_one_by_one(corpus):
+    """The corpus (bad files included) and the synthetic failures are all handled by the array
+    steps; the one-by-one fallback is for bugs only (it is slow, and would hide them)."""
+    from rmm.assess import Assessment as A
+    from rmm.assess import _assess_chunk
+    from rmm.cdm import read_cdm
+
+    cdms = []
+    for p in corpus:
+        try:
+            cdms.append(read_cdm(p).cdm)
+        except Exception:
+            pass
+    cdms += _synthetic_events()
+    _assess_chunk(cdms, [A() for _ in cdms], SETTINGS, None)  # raises if a step is not robust

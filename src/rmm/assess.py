@@ -1,4 +1,6 @@
-"""Turn one parsed CDM into a risk result an operator can trust: `assess_cdm`, `assess_file`.
+"""Turn parsed CDMs into risk results an operator can trust: `assess_cdm`, `assess_file`, and
+`assess_many` / `assess_files` for many at once (one array call per step across the CDMs; the
+single-CDM functions are these with one CDM, so there is one code path).
 
 Frame: both states at TCA in one inertial frame (EME2000/GCRF as given; ITRF turned into a
 pseudo-inertial frame aligned with ITRF at TCA, v_in = v + ω⊕×r). Each object's RTN covariance is
@@ -217,11 +219,15 @@ def assess_cdm(cdm: Any, *, settings: Settings, hbr_override: float | None = Non
 
 def assess_many(cdms: list[Any], settings: Settings, *, hbr_override: float | None = None,
                 sources: list[str | None] | None = None) -> list[Assessment]:
-    """Assess parsed CDMs together, one array call per step across all of them.
+    """Assess parsed CDMs together, one array call per step across all of them (rmm batch gives
+    chunks of `batch.chunk_size`).
 
-    Element i is what assessing cdms[i] alone gives (`assess_cdm` is this with one CDM). A CDM
-    that cannot be assessed gets `error` set (the same one-line reason as alone) and never affects
-    the others.
+    Element i is what assessing cdms[i] alone gives (`assess_cdm` is this with one CDM), exactly,
+    but for the nc3d numbers: rmm.risk.nc3d.nc3d_many of a chunk agrees with nc3d of one event to
+    1e-9 relative. A CDM that cannot be assessed gets `error` set (the same one-line reason as
+    alone) and never affects the others: per-CDM refusals happen per CDM (`_gather`), the array
+    steps refuse the events whose single-event computation would raise, and anything unforeseen
+    makes the chunk assess its CDMs one by one.
     """
     sources = list(sources) if sources is not None else [None] * len(cdms)
     out = [Assessment(file=s) for s in sources]
