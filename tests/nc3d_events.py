@@ -49,13 +49,19 @@ def nc3d_inputs(text: str, name: str = "<cdm>"):
         seen.append(tuple(np.array(x, dtype=float) for x in (r1, v1, cov1, r2, v2, cov2, hbr)))
         raise GeometryError("recorded")          # an RmmError: assess carries on without nc3d
 
+    def record_many(r1, v1, cov1, r2, v2, cov2, hbr, **_kw):  # rmm.assess calls nc3d_many
+        for i in range(len(hbr)):
+            seen.append(tuple(np.array(x[i], dtype=float) for x in (r1, v1, cov1, r2, v2, cov2,
+                                                                   hbr)))
+        return [GeometryError("recorded") for _ in range(len(hbr))]
+
     saved = mod.nc3d, getattr(mod, "nc3d_many", None)
-    mod.nc3d = record
+    mod.nc3d, mod.nc3d_many = record, record_many
     try:
         cdm = parse_cdm(text.encode(), name=name).cdm
         assess_cdm(cdm, settings=Settings())
     finally:
-        mod.nc3d = saved[0]
+        mod.nc3d, mod.nc3d_many = saved
     return seen[0] if seen else None
 
 
