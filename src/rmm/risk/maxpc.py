@@ -11,11 +11,12 @@ Inputs broadcast over leading batch axes exactly as in `foster`; invalid cases g
 single invalid case raises `GeometryError`/`CovarianceError`).
 
 Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 20-point grid
-spanning every plausible optimum, then 3 zoom rounds of 200 points each inside the bracket around
-the best point (bracket ~1e-6 of the grid bracket in log k, so Pc at the maximum is exact to
+spanning every plausible optimum, then 9 zoom rounds of 10 points each inside the bracket around
+the best point (bracket ~2e-7 of the grid bracket in log k, so Pc at the maximum is exact to
 ~1e-12 relative beyond the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in
-practice; the grid protects against a poor bracket. Cost: ~620 `foster` evaluations per case in 4
-vectorised calls (the per-call overhead, not the point count, dominates for one case).
+practice; the grid protects against a poor bracket. Cost: ~110 `foster` evaluations per case in 10
+vectorised calls: for a chunk of events (rmm batch) the point count dominates, for one event the
+per-call overhead (~0.1 ms a call).
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ __all__ = [
 ]
 
 _N_GRID = 20
-_N_ZOOM = 3           # zoom rounds after the grid (see _maximise)
-_N_ZOOM_POINTS = 200
+_N_ZOOM = 9           # zoom rounds after the grid (see _maximise)
+_N_ZOOM_POINTS = 10
 
 
 class MaxPc(NamedTuple):
@@ -69,13 +70,15 @@ class MaxPc(NamedTuple):
     k2_approx: np.ndarray
 
 
-def _maximise(fun, lo, hi):
+def _maximise(fun, lo, hi, log_bound=None):
     """Vectorised maximisation of fun(x) (n, m) -> (n, m) over x in [lo, hi] (n,).
 
+    fun(x, rows) evaluates the cases `rows` at the flat points x (k,); `log_bound(x)` (n, m), when
+    given, is the log of an upper bound of fun (see _grid_values).
     Returns (x_best, f_best). Grid search, then vectorised zoom rounds around the best point."""
     t = np.linspace(0.0, 1.0, _N_GRID)
     xg = lo[:, None] + (hi - lo)[:, None] * t
-    fg = fun(xg)
+    fg = _grid_values(fun, xg, log_bound)
     fg = np.where(np.isnan(fg), -np.inf, fg)
     j = np.argmax(fg, axis=1)
     rows = np.arange(len(lo))
@@ -85,9 +88,11 @@ def _maximise(fun, lo, hi):
     best_f = fg[rows, j]
     # zoom: _N_ZOOM rounds, each evaluating _N_ZOOM_POINTS interior points of the bracket in one
     # vectorised call and keeping the two neighbours of the best one (the bracket shrinks by
-    # 2/(_N_ZOOM_POINTS+1) per round: 1e-6 of the grid bracket after 3 rounds; Pc is flat at the
-    # maximum, so its error is ~(1e-6)^2 relative — measured <= 2e-13 against 12 rounds of 30 on
-    # the fixtures — in 3 array calls instead of the 42 scalar calls of a golden section)
+    # 2/(_N_ZOOM_POINTS+1) per round: 2.2e-7 of the grid bracket after 9 rounds; Pc is flat at
+    # the maximum, so its error is ~(1e-7)^2 relative. Measured against 12 rounds of 30 on 4000
+    # random encounters (sigma ratio 1-1e3, HBR 1e-3..10 sigma_minor, Mahalanobis 0-8): Pc within
+    # 1.4e-11 (3 rounds of 200: 2.1e-11), at a quarter of the cost (90 points instead of 600:
+    # chunks of events pay per point, one event pays per call)
     s = np.linspace(0.0, 1.0, _N_ZOOM_POINTS + 2)[1:-1]
     for _ in range(_N_ZOOM):
         xz = a[:, None] + (b - a)[:, None] * s
@@ -100,6 +105,30 @@ def _maximise(fun, lo, hi):
         h = (b - a) / (_N_ZOOM_POINTS + 1)
         a, b = np.maximum(best_x - h, a), np.minimum(best_x + h, b)
     return best_x, best_f
+
+
+_NEGLIGIBLE = 1e-250
+_LOG_NEGLIGIBLE = math.log(_NEGLIGIBLE)
+
+
+def _grid_values(fun, xg, log_bound):
+    """fun on the grid xg (n, m). With a bound, a point whose bound is below _NEGLIGIBLE is not
+    evaluated (-inf) when another grid point of its case exceeds 2 _NEGLIGIBLE: it cannot be the
+    maximum (nor tie with it), so the argmax and the result are those of the full grid. These are
+    the small scale factors where the Gaussian sits far inside the gap to the disk, the costly
+    quadrature cases of `foster`, and three quarters of them on the fixture scenarios."""
+    if log_bound is None:
+        return fun(xg)
+    fg = np.full(xg.shape, -np.inf)
+    skip = log_bound(xg) < _LOG_NEGLIGIBLE
+    rows, cols = np.nonzero(~skip)
+    fg[rows, cols] = fun(xg[rows, cols], rows)
+    with np.errstate(invalid="ignore"):
+        unsure = np.max(np.where(np.isnan(fg), -np.inf, fg), axis=1) <= 2 * _NEGLIGIBLE
+    rows, cols = np.nonzero(skip & unsure[:, None])
+    if rows.size:
+        fg[rows, cols] = fun(xg[rows, cols], rows)
+    return fg
 
 
 def _eq2_eq3(s1, s2, mx, my, r):
@@ -146,11 +175,19 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
         lo = np.log(1e-3 * gap / s1[work])
         hi = np.log(10.0 * (dist[work] + rw) / s2[work])
 
-        def fun(x):
+        def fun(x, rows=None):
             k2x = np.exp(2.0 * x)
+            if rows is not None:
+                return foster(m[rows], cv[rows] * k2x[:, None, None], rw[rows])
             return foster(m[:, None, :], cv[:, None] * k2x[..., None, None], rw[:, None])
 
-        x, f = _maximise(fun, lo, hi)
+        def log_bound(x):
+            # every disk point is at least dist - R from the mean, and for X ~ N(0, k^2 C) in
+            # 2-D, P(|X| >= g) <= P(chi2_2 >= g^2 / (k^2 s1^2)) = exp(-g^2 / (2 k^2 s1^2))
+            g = (dist[work] - rw)[:, None]
+            return -0.5 * (g * g) / (np.exp(2.0 * x) * (s1[work] ** 2)[:, None])
+
+        x, f = _maximise(fun, lo, hi, log_bound)
         p1 = foster(m, cv, rw)
         pc[work] = np.maximum(f, p1)
         k2[work] = np.where(f >= p1, np.exp(2.0 * x), 1.0)
