@@ -66,12 +66,14 @@ def _nc3d_free(data: dict) -> dict:
     return out
 
 
-def _nc3d_numbers(data: dict) -> np.ndarray:
-    values = [data[s].get(k) for s, k in (n.split(".") for n in NC3D_NUMBERS)]
-    if data["pc"].get("recommended_method") == "nc3d":
-        values.append(data["pc"]["recommended"])
-    flat = np.hstack([np.nan if v is None else v for v in values]).astype(float)
-    return flat
+def _nc3d_numbers(data: dict) -> list[tuple[str, np.ndarray]]:
+    names = list(NC3D_NUMBERS) + ["pc.recommended"] * (data["pc"].get("recommended_method") == "nc3d")
+    out = []
+    for name in names:
+        section, key = name.split(".")
+        v = data[section].get(key)
+        out.append((name, np.atleast_1d(np.array(np.nan if v is None else v, dtype=float))))
+    return out
 
 
 def assert_same(got, expected) -> None:
@@ -79,10 +81,13 @@ def assert_same(got, expected) -> None:
     got, expected = [_json(r) for r in got], [_json(r) for r in expected]
     assert len(got) == len(expected)
     for g, e in zip(got, expected, strict=True):
-        assert _nc3d_free(g) == _nc3d_free(e), e.get("file") or e.get("message_id")
-        a, b = _nc3d_numbers(g), _nc3d_numbers(e)
-        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
-        np.testing.assert_allclose(a, b, rtol=NC3D_RTOL, atol=0.0)
+        where = e.get("file") or e.get("message_id")
+        assert _nc3d_free(g) == _nc3d_free(e), where
+        for (name, a), (_, b) in zip(_nc3d_numbers(g), _nc3d_numbers(e), strict=True):
+            np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=f"{where} {name}")
+            # `inaccurate` is |log10(pc2d / nc3d)|: nc3d's relative change is an absolute one there
+            atol = NC3D_RTOL if name == "indicators.inaccurate" else 0.0
+            np.testing.assert_allclose(a, b, rtol=NC3D_RTOL, atol=atol, err_msg=f"{where} {name}")
 
 
 def _text(results) -> list[str]:
