@@ -37,6 +37,7 @@ def test_compiled_reader_is_built():
     out = subprocess.run([sys.executable, "-m", "rmm", "--version"], capture_output=True,
                          text=True, check=True).stdout
     assert "cdm reader: compiled" in out
+    assert "nc3d sphere sum: compiled" in out
 
 
 def test_pure_python_switch():
@@ -44,6 +45,7 @@ def test_pure_python_switch():
     out = subprocess.run([sys.executable, "-m", "rmm", "--version"], capture_output=True,
                          text=True, check=True, env=env).stdout
     assert "cdm reader: pure Python" in out
+    assert "nc3d sphere sum: numpy" in out
     with accel.pure_python():
         assert accel.reader() == "pure Python"
 
