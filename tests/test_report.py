@@ -447,3 +447,18 @@ def test_no_fork_while_other_threads_run(monkeypatch):
         stop.set()
         t.join()
     assert list(out) == ["history.png"]
+
+
+def test_history_axis_spans_the_cdms_even_when_created_at_once():
+    """Two CDMs created at the same second: the time axis is an hour around them, not the ±2
+    years matplotlib picks for a zero span; a real span gets 5 % margins."""
+    import datetime as dt
+
+    from rmm.report.figures import history_time_limits
+
+    t0 = dt.datetime(2027, 1, 19, 5, 6, 45, tzinfo=dt.UTC)
+    lo, hi = history_time_limits([t0, t0])
+    assert (lo, hi) == (t0 - dt.timedelta(minutes=30), t0 + dt.timedelta(minutes=30))
+    t1 = t0 + dt.timedelta(days=2)
+    lo, hi = history_time_limits([t1, t0])
+    assert (lo, hi) == (t0 - dt.timedelta(hours=2.4), t1 + dt.timedelta(hours=2.4))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import math
+from datetime import timedelta
 
 import numpy as np
 
@@ -455,6 +456,14 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
     return _png(fig)
 
 
+def history_time_limits(t: list) -> tuple:
+    """x limits of history.png: the CDMs' creation times with 5 % margins, at least an hour wide
+    (CDMs created at the same time would otherwise get matplotlib's ±2 years)."""
+    lo, hi = min(t), max(t)
+    pad = max((hi - lo) * 0.05, (timedelta(hours=1) - (hi - lo)) / 2)
+    return lo - pad, hi + pad
+
+
 def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
     """history.png: Pc, miss distance, covariance size vs CDM creation time."""
     from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
@@ -483,6 +492,7 @@ def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
     axes[2].xaxis.set_major_locator(loc)
     axes[2].xaxis.set_major_formatter(ConciseDateFormatter(loc))
     axes[2].set_xlabel("CDM creation time [UTC]")
+    axes[2].set_xlim(*history_time_limits(t))
     for ax in axes:
         ax.grid(True, color="#dddddd", lw=0.6)
     axes[0].set_title(d.label.title(f"Prediction history over {len(t)} CDMs"))
