@@ -39,12 +39,8 @@ cdef inline bint _plain_ascii(const char* s, Py_ssize_t n) noexcept nogil:
 cdef inline Span _span_stripped(const char* s):
     """The text s without the ASCII blanks str.strip() removes at its ends."""
     cdef Span out
-    cdef Py_ssize_t n = strlen(s)
-    cdef Py_ssize_t a = 0
-    while a < n and _is_space(<unsigned char>s[a]):
-        a += 1
-    while n > a and _is_space(<unsigned char>s[n - 1]):
-        n -= 1
+    cdef Py_ssize_t a
+    cdef Py_ssize_t n = _blank_ends(s, &a)   # _xmlwalk.pyx
     out.s = s + a
     out.n = n - a
     return out

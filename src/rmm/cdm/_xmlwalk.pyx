@@ -70,14 +70,22 @@ cdef inline bint _is_space(unsigned char c) noexcept nogil:
     return c == 32 or 9 <= c <= 13 or 28 <= c <= 31
 
 
-cdef object _stripped(const char* s):
-    """str(s).strip() for the UTF-8 bytes s: ASCII blanks cut here, the rest by str.strip()."""
+cdef inline Py_ssize_t _blank_ends(const char* s, Py_ssize_t* start) noexcept nogil:
+    """s[*start:end] is s without the ASCII blanks str.strip() removes at its ends: returns end."""
     cdef Py_ssize_t n = strlen(s)
     cdef Py_ssize_t a = 0
     while a < n and _is_space(<unsigned char>s[a]):
         a += 1
     while n > a and _is_space(<unsigned char>s[n - 1]):
         n -= 1
+    start[0] = a
+    return n
+
+
+cdef object _stripped(const char* s):
+    """str(s).strip() for the UTF-8 bytes s: ASCII blanks cut here, the rest by str.strip()."""
+    cdef Py_ssize_t a
+    cdef Py_ssize_t n = _blank_ends(s, &a)
     text = PyUnicode_DecodeUTF8(s + a, n - a, NULL)
     if n > a and (<unsigned char>s[a] >= 128 or <unsigned char>s[n - 1] >= 128):
         text = text.strip()  # a non-ASCII end may be Unicode blank space (NBSP, ...)
