@@ -5,33 +5,17 @@ there at install time; without them rmm installs and runs as pure Python. The co
 handles the common case itself and hands everything unusual to the Python code, so every model,
 error and warning is the one the Python reader gives (tests/test_cdm_compiled.py checks that).
 
-RMM_PURE_PYTHON=1 in the environment forces the pure-Python reader (the tests use it, and it is
-the way out should the compiled one ever misbehave).
+RMM_PURE_PYTHON=1 in the environment forces the pure-Python reader (rmm.accel, the switch of all
+compiled modules).
 """
 
 from __future__ import annotations
 
-import importlib
-import os
 from contextlib import contextmanager
 
+from rmm.accel import forced_pure, load  # noqa: F401  (forced_pure: part of this module's API)
 
-def forced_pure() -> bool:
-    """True when RMM_PURE_PYTHON asks for the pure-Python reader."""
-    return os.environ.get("RMM_PURE_PYTHON", "") not in ("", "0")
-
-
-def _load(module: str):
-    """The compiled module, or None when it is not built or pure Python is forced."""
-    if forced_pure():
-        return None
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        return None
-
-
-kvn = _load("rmm.cdm._kvn_fast")   # parse_kvn(data, name, lenient, warnings) -> Cdm | None
+kvn = load("rmm.cdm._kvn_fast")   # parse_kvn(data, name, lenient, warnings) -> Cdm | None
 
 
 def reader() -> str:

@@ -197,9 +197,9 @@ _c_reader = False  # the same for rmm.cdm._xml_fast.read_tree
 
 def _compiled(module_name: str):
     """The compiled module when it is built for the lxml and libxml2 in use, else None."""
-    from rmm.cdm import accel
+    from rmm.accel import load
 
-    module = accel._load(module_name)
+    module = load(module_name)
     if module is not None:
         from lxml import etree
 

@@ -138,30 +138,16 @@ shorter orbital period only (a later pass is another conjunction).
 from __future__ import annotations
 
 import functools
-import os
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmm.accel import load
 from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError, RmmError
 
-
-def _load_kernel():
-    """rmm.risk._nc3d_fast (the compiled sphere sums), or None when it is not built or
-    RMM_PURE_PYTHON=1 forces the numpy path (the rule of rmm.cdm.accel.forced_pure, not imported:
-    rmm.cdm would add ~0.1 s to importing nc3d on its own)."""
-    if os.environ.get("RMM_PURE_PYTHON", "") not in ("", "0"):
-        return None
-    try:
-        from rmm.risk import _nc3d_fast
-    except ImportError:
-        return None
-    return _nc3d_fast
-
-
-_fast = _load_kernel()
+_fast = load("rmm.risk._nc3d_fast")   # the compiled sphere sums, or None (rmm.accel)
 
 
 def kernel() -> str:
