@@ -213,32 +213,33 @@ def case(name):
 CASES = ["fast_head_on", "fast_crossing", "slow_shallow", "formation", "geo"]
 
 
+def _sampled_segments(c, m, rng, t):
+    """m sample pairs from both 6-D Gaussians at TCA, propagated with rmm.kepler on the times t:
+    the relative positions p at the start of each piecewise-linear path segment (m, k, 3) and each
+    segment's closest distance to the origin (m, k)."""
+    from rmm.kepler import propagate
+
+    shape = (m, t.size)
+    rel = 0.0
+    for sign, r, v, cov in ((-1, c["r1"], c["v1"], c["c1"]), (1, c["r2"], c["v2"], c["c2"])):
+        x = np.concatenate([r, v]) + rng.standard_normal((m, 6)) @ np.linalg.cholesky(cov).T
+        rt, _ = propagate(np.broadcast_to(x[:, None, :3], shape + (3,)),
+                          np.broadcast_to(x[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
+        rel = rel + sign * rt
+    p, q = rel[:, :-1], np.diff(rel, axis=1)
+    s = np.clip(-np.einsum("mki,mki->mk", p, q) / np.einsum("mki,mki->mk", q, q), 0.0, 1.0)
+    return p, np.linalg.norm(p + s[..., None] * q, axis=-1)
+
+
 def montecarlo_hits(c, n, seed, batch=50_000):
     """Plain two-body Monte Carlo: sample both 6-D Gaussians at TCA, propagate every sample with
     rmm.kepler on c["grid"], count pairs whose piecewise-linear relative path comes within HBR."""
-    from rmm.kepler import propagate
-
     rng = np.random.default_rng(seed)
-    l1 = np.linalg.cholesky(c["c1"])
-    l2 = np.linalg.cholesky(c["c2"])
-    x1 = np.concatenate([c["r1"], c["v1"]])
-    x2 = np.concatenate([c["r2"], c["v2"]])
     t = np.asarray(c["grid"], float)
     hits = 0
     for start in range(0, n, batch):
-        m = min(batch, n - start)
-        s1 = x1 + rng.standard_normal((m, 6)) @ l1.T
-        s2 = x2 + rng.standard_normal((m, 6)) @ l2.T
-        shape = (m, t.size)
-        ra, _ = propagate(np.broadcast_to(s1[:, None, :3], shape + (3,)),
-                          np.broadcast_to(s1[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
-        rb, _ = propagate(np.broadcast_to(s2[:, None, :3], shape + (3,)),
-                          np.broadcast_to(s2[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
-        d = rb - ra
-        p, q = d[:, :-1], np.diff(d, axis=1)
-        s = np.clip(-np.einsum("mki,mki->mk", p, q) / np.einsum("mki,mki->mk", q, q), 0.0, 1.0)
-        dist = np.linalg.norm(p + s[..., None] * q, axis=-1).min(axis=1)
-        hits += int(np.count_nonzero(dist < c["hbr"]))
+        _, dist = _sampled_segments(c, min(batch, n - start), rng, t)
+        hits += int(np.count_nonzero(dist.min(axis=1) < c["hbr"]))
     return hits
 
 
@@ -246,27 +247,12 @@ def montecarlo_entries(c, n, seed, batch=20_000, window=None):
     """Monte Carlo of the expected number of sphere entries over the grid (what Nc counts): per
     sample, the number of piecewise-linear path segments that start outside the sphere and reach
     inside it. Returns (mean entries, standard error)."""
-    from rmm.kepler import propagate
-
     rng = np.random.default_rng(seed)
-    l1, l2 = np.linalg.cholesky(c["c1"]), np.linalg.cholesky(c["c2"])
-    x1 = np.concatenate([c["r1"], c["v1"]])
-    x2 = np.concatenate([c["r2"], c["v2"]])
     t = np.asarray(c["grid"] if window is None else window, float)
     counts = []
     for start in range(0, n, batch):
-        m = min(batch, n - start)
-        s1 = x1 + rng.standard_normal((m, 6)) @ l1.T
-        s2 = x2 + rng.standard_normal((m, 6)) @ l2.T
-        shape = (m, t.size)
-        ra, _ = propagate(np.broadcast_to(s1[:, None, :3], shape + (3,)),
-                          np.broadcast_to(s1[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
-        rb, _ = propagate(np.broadcast_to(s2[:, None, :3], shape + (3,)),
-                          np.broadcast_to(s2[:, None, 3:], shape + (3,)), np.broadcast_to(t, shape))
-        d = rb - ra
-        p, q = d[:, :-1], np.diff(d, axis=1)
-        s = np.clip(-np.einsum("mki,mki->mk", p, q) / np.einsum("mki,mki->mk", q, q), 0.0, 1.0)
-        reach = np.linalg.norm(p + s[..., None] * q, axis=-1) < c["hbr"]
+        p, dist = _sampled_segments(c, min(batch, n - start), rng, t)
+        reach = dist < c["hbr"]
         outside = np.linalg.norm(p, axis=-1) >= c["hbr"]
         counts.append(np.count_nonzero(reach & outside, axis=1))
     counts = np.concatenate(counts)
