@@ -12,3 +12,15 @@ SAMPLES = next((p for p in (ROOT.parent / "shared" / "cdm-samples",
                ROOT.parent / "shared" / "cdm-samples")
 SKELETON_KVN = DATA / "skeleton_v1.kvn"
 SKELETON_XML = DATA / "skeleton_v2.xml"
+
+
+def bench_batch():
+    """bench/batch.py as a module: its generator of perturbed fixture CDMs (`perturbed`,
+    `make_inbox`) is what the tests feed assess_many and nc3d_many (benchmarks do not import tests;
+    tests may use the benchmark's generator)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_batch", ROOT / "bench" / "batch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -8,26 +8,14 @@ those assess would hand to nc3d; nothing here computes them itself."""
 from __future__ import annotations
 
 import random
-import re
 from pathlib import Path
 
 import numpy as np
 
+from cdm_paths import bench_batch
+
 FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
-_STATE = re.compile(r"^(\s*[XYZ]\s*=\s*)([-+0-9.eE]+)(.*)$")
-
-
-def perturbed(text: str, rng: random.Random) -> str:
-    """`text` with object 2's X/Y/Z moved by up to ±0.3 km (the bench/batch.py perturbation)."""
-    out, in_object2 = [], False
-    for line in text.splitlines():
-        key = line.split("=", 1)[0].strip()
-        if key == "OBJECT":
-            in_object2 = "OBJECT2" in line
-        elif in_object2 and (m := _STATE.match(line)):
-            line = f"{m.group(1)}{float(m.group(2)) + rng.uniform(-0.3, 0.3):.6f}{m.group(3)}"
-        out.append(line)
-    return "\n".join(out) + "\n"
+perturbed = bench_batch().perturbed   # object 2's X/Y/Z moved by up to ±0.3 km
 
 
 class _Recorded(Exception):
@@ -81,7 +69,7 @@ def event_mix(n: int, seed: int = 12345):
     while len(rows) < n:
         stem = stems[i % len(stems)]
         i += 1
-        got = nc3d_inputs(perturbed(texts[stem], rng), stem)
+        got = nc3d_inputs(perturbed(texts[stem], rng, f"{stem}-{i}"), stem)
         if got is not None:
             names.append(stem)
             rows.append(got)

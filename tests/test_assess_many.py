@@ -9,7 +9,6 @@ those compare to 1e-9; every text, flag, method name and error is still compared
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import random
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 import pytest
 
 from assess_reference import crossing_states, fake_cdm, rtn_cov
+from cdm_paths import bench_batch
 from rmm.assess import Assessment, assess_cdm, assess_file, assess_files, assess_many
 from rmm.config import Settings
 from rmm.pipeline import run_batch
@@ -27,18 +27,11 @@ FIXTURES = ROOT / "fixtures" / "cdm"
 SETTINGS = Settings()
 
 
-def _bench_generator():
-    spec = importlib.util.spec_from_file_location("bench_batch", ROOT / "bench" / "batch.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory) -> list[Path]:
     """Fixtures (KVN, XML), the bad corpus, and 240 perturbed CDMs, shuffled together."""
     folder = tmp_path_factory.mktemp("perturbed")
-    bench = _bench_generator()
+    bench = bench_batch()
     bench.make_inbox(folder, 240)
     files = [p for p in FIXTURES.rglob("*") if p.is_file() and p.suffix not in (".json", ".md")]
     files += sorted(folder.rglob("*.kvn"))
