@@ -59,6 +59,20 @@ def scenario_texts():
     return {p.stem: p.read_text() for p in sorted(FIXTURES.glob("*.kvn"))}
 
 
+KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
+
+
+def _stacked(names: list[str], rows: list[tuple]):
+    return names, {k: np.stack([r[j] for r in rows]) for j, k in enumerate(KEYS)}
+
+
+def fixture_events():
+    """(names, stacked inputs dict) of the fixture scenarios that reach nc3d, sorted by name."""
+    rows = {stem: nc3d_inputs(text, stem) for stem, text in scenario_texts().items()}
+    names = sorted(k for k, v in rows.items() if v is not None)
+    return _stacked(names, [rows[n] for n in names])
+
+
 def event_mix(n: int, seed: int = 12345):
     """(names (n,), stacked inputs dict) of n perturbed events, cycling through the scenarios."""
     texts = scenario_texts()
@@ -73,5 +87,4 @@ def event_mix(n: int, seed: int = 12345):
         if got is not None:
             names.append(stem)
             rows.append(got)
-    keys = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
-    return names, {k: np.stack([r[j] for r in rows]) for j, k in enumerate(keys)}
+    return _stacked(names, rows)

@@ -17,12 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nc3d_events import event_mix, nc3d_inputs, scenario_texts
+from nc3d_events import KEYS, event_mix, fixture_events
 from rmm.cdm import accel
 from rmm.risk import nc3d as mod
 from rmm.risk.nc3d import nc3d, nc3d_many, sphere_rate
 
-KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
 compiled = pytest.mark.skipif(mod._fast is None, reason="the compiled nc3d kernel is not in use "
                               "(RMM_PURE_PYTHON=1 or not built: see test_kernel_is_built)")
 
@@ -161,10 +160,7 @@ def test_a_wrong_sum_would_be_seen():
 
 @pytest.fixture(scope="module")
 def fixtures():
-    rows = {stem: nc3d_inputs(text, stem) for stem, text in scenario_texts().items()}
-    rows = {k: v for k, v in rows.items() if v is not None}
-    names = sorted(rows)
-    return names, {k: np.stack([rows[n][j] for n in names]) for j, k in enumerate(KEYS)}
+    return fixture_events()
 
 
 def _same_results(got, ref):

@@ -8,20 +8,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nc3d_events import event_mix, nc3d_inputs, scenario_texts
+from nc3d_events import KEYS, event_mix, fixture_events
 from rmm.errors import CovarianceError, GeometryError
 from rmm.risk import nc3d as mod
 from rmm.risk.nc3d import nc3d, nc3d_many
 
-KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
-
 
 @pytest.fixture(scope="module")
 def fixtures():
-    rows = {stem: nc3d_inputs(text, stem) for stem, text in scenario_texts().items()}
-    rows = {k: v for k, v in rows.items() if v is not None}
-    names = sorted(rows)
-    return names, {k: np.stack([rows[n][j] for n in names]) for j, k in enumerate(KEYS)}
+    return fixture_events()
 
 
 @pytest.fixture(scope="module")
