@@ -244,12 +244,7 @@ def plot_bplane(d: BplaneInput, dpi: int = 100) -> bytes:
     handles.append(Line2D([], [], marker="o", ms=9, mfc="#d62728", mec="black", ls="none",
                           label=f"secondary: miss {_fmt_len(float(np.hypot(*miss)))}, "
                                 f"Pc {_fmt_pc(d.pc)}"))
-    ax.set_xlim(box[0][0] / div, box[0][1] / div)
-    ax.set_ylim(box[1][0] / div, box[1][1] / div)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel(f"{_PLANE_XLABEL} [{unit}]")
-    ax.set_ylabel(f"{_PLANE_YLABEL} [{unit}]")
-    ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
+    _plane_axes(ax, box, div, unit)
     ax.set_title(d.label.title("Collision probability in the encounter plane (B-plane)"))
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
                fontsize=8.5, frameon=False)
@@ -310,12 +305,7 @@ def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
     if err.any():
         handles.append(Line2D([], [], **_HALO,
                               label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
-    ax.set_xlim(box[0][0] / div, box[0][1] / div)
-    ax.set_ylim(box[1][0] / div, box[1][1] / div)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel(f"{_PLANE_XLABEL} [{unit}]")
-    ax.set_ylabel(f"{_PLANE_YLABEL} [{unit}]")
-    ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
+    _plane_axes(ax, box, div, unit)
     span = f"maneuver epoch TCA−0 to TCA−{_fmt_hours(float(t.max()))}" if t.size else ""
     ax.set_title(d.label.title(f"Maneuver effect in the original encounter plane "
                                f"({d.direction} Δv, {span})"))
@@ -454,6 +444,17 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
                fontsize=9, frameon=False)
     return _png(fig)
+
+
+def _plane_axes(ax, box, div: float, unit: str) -> None:
+    """Limits (box in m, shown in `unit` = m / div), equal aspect, labels and grid of an
+    encounter-plane figure (bplane.png, maneuver_bplane.png)."""
+    ax.set_xlim(box[0][0] / div, box[0][1] / div)
+    ax.set_ylim(box[1][0] / div, box[1][1] / div)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel(f"{_PLANE_XLABEL} [{unit}]")
+    ax.set_ylabel(f"{_PLANE_YLABEL} [{unit}]")
+    ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
 
 
 def history_time_limits(t: list) -> tuple:
