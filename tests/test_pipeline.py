@@ -256,6 +256,26 @@ def test_batch_writes_reports_for_alerts_with_event_history(tmp_path: Path):
     assert quiet.returncode == 1 and not (tmp_path / "quiet" / "reports").exists()
 
 
+def test_batch_report_is_of_the_cdm_just_processed(tmp_path: Path):
+    """An alerting CDM gets its report even when an earlier CDM of its event (not alerting) has a
+    newer CREATION_DATE: the report is of the CDM processed, the rest is its history."""
+    inbox, out = tmp_path / "inbox", tmp_path / "out"
+    inbox.mkdir()
+    green = (FIXTURES / "leo_event_1.kvn").read_text()
+    stamp = "2027-05-15T09:26:41.730"
+    assert stamp in green
+    (inbox / "a_green.kvn").write_text(green.replace(stamp, "2027-05-18T00:00:00.000"))
+    (inbox / "b_red.kvn").write_bytes((FIXTURES / "leo_event_3.kvn").read_bytes())
+    proc = rmm("batch", inbox, "--out", out)
+    assert proc.returncode == 1, proc.stderr
+    assert "no event at or above" not in proc.stderr
+    folders = [p for p in (out / "reports").iterdir() if not p.name.startswith(".")]
+    assert len(folders) == 1
+    result = json.loads((folders[0] / "result.json").read_text())
+    assert result["assessment"]["message_id"].endswith("_03")
+    assert sorted(h["message_id"][-2:] for h in result["history"]) == ["01", "03"]
+
+
 def test_batch_on_a_terminal_shows_a_progress_bar(tmp_path: Path):
     """On a tty: a rich progress bar, alert lines above it, and the final summary line."""
     import pty

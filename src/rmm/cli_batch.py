@@ -74,10 +74,11 @@ def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
         from rmm.assess import Assessment
         from rmm.report.run import ReportRun
 
+        # the report is about this CDM (the last of `history`), whatever the creation dates of
+        # the others; the history is the event as the state store groups it (event_key)
+        group = [Assessment.from_json(past) for past in history]
         run = ReportRun(Path(out) / "reports", settings, lenient=lenient)
-        for past in history:
-            run.add(Assessment.from_json(past))
-        if run.finish(0) == 3:
+        if not run.report(group[-1], group):
             delivery_failures.append(result["file"])
         return True
 

@@ -4,7 +4,8 @@ Collects the assessments as `rmm assess` produces them, then for each event (CDM
 conjunction given together are one event: same CONJUNCTION_ID, else the same object pair and TCAs
 within batch.event_tca_tolerance_s) writes one report for the newest CDM (by CREATION_DATE) when
 that CDM is at or above risk.alert_pc or `--report` was given; with two or more CDMs of the event,
-history.png.
+history.png. `rmm batch` calls `report` directly for the CDM it has just processed, with the
+event as its state store groups it.
 The maneuver figures and the options table come from the rmm.maneuver sweep with the config
 defaults. Sending: with `--send`, or automatically when `[smtp] auto_send = true` and a host is set.
 """
@@ -74,19 +75,22 @@ class ReportRun:
         failed = False
         for group in self.events():
             latest = max(group, key=lambda a: a.creation_date or "")
-            if not (self.force or latest.alert):
-                continue
-            path = self._write(latest, group)
-            self.written.append(path)
-            _say(f"report written to {path}")
-            if self.send:
-                failed |= not self._send(path)
+            if self.force or latest.alert:
+                failed |= not self.report(latest, group)
         if not self.written and self.assessments:
             _say(f"no event at or above the alert threshold Pc {self.settings.risk.alert_pc:g}: "
                  "no report written (use --report to write one anyway)")
         if failed and code in (0, 1):
             return EXIT_DELIVERY
         return code
+
+    def report(self, a: Any, group: list[Any]) -> bool:
+        """Write (and, when sending, send) the report of CDM `a` with its event's CDMs `group`
+        (`a` among them) as the history; False when the delivery failed."""
+        path = self._write(a, group)
+        self.written.append(path)
+        _say(f"report written to {path}")
+        return self._send(path) if self.send else True
 
     def _write(self, a: Any, group: list[Any]) -> Path:
         from rmm.report.write import write_report
