@@ -197,3 +197,24 @@ def test_vectorised_panel_bisection_matches_the_scalar_rule():
         n_split = int(np.searchsorted(cum, total[e] - 0.5 * target[e]) + 1)
         n_split = max(min(n_split, cap[e], mine.size), 1)
         assert set(mine[order[:n_split]]) == set(mine[got[mine]]), e
+
+
+def test_time_rules_stay_within_rtol_of_a_tight_integration():
+    """The time integration (fixed rules accepted at 0.1·rtol, adaptive panels of 2τ at rtol) is
+    within 0.2·rtol of the same rate integrated to rtol = 1e-10, on the scenarios that exercise
+    every integrator (slow GEO and the LEO sequence go adaptive, formation_pair the 50-point rule).
+    Measured 4.7e-7 (the former 0.01·rtol and 1τ panels: 5.6e-7); looser rules (panels of 3–8τ,
+    fixed rules accepted at 0.3–30·rtol) give 2.8e-6 to 6.5e-6 and fail."""
+    names, ev = event_mix(14 * 6, seed=7)
+    keep = np.flatnonzero(np.isin(names, ["geo_slow", "leo_event_2", "leo_event_3",
+                                          "formation_pair", "leo_high_pc"]))
+    args = [ev[k][keep] for k in KEYS]
+    rtol = 1e-5
+    got = nc3d_many(*args, rtol=rtol)
+    tight = nc3d_many(*args, rtol=1e-10)
+    evals = set()
+    for g, t in zip(got, tight, strict=True):
+        evals.add({20: "gauss", 50: "legendre"}.get(g.n_rate_evals, "adaptive"))
+        if t.nc >= 1e-12:
+            assert abs(g.nc - t.nc) <= 0.2 * rtol * t.nc, (g.nc, t.nc, g.n_rate_evals)
+    assert {"legendre", "adaptive"} <= evals

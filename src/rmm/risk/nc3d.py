@@ -76,9 +76,10 @@ It is found by a 161-point scan that starts at ±4·(k σ_z + R)/|ū| (linear-mo
 σ_z = √(ẑᵀC_ρρẑ) along the relative velocity), widens when the interval touches the scan edge, and
 zooms until the interval holds ≥ 30 scan points; it never exceeds ± half the shorter orbital period
 (a later pass is another conjunction, with its own TCA). The rate is then integrated by adaptive
-Gauss–Kronrod (G7/K15) panels, starting with panels narrower than the rate peak (its width is
-≈ σ_z|ρ / |ū|, milliseconds for fast LEO, hours for GEO) and bisecting the panels with the largest
-error estimate |K15 − G7| until the total error is below ``rtol``·Nc (or ``atol``).
+Gauss–Kronrod (G7/K15) panels, starting with at least 8 panels of at most two rate-peak widths τ
+(τ ≈ σ_z|ρ / |ū|, milliseconds for fast LEO, hours for GEO; 15 nodes per 2τ resolve a Gaussian
+pulse to ~1e-12) and bisecting the panels with the largest error estimate |K15 − G7| until the
+total error is below ``rtol``·Nc (or ``atol``).
 
 Compact encounters first try fixed rules. A-priori classification (``_compact``): the window is
 shorter than 1 % of the orbital period (the relative motion is nearly straight and the rate a
@@ -86,7 +87,7 @@ near-Gaussian pulse), or the cloud is wide compared with the sphere (σ_min > 3.
 sampled times: every rate evaluation uses the velocity-pole rule, so the rate is smooth in time),
 and the window is at most 16 rate-peak widths long. Each rule gives a pair Q_low, Q_high with
 |Q_high − Q_low| as the error estimate of Q_low; Nc = Q_high is accepted when that estimate is below
-0.01·rtol·Nc, else the next rule runs:
+0.1·rtol·Nc, else the next rule runs:
 
 1. wide clouds only, Gaussian-pulse rule (``_gauss_pulse_many``): with t = t₀ + σx from the
    parabola of M²(t) at the scan minimum, Nc = σ ∫ h(x) e^{−x²/2} dx over the window with
@@ -98,6 +99,15 @@ and the window is at most 16 rate-peak widths long. Each rule gives a pair Q_low
    measured ~1e-10·Nc on the fast fixtures, within 3e-11 of an adaptive reference at rtol 1e-11).
 3. the adaptive panels above (e.g. when the sphere rule's node layout changes between time points
    and the rate is not smooth at the 1e-7 level, or over long curved windows).
+
+How tight the time rules need to be: the sphere rule at the node counts above is itself accurate
+to about 1e-5 of Nc, not better. Measured against the same integral with a 96 × 192-node sphere
+rule at 200 Gauss–Legendre times: up to 3e-5 on the slow GEO scenario, 1.2e-5 on the LEO event
+sequence, 8e-6 on leo_high_pc, ≤ 1e-7 on the fast and wide-cloud ones. The acceptance limits
+above (0.1·rtol for the fixed rules, rtol for the panels) keep the time-integration error, ≤ 5e-6
+on the bench/batch.py mix against an rtol = 1e-10 integration of the same rate, below that. They
+were 0.01·rtol and panels of one τ; those bought digits of the time integral that the rate does not
+have, at 1.35× the rate evaluations.
 
 All are the same curvilinear integral over the same window. On the bench/batch.py mix every
 result is within 2e-9 of the per-event loop implementation of the rules before nc3d_many.
@@ -748,7 +758,7 @@ def _gauss_pulse_many(events, ev, lo, hi, t0, sigma, nq, rtol, atol):
     and h is nearly constant (exactly so for a Gaussian pulse of the estimated width). The Gauss
     rules of 8 and 12 nodes for the weight e^{−x²/2} on [xa, xb] (a truncated normal,
     _truncated_normal_gauss) give Q8 and Q12 = Nc; like the Gauss–Legendre pulse rule it is
-    accepted when |Q12 − Q8| <= 0.01·rtol·Nc (or atol). A width off by 10 % leaves
+    accepted when |Q12 − Q8| <= 0.1·rtol·Nc (or atol). A width off by 10 % leaves
     h = exp(≈0.09 x²), which the 8-node rule integrates to ~1e-8, the 12-node rule to ~1e-12.
     20 rate evaluations instead of the 50 of _pulse_many."""
     xa, xb = (lo - t0) / sigma, (hi - t0) / sigma
@@ -855,12 +865,17 @@ def _pulse_peaks(t: np.ndarray, rate: np.ndarray):
     return (np.where(use, tv, t[rows, i]), np.where(use, peak, rate[rows, i]))
 
 
+_PANEL_TAUS = 2.0   # initial adaptive panel width in rate-width estimates τ
+_MIN_PANELS = 8     # initial adaptive panels at least
+
+
 def _adaptive_many(events, ev, lo, hi, tau, nq, rtol, atol, max_panels) -> list:
     """Vectorised _integrate (automatic window): adaptive G7/K15 panels for all events at once.
     Each round evaluates the new panels of every unfinished event in one call per node-count
     group, then bisects, per event, the panels carrying the largest errors (as _integrate)."""
     m = ev.size
-    n0 = np.clip(np.ceil((hi - lo) / np.maximum(tau, 1e-300)), 8, 400).astype(int)
+    n0 = np.clip(np.ceil((hi - lo) / np.maximum(_PANEL_TAUS * tau, 1e-300)), _MIN_PANELS,
+                 400).astype(int)
     owner = np.repeat(np.arange(m), n0)                 # initial panels, as np.linspace edges
     j = np.arange(owner.size) - np.repeat(np.cumsum(n0) - n0, n0)
     step = ((hi - lo) / n0)[owner]
@@ -1123,7 +1138,7 @@ def _sphere_counts(ev: _Event, lo: float, hi: float) -> tuple[int, int]:
 _PULSE_NODES = (20, 30)
 _PULSE_MAX_DURATION = 0.01   # window length / orbital period below which the pulse rule is tried
 _PULSE_MAX_PANELS = 16       # window length / rate-width estimate below which it is tried
-_PULSE_ACCEPT = 0.01         # accept when |Q30 − Q20| <= 0.01 rtol Nc (see _integrate_pulse)
+_PULSE_ACCEPT = 0.1          # accept when |Q30 − Q20| <= 0.1 rtol Nc (see _integrate_pulse)
 _XG_PULSE = [np.polynomial.legendre.leggauss(n) for n in _PULSE_NODES]
 
 
@@ -1143,10 +1158,11 @@ def _integrate_pulse(ev, lo, hi, nq, rtol, atol) -> Nc3dResult | None:
     evaluations in one vectorised call (time nodes × sphere nodes). The 20-node rule integrates a
     Gaussian pulse over ±5.5σ to ~3e-9 and the 30-node rule to ~1e-15 (Bernstein-ellipse bound),
     so |Q30 − Q20| is a (pessimistic) error estimate of Q30. Accepted when it is below
-    0.01·rtol·Nc (or atol); None otherwise (the caller then integrates adaptively). The factor
-    0.01: on smooth pulses the estimate is ~1e-10·Nc (measured on every fast fixture), while a rate
-    that is not smooth in time (e.g. the sphere rule switching node sets between time points,
-    jumps ~1e-7) gives ~5e-7·Nc with Q30 no better than Q20 — those go to the adaptive panels,
+    0.1·rtol·Nc (or atol); None otherwise (the caller then integrates adaptively). On smooth
+    pulses the estimate is ~1e-10·Nc (measured on every fast fixture); a rate that is not smooth
+    in time (the thin-axis sphere rule's rings crossing the flux-kink tangency between time points)
+    gives ~5e-7·Nc, accepted now with Q30 within ~5e-7 of an rtol = 1e-10 integration — well
+    inside the sphere rule's own ~1e-5 (module doc); larger estimates go to the adaptive panels,
     which isolate the jump. This is the same curvilinear integral over the same window, only with a rule
     that needs ~3x fewer rate evaluations than the 8-11 G7/K15 panels of the adaptive start."""
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
@@ -1186,9 +1202,9 @@ def _pulse_peak(t: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
 
 
 def _integrate(ev, outer, lo, hi, tau, nq, rtol, atol, max_panels) -> Nc3dResult:
-    """Adaptive G7/K15 over `outer`: panels of width <= tau on the overlap [lo, hi], 8 panels on
+    """Adaptive G7/K15 over `outer`: panels of width <= 2 tau on the overlap [lo, hi], 8 panels on
     each remaining side of a given window."""
-    n0 = int(np.clip(np.ceil((hi - lo) / max(tau, 1e-300)), 8, 400))
+    n0 = int(np.clip(np.ceil((hi - lo) / max(_PANEL_TAUS * tau, 1e-300)), _MIN_PANELS, 400))
     edges = np.linspace(lo, hi, n0 + 1)
     if outer[0] < lo:
         edges = np.concatenate([np.linspace(outer[0], lo, 9)[:-1], edges])
