@@ -149,6 +149,29 @@ def test_interpolated_moments_match_kepler(mix):
             assert np.all(np.abs(x - y) <= 1e-8 * scale + 1e-300), points
 
 
+def test_window_scan_fits_cover_the_final_window(mix):
+    """The fits the window scan made (first round, widenings) and the final fit assembled from them
+    (_FitBook.final_fit) reproduce exact two-body moments + STM on each event's window with TCA."""
+    names, ev = mix
+    events = mod._Events(*(ev[k] for k in KEYS), mod.MU_EARTH)
+    m = len(names)
+    half = 0.5 * np.minimum(mod._periods(events.r1, events.v1, mod.MU_EARTH),
+                            mod._periods(events.r2, events.v2, mod.MU_EARTH))
+    lo, hi, _, _, book = mod._choose_windows(events, 5.0, -half, half)
+    a, b = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+    fit = book.final_fit(events, a, b)
+    t = np.linspace(a, b, 17, axis=-1)
+    exact = events.moments(np.arange(m), t)
+    for positions in (False, True):
+        got = events.interpolate(fit, np.arange(m), t, positions=positions)
+        for x, y in zip(exact, got, strict=True):
+            if y is None:
+                continue
+            x = x[..., :3, :3] if (positions and x.ndim == 4) else x
+            scale = np.max(np.abs(x), axis=1, keepdims=True)
+            assert np.all(np.abs(x - y) <= 1e-8 * scale + 1e-300)
+
+
 def test_vectorised_overlap_intervals_match_the_scalar_walk():
     rng = np.random.default_rng(3)
     t = np.linspace(-1.0, 1.3, 161)

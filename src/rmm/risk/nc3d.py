@@ -120,7 +120,9 @@ panels of every unfinished event at once, and bisects per event by segment sums)
 event. The moments (ρ̄, ū, C at time t) are interpolated from exact two-body state + STM
 propagation at 16, 32 or 64 Chebyshev points of the interval (``_smooth_spans``: the fewest points
 whose Bernstein-ellipse bound reaches ~1e-15 given the eccentricity and the interval in mean
-anomaly; exact propagation otherwise), so a scan of 161 points costs 16 Kepler solves. The sphere
+anomaly; exact propagation otherwise), so a scan of 161 points costs 16 Kepler solves; the fit of
+an event's first scan round (or of its last widening) also serves its zoom rounds and the final
+window (``_FitBook``), 30 instead of 57 moment evaluations per event on the mix. The sphere
 rate is written as three quadratic forms in the node directions; for the velocity-pole rule the
 node pattern is fixed and all forms of all time points are one BLAS product.
 
@@ -358,21 +360,29 @@ class _Events:
             x, op, _ = _CHEB_RULES[n]
             mid, half = 0.5 * (lo[rows] + hi[rows]), 0.5 * (hi[rows] - lo[rows])
             values = self.moments(ev[rows], mid[:, None] + half[:, None] * x, position_only)
-            groups[int(n)] = (rows, [op @ v.reshape(rows.size, n, -1) for v in values])
+            coef = [op @ v.reshape(rows.size, n, -1) for v in values]
+            if not position_only:      # the position block alone, for `interpolate(positions=)`
+                coef.append(np.ascontiguousarray(coef[2][:, :, _POSITION_BLOCK]))
+            groups[int(n)] = (rows, coef)
         return ev, lo, hi, points, groups, position_only
 
-    def interpolate(self, fit, rows: np.ndarray, t: np.ndarray):
-        """Moments at t (m, K) of the rows `rows` (m,) of a chebyshev_fit."""
+    def interpolate(self, fit, rows: np.ndarray, t: np.ndarray, positions: bool = False):
+        """Moments at t (m, K) of the rows `rows` (m,) of a chebyshev_fit; with `positions` only
+        ρ̄ and the 3×3 C_ρρ (u is then None)."""
         ev, lo, hi, points, groups, position_only = fit
-        d = 3 if position_only else 6
-        rho, u = np.empty(t.shape + (3,)), np.empty(t.shape + (3,))
+        positions = positions or position_only
+        d = 3 if positions else 6
+        rho, u = np.empty(t.shape + (3,)), None if positions else np.empty(t.shape + (3,))
         cov = np.empty(t.shape + (d, d))
         where = np.full(ev.size, -1)
         for n in np.unique(points[rows]):
             mine = np.flatnonzero(points[rows] == n)
             sub = rows[mine]
             if n == 0:
-                rho[mine], u[mine], cov[mine] = self.moments(ev[sub], t[mine], position_only)
+                r, v, c = self.moments(ev[sub], t[mine], positions)
+                rho[mine], cov[mine] = r, c
+                if u is not None:
+                    u[mine] = v
                 continue
             grows, coef = groups[int(n)]
             where[grows] = np.arange(grows.size)
@@ -380,9 +390,12 @@ class _Events:
             mid, half = 0.5 * (lo[sub] + hi[sub]), 0.5 * (hi[sub] - lo[sub])
             x = (t[mine] - mid[:, None]) / np.where(half > 0, half, 1.0)[:, None]
             basis = _chebyshev_basis(np.clip(x, -1.0, 1.0), n)
-            vals = [(basis @ c[k]).reshape(x.shape + (-1,)) for c in coef]
-            rho[mine], u[mine] = vals[0], vals[1]
-            cov[mine] = vals[2].reshape(x.shape + (d, d))
+            rho[mine] = (basis @ coef[0][k]).reshape(x.shape + (3,))
+            if positions:
+                cov[mine] = (basis @ coef[-1][k]).reshape(x.shape + (3, 3))
+                continue
+            u[mine] = (basis @ coef[1][k]).reshape(x.shape + (3,))
+            cov[mine] = (basis @ coef[2][k]).reshape(x.shape + (6, 6))
         return rho, u, cov
 
     def moments(self, ev: np.ndarray, t: np.ndarray, position_only: bool = False):
@@ -410,6 +423,9 @@ class _Events:
             sl = slice(s, s + step)
             out[sl] = sphere_rate(rho[sl], u[sl], cov[sl], hbr[sl], nq, fast_ndtr=self.fast_ndtr)
         return out.reshape(t.shape)
+
+
+_POSITION_BLOCK = np.array([0, 1, 2, 6, 7, 8, 12, 13, 14])   # C_ρρ in a flattened 6×6
 
 
 # Chebyshev points of the first kind on [−1, 1] and the matrix from values there to Chebyshev
@@ -483,9 +499,9 @@ def _many_chunk(r1, v1, cov1, r2, v2, cov2, hbr, k, rtol, atol, max_panels, mu, 
     events = _Events(r1[idx], v1[idx], c1[idx], r2[idx], v2[idx], c2[idx], hbr[idx], mu,
                      fast_ndtr)
     half = half_period[idx]
-    lo, hi, tau, shape = _choose_windows(events, k, -half, half)
+    lo, hi, tau, shape, book = _choose_windows(events, k, -half, half)
     events.lo, events.hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
-    events.fit = events.chebyshev_fit(np.arange(idx.size), events.lo, events.hi)
+    events.fit = book.final_fit(events, events.lo, events.hi)
     nq, wide = _sphere_counts_many(events, lo, hi)
     results = _integrate_many(events, lo, hi, tau, shape, wide, half, nq, rtol, atol,
                               max_panels)
@@ -576,11 +592,17 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
     m2_all = np.empty((m, _SCAN_POINTS))
     i_lo, i_hi, i_min = (np.zeros(m, int) for _ in range(3))
     scanning = np.arange(m)
+    book = _FitBook(m)
+    refit = np.ones(m, bool)
     for _ in range(12):
         if scanning.size == 0:
             break
         t = np.linspace(lo[scanning], hi[scanning], _SCAN_POINTS, axis=-1)
-        m2 = _mahalanobis2_many(events, scanning, t, lo[scanning], hi[scanning])
+        new = scanning[refit[scanning]]
+        if new.size:                   # the first round, and events whose interval grew
+            book.add(events, new, lo[new], hi[new])
+            refit[new] = False
+        m2 = _mahalanobis2_fitted(events, book, scanning, t)
         a_lo, a_hi, a_min = _overlap_intervals(t, m2, k)
         t_all[scanning], m2_all[scanning] = t, m2
         i_lo[scanning], i_hi[scanning], i_min[scanning] = a_lo, a_hi, a_min
@@ -597,6 +619,7 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
         new_lo = np.where(zoom, t[rows, np.maximum(a_lo - 1, 0)], new_lo)
         new_hi = np.where(zoom, t[rows, np.minimum(a_hi + 1, _SCAN_POINTS - 1)], new_hi)
         lo[scanning], hi[scanning] = new_lo, new_hi
+        refit[scanning[grow]] = True    # a zoomed interval lies inside the one already fitted
         scanning = scanning[~done]
     rows = np.arange(m)
     lo = t_all[rows, np.maximum(i_lo - 1, 0)]
@@ -608,7 +631,7 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
     first = np.argmax(inside, axis=1)
     last = _SCAN_POINTS - 1 - np.argmax(inside[:, ::-1], axis=1)
     w1 = (last - first + 1) * (t_all[:, 1] - t_all[:, 0])
-    return lo, hi, np.minimum(0.5 * w1, tau), _pulse_shape(t_all, m2_all, i_min)
+    return lo, hi, np.minimum(0.5 * w1, tau), _pulse_shape(t_all, m2_all, i_min), book
 
 
 def _pulse_shape(t: np.ndarray, m2: np.ndarray, i_min: np.ndarray):
@@ -627,13 +650,70 @@ def _pulse_shape(t: np.ndarray, m2: np.ndarray, i_min: np.ndarray):
     return np.where(ok, t[rows, i] + shift, np.nan), np.where(ok, sigma, np.nan)
 
 
-def _mahalanobis2_many(events: _Events, ev: np.ndarray, t: np.ndarray, lo: np.ndarray,
-                       hi: np.ndarray) -> np.ndarray:
-    """Sphere-inflated squared Mahalanobis distance (m, K) of events `ev` at times t (m, K) in
-    [lo, hi] (m,)."""
-    rho, _, cov = events.moments_on(ev, t, lo, hi, position_only=True)
+def _mahalanobis2_fitted(events: _Events, book: _FitBook, ev: np.ndarray,
+                         t: np.ndarray) -> np.ndarray:
+    """Sphere-inflated squared Mahalanobis distance (m, K) of events `ev` at times t (m, K), from
+    the moments fitted in `book`."""
+    rho, cov = book.positions(events, ev, t)
     c = cov + (events.hbr[ev] ** 2)[:, None, None, None] * np.eye(3)
     return _inverse_form_3x3(c, rho)
+
+
+class _FitBook:
+    """The Chebyshev fits of the full moments (_Events.chebyshev_fit) made by the window scan:
+    one per event at a time, on the scan interval of its first round or of its last widening.
+    A zoomed interval lies inside it, and so does the final window with TCA (both are inside the
+    union of the scanned intervals, which the last widening covers), so neither needs new Kepler
+    solves."""
+
+    def __init__(self, m: int):
+        self.fits: list = []
+        self.which = np.full(m, -1)       # index into fits, per event
+        self.row = np.zeros(m, int)       # row within that fit
+
+    def add(self, events: _Events, ev: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.which[ev] = len(self.fits)
+        self.row[ev] = np.arange(ev.size)
+        self.fits.append(events.chebyshev_fit(ev, lo, hi))
+
+    def positions(self, events: _Events, ev: np.ndarray, t: np.ndarray):
+        """ρ̄ (m, K, 3) and C_ρρ (m, K, 3, 3) of events `ev` at t (m, K)."""
+        rho, cov = np.empty(t.shape + (3,)), np.empty(t.shape + (3, 3))
+        for f in np.unique(self.which[ev]):
+            mine = np.flatnonzero(self.which[ev] == f)
+            rho[mine], _, cov[mine] = events.interpolate(self.fits[f], self.row[ev[mine]],
+                                                         t[mine], positions=True)
+        return rho, cov
+
+    def final_fit(self, events: _Events, lo: np.ndarray, hi: np.ndarray):
+        """One chebyshev_fit of all M events covering [lo, hi] (M,): each event's scan fit when it
+        interpolates (16–64 points) and covers the interval, a new fit otherwise."""
+        m = lo.size
+        f_lo, f_hi, points = np.empty(m), np.empty(m), np.zeros(m, int)
+        for f, fit in enumerate(self.fits):
+            mine = np.flatnonzero(self.which == f)
+            rows = self.row[mine]
+            f_lo[mine], f_hi[mine], points[mine] = fit[1][rows], fit[2][rows], fit[3][rows]
+        again = np.flatnonzero(~((points > 0) & (f_lo <= lo) & (f_hi >= hi)))
+        if again.size:
+            self.add(events, again, lo[again], hi[again])
+            f_lo[again], f_hi[again] = lo[again], hi[again]
+            points[again] = self.fits[-1][3]
+        groups: dict[int, tuple] = {}
+        for f, fit in enumerate(self.fits):
+            owner = np.full(fit[0].size, -1)         # event of each row still using this fit
+            mine = np.flatnonzero(self.which == f)
+            owner[self.row[mine]] = mine
+            for n, (rows, coef) in fit[4].items():
+                keep = owner[rows] >= 0
+                if not keep.any():
+                    continue
+                got = groups.get(n)
+                new = (owner[rows[keep]], [c[keep] for c in coef])
+                groups[n] = new if got is None else (
+                    np.concatenate([got[0], new[0]]),
+                    [np.concatenate([a, b]) for a, b in zip(got[1], new[1], strict=True)])
+        return np.arange(m), f_lo, f_hi, points, groups, False
 
 
 def _inverse_form_3x3(a: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -690,7 +770,7 @@ def _sphere_counts_many(events: _Events, lo: np.ndarray, hi: np.ndarray):
     p(0; ρ̄(t), C_ρρ(t)) πR² E|u| to within O(R²/σ²)."""
     t = np.linspace(lo, hi, 9, axis=-1)
     t = np.concatenate([t, np.zeros((lo.size, 1))], axis=1)
-    _, _, cov = events.interpolate(events.fit, np.arange(lo.size), t)
+    _, _, cov = events.interpolate(events.fit, np.arange(lo.size), t, positions=True)
     lam = np.linalg.eigvalsh(cov[..., :3, :3])
     q = events.hbr / np.sqrt(np.maximum(np.min(lam[:, :, 1], axis=1), 1e-300))
     n_y = 6 * np.clip(np.ceil(q / 1.5) + 2, 2, 4).astype(int)
