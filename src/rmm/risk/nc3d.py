@@ -619,7 +619,10 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
         new_lo = np.where(zoom, t[rows, np.maximum(a_lo - 1, 0)], new_lo)
         new_hi = np.where(zoom, t[rows, np.minimum(a_hi + 1, _SCAN_POINTS - 1)], new_hi)
         lo[scanning], hi[scanning] = new_lo, new_hi
-        refit[scanning[grow]] = True    # a zoomed interval lies inside the one already fitted
+        # a zoomed interval lies inside the one already fitted; an exact "fit" (an interval too
+        # long for 64 points) is redone on the zoomed interval, which may be short enough
+        refit[scanning[grow]] = True
+        refit[scanning[book.exact[scanning]]] = True
         scanning = scanning[~done]
     rows = np.arange(m)
     lo = t_all[rows, np.maximum(i_lo - 1, 0)]
@@ -670,11 +673,13 @@ class _FitBook:
         self.fits: list = []
         self.which = np.full(m, -1)       # index into fits, per event
         self.row = np.zeros(m, int)       # row within that fit
+        self.exact = np.zeros(m, bool)    # that fit propagates exactly at every point
 
     def add(self, events: _Events, ev: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
         self.which[ev] = len(self.fits)
         self.row[ev] = np.arange(ev.size)
         self.fits.append(events.chebyshev_fit(ev, lo, hi))
+        self.exact[ev] = self.fits[-1][3] == 0
 
     def positions(self, events: _Events, ev: np.ndarray, t: np.ndarray):
         """ρ̄ (m, K, 3) and C_ρρ (m, K, 3, 3) of events `ev` at t (m, K)."""
