@@ -10,13 +10,25 @@ Model:  the short-term-encounter 2-D Pc of `rmm.risk.pc2d.foster` (Aida eq. 1). 
 Inputs broadcast over leading batch axes exactly as in `foster`; invalid cases give NaN (a
 single invalid case raises `GeometryError`/`CovarianceError`).
 
-Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 20-point grid
-spanning every plausible optimum, then 9 zoom rounds of 10 points each inside the bracket around
-the best point (bracket ~2e-7 of the grid bracket in log k, so Pc at the maximum is exact to
-~1e-12 relative beyond the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in
-practice; the grid protects against a poor bracket. Cost: ~110 `foster` evaluations per case in 10
-vectorised calls: for a chunk of events (rmm batch) the point count dominates, for one event the
-per-call overhead (~0.1 ms a call).
+Maximisations are vectorised (Python loops run over iterations, never over cases).
+`alfano_max` climbs log Pc over x = log k from an analytic seed: Chan's Pc (Chan eqs. 1-3)
+maximised over k in closed form, which is Aida eq. 3 (k^2 = l^2/2) in the small-HBR limit. Three
+points around the seed, a walk uphill with growing steps until the maximum is bracketed (Pc(k)
+is unimodal in k: checked on 7000 random encounters, sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor,
+Mahalanobis 0-10, with a 600-point grid; only misses within ~1e-5 sigma of the disk edge show
+extra local maxima, foster's own quadrature noise there), then safeguarded model steps (below
+`_climb`): the first two fit log Pc = log t + (quadratic in t), t = 1/k^2, exact for small HBR
+(Aida eq. 4 scaled: log t - l^2 t/2 + const), later ones a parabola in x, with golden-section
+steps when a model step leaves the bracket or does not shrink (Brent's rule). A case is done
+when three points u - d, u, u + d prove the maximum within +-d of the best one and the parabola
+through them bounds the remaining gain below 1e-11 (relative Pc). About 7 Pc evaluations per
+case on the rmm batch mix (bench/maxpc.py). Cases that do not converge that way within the
+iteration limits (~1 % of random encounters, mostly HBR >> sigma_minor; none on the batch mix)
+fall back to a fixed 20-point grid over every plausible optimum and 9 zoom rounds of 10 points
+inside the bracket around the best point (~110 evaluations; bracket ~2e-7 of the grid bracket).
+Pc at a scaled covariance k^2 C comes from the principal axes of C with both sigmas multiplied by
+k (exact scaling, no rounding of the scaled matrix entries; see `_scaled_pc`).
+`frisbee_max` uses the grid + zoom search.
 """
 
 from __future__ import annotations
@@ -27,7 +39,15 @@ from typing import NamedTuple
 import numpy as np
 
 from rmm.errors import CovarianceError
-from rmm.risk.pc2d import _as_inputs, _prepare, _principal, foster, negative_variance
+from rmm.risk.pc2d import (
+    _as_inputs,
+    _classify,
+    _foster_stack,
+    _prepare,
+    _principal,
+    foster,
+    negative_variance,
+)
 
 __all__ = [
     "MaxPc",
@@ -43,6 +63,13 @@ __all__ = [
 _N_GRID = 20
 _N_ZOOM = 9           # zoom rounds after the grid (see _maximise)
 _N_ZOOM_POINTS = 10
+_STEP0 = 0.1          # half-spacing of the three starting points around the seed (in log k)
+_N_WALK = 10          # uphill steps of growing length (x1.618) to bracket the maximum
+_N_STEPS = 12         # model / golden steps inside the bracket
+_N_T_MODEL = 2        # the first steps use the t = 1/k^2 model, later ones a parabola in log k
+_LOG_TOL = 4e-11      # certificate spacing d = sqrt(2 tol / |f''|); remaining gain < tol / 4
+_CERT_STEP = 1e-3     # certify once a model step is shorter than this (in log k)
+_GOLD = 0.5 * (1.0 + math.sqrt(5.0))
 
 
 class MaxPc(NamedTuple):
@@ -131,12 +158,211 @@ def _grid_values(fun, xg, log_bound):
     return fg
 
 
+def _scaled_pc(stack, rows, x):
+    """foster(miss, k^2 cov, hbr), k = exp(x), of the cases `rows` of `stack` (flat arrays).
+
+    stack (n, 5): principal-axes columns s1, s2, |mx|, |my|, R (rmm.risk.pc2d._prepare_stack).
+    Scaling the covariance by k^2 scales both sigmas by k and keeps the axes, so this is foster
+    with exactly k s1, k s2 (k = 1: foster of the given covariance, bit for bit)."""
+    st = stack[rows]
+    k = np.exp(x)
+    st[:, 0] *= k
+    st[:, 1] *= k
+    code = np.zeros(len(rows), dtype=np.int8)
+    cls = _classify(st[:, 0], st[:, 1], st[:, 2], st[:, 3], st[:, 4], code)
+    return _foster_stack(st, code, cls)
+
+
+def _vertex(a, b, c, fa, fb, fc):
+    """Vertex and second derivative of the parabola through (a, fa), (b, fb), (c, fc)."""
+    with np.errstate(all="ignore"):
+        p = (b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)
+        q = (b - a) * (fb - fc) - (b - c) * (fb - fa)
+        f2 = 2.0 * ((fc - fb) / (c - b) - (fb - fa) / (b - a)) / (c - a)
+        return b - 0.5 * p / q, f2
+
+
+def _t_vertex(a, b, c, fa, fb, fc):
+    """Maximiser in x = log k of the model log t + G(t), t = 1/k^2 = exp(-2x), G the quadratic
+    in t through G = f + 2x at the three points (f = log Pc).
+
+    At covariance k^2 C, Pc = t/(2 pi s1 s2) int_disk exp(-t q/2) (q the Mahalanobis form of C),
+    so f = log t + G(t) exactly, G convex; G is linear in t when the density is constant over the
+    disk (Aida eq. 4: G = -l^2 t/2 + const, maximum at t = 2/l^2, Aida eq. 3), and close to
+    linear whenever HBR is small against k sigma_minor."""
+    with np.errstate(all="ignore"):
+        ta, tb, tc = np.exp(-2.0 * a), np.exp(-2.0 * b), np.exp(-2.0 * c)
+        ga, gb, gc = fa + 2.0 * a, fb + 2.0 * b, fc + 2.0 * c
+        s_ab = (gb - ga) / (tb - ta)
+        g2 = ((gc - gb) / (tc - tb) - s_ab) / (tc - ta)  # G = gb + s_ab (t-tb) + g2 (t-ta)(t-tb)
+        s = s_ab - g2 * (ta + tb)  # 1/t + G'(t) = 0  <=>  2 g2 t^2 + s t + 1 = 0
+        t = 2.0 / (np.sqrt(s * s - 8.0 * g2) - s)  # the root that tends to -1/s as g2 -> 0
+        return np.where(t > 0, -0.5 * np.log(t), np.nan)
+
+
+def _best_triple(x, f):
+    """Per column of the candidate points x (m, n) with values f: the best point and its two
+    neighbours in x order ((3, n), (3, n)), and whether it has a neighbour on each side."""
+    o = np.argsort(x, axis=0, kind="stable")
+    x = np.take_along_axis(x, o, 0)
+    f = np.take_along_axis(f, o, 0)
+    j = np.argmax(np.where(np.isnan(f), -np.inf, f), axis=0)
+    inner = (j > 0) & (j < len(x) - 1)
+    j = np.clip(j, 1, len(x) - 2)
+    pick = np.stack([j - 1, j, j + 1])
+    return np.take_along_axis(x, pick, 0), np.take_along_axis(f, pick, 0), inner
+
+
+def _climb(logf, x0, lo, hi):
+    """Vectorised maximisation of logf over x in [lo, hi] (n,) from the seeds x0 (n,).
+
+    logf(x, rows) gives the log of the objective for the cases `rows` at the points x (flat).
+    Returns (x_best, f_best, done): done is False where no certificate was reached (the caller
+    falls back to the grid search there), x_best/f_best NaN there."""
+    n = x0.size
+    best = np.full((2, n), np.nan)
+    done = np.zeros(n, dtype=bool)
+    x0 = np.clip(x0, lo + _STEP0, hi - _STEP0)
+    xs = np.stack([x0 - _STEP0, x0, x0 + _STEP0])
+    fs = logf(xs.ravel(), np.tile(np.arange(n), 3)).reshape(3, n)
+    _walk(logf, xs, fs, lo, hi, best, done)
+    _refine(logf, xs, fs, lo, hi, best, done)
+    return best[0], best[1], done
+
+
+def _walk(logf, xs, fs, lo, hi, best, done):
+    """Shift the triples xs (3, n) (values fs) uphill, steps growing by the golden ratio, until
+    the middle point is the highest (in place). A case still rising at lo or hi has its maximum
+    there (Pc(k) is unimodal): best = that end, done. A case whose two outer points are both
+    higher than the middle one is left as it is (not bracketed: the fallback takes it)."""
+    act = np.arange(xs.shape[1])
+    for _ in range(_N_WALK):
+        right = fs[2, act] > fs[1, act]
+        move = right ^ (fs[0, act] > fs[1, act])
+        act, right = act[move], right[move]
+        if not act.size:
+            break
+        a, b, c = xs[:, act]
+        fa, fb, fc = fs[:, act]
+        end = np.where(right, hi[act], lo[act])
+        new = np.where(right, np.minimum(c + _GOLD * (c - b), end),
+                       np.maximum(a - _GOLD * (b - a), end))
+        fn = logf(new, act)
+        xs[:, act] = np.where(right, [b, c, new], [new, a, b])
+        fs[:, act] = np.where(right, [fb, fc, fn], [fn, fa, fb])
+        edge = (new == end) & (fn >= fs[1, act])
+        best[:, act[edge]] = new[edge], fn[edge]
+        done[act[edge]] = True
+        act = act[~edge]
+
+
+def _refine(logf, xs, fs, lo, hi, best, done):
+    """Model steps inside the brackets xs (3, n) until certified (see the module docstring).
+
+    Each step evaluates the model maximum u (the t-model of `_t_vertex` for the first
+    _N_T_MODEL steps, then the parabola in x), or a golden-section point of the larger side when
+    u is outside the bracket or not shorter than half the step before last (Brent's rule). Once
+    a model step is shorter than _CERT_STEP, u - d and u + d are evaluated too, d =
+    sqrt(2 tol / |f''|): the maximum is proven within the best triple when its middle point is
+    the highest, and the parabola through that triple (width <= 2d) bounds the remaining gain."""
+    n = xs.shape[1]
+    act = np.flatnonzero(~done & np.isfinite(fs[1]) & (fs[1] >= fs[0]) & (fs[1] >= fs[2]))
+    steps = np.full((2, n), np.inf)  # lengths of the last and the one-before-last step
+    for i in range(_N_STEPS):
+        if not act.size:
+            break
+        a, b, c = xs[:, act]
+        fa, fb, fc = fs[:, act]
+        u, f2 = _vertex(a, b, c, fa, fb, fc)
+        if i < _N_T_MODEL:
+            ut = _t_vertex(a, b, c, fa, fb, fc)
+            u = np.where((ut > a) & (ut < c), ut, u)
+        model = (u > a) & (u < c) & (f2 < 0) & (np.abs(u - b) < 0.5 * steps[1, act])
+        wide_left = b - a > c - b
+        golden = np.where(wide_left, b - (2.0 - _GOLD) * (b - a), b + (2.0 - _GOLD) * (c - b))
+        u = np.where(model, u, golden)
+        steps[:, act] = np.where(model, np.abs(u - b), np.maximum(b - a, c - b)), steps[0, act]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = np.minimum(np.sqrt(2.0 * _LOG_TOL / -f2), np.minimum(u - lo[act], hi[act] - u))
+        cert = np.flatnonzero(model & (np.abs(u - b) < _CERT_STEP) & (d > 0))
+        m, k = act.size, cert.size
+        fx = logf(np.concatenate([u, u[cert] - d[cert], u[cert] + d[cert]]),
+                  np.concatenate([act, act[cert], act[cert]]))
+        # candidates: the triple, u, and u -+ d (copies of a where not certifying, placed
+        # before a so that a stays the neighbour of anything to its right)
+        cx = np.stack([a, a, a, b, c, u])
+        cf = np.stack([fa, fa, fa, fb, fc, fx[:m]])
+        cx[0, cert], cf[0, cert] = u[cert] - d[cert], fx[m:m + k]
+        cx[1, cert], cf[1, cert] = u[cert] + d[cert], fx[m + k:]
+        nx, nf, inner = _best_triple(cx, cf)
+        xs[:, act], fs[:, act] = nx, nf
+        v, g2 = _vertex(*nx, *nf)
+        with np.errstate(invalid="ignore"):
+            gain = 0.5 * np.abs(g2) * (v - nx[1]) ** 2
+        ok = np.zeros(m, dtype=bool)
+        ok[cert] = True
+        ok &= inner & (nx[2] - nx[0] <= 2.0001 * d) & (gain < 0.25 * _LOG_TOL)
+        best[:, act[ok]] = nx[1, ok], nf[1, ok]
+        done[act[ok]] = True
+        act = act[~ok & inner]
+
+
 def _eq2_eq3(s1, s2, mx, my, r):
     with np.errstate(divide="ignore", invalid="ignore"):
         l2v = (mx / s1) ** 2 + (my / s2) ** 2
         pca = np.minimum(r * r / (math.e * s1 * s2 * l2v), 1.0)  # Aida eq. 2
     pca = np.where(r == 0, 0.0, pca)
     return pca, 0.5 * l2v  # Aida eq. 3
+
+
+def _alfano_work(stack, miss, cov):
+    """(pc, k2) of alfano_max for cases with the miss outside a disk of finite radius R > 0.
+
+    stack (n, 5): principal-axes s1, s2, |mx|, |my|, R; miss (n, 2), cov (n, 2, 2) as given."""
+    s1, s2, mx, my, r = stack.T
+    dist = np.hypot(mx, my)
+    gap = np.maximum(dist - r, 1e-9 * dist)  # miss on the edge: sup -> 1/2
+    # the optimum Gaussian size lies between the gap to the disk and the far side of the disk
+    lo = np.log(1e-3 * gap / s1)
+    hi = np.log(10.0 * (dist + r) / s2)
+    # seed: Chan's Pc at covariance k^2 C, exp(-l^2/(2k^2)) (1 - exp(-a/(2k^2))), a = R^2/(s1 s2)
+    # (Chan eqs. 1-3), is largest at 1/k^2 = (2/a) log(1 + a/l^2); k^2 -> l^2/2 as a -> 0 (Aida
+    # eq. 3, the maximum of Aida eq. 4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = r * r / (s1 * s2)
+        x0 = 0.5 * np.log(0.5 * a / np.log1p(a / ((mx / s1) ** 2 + (my / s2) ** 2)))
+    x0 = np.where(np.isnan(x0), 0.0, x0)
+
+    def logf(x, rows):
+        with np.errstate(divide="ignore"):
+            return np.log(_scaled_pc(stack, rows, x))
+
+    x, f, done = _climb(logf, x0, lo, hi)
+    f = np.exp(f)
+    rest = np.flatnonzero(~done)
+    if rest.size:
+        x[rest], f[rest] = _alfano_grid(stack[rest], lo[rest], hi[rest])
+    p1 = foster(miss, cov, r)
+    return np.maximum(f, p1), np.where(f >= p1, np.exp(2.0 * x), 1.0)
+
+
+def _alfano_grid(stack, lo, hi):
+    """The fallback: `_maximise` (grid + zoom) of foster at covariance k^2 C over log k."""
+    s1, _, mx, my, r = stack.T
+    g = np.hypot(mx, my) - r
+
+    def fun(x, rows=None):
+        if rows is None:
+            return _scaled_pc(stack, np.repeat(np.arange(len(x)), x.shape[1]),
+                              x.ravel()).reshape(x.shape)
+        return _scaled_pc(stack, rows, x)
+
+    def log_bound(x):
+        # every disk point is at least dist - R from the mean, and for X ~ N(0, k^2 C) in
+        # 2-D, P(|X| >= g) <= P(chi2_2 >= g^2 / (k^2 s1^2)) = exp(-g^2 / (2 k^2 s1^2))
+        return -0.5 * (g * g)[:, None] / (np.exp(2.0 * x) * (s1 * s1)[:, None])
+
+    return _maximise(fun, lo, hi, log_bound)
 
 
 def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
@@ -167,30 +393,8 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     k2[infr] = 0.0
     work = np.flatnonzero(ok & ~inside & ~zero & ~infr)
     if work.size:
-        m = miss[work]
-        cv = cov[work]
-        rw = r[work]
-        gap = np.maximum(dist[work] - rw, 1e-9 * dist[work])  # miss on the edge: sup -> 1/2
-        # optimum Gaussian size lies between the gap to the disk and the far side of the disk
-        lo = np.log(1e-3 * gap / s1[work])
-        hi = np.log(10.0 * (dist[work] + rw) / s2[work])
-
-        def fun(x, rows=None):
-            k2x = np.exp(2.0 * x)
-            if rows is not None:
-                return foster(m[rows], cv[rows] * k2x[:, None, None], rw[rows])
-            return foster(m[:, None, :], cv[:, None] * k2x[..., None, None], rw[:, None])
-
-        def log_bound(x):
-            # every disk point is at least dist - R from the mean, and for X ~ N(0, k^2 C) in
-            # 2-D, P(|X| >= g) <= P(chi2_2 >= g^2 / (k^2 s1^2)) = exp(-g^2 / (2 k^2 s1^2))
-            g = (dist[work] - rw)[:, None]
-            return -0.5 * (g * g) / (np.exp(2.0 * x) * (s1[work] ** 2)[:, None])
-
-        x, f = _maximise(fun, lo, hi, log_bound)
-        p1 = foster(m, cv, rw)
-        pc[work] = np.maximum(f, p1)
-        k2[work] = np.where(f >= p1, np.exp(2.0 * x), 1.0)
+        stack = np.stack([s1[work], s2[work], mx[work], my[work], r[work]], axis=1)
+        pc[work], k2[work] = _alfano_work(stack, miss[work], cov[work])
     if shape == () and not ok[0]:
         raise CovarianceError("alfano_max needs a positive definite covariance")
     dil = np.where(np.isnan(k2), False, k2 < 1.0)
