@@ -15,20 +15,24 @@ Maximisations are vectorised (Python loops run over iterations, never over cases
 maximised over k in closed form, which is Aida eq. 3 (k^2 = l^2/2) in the small-HBR limit. Three
 points around the seed, a walk uphill with growing steps until the maximum is bracketed (Pc(k)
 is unimodal in k: checked on 7000 random encounters, sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor,
-Mahalanobis 0-10, with a 600-point grid; only misses within ~1e-5 sigma of the disk edge show
-extra local maxima, foster's own quadrature noise there), then safeguarded model steps (below
-`_climb`): the first two fit log Pc = log t + (quadratic in t), t = 1/k^2, exact for small HBR
-(Aida eq. 4 scaled: log t - l^2 t/2 + const), later ones a parabola in x, with golden-section
-steps when a model step leaves the bracket or does not shrink (Brent's rule). A case is done
-when three points u - d, u, u + d prove the maximum within +-d of the best one and the parabola
-through them bounds the remaining gain below 1e-11 (relative Pc). About 7 Pc evaluations per
-case on the rmm batch mix (bench/maxpc.py). Cases that do not converge that way within the
-iteration limits (~1 % of random encounters, mostly HBR >> sigma_minor; none on the batch mix)
-fall back to a fixed 20-point grid over every plausible optimum and 9 zoom rounds of 10 points
-inside the bracket around the best point (~110 evaluations; bracket ~2e-7 of the grid bracket).
-Pc at a scaled covariance k^2 C comes from the principal axes of C with both sigmas multiplied by
-k (exact scaling, no rounding of the scaled matrix entries; see `_scaled_pc`).
-`frisbee_max` uses the grid + zoom search.
+Mahalanobis 0-10, with a 600-point grid, and in bench/maxpc.py; only misses within ~1e-5 sigma
+of the disk edge show extra local maxima, foster's own quadrature noise there), then safeguarded
+model steps (`_climb`): fits of log Pc = log t + (quadratic in t), t = 1/k^2, exact for small HBR
+(Aida eq. 4 scaled: log t - l^2 t/2 + const), or parabolas in x, with golden-section steps when
+a model step leaves the bracket or does not shrink (Brent's rule). A case is done when three
+points u - d, u, u + d, with log Pc ~4e-9 lower at u -+ d than at u, bracket the maximum: the
+maximum of the parabola through them is then exact to ~1e-14 (relative Pc). In rmm batch chunks
+a call of foster costs about the same for 128 or 1000 points, so each iteration evaluates a
+stencil of 8 points per case in one call: 2 to 3 calls for most cases, ~12 Pc evaluations per
+case on the batch mix (bench/maxpc.py: ~4x less CPU than the former grid search, Pc within
+1e-13 of it there, 3e-11 on random encounters). Cases that do not converge that way within
+_N_ITER iterations (~0.1 % of random encounters, HBR >> sigma_minor; none on the batch mix) fall
+back to that grid search: a fixed 20-point grid over every plausible optimum and 9 zoom rounds
+of 10 points inside the bracket around the best point (~110 evaluations, bracket ~2e-7 of the
+grid bracket). Pc at a scaled covariance k^2 C comes from the principal axes of C with both
+sigmas multiplied by k (exact scaling, no rounding of the scaled matrix entries: on sigma ratios
+> ~3e3 the former foster(miss, k^2 C) moved by up to ~2e-9 with that rounding; `_scaled_pc`).
+`frisbee_max` uses the grid search.
 """
 
 from __future__ import annotations
@@ -64,11 +68,10 @@ _N_GRID = 20
 _N_ZOOM = 9           # zoom rounds after the grid (see _maximise)
 _N_ZOOM_POINTS = 10
 _STEP0 = 0.1          # half-spacing of the three starting points around the seed (in log k)
-_N_WALK = 10          # uphill steps of growing length (x1.618) to bracket the maximum
-_N_STEPS = 12         # model / golden steps inside the bracket
-_N_T_MODEL = 2        # the first steps use the t = 1/k^2 model, later ones a parabola in log k
-_LOG_TOL = 4e-11      # certificate spacing d = sqrt(2 tol / |f''|); remaining gain < tol / 4
-_CERT_STEP = 1e-3     # certify once a model step is shorter than this (in log k)
+_N_ITER = 16          # iterations (uphill walk steps and model steps) of _climb
+_N_T_MODEL = 2        # at most this many t = 1/k^2 model steps, then a parabola in log k
+_CERT_DROP = 4e-9     # certificate spacing d = sqrt(2 drop / |f''|) (log Pc drop at u -+ d)
+_CERT_MAX = 1e-3      # largest d (flat maxima), keeping the parabola exact on u -+ d
 _GOLD = 0.5 * (1.0 + math.sqrt(5.0))
 
 
@@ -213,98 +216,122 @@ def _best_triple(x, f):
     return np.take_along_axis(x, pick, 0), np.take_along_axis(f, pick, 0), inner
 
 
-def _climb(logf, x0, lo, hi):
+def _climb(logf, x0, lo, hi, x_also, x_t):
     """Vectorised maximisation of logf over x in [lo, hi] (n,) from the seeds x0 (n,).
 
-    logf(x, rows) gives the log of the objective for the cases `rows` at the points x (flat).
-    Returns (x_best, f_best, done): done is False where no certificate was reached (the caller
-    falls back to the grid search there), x_best/f_best NaN there."""
+    logf(x, rows) gives the log of the objective for the cases `rows` at the points x (flat);
+    logf(x, rows, raw=True) the objective itself. Returns (x_best, f_best, done, f_also): done is
+    False where no certificate was reached (the caller falls back to the grid search there;
+    x_best, f_best are NaN there); f_also = the objective (not its log) at x_also (n,),
+    evaluated with the first points (one call less). The t-model (`_t_vertex`) is used only
+    above x_t (n,) (where it is accurate).
+
+    Each case holds a triple of points xs (3, n) (values fs). While its middle point is not the
+    highest, it walks uphill, steps growing by the golden ratio; a case still rising at lo or hi
+    has its maximum there (Pc(k) is unimodal); a case whose two outer points are both higher
+    than the middle one is given up (the fallback takes it). Once bracketed it takes model steps
+    (`_model_step`) until certified (`_model_update`). All cases evaluate their new points in one
+    call per iteration: in rmm batch chunks the cost of a call depends little on its number of
+    points, so the number of iterations is what counts."""
     n = x0.size
     best = np.full((2, n), np.nan)
-    done = np.zeros(n, dtype=bool)
+    alive = np.ones(n, dtype=bool)
     x0 = np.clip(x0, lo + _STEP0, hi - _STEP0)
-    xs = np.stack([x0 - _STEP0, x0, x0 + _STEP0])
-    fs = logf(xs.ravel(), np.tile(np.arange(n), 3)).reshape(3, n)
-    _walk(logf, xs, fs, lo, hi, best, done)
-    _refine(logf, xs, fs, lo, hi, best, done)
-    return best[0], best[1], done
-
-
-def _walk(logf, xs, fs, lo, hi, best, done):
-    """Shift the triples xs (3, n) (values fs) uphill, steps growing by the golden ratio, until
-    the middle point is the highest (in place). A case still rising at lo or hi has its maximum
-    there (Pc(k) is unimodal): best = that end, done. A case whose two outer points are both
-    higher than the middle one is left as it is (not bracketed: the fallback takes it)."""
-    act = np.arange(xs.shape[1])
-    for _ in range(_N_WALK):
+    xs = np.stack([x0 - _STEP0, x0, x0 + _STEP0, x_also])
+    fs = logf(xs.ravel(), np.tile(np.arange(n), 4), raw=True).reshape(4, n)
+    f_also = fs[3]
+    xs = xs[:3]
+    with np.errstate(divide="ignore"):
+        fs = np.log(fs[:3])
+    steps = np.full((2, n), np.inf)  # last and one-before-last step inside the bracket
+    n_model = np.zeros(n, dtype=int)
+    act = np.arange(n)
+    for _ in range(_N_ITER):
         right = fs[2, act] > fs[1, act]
-        move = right ^ (fs[0, act] > fs[1, act])
-        act, right = act[move], right[move]
-        if not act.size:
+        left = fs[0, act] > fs[1, act]
+        alive[act[(right & left) | ~np.isfinite(fs[1, act])]] = False
+        walk = (right ^ left) & alive[act]
+        w, m = act[walk], act[~walk & alive[act]]
+        if not act.size or not (w.size or m.size):
             break
-        a, b, c = xs[:, act]
-        fa, fb, fc = fs[:, act]
-        end = np.where(right, hi[act], lo[act])
-        new = np.where(right, np.minimum(c + _GOLD * (c - b), end),
-                       np.maximum(a - _GOLD * (b - a), end))
-        fn = logf(new, act)
-        xs[:, act] = np.where(right, [b, c, new], [new, a, b])
-        fs[:, act] = np.where(right, [fb, fc, fn], [fn, fa, fb])
-        edge = (new == end) & (fn >= fs[1, act])
-        best[:, act[edge]] = new[edge], fn[edge]
-        done[act[edge]] = True
-        act = act[~edge]
+        a, b, c = xs[:, w]
+        end = np.where(right[walk], hi[w], lo[w])
+        uw = np.where(right[walk], np.minimum(c + _GOLD * (c - b), end),
+                      np.maximum(a - _GOLD * (b - a), end))
+        pts, d, cert = _model_step(xs[:, m], fs[:, m], lo[m], hi[m], steps[:, m],
+                                   (n_model[m] < _N_T_MODEL) & (xs[1, m] > x_t[m]))
+        n_model[m] += 1
+        fx = logf(np.concatenate([uw, pts.ravel()]), np.concatenate([w, np.tile(m, len(pts))]))
+        _walk_update(xs, fs, w, right[walk], uw, fx[:w.size], end, best, alive)
+        _model_update(xs, fs, m, pts, fx[w.size:].reshape(pts.shape), d, cert, best, alive)
+        act = act[alive[act]]
+    done = ~np.isnan(best[1])
+    return best[0], best[1], done, f_also
 
 
-def _refine(logf, xs, fs, lo, hi, best, done):
-    """Model steps inside the brackets xs (3, n) until certified (see the module docstring).
+def _walk_update(xs, fs, w, right, new, fn, end, best, alive):
+    """Shift the triples of the walking cases w to end at their new point (in place); a case
+    still rising at its bound is done there."""
+    a, b, c = xs[:, w]
+    fa, fb, fc = fs[:, w]
+    xs[:, w] = np.where(right, [b, c, new], [new, a, b])
+    fs[:, w] = np.where(right, [fb, fc, fn], [fn, fa, fb])
+    edge = (new == end) & (fn >= fs[1, w])
+    best[:, w[edge]] = new[edge], fn[edge]
+    alive[w[edge]] = False
 
-    Each step evaluates the model maximum u (the t-model of `_t_vertex` for the first
-    _N_T_MODEL steps, then the parabola in x), or a golden-section point of the larger side when
-    u is outside the bracket or not shorter than half the step before last (Brent's rule). Once
-    a model step is shorter than _CERT_STEP, u - d and u + d are evaluated too, d =
-    sqrt(2 tol / |f''|): the maximum is proven within the best triple when its middle point is
-    the highest, and the parabola through that triple (width <= 2d) bounds the remaining gain."""
-    n = xs.shape[1]
-    act = np.flatnonzero(~done & np.isfinite(fs[1]) & (fs[1] >= fs[0]) & (fs[1] >= fs[2]))
-    steps = np.full((2, n), np.inf)  # lengths of the last and the one-before-last step
-    for i in range(_N_STEPS):
-        if not act.size:
-            break
-        a, b, c = xs[:, act]
-        fa, fb, fc = fs[:, act]
-        u, f2 = _vertex(a, b, c, fa, fb, fc)
-        if i < _N_T_MODEL:
-            ut = _t_vertex(a, b, c, fa, fb, fc)
-            u = np.where((ut > a) & (ut < c), ut, u)
-        model = (u > a) & (u < c) & (f2 < 0) & (np.abs(u - b) < 0.5 * steps[1, act])
-        wide_left = b - a > c - b
-        golden = np.where(wide_left, b - (2.0 - _GOLD) * (b - a), b + (2.0 - _GOLD) * (c - b))
-        u = np.where(model, u, golden)
-        steps[:, act] = np.where(model, np.abs(u - b), np.maximum(b - a, c - b)), steps[0, act]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d = np.minimum(np.sqrt(2.0 * _LOG_TOL / -f2), np.minimum(u - lo[act], hi[act] - u))
-        cert = np.flatnonzero(model & (np.abs(u - b) < _CERT_STEP) & (d > 0))
-        m, k = act.size, cert.size
-        fx = logf(np.concatenate([u, u[cert] - d[cert], u[cert] + d[cert]]),
-                  np.concatenate([act, act[cert], act[cert]]))
-        # candidates: the triple, u, and u -+ d (copies of a where not certifying, placed
-        # before a so that a stays the neighbour of anything to its right)
-        cx = np.stack([a, a, a, b, c, u])
-        cf = np.stack([fa, fa, fa, fb, fc, fx[:m]])
-        cx[0, cert], cf[0, cert] = u[cert] - d[cert], fx[m:m + k]
-        cx[1, cert], cf[1, cert] = u[cert] + d[cert], fx[m + k:]
-        nx, nf, inner = _best_triple(cx, cf)
-        xs[:, act], fs[:, act] = nx, nf
-        v, g2 = _vertex(*nx, *nf)
-        with np.errstate(invalid="ignore"):
-            gain = 0.5 * np.abs(g2) * (v - nx[1]) ** 2
-        ok = np.zeros(m, dtype=bool)
-        ok[cert] = True
-        ok &= inner & (nx[2] - nx[0] <= 2.0001 * d) & (gain < 0.25 * _LOG_TOL)
-        best[:, act[ok]] = nx[1, ok], nf[1, ok]
-        done[act[ok]] = True
-        act = act[~ok & inner]
+
+def _model_step(xs, fs, lo, hi, steps, t):
+    """Points to evaluate next for bracketed triples xs (3, n): pts (8, n), the certificate
+    half-spacing d (n,) and whether pts holds a certificate (cert).
+
+    u is the model maximum (the t-model of `_t_vertex` where t, else the parabola in x), or a
+    golden-section point of the larger side when u is outside the bracket or not shorter than
+    half the step before last (Brent's rule; steps is updated in place).
+    Around it, at the scale of its expected error, the stencil u + (-+0.5, -+0.1) |u - b| and
+    the mirror point 2b - u (b the best point so far): the next model step fits a triple that is
+    tight on both sides of whichever point is best (points are cheap, calls are not). After a
+    model step, u -+ d is the certificate stencil (elsewhere those two slots hold copies of a):
+    d = sqrt(2 drop / |f''|) puts log Pc ~4e-9 below u there, far above foster's noise
+    (~1e-14), and over so short an interval the parabola through the three points is exact to
+    ~0.06 |f'''| d^3 (~1e-14 for small HBR): when they bracket the maximum, the parabola's
+    maximum is the answer (`_model_update`)."""
+    a, b, c = xs
+    u, f2 = _vertex(*xs, *fs)
+    if t.any():
+        ut = _t_vertex(*xs, *fs)
+        u = np.where(t & (ut > a) & (ut < c), ut, u)
+    model = (u > a) & (u < c) & (f2 < 0) & (np.abs(u - b) < 0.5 * steps[1])
+    golden = np.where(b - a > c - b, b - (2.0 - _GOLD) * (b - a), b + (2.0 - _GOLD) * (c - b))
+    u = np.where(model, u, golden)
+    step = np.abs(u - b)
+    steps[:] = np.where(model, step, np.maximum(b - a, c - b)), steps[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.minimum(np.sqrt(2.0 * _CERT_DROP / -f2), _CERT_MAX)
+    cert = model & (d > 0)
+    pts = np.stack([np.where(cert, u - d, a), np.where(cert, u + d, a), u,
+                    u - 0.5 * step, u - 0.1 * step, u + 0.1 * step, u + 0.5 * step, 2.0 * b - u])
+    pts = np.clip(pts, lo, hi)
+    return pts, d, cert & (pts[0] == u - d) & (pts[1] == u + d)
+
+
+def _model_update(xs, fs, m, pts, fp, d, cert, best, alive):
+    """Keep, for the cases m, the best of their triple and the new points pts (values fp) with
+    its two neighbours (in place). The copies of a in pts[:2] come before a in the candidates,
+    so a stays the neighbour of anything to its right. A case is done when its best triple lies
+    within its certificate stencil (width <= 2d, the maximum bracketed): its maximum is then that
+    of the parabola through the triple (x = the vertex, log Pc = the value there). A case whose
+    best point has no neighbour on one side is given up."""
+    cx = np.concatenate([pts[:2], xs[:, m], pts[2:]])
+    cf = np.concatenate([fp[:2], fs[:, m], fp[2:]])
+    nx, nf, inner = _best_triple(cx, cf)
+    xs[:, m], fs[:, m] = nx, nf
+    v, f2 = _vertex(*nx, *nf)
+    with np.errstate(invalid="ignore"):
+        gain = 0.5 * np.abs(f2) * (v - nx[1]) ** 2
+    ok = cert & inner & (nx[2] - nx[0] <= 2.0001 * d) & (f2 < 0)
+    best[:, m[ok]] = v[ok], nf[1, ok] + gain[ok]
+    alive[m[ok | ~inner]] = False
 
 
 def _eq2_eq3(s1, s2, mx, my, r):
@@ -333,16 +360,19 @@ def _alfano_work(stack, miss, cov):
         x0 = 0.5 * np.log(0.5 * a / np.log1p(a / ((mx / s1) ** 2 + (my / s2) ** 2)))
     x0 = np.where(np.isnan(x0), 0.0, x0)
 
-    def logf(x, rows):
+    def logf(x, rows, raw=False):
+        p = _scaled_pc(stack, rows, x)
+        if raw:
+            return p
         with np.errstate(divide="ignore"):
-            return np.log(_scaled_pc(stack, rows, x))
+            return np.log(p)
 
-    x, f, done = _climb(logf, x0, lo, hi)
-    f = np.exp(f)
+    # the t-model while HBR < k sigma_minor (Aida eq. 4 then nearly holds)
+    x, f, done, p1 = _climb(logf, x0, lo, hi, np.zeros(len(x0)), np.log(r / s2))
+    f = np.exp(f)  # p1: foster of the given covariance (k = 1, bit for bit)
     rest = np.flatnonzero(~done)
     if rest.size:
         x[rest], f[rest] = _alfano_grid(stack[rest], lo[rest], hi[rest])
-    p1 = foster(miss, cov, r)
     return np.maximum(f, p1), np.where(f >= p1, np.exp(2.0 * x), 1.0)
 
 
