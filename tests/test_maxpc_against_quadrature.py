@@ -2,7 +2,8 @@
 independent maximisation: a dense log-k grid, refined by scipy's bounded scalar minimiser, of a
 Pc that does not come from rmm.risk.pc2d (no erf, no series): the 2-D Gaussian integrated over
 the disk in polar coordinates around its mean after whitening, the radial integral in closed form
-along each ray (`ray_pc`). `ray_pc` itself is checked against the nested adaptive quadrature of
+along each ray (`ray_pc`); frisbee_max likewise over the rank-one variance s^2 along the miss.
+`ray_pc` itself is checked against the nested adaptive quadrature of
 tests/pc2d_reference.py. Plus the special cases (inside the disk, R = 0, R = inf, singular
 covariance, NaN, miss on the disk edge) and batch = one by one."""
 
@@ -31,11 +32,11 @@ def ray_pc(miss, cov, hbr, k):
     the standard normal gives the ray exp(-rho1^2/2) - exp(-rho2^2/2) (radial integral exact);
     phi runs between the two tangent rays, with phi = mid + half sin(psi) (Gauss-Legendre in psi)
     removing the square-root end-point behaviour."""
-    m0, m1 = (LD(float(v)) for v in miss)
-    a = LD(float(cov[0][0]))
-    b = LD(0.5 * (float(cov[0][1]) + float(cov[1][0])))
-    c = LD(float(cov[1][1]))
-    r = LD(float(hbr))
+    m0, m1 = (LD(v) for v in miss)
+    a = LD(cov[0][0])
+    b = (LD(cov[0][1]) + LD(cov[1][0])) / 2
+    c = LD(cov[1][1])
+    r = LD(hbr)
     l00 = np.sqrt(a)
     l10 = b / l00
     l11 = np.sqrt(c - l10 * l10)
@@ -170,3 +171,35 @@ def test_batch_equals_one_by_one():
     for i in range(0, 60, 7):
         one = alfano_max(miss[i], cov[i], r[i])
         assert float(one.pc) == m.pc[i] and float(one.k2) == m.k2[i]
+
+
+def test_frisbee_max_against_independent_maximisation():
+    # the known covariance scaled down (the missing one dominates) and thin: the sums
+    # C + s^2 u u^T are thin ellipses, where rounding them to doubles would move Pc by ~1e-8 (so
+    # the reference forms them in extended precision)
+    from scipy.optimize import minimize_scalar
+
+    from rmm.risk.maxpc import frisbee_max
+    from rmm.risk.pc2d import foster
+
+    miss, cov, r = encounters(30, 11)
+    cov = cov * (10 ** np.random.default_rng(12).uniform(-3, 0, 30))[:, None, None]
+    p = frisbee_max(miss, cov, r)
+    for i in range(30):
+        d = math.hypot(*miss[i])
+        if d <= r[i]:
+            continue
+        ml = miss[i].astype(LD)
+        uu = np.outer(ml, ml) / (ml @ ml)
+
+        def pc_at(t, i=i, uu=uu):
+            return ray_pc(miss[i], cov[i].astype(LD) + LD(math.exp(2 * t)) * uu, r[i], [1.0])[0]
+
+        smaj = math.sqrt(np.linalg.eigvalsh(cov[i])[1])
+        x = np.linspace(math.log(1e-3 * (d - r[i])), math.log(10 * (d + r[i]) + 10 * smaj), 200)
+        pg = np.array([pc_at(t) for t in x])
+        j = int(np.argmax(pg))
+        res = minimize_scalar(lambda t: -pc_at(t), bounds=(x[max(j - 1, 0)], x[min(j + 1, 199)]),
+                              method="bounded", options={"xatol": 1e-9})
+        ref = max(-res.fun, pg[j], float(foster(miss[i], cov[i], r[i])))
+        assert p[i] == pytest.approx(ref, rel=1e-9), (i, p[i], ref)

@@ -32,7 +32,8 @@ of 10 points inside the bracket around the best point (~110 evaluations, bracket
 grid bracket). Pc at a scaled covariance k^2 C comes from the principal axes of C with both
 sigmas multiplied by k (exact scaling, no rounding of the scaled matrix entries: on sigma ratios
 > ~3e3 the former foster(miss, k^2 C) moved by up to ~2e-9 with that rounding; `_scaled_pc`).
-`frisbee_max` uses the grid search.
+`frisbee_max` climbs the same way over log s (`_frisbee_work`, parabola steps only), from the
+analogous small-HBR seed.
 """
 
 from __future__ import annotations
@@ -237,7 +238,7 @@ def _climb(logf, x0, lo, hi, x_also, x_t):
     best = np.full((2, n), np.nan)
     alive = np.ones(n, dtype=bool)
     x0 = np.clip(x0, lo + _STEP0, hi - _STEP0)
-    xs = np.stack([x0 - _STEP0, x0, x0 + _STEP0, x_also])
+    xs = np.stack([x0 - _STEP0, x0, x0 + _STEP0, x_also])  # x_also: any point (n,)
     fs = logf(xs.ravel(), np.tile(np.arange(n), 4), raw=True).reshape(4, n)
     f_also = fs[3]
     xs = xs[:3]
@@ -461,20 +462,82 @@ def frisbee_max(miss_xy, cov_known_xy, hbr):
         cv = cov[work]
         rw = r[work]
         dw = dist[work]
-        u = m / dw[:, None]
-        uu = u[:, :, None] * u[:, None, :]
         gap = np.maximum(np.abs(dw - rw), 1e-6 * rw)
         lo = np.log(1e-3 * gap)
         hi = np.log(10.0 * (dw + rw) + 10.0 * s1[work])
-
-        def fun(x):
-            s2x = np.exp(2.0 * x)
-            return foster(m[:, None, :], cv[:, None] + s2x[..., None, None] * uu[:, None],
-                          rw[:, None])
-
-        _, f = _maximise(fun, lo, hi)
-        pc[work] = np.maximum(f, p0[work])
+        pc[work] = np.maximum(_frisbee_work(m, cv, rw, lo, hi), p0[work])
     return pc.reshape(shape)
+
+
+def _frisbee_stack(m, cv, r, s2):
+    """Principal-axes stack (n, 5: s1, s2, |mx|, |my|, R) of the miss m (n, 2) and covariance
+    cv + s2 m m^T / |m|^2 (cv (n, 2, 2), s2 (n,)), computed in extended precision from the given
+    floats (`_eig2`'s formulas): rounding cv + s2 u u^T to doubles first would move the small
+    eigenvalue of the thin sums by ~eps s2, foster by up to ~1e-8, differently at each s."""
+    ld = np.longdouble
+    m0, m1 = m[:, 0].astype(ld), m[:, 1].astype(ld)
+    w = s2.astype(ld) / (m0 * m0 + m1 * m1)
+    c11 = cv[:, 0, 0].astype(ld) + w * m0 * m0
+    c22 = cv[:, 1, 1].astype(ld) + w * m1 * m1
+    c12 = 0.5 * (cv[:, 0, 1].astype(ld) + cv[:, 1, 0].astype(ld)) + w * m0 * m1
+    hd = 0.5 * (c11 - c22)
+    rad = np.sqrt(hd * hd + c12 * c12)
+    lam1 = 0.5 * (c11 + c22) + rad
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam2 = (c11 * c22 - c12 * c12) / lam1
+        t = np.maximum(rad + np.abs(hd), ld(1e-300))
+        inv = 1.0 / np.sqrt(t * t + c12 * c12)
+    ux = np.where(hd >= 0, t, c12) * inv  # unit eigenvector of lam1 (the major axis)
+    uy = np.where(hd >= 0, c12, t) * inv
+    st = np.empty((len(r), 5))
+    st[:, 0] = np.sqrt(lam1)
+    st[:, 1] = np.sqrt(np.maximum(lam2, 0.0))
+    st[:, 2] = np.abs(ux * m0 + uy * m1)
+    st[:, 3] = np.abs(ux * m1 - uy * m0)
+    st[:, 4] = r
+    return st
+
+
+def _frisbee_work(m, cv, r, lo, hi):
+    """Maximum over x = log s in [lo, hi] of foster(m, cv + s^2 u u^T, r), u = m/|m| (flat
+    arrays), by `_climb` from an analytic seed, else the grid search (Pc from `_frisbee_stack`).
+
+    Seed: the small-HBR form (Aida eq. 4), density at the disk centre times its area, with the
+    covariance C + s^2 u u^T: det = det C (1 + s^2 a) and m^T (C + s^2 u u^T)^-1 m =
+    |m|^2 a / (1 + s^2 a) (Sherman-Morrison), a = u^T C^-1 u, so the density is largest at
+    1 + s^2 a = |m|^2 a, s^2 = |m|^2 - 1/a (1/a = det C / u^T adj(C) u; none when |m|^2 a <= 1:
+    the maximum is then at s -> 0, the walk finds lo)."""
+
+    def pcs(x, rows):
+        st = _frisbee_stack(m[rows], cv[rows], r[rows], np.exp(2.0 * x))
+        code = np.zeros(len(rows), dtype=np.int8)
+        return _foster_stack(st, code, _classify(*st.T, code))
+
+    def logf(x, rows, raw=False):
+        p = pcs(x, rows)
+        if raw:
+            return p
+        with np.errstate(divide="ignore"):
+            return np.log(p)
+
+    d2 = np.einsum("ij,ij->i", m, m)
+    det = cv[:, 0, 0] * cv[:, 1, 1] - cv[:, 0, 1] * cv[:, 1, 0]
+    adj = (m[:, 0] ** 2 * cv[:, 1, 1] + m[:, 1] ** 2 * cv[:, 0, 0]
+           - m[:, 0] * m[:, 1] * (cv[:, 0, 1] + cv[:, 1, 0])) / d2  # u^T adj(C) u
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s2 = d2 - np.where(adj > 0, np.maximum(det, 0.0) / adj, 0.0)
+        x0 = np.where(s2 > 0, 0.5 * np.log(s2), lo)
+    x, f, done, _ = _climb(logf, x0, lo, hi, lo, np.full(len(lo), np.inf))
+    f = np.exp(f)
+    rest = np.flatnonzero(~done)
+    if rest.size:
+
+        def fun(xg):
+            rows = np.repeat(rest, xg.shape[1])
+            return pcs(xg.ravel(), rows).reshape(xg.shape)
+
+        _, f[rest] = _maximise(fun, lo[rest], hi[rest])
+    return f
 
 
 def repair_cov2(cov_xy, hbr):
