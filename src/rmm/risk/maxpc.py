@@ -33,7 +33,11 @@ grid bracket). Pc at a scaled covariance k^2 C comes from the principal axes of 
 sigmas multiplied by k (exact scaling, no rounding of the scaled matrix entries: on sigma ratios
 > ~3e3 the former foster(miss, k^2 C) moved by up to ~2e-9 with that rounding; `_scaled_pc`).
 `frisbee_max` climbs the same way over log s (`_frisbee_work`, parabola steps only), from the
-analogous small-HBR seed.
+analogous small-HBR seed, with cov + s^2 u u^T formed and diagonalised in extended precision
+(`_frisbee_stack`): the former search rounded those thin sums to doubles, which moved foster by
+~1e-8 from one s to the next and its maximum by up to ~5e-6 relative on random cases (measured
+against the extended-precision reference of tests/test_maxpc_against_quadrature.py; the new
+result agrees with it to ~1e-10).
 """
 
 from __future__ import annotations
