@@ -32,12 +32,12 @@ of 10 points inside the bracket around the best point (~110 evaluations, bracket
 grid bracket). Pc at a scaled covariance k^2 C comes from the principal axes of C with both
 sigmas multiplied by k (exact scaling, no rounding of the scaled matrix entries: on sigma ratios
 > ~3e3 the former foster(miss, k^2 C) moved by up to ~2e-9 with that rounding; `_scaled_pc`).
-`frisbee_max` climbs the same way over log s (`_frisbee_work`, parabola steps only), from the
-analogous small-HBR seed, with cov + s^2 u u^T formed and diagonalised in extended precision
-(`_frisbee_stack`): the former search rounded those thin sums to doubles, which moved foster by
-~1e-8 from one s to the next and its maximum by up to ~5e-6 relative on random cases (measured
-against the extended-precision reference of tests/test_maxpc_against_quadrature.py; the new
-result agrees with it to ~1e-10).
+`frisbee_max` climbs the same way over log s (`_frisbee_work`), from the analogous small-HBR
+seed and with the analogous model (`_t_vertex`), with cov + s^2 u u^T formed and diagonalised
+in extended precision (`_frisbee_stack`): the former search rounded those thin sums to doubles,
+which moved foster by ~1e-8 from one s to the next and its maximum by up to ~5e-6 relative on
+random cases (measured against the extended-precision reference of
+tests/test_maxpc_against_quadrature.py; the new result agrees with it to ~1e-10).
 """
 
 from __future__ import annotations
@@ -190,22 +190,38 @@ def _vertex(a, b, c, fa, fb, fc):
         return b - 0.5 * p / q, f2
 
 
-def _t_vertex(a, b, c, fa, fb, fc):
-    """Maximiser in x = log k of the model log t + G(t), t = 1/k^2 = exp(-2x), G the quadratic
-    in t through G = f + 2x at the three points (f = log Pc).
+class TModel(NamedTuple):
+    """The model log Pc = power log t + G(t), G smooth and nearly linear in t, of `_t_vertex`.
 
-    At covariance k^2 C, Pc = t/(2 pi s1 s2) int_disk exp(-t q/2) (q the Mahalanobis form of C),
-    so f = log t + G(t) exactly, G convex; G is linear in t when the density is constant over the
-    disk (Aida eq. 4: G = -l^2 t/2 + const, maximum at t = 2/l^2, Aida eq. 3), and close to
-    linear whenever HBR is small against k sigma_minor."""
+    to_t(x, rows), to_x(t, rows): t from x and back for the cases `rows`; the model is used only
+    above x_t (n,) (where it is accurate)."""
+
+    to_t: object
+    to_x: object
+    power: float
+    x_t: np.ndarray
+
+
+def _t_vertex(xs, fs, tm, rows):
+    """Maximiser in x of the model f = p log t + G(t) (`TModel`), G the quadratic in t through
+    G = f - p log t at the three points xs (3, n) (values fs, log Pc).
+
+    alfano_max: t = 1/k^2 = exp(-2x), p = 1. At covariance k^2 C, Pc = t/(2 pi s1 s2)
+    int_disk exp(-t q/2) (q the Mahalanobis form of C), so f = log t + G(t) exactly, G convex; G
+    is linear in t when the density is constant over the disk (Aida eq. 4: G = -l^2 t/2 + const,
+    maximum at t = 2/l^2, Aida eq. 3), and close to linear whenever HBR << k sigma_minor.
+    frisbee_max: t = 1/(1 + a s^2), a = u^T C^-1 u, p = 1/2: det(C + s^2 u u^T) = det C / t and,
+    by Sherman-Morrison, the quadratic form of (C + s^2 u u^T)^-1 is linear in t, so again
+    f = log t / 2 + G(t) with G convex, linear for a small disk."""
+    p = tm.power
     with np.errstate(all="ignore"):
-        ta, tb, tc = np.exp(-2.0 * a), np.exp(-2.0 * b), np.exp(-2.0 * c)
-        ga, gb, gc = fa + 2.0 * a, fb + 2.0 * b, fc + 2.0 * c
-        s_ab = (gb - ga) / (tb - ta)
-        g2 = ((gc - gb) / (tc - tb) - s_ab) / (tc - ta)  # G = gb + s_ab (t-tb) + g2 (t-ta)(t-tb)
-        s = s_ab - g2 * (ta + tb)  # 1/t + G'(t) = 0  <=>  2 g2 t^2 + s t + 1 = 0
-        t = 2.0 / (np.sqrt(s * s - 8.0 * g2) - s)  # the root that tends to -1/s as g2 -> 0
-        return np.where(t > 0, -0.5 * np.log(t), np.nan)
+        t3 = tm.to_t(xs, rows)
+        g = fs - p * np.log(t3)
+        s_ab = (g[1] - g[0]) / (t3[1] - t3[0])
+        g2 = ((g[2] - g[1]) / (t3[2] - t3[1]) - s_ab) / (t3[2] - t3[0])  # G = g1 + s_ab (t-t1)
+        s = s_ab - g2 * (t3[0] + t3[1])  # + g2 (t-t0)(t-t1); p/t + G'(t) = 0 <=> 2 g2 t^2 + s t + p = 0
+        t = 2.0 * p / (np.sqrt(s * s - 8.0 * g2 * p) - s)  # the root that tends to -p/s as g2 -> 0
+        return np.where(t > 0, tm.to_x(t, rows), np.nan)
 
 
 def _best_triple(x, f):
@@ -221,15 +237,14 @@ def _best_triple(x, f):
     return np.take_along_axis(x, pick, 0), np.take_along_axis(f, pick, 0), inner
 
 
-def _climb(logf, x0, lo, hi, x_also, x_t):
+def _climb(logf, x0, lo, hi, x_also, tm):
     """Vectorised maximisation of logf over x in [lo, hi] (n,) from the seeds x0 (n,).
 
     logf(x, rows) gives the log of the objective for the cases `rows` at the points x (flat);
     logf(x, rows, raw=True) the objective itself. Returns (x_best, f_best, done, f_also): done is
     False where no certificate was reached (the caller falls back to the grid search there;
     x_best, f_best are NaN there); f_also = the objective (not its log) at x_also (n,),
-    evaluated with the first points (one call less). The t-model (`_t_vertex`) is used only
-    above x_t (n,) (where it is accurate).
+    evaluated with the first points (one call less). tm: the `TModel` of the first steps.
 
     Each case holds a triple of points xs (3, n) (values fs). While its middle point is not the
     highest, it walks uphill, steps growing by the golden ratio; a case still rising at lo or hi
@@ -263,8 +278,8 @@ def _climb(logf, x0, lo, hi, x_also, x_t):
         end = np.where(right[walk], hi[w], lo[w])
         uw = np.where(right[walk], np.minimum(c + _GOLD * (c - b), end),
                       np.maximum(a - _GOLD * (b - a), end))
-        pts, d, cert = _model_step(xs[:, m], fs[:, m], lo[m], hi[m], steps[:, m],
-                                   (n_model[m] < _N_T_MODEL) & (xs[1, m] > x_t[m]))
+        pts, d, cert = _model_step(xs[:, m], fs[:, m], lo[m], hi[m], steps[:, m], tm, m,
+                                   (n_model[m] < _N_T_MODEL) & (xs[1, m] > tm.x_t[m]))
         n_model[m] += 1
         fx = logf(np.concatenate([uw, pts.ravel()]), np.concatenate([w, np.tile(m, len(pts))]))
         _walk_update(xs, fs, w, right[walk], uw, fx[:w.size], end, best, alive)
@@ -286,7 +301,7 @@ def _walk_update(xs, fs, w, right, new, fn, end, best, alive):
     alive[w[edge]] = False
 
 
-def _model_step(xs, fs, lo, hi, steps, t):
+def _model_step(xs, fs, lo, hi, steps, tm, rows, t):
     """Points to evaluate next for bracketed triples xs (3, n): pts (8, n), the certificate
     half-spacing d (n,) and whether pts holds a certificate (cert).
 
@@ -304,7 +319,7 @@ def _model_step(xs, fs, lo, hi, steps, t):
     a, b, c = xs
     u, f2 = _vertex(*xs, *fs)
     if t.any():
-        ut = _t_vertex(*xs, *fs)
+        ut = _t_vertex(xs, fs, tm, rows)
         u = np.where(t & (ut > a) & (ut < c), ut, u)
     model = (u > a) & (u < c) & (f2 < 0) & (np.abs(u - b) < 0.5 * steps[1])
     golden = np.where(b - a > c - b, b - (2.0 - _GOLD) * (b - a), b + (2.0 - _GOLD) * (c - b))
@@ -373,7 +388,9 @@ def _alfano_work(stack, miss, cov):
             return np.log(p)
 
     # the t-model while HBR < k sigma_minor (Aida eq. 4 then nearly holds)
-    x, f, done, p1 = _climb(logf, x0, lo, hi, np.zeros(len(x0)), np.log(r / s2))
+    tm = TModel(lambda x, rows: np.exp(-2.0 * x), lambda t, rows: -0.5 * np.log(t), 1.0,
+                np.log(r / s2))
+    x, f, done, p1 = _climb(logf, x0, lo, hi, np.zeros(len(x0)), tm)
     f = np.exp(f)  # p1: foster of the given covariance (k = 1, bit for bit)
     rest = np.flatnonzero(~done)
     if rest.size:
@@ -454,13 +471,11 @@ def frisbee_max(miss_xy, cov_known_xy, hbr):
     n = r.size
     pc = np.full(n, np.nan)
     ok = code == 0
-    p0 = np.full(n, np.nan)
-    if ok.any():
-        p0[ok] = foster(miss[ok], cov[ok], r[ok])
     dist = np.hypot(miss[:, 0], miss[:, 1])
-    simple = ok & ((dist == 0) | (r == 0) | np.isposinf(r))
-    pc[simple] = p0[simple]
-    work = np.flatnonzero(ok & ~simple)
+    simple = np.flatnonzero(ok & ((dist == 0) | (r == 0) | np.isposinf(r)))
+    if simple.size:
+        pc[simple] = foster(miss[simple], cov[simple], r[simple])
+    work = np.flatnonzero(ok & (dist > 0) & (r > 0) & np.isfinite(r))
     if work.size:
         m = miss[work]
         cv = cov[work]
@@ -469,7 +484,8 @@ def frisbee_max(miss_xy, cov_known_xy, hbr):
         gap = np.maximum(np.abs(dw - rw), 1e-6 * rw)
         lo = np.log(1e-3 * gap)
         hi = np.log(10.0 * (dw + rw) + 10.0 * s1[work])
-        pc[work] = np.maximum(_frisbee_work(m, cv, rw, lo, hi), p0[work])
+        stack0 = np.stack([s1[work], s2[work], mx[work], my[work], rw], axis=1)
+        pc[work] = _frisbee_work(m, cv, rw, lo, hi, stack0)
     return pc.reshape(shape)
 
 
@@ -502,9 +518,11 @@ def _frisbee_stack(m, cv, r, s2):
     return st
 
 
-def _frisbee_work(m, cv, r, lo, hi):
-    """Maximum over x = log s in [lo, hi] of foster(m, cv + s^2 u u^T, r), u = m/|m| (flat
-    arrays), by `_climb` from an analytic seed, else the grid search (Pc from `_frisbee_stack`).
+def _frisbee_work(m, cv, r, lo, hi, stack0):
+    """Maximum over s of foster(m, cv + s^2 u u^T, r), u = m/|m| (flat arrays): over x = log s
+    in [lo, hi] by `_climb` from an analytic seed, else the grid search (Pc from
+    `_frisbee_stack`), and s = 0 (x = -inf: foster of cv itself, from its principal axes
+    stack0 as foster computes them, so bit for bit, in the first call).
 
     Seed: the small-HBR form (Aida eq. 4), density at the disk centre times its area, with the
     covariance C + s^2 u u^T: det = det C (1 + s^2 a) and m^T (C + s^2 u u^T)^-1 m =
@@ -514,6 +532,8 @@ def _frisbee_work(m, cv, r, lo, hi):
 
     def pcs(x, rows):
         st = _frisbee_stack(m[rows], cv[rows], r[rows], np.exp(2.0 * x))
+        zero = np.isneginf(x)
+        st[zero] = stack0[rows[zero]]
         code = np.zeros(len(rows), dtype=np.int8)
         return _foster_stack(st, code, _classify(*st.T, code))
 
@@ -531,7 +551,14 @@ def _frisbee_work(m, cv, r, lo, hi):
     with np.errstate(divide="ignore", invalid="ignore"):
         s2 = d2 - np.where(adj > 0, np.maximum(det, 0.0) / adj, 0.0)
         x0 = np.where(s2 > 0, 0.5 * np.log(s2), lo)
-    x, f, done, _ = _climb(logf, x0, lo, hi, lo, np.full(len(lo), np.inf))
+        a = adj / det  # u^T C^-1 u
+    # the t-model where C is regular and HBR < its sigma across the miss direction (u_perp^T C
+    # u_perp = u^T adj(C) u: the minor sigma of C + s^2 u u^T for large s)
+    use = (det > 0) & (adj > 0) & (r * r < adj)
+    tm = TModel(lambda x, rows: 1.0 / (1.0 + a[rows] * np.exp(2.0 * x)),
+                lambda t, rows: 0.5 * np.log((1.0 / t - 1.0) / a[rows]), 0.5,
+                np.where(use, -np.inf, np.inf))
+    x, f, done, p0 = _climb(logf, x0, lo, hi, np.full(len(lo), -np.inf), tm)
     f = np.exp(f)
     rest = np.flatnonzero(~done)
     if rest.size:
@@ -541,7 +568,7 @@ def _frisbee_work(m, cv, r, lo, hi):
             return pcs(xg.ravel(), rows).reshape(xg.shape)
 
         _, f[rest] = _maximise(fun, lo[rest], hi[rest])
-    return f
+    return np.maximum(f, p0)
 
 
 def repair_cov2(cov_xy, hbr):
