@@ -84,8 +84,10 @@ class MaxPc(NamedTuple):
     """Result of `alfano_max` (arrays of the batch shape).
 
     pc:            exact maximum of foster(miss, k^2 cov, hbr) over k > 0 (1 when the miss is
-                   inside the disk: the supremum for k -> 0).
-    k2:            the maximising k^2 (0 when the miss is inside the disk).
+                   inside the disk: the supremum for k -> 0); within ~1e-13 relative of an
+                   independent maximisation (tests/test_maxpc_against_quadrature.py).
+    k2:            the maximising k^2 (0 when the miss is inside the disk); Pc is flat there,
+                   so k2 is known less well (~1e-7 relative).
     dilution_side: True when the actual covariance (k = 1) is larger than the maximising one
                    (k2 < 1): increasing the covariance would lower Pc, so a low Pc may be an
                    artefact of poor knowledge ("dilution region") rather than a safe event.
@@ -190,7 +192,7 @@ def _vertex(a, b, c, fa, fb, fc):
         return b - 0.5 * p / q, f2
 
 
-class TModel(NamedTuple):
+class _TModel(NamedTuple):
     """The model log Pc = power log t + G(t), G smooth and nearly linear in t, of `_t_vertex`.
 
     to_t(x, rows), to_x(t, rows): t from x and back for the cases `rows`; the model is used only
@@ -203,7 +205,7 @@ class TModel(NamedTuple):
 
 
 def _t_vertex(xs, fs, tm, rows):
-    """Maximiser in x of the model f = p log t + G(t) (`TModel`), G the quadratic in t through
+    """Maximiser in x of the model f = p log t + G(t) (`_TModel`), G the quadratic in t through
     G = f - p log t at the three points xs (3, n) (values fs, log Pc).
 
     alfano_max: t = 1/k^2 = exp(-2x), p = 1. At covariance k^2 C, Pc = t/(2 pi s1 s2)
@@ -244,7 +246,7 @@ def _climb(logf, x0, lo, hi, x_also, tm):
     logf(x, rows, raw=True) the objective itself. Returns (x_best, f_best, done, f_also): done is
     False where no certificate was reached (the caller falls back to the grid search there;
     x_best, f_best are NaN there); f_also = the objective (not its log) at x_also (n,),
-    evaluated with the first points (one call less). tm: the `TModel` of the first steps.
+    evaluated with the first points (one call less). tm: the `_TModel` of the first steps.
 
     Each case holds a triple of points xs (3, n) (values fs). While its middle point is not the
     highest, it walks uphill, steps growing by the golden ratio; a case still rising at lo or hi
@@ -388,7 +390,7 @@ def _alfano_work(stack, miss, cov):
             return np.log(p)
 
     # the t-model while HBR < k sigma_minor (Aida eq. 4 then nearly holds)
-    tm = TModel(lambda x, rows: np.exp(-2.0 * x), lambda t, rows: -0.5 * np.log(t), 1.0,
+    tm = _TModel(lambda x, rows: np.exp(-2.0 * x), lambda t, rows: -0.5 * np.log(t), 1.0,
                 np.log(r / s2))
     x, f, done, p1 = _climb(logf, x0, lo, hi, np.zeros(len(x0)), tm)
     f = np.exp(f)  # p1: foster of the given covariance (k = 1, bit for bit)
@@ -421,7 +423,8 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     """Maximum Pc over covariance scaling C -> k^2 C (Aida eqs. 2-3), exact and eq. 2.
 
     miss (..., 2) [m], cov (..., 2, 2) [m^2] positive definite, hbr (...) [m], B-plane (module
-    docstring). The exact maximum maximises `foster` over log k numerically; eq. 2/3 are the
+    docstring). The exact maximum maximises `foster` over log k numerically (module docstring:
+    seed from Chan's Pc / Aida eq. 3, certified model steps, grid fallback); eq. 2/3 are the
     small-HBR closed forms, off by large factors either way when HBR is not small against the
     scaled sigmas at the optimum (see `MaxPc`). Miss inside the disk: pc = 1 (k -> 0), k2 = 0.
     A singular covariance gives NaN (scaling cannot fix a missing dimension: use `frisbee_max`).
@@ -555,7 +558,7 @@ def _frisbee_work(m, cv, r, lo, hi, stack0):
     # the t-model where C is regular and HBR < its sigma across the miss direction (u_perp^T C
     # u_perp = u^T adj(C) u: the minor sigma of C + s^2 u u^T for large s)
     use = (det > 0) & (adj > 0) & (r * r < adj)
-    tm = TModel(lambda x, rows: 1.0 / (1.0 + a[rows] * np.exp(2.0 * x)),
+    tm = _TModel(lambda x, rows: 1.0 / (1.0 + a[rows] * np.exp(2.0 * x)),
                 lambda t, rows: 0.5 * np.log((1.0 / t - 1.0) / a[rows]), 0.5,
                 np.where(use, -np.inf, np.inf))
     x, f, done, p0 = _climb(logf, x0, lo, hi, np.full(len(lo), -np.inf), tm)
