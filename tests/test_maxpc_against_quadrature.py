@@ -203,3 +203,24 @@ def test_frisbee_max_against_independent_maximisation():
                               method="bounded", options={"xatol": 1e-9})
         ref = max(-res.fun, pg[j], float(foster(miss[i], cov[i], r[i])))
         assert p[i] == pytest.approx(ref, rel=1e-9), (i, p[i], ref)
+
+
+def test_frisbee_special_cases_and_batch_equals_one_by_one():
+    from rmm.risk.maxpc import frisbee_max
+    from rmm.risk.pc2d import foster
+
+    cov = np.array([[4.0, 1.0], [1.0, 2.0]])
+    # zero miss: no direction to spread along (Anderson's inequality): foster of the known one
+    assert frisbee_max([0.0, 0.0], cov, 1.0) == float(foster([0.0, 0.0], cov, 1.0))
+    assert frisbee_max([3.0, 4.0], cov, 0.0) == 0.0
+    assert frisbee_max([3.0, 4.0], cov, np.inf) == 1.0
+    # inside the disk: s -> 0 (the known covariance alone) is the best
+    assert frisbee_max([0.5, 0.0], 1e-4 * np.eye(2), 1.0) == pytest.approx(1.0, abs=1e-12)
+    b = frisbee_max([[3.0, 4.0], [np.nan, 4.0]], [cov, cov], [1.0, 1.0])
+    assert np.isnan(b[1]) and b[0] == float(frisbee_max([3.0, 4.0], cov, 1.0))
+    miss, cov, r = encounters(40, 13)
+    cov[::5] = 0.0  # no covariance at all for some: a line Gaussian along the miss
+    p = frisbee_max(miss, cov, r)
+    assert np.all(p >= foster(miss, cov, r))
+    for i in range(0, 40, 3):
+        assert float(frisbee_max(miss[i], cov[i], r[i])) == p[i]
