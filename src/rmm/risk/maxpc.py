@@ -72,11 +72,12 @@ __all__ = [
 _N_GRID = 20
 _N_ZOOM = 9           # zoom rounds after the grid (see _maximise)
 _N_ZOOM_POINTS = 10
-_STEP0 = 0.1          # half-spacing of the three starting points around the seed (in log k)
+_STEP0 = 0.3          # half-spacing of the three starting points around the seed (in log k)
 _N_ITER = 16          # iterations (uphill walk steps and model steps) of _climb
 _N_T_MODEL = 2        # at most this many t = 1/k^2 model steps, then a parabola in log k
 _CERT_DROP = 4e-9     # certificate spacing d = sqrt(2 drop / |f''|) (log Pc drop at u -+ d)
 _CERT_MAX = 1e-3      # largest d (flat maxima), keeping the parabola exact on u -+ d
+_STENCIL = (0.1, 0.5)  # stencil u -+ these times the model step (`_model_step`)
 _GOLD = 0.5 * (1.0 + math.sqrt(5.0))
 
 
@@ -331,8 +332,9 @@ def _model_step(xs, fs, lo, hi, steps, tm, rows, t):
     with np.errstate(divide="ignore", invalid="ignore"):
         d = np.minimum(np.sqrt(2.0 * _CERT_DROP / -f2), _CERT_MAX)
     cert = model & (d > 0)
+    near, far = _STENCIL
     pts = np.stack([np.where(cert, u - d, a), np.where(cert, u + d, a), u,
-                    u - 0.5 * step, u - 0.1 * step, u + 0.1 * step, u + 0.5 * step, 2.0 * b - u])
+                    u - far * step, u - near * step, u + near * step, u + far * step, 2.0 * b - u])
     pts = np.clip(pts, lo, hi)
     return pts, d, cert & (pts[0] == u - d) & (pts[1] == u + d)
 
