@@ -23,10 +23,10 @@ a model step leaves the bracket or does not shrink (Brent's rule). A case is don
 points u - d, u, u + d, with log Pc ~4e-9 lower at u -+ d than at u, bracket the maximum: the
 maximum of the parabola through them is then exact to ~1e-14 (relative Pc). In rmm batch chunks
 a call of foster costs about the same for 128 or 1000 points, so each iteration evaluates a
-stencil of 8 points per case in one call: 2 to 3 calls for most cases, ~12 Pc evaluations per
+stencil of 8 points per case in one call: 2 to 3 calls for most cases, ~13 Pc evaluations per
 case on the batch mix (bench/maxpc.py: ~4x less CPU than the former grid search, Pc within
 1e-13 of it there, 3e-11 on random encounters). Cases that do not converge that way within
-_N_ITER iterations (~0.1 % of random encounters, HBR >> sigma_minor; none on the batch mix) fall
+_N_ITER iterations (~0.05 % of random encounters, HBR >> sigma_minor; none on the batch mix) fall
 back to that grid search: a fixed 20-point grid over every plausible optimum and 9 zoom rounds
 of 10 points inside the bracket around the best point (~110 evaluations, bracket ~2e-7 of the
 grid bracket). Pc at a scaled covariance k^2 C comes from the principal axes of C with both
