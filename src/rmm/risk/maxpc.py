@@ -366,10 +366,10 @@ def _eq2_eq3(s1, s2, mx, my, r):
     return pca, 0.5 * l2v  # Aida eq. 3
 
 
-def _alfano_work(stack, miss, cov):
+def _alfano_work(stack):
     """(pc, k2) of alfano_max for cases with the miss outside a disk of finite radius R > 0.
 
-    stack (n, 5): principal-axes s1, s2, |mx|, |my|, R; miss (n, 2), cov (n, 2, 2) as given."""
+    stack (n, 5): principal-axes s1, s2, |mx|, |my|, R (`_prepare`)."""
     s1, s2, mx, my, r = stack.T
     dist = np.hypot(mx, my)
     gap = np.maximum(dist - r, 1e-9 * dist)  # miss on the edge: sup -> 1/2
@@ -432,7 +432,6 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     A singular covariance gives NaN (scaling cannot fix a missing dimension: use `frisbee_max`).
     """
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
-    miss, cov, rr, _ = _as_inputs(miss_xy, cov_xy, hbr)
     n = r.size
     pc = np.full(n, np.nan)
     k2 = np.full(n, np.nan)
@@ -451,7 +450,7 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     work = np.flatnonzero(ok & ~inside & ~zero & ~infr)
     if work.size:
         stack = np.stack([s1[work], s2[work], mx[work], my[work], r[work]], axis=1)
-        pc[work], k2[work] = _alfano_work(stack, miss[work], cov[work])
+        pc[work], k2[work] = _alfano_work(stack)
     if shape == () and not ok[0]:
         raise CovarianceError("alfano_max needs a positive definite covariance")
     dil = np.where(np.isnan(k2), False, k2 < 1.0)
