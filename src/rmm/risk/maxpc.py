@@ -10,13 +10,34 @@ Model:  the short-term-encounter 2-D Pc of `rmm.risk.pc2d.foster` (Aida eq. 1). 
 Inputs broadcast over leading batch axes exactly as in `foster`; invalid cases give NaN (a
 single invalid case raises `GeometryError`/`CovarianceError`).
 
-Maximisations are vectorised: a 1-D search over log k (or log s) on a fixed 20-point grid
-spanning every plausible optimum, then 9 zoom rounds of 10 points each inside the bracket around
-the best point (bracket ~2e-7 of the grid bracket in log k, so Pc at the maximum is exact to
-~1e-12 relative beyond the accuracy of `foster`, as Pc is flat there). Pc(k) is unimodal in
-practice; the grid protects against a poor bracket. Cost: ~110 `foster` evaluations per case in 10
-vectorised calls: for a chunk of events (rmm batch) the point count dominates, for one event the
-per-call overhead (~0.1 ms a call).
+Maximisations are vectorised (Python loops run over iterations, never over cases).
+`alfano_max` climbs log Pc over x = log k from an analytic seed: Chan's Pc (Chan eqs. 1-3)
+maximised over k in closed form, which is Aida eq. 3 (k^2 = l^2/2) in the small-HBR limit. Three
+points around the seed, a walk uphill with growing steps until the maximum is bracketed (Pc(k)
+is unimodal in k: checked on 7000 random encounters, sigma ratio 1-1e4, HBR 1e-3..1e3 sigma_minor,
+Mahalanobis 0-10, with a 600-point grid, and in bench/maxpc.py; only misses within ~1e-5 sigma
+of the disk edge show extra local maxima, foster's own quadrature noise there), then safeguarded
+model steps (`_climb`): fits of log Pc = log t + (quadratic in t), t = 1/k^2, exact for small HBR
+(Aida eq. 4 scaled: log t - l^2 t/2 + const), or parabolas in x, with golden-section steps when
+a model step leaves the bracket or does not shrink (Brent's rule). A case is done when three
+points u - d, u, u + d, with log Pc ~4e-9 lower at u -+ d than at u, bracket the maximum: the
+maximum of the parabola through them is then exact to ~1e-14 (relative Pc). In rmm batch chunks
+a call of foster costs about the same for 128 or 1000 points, so each iteration evaluates a
+stencil of 8 points per case in one call: 2 to 3 calls for most cases, ~13 Pc evaluations per
+case on the batch mix (bench/maxpc.py: ~4x less CPU than the former grid search, Pc within
+1e-13 of it there, 3e-11 on random encounters). Cases that do not converge that way within
+_N_ITER iterations (~0.05 % of random encounters, HBR >> sigma_minor; none on the batch mix) fall
+back to that grid search: a fixed 20-point grid over every plausible optimum and 9 zoom rounds
+of 10 points inside the bracket around the best point (~110 evaluations, bracket ~2e-7 of the
+grid bracket). Pc at a scaled covariance k^2 C comes from the principal axes of C with both
+sigmas multiplied by k (exact scaling, no rounding of the scaled matrix entries: on sigma ratios
+> ~3e3 the former foster(miss, k^2 C) moved by up to ~2e-9 with that rounding; `_scaled_pc`).
+`frisbee_max` climbs the same way over log s (`_frisbee_work`), from the analogous small-HBR
+seed and with the analogous model (`_t_vertex`), with cov + s^2 u u^T formed and diagonalised
+in extended precision (`_frisbee_stack`): the former search rounded those thin sums to doubles,
+which moved foster by ~1e-8 from one s to the next and its maximum by up to ~5e-6 relative on
+random cases (measured against the extended-precision reference of
+tests/test_maxpc_against_quadrature.py; the new result agrees with it to ~1e-10).
 """
 
 from __future__ import annotations
@@ -27,7 +48,15 @@ from typing import NamedTuple
 import numpy as np
 
 from rmm.errors import CovarianceError
-from rmm.risk.pc2d import _as_inputs, _prepare, _principal, foster, negative_variance
+from rmm.risk.pc2d import (
+    _as_inputs,
+    _classify,
+    _foster_stack,
+    _prepare,
+    _principal,
+    foster,
+    negative_variance,
+)
 
 __all__ = [
     "MaxPc",
@@ -43,14 +72,23 @@ __all__ = [
 _N_GRID = 20
 _N_ZOOM = 9           # zoom rounds after the grid (see _maximise)
 _N_ZOOM_POINTS = 10
+_STEP0 = 0.3          # half-spacing of the three starting points around the seed (in log k)
+_N_ITER = 16          # iterations (uphill walk steps and model steps) of _climb
+_N_T_MODEL = 2        # at most this many t = 1/k^2 model steps, then a parabola in log k
+_CERT_DROP = 4e-9     # certificate spacing d = sqrt(2 drop / |f''|) (log Pc drop at u -+ d)
+_CERT_MAX = 1e-3      # largest d (flat maxima), keeping the parabola exact on u -+ d
+_STENCIL = (0.1, 0.5)  # stencil u -+ these times the model step (`_model_step`)
+_GOLD = 0.5 * (1.0 + math.sqrt(5.0))
 
 
 class MaxPc(NamedTuple):
     """Result of `alfano_max` (arrays of the batch shape).
 
     pc:            exact maximum of foster(miss, k^2 cov, hbr) over k > 0 (1 when the miss is
-                   inside the disk: the supremum for k -> 0).
-    k2:            the maximising k^2 (0 when the miss is inside the disk).
+                   inside the disk: the supremum for k -> 0); within ~1e-13 relative of an
+                   independent maximisation (tests/test_maxpc_against_quadrature.py).
+    k2:            the maximising k^2 (0 when the miss is inside the disk); Pc is flat there,
+                   so k2 is known less well (~1e-7 relative).
     dilution_side: True when the actual covariance (k = 1) is larger than the maximising one
                    (k2 < 1): increasing the covariance would lower Pc, so a low Pc may be an
                    artefact of poor knowledge ("dilution region") rather than a safe event.
@@ -131,6 +169,195 @@ def _grid_values(fun, xg, log_bound):
     return fg
 
 
+def _scaled_pc(stack, rows, x):
+    """foster(miss, k^2 cov, hbr), k = exp(x), of the cases `rows` of `stack` (flat arrays).
+
+    stack (n, 5): principal-axes columns s1, s2, |mx|, |my|, R (rmm.risk.pc2d._prepare_stack).
+    Scaling the covariance by k^2 scales both sigmas by k and keeps the axes, so this is foster
+    with exactly k s1, k s2 (k = 1: foster of the given covariance, bit for bit)."""
+    st = stack[rows]
+    k = np.exp(x)
+    st[:, 0] *= k
+    st[:, 1] *= k
+    code = np.zeros(len(rows), dtype=np.int8)
+    cls = _classify(st[:, 0], st[:, 1], st[:, 2], st[:, 3], st[:, 4], code)
+    return _foster_stack(st, code, cls)
+
+
+def _vertex(a, b, c, fa, fb, fc):
+    """Vertex and second derivative of the parabola through (a, fa), (b, fb), (c, fc)."""
+    with np.errstate(all="ignore"):
+        p = (b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)
+        q = (b - a) * (fb - fc) - (b - c) * (fb - fa)
+        f2 = 2.0 * ((fc - fb) / (c - b) - (fb - fa) / (b - a)) / (c - a)
+        return b - 0.5 * p / q, f2
+
+
+class _TModel(NamedTuple):
+    """The model log Pc = power log t + G(t), G smooth and nearly linear in t, of `_t_vertex`.
+
+    to_t(x, rows), to_x(t, rows): t from x and back for the cases `rows`; the model is used only
+    above x_t (n,) (where it is accurate)."""
+
+    to_t: object
+    to_x: object
+    power: float
+    x_t: np.ndarray
+
+
+def _t_vertex(xs, fs, tm, rows):
+    """Maximiser in x of the model f = p log t + G(t) (`_TModel`), G the quadratic in t through
+    G = f - p log t at the three points xs (3, n) (values fs, log Pc).
+
+    alfano_max: t = 1/k^2 = exp(-2x), p = 1. At covariance k^2 C, Pc = t/(2 pi s1 s2)
+    int_disk exp(-t q/2) (q the Mahalanobis form of C), so f = log t + G(t) exactly, G convex; G
+    is linear in t when the density is constant over the disk (Aida eq. 4: G = -l^2 t/2 + const,
+    maximum at t = 2/l^2, Aida eq. 3), and close to linear whenever HBR << k sigma_minor.
+    frisbee_max: t = 1/(1 + a s^2), a = u^T C^-1 u, p = 1/2: det(C + s^2 u u^T) = det C / t and,
+    by Sherman-Morrison, the quadratic form of (C + s^2 u u^T)^-1 is linear in t, so again
+    f = log t / 2 + G(t) with G convex, linear for a small disk."""
+    p = tm.power
+    with np.errstate(all="ignore"):
+        t3 = tm.to_t(xs, rows)
+        g = fs - p * np.log(t3)
+        s_ab = (g[1] - g[0]) / (t3[1] - t3[0])
+        g2 = ((g[2] - g[1]) / (t3[2] - t3[1]) - s_ab) / (t3[2] - t3[0])  # G = g1 + s_ab (t-t1)
+        s = s_ab - g2 * (t3[0] + t3[1])  # + g2 (t-t0)(t-t1); p/t + G'(t) = 0 <=> 2 g2 t^2 + s t + p = 0
+        t = 2.0 * p / (np.sqrt(s * s - 8.0 * g2 * p) - s)  # the root that tends to -p/s as g2 -> 0
+        return np.where(t > 0, tm.to_x(t, rows), np.nan)
+
+
+def _best_triple(x, f):
+    """Per column of the candidate points x (m, n) with values f: the best point and its two
+    neighbours in x order ((3, n), (3, n)), and whether it has a neighbour on each side."""
+    o = np.argsort(x, axis=0, kind="stable")
+    x = np.take_along_axis(x, o, 0)
+    f = np.take_along_axis(f, o, 0)
+    j = np.argmax(np.where(np.isnan(f), -np.inf, f), axis=0)
+    inner = (j > 0) & (j < len(x) - 1)
+    j = np.clip(j, 1, len(x) - 2)
+    pick = np.stack([j - 1, j, j + 1])
+    return np.take_along_axis(x, pick, 0), np.take_along_axis(f, pick, 0), inner
+
+
+def _climb(logf, x0, lo, hi, x_also, tm):
+    """Vectorised maximisation of logf over x in [lo, hi] (n,) from the seeds x0 (n,).
+
+    logf(x, rows) gives the log of the objective for the cases `rows` at the points x (flat);
+    logf(x, rows, raw=True) the objective itself. Returns (x_best, f_best, done, f_also): done is
+    False where no certificate was reached (the caller falls back to the grid search there;
+    x_best, f_best are NaN there); f_also = the objective (not its log) at x_also (n,),
+    evaluated with the first points (one call less). tm: the `_TModel` of the first steps.
+
+    Each case holds a triple of points xs (3, n) (values fs). While its middle point is not the
+    highest, it walks uphill, steps growing by the golden ratio; a case still rising at lo or hi
+    has its maximum there (Pc(k) is unimodal); a case whose two outer points are both higher
+    than the middle one is given up (the fallback takes it). Once bracketed it takes model steps
+    (`_model_step`) until certified (`_model_update`). All cases evaluate their new points in one
+    call per iteration: in rmm batch chunks the cost of a call depends little on its number of
+    points, so the number of iterations is what counts."""
+    n = x0.size
+    best = np.full((2, n), np.nan)
+    alive = np.ones(n, dtype=bool)
+    x0 = np.clip(x0, lo + _STEP0, hi - _STEP0)
+    xs = np.stack([x0 - _STEP0, x0, x0 + _STEP0, x_also])  # x_also: any point (n,)
+    fs = logf(xs.ravel(), np.tile(np.arange(n), 4), raw=True).reshape(4, n)
+    f_also = fs[3]
+    xs = xs[:3]
+    with np.errstate(divide="ignore"):
+        fs = np.log(fs[:3])
+    steps = np.full((2, n), np.inf)  # last and one-before-last step inside the bracket
+    n_model = np.zeros(n, dtype=int)
+    act = np.arange(n)
+    for _ in range(_N_ITER):
+        right = fs[2, act] > fs[1, act]
+        left = fs[0, act] > fs[1, act]
+        alive[act[(right & left) | ~np.isfinite(fs[1, act])]] = False
+        walk = (right ^ left) & alive[act]
+        w, m = act[walk], act[~walk & alive[act]]
+        if not act.size or not (w.size or m.size):
+            break
+        a, b, c = xs[:, w]
+        end = np.where(right[walk], hi[w], lo[w])
+        uw = np.where(right[walk], np.minimum(c + _GOLD * (c - b), end),
+                      np.maximum(a - _GOLD * (b - a), end))
+        pts, d, cert = _model_step(xs[:, m], fs[:, m], lo[m], hi[m], steps[:, m], tm, m,
+                                   (n_model[m] < _N_T_MODEL) & (xs[1, m] > tm.x_t[m]))
+        n_model[m] += 1
+        fx = logf(np.concatenate([uw, pts.ravel()]), np.concatenate([w, np.tile(m, len(pts))]))
+        _walk_update(xs, fs, w, right[walk], uw, fx[:w.size], end, best, alive)
+        _model_update(xs, fs, m, pts, fx[w.size:].reshape(pts.shape), d, cert, best, alive)
+        act = act[alive[act]]
+    done = ~np.isnan(best[1])
+    return best[0], best[1], done, f_also
+
+
+def _walk_update(xs, fs, w, right, new, fn, end, best, alive):
+    """Shift the triples of the walking cases w to end at their new point (in place); a case
+    still rising at its bound is done there."""
+    a, b, c = xs[:, w]
+    fa, fb, fc = fs[:, w]
+    xs[:, w] = np.where(right, [b, c, new], [new, a, b])
+    fs[:, w] = np.where(right, [fb, fc, fn], [fn, fa, fb])
+    edge = (new == end) & (fn >= fs[1, w])
+    best[:, w[edge]] = new[edge], fn[edge]
+    alive[w[edge]] = False
+
+
+def _model_step(xs, fs, lo, hi, steps, tm, rows, t):
+    """Points to evaluate next for bracketed triples xs (3, n): pts (8, n), the certificate
+    half-spacing d (n,) and whether pts holds a certificate (cert).
+
+    u is the model maximum (the t-model of `_t_vertex` where t, else the parabola in x), or a
+    golden-section point of the larger side when u is outside the bracket or not shorter than
+    half the step before last (Brent's rule; steps is updated in place).
+    Around it, at the scale of its expected error, the stencil u + (-+0.5, -+0.1) |u - b| and
+    the mirror point 2b - u (b the best point so far): the next model step fits a triple that is
+    tight on both sides of whichever point is best (points are cheap, calls are not). After a
+    model step, u -+ d is the certificate stencil (elsewhere those two slots hold copies of a):
+    d = sqrt(2 drop / |f''|) puts log Pc ~4e-9 below u there, far above foster's noise
+    (~1e-14), and over so short an interval the parabola through the three points is exact to
+    ~0.06 |f'''| d^3 (~1e-14 for small HBR): when they bracket the maximum, the parabola's
+    maximum is the answer (`_model_update`)."""
+    a, b, c = xs
+    u, f2 = _vertex(*xs, *fs)
+    if t.any():
+        ut = _t_vertex(xs, fs, tm, rows)
+        u = np.where(t & (ut > a) & (ut < c), ut, u)
+    model = (u > a) & (u < c) & (f2 < 0) & (np.abs(u - b) < 0.5 * steps[1])
+    golden = np.where(b - a > c - b, b - (2.0 - _GOLD) * (b - a), b + (2.0 - _GOLD) * (c - b))
+    u = np.where(model, u, golden)
+    step = np.abs(u - b)
+    steps[:] = np.where(model, step, np.maximum(b - a, c - b)), steps[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.minimum(np.sqrt(2.0 * _CERT_DROP / -f2), _CERT_MAX)
+    cert = model & (d > 0)
+    near, far = _STENCIL
+    pts = np.stack([np.where(cert, u - d, a), np.where(cert, u + d, a), u,
+                    u - far * step, u - near * step, u + near * step, u + far * step, 2.0 * b - u])
+    pts = np.clip(pts, lo, hi)
+    return pts, d, cert & (pts[0] == u - d) & (pts[1] == u + d)
+
+
+def _model_update(xs, fs, m, pts, fp, d, cert, best, alive):
+    """Keep, for the cases m, the best of their triple and the new points pts (values fp) with
+    its two neighbours (in place). The copies of a in pts[:2] come before a in the candidates,
+    so a stays the neighbour of anything to its right. A case is done when its best triple lies
+    within its certificate stencil (width <= 2d, the maximum bracketed): its maximum is then that
+    of the parabola through the triple (x = the vertex, log Pc = the value there). A case whose
+    best point has no neighbour on one side is given up."""
+    cx = np.concatenate([pts[:2], xs[:, m], pts[2:]])
+    cf = np.concatenate([fp[:2], fs[:, m], fp[2:]])
+    nx, nf, inner = _best_triple(cx, cf)
+    xs[:, m], fs[:, m] = nx, nf
+    v, f2 = _vertex(*nx, *nf)
+    with np.errstate(invalid="ignore"):
+        gain = 0.5 * np.abs(f2) * (v - nx[1]) ** 2
+    ok = cert & inner & (nx[2] - nx[0] <= 2.0001 * d) & (f2 < 0)
+    best[:, m[ok]] = v[ok], nf[1, ok] + gain[ok]
+    alive[m[ok | ~inner]] = False
+
+
 def _eq2_eq3(s1, s2, mx, my, r):
     with np.errstate(divide="ignore", invalid="ignore"):
         l2v = (mx / s1) ** 2 + (my / s2) ** 2
@@ -139,17 +366,72 @@ def _eq2_eq3(s1, s2, mx, my, r):
     return pca, 0.5 * l2v  # Aida eq. 3
 
 
+def _alfano_work(stack):
+    """(pc, k2) of alfano_max for cases with the miss outside a disk of finite radius R > 0.
+
+    stack (n, 5): principal-axes s1, s2, |mx|, |my|, R (`_prepare`)."""
+    s1, s2, mx, my, r = stack.T
+    dist = np.hypot(mx, my)
+    gap = np.maximum(dist - r, 1e-9 * dist)  # miss on the edge: sup -> 1/2
+    # the optimum Gaussian size lies between the gap to the disk and the far side of the disk
+    lo = np.log(1e-3 * gap / s1)
+    hi = np.log(10.0 * (dist + r) / s2)
+    # seed: Chan's Pc at covariance k^2 C, exp(-l^2/(2k^2)) (1 - exp(-a/(2k^2))), a = R^2/(s1 s2)
+    # (Chan eqs. 1-3), is largest at 1/k^2 = (2/a) log(1 + a/l^2); k^2 -> l^2/2 as a -> 0 (Aida
+    # eq. 3, the maximum of Aida eq. 4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = r * r / (s1 * s2)
+        x0 = 0.5 * np.log(0.5 * a / np.log1p(a / ((mx / s1) ** 2 + (my / s2) ** 2)))
+    x0 = np.where(np.isnan(x0), 0.0, x0)
+
+    def logf(x, rows, raw=False):
+        p = _scaled_pc(stack, rows, x)
+        if raw:
+            return p
+        with np.errstate(divide="ignore"):
+            return np.log(p)
+
+    # the t-model while HBR < k sigma_minor (Aida eq. 4 then nearly holds)
+    tm = _TModel(lambda x, rows: np.exp(-2.0 * x), lambda t, rows: -0.5 * np.log(t), 1.0,
+                np.log(r / s2))
+    x, f, done, p1 = _climb(logf, x0, lo, hi, np.zeros(len(x0)), tm)
+    f = np.exp(f)  # p1: foster of the given covariance (k = 1, bit for bit)
+    rest = np.flatnonzero(~done)
+    if rest.size:
+        x[rest], f[rest] = _alfano_grid(stack[rest], lo[rest], hi[rest])
+    return np.maximum(f, p1), np.where(f >= p1, np.exp(2.0 * x), 1.0)
+
+
+def _alfano_grid(stack, lo, hi):
+    """The fallback: `_maximise` (grid + zoom) of foster at covariance k^2 C over log k."""
+    s1, _, mx, my, r = stack.T
+    g = np.hypot(mx, my) - r
+
+    def fun(x, rows=None):
+        if rows is None:
+            return _scaled_pc(stack, np.repeat(np.arange(len(x)), x.shape[1]),
+                              x.ravel()).reshape(x.shape)
+        return _scaled_pc(stack, rows, x)
+
+    def log_bound(x):
+        # every disk point is at least dist - R from the mean, and for X ~ N(0, k^2 C) in
+        # 2-D, P(|X| >= g) <= P(chi2_2 >= g^2 / (k^2 s1^2)) = exp(-g^2 / (2 k^2 s1^2))
+        return -0.5 * (g * g)[:, None] / (np.exp(2.0 * x) * (s1 * s1)[:, None])
+
+    return _maximise(fun, lo, hi, log_bound)
+
+
 def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     """Maximum Pc over covariance scaling C -> k^2 C (Aida eqs. 2-3), exact and eq. 2.
 
     miss (..., 2) [m], cov (..., 2, 2) [m^2] positive definite, hbr (...) [m], B-plane (module
-    docstring). The exact maximum maximises `foster` over log k numerically; eq. 2/3 are the
+    docstring). The exact maximum maximises `foster` over log k numerically (module docstring:
+    seed from Chan's Pc / Aida eq. 3, certified model steps, grid fallback); eq. 2/3 are the
     small-HBR closed forms, off by large factors either way when HBR is not small against the
     scaled sigmas at the optimum (see `MaxPc`). Miss inside the disk: pc = 1 (k -> 0), k2 = 0.
     A singular covariance gives NaN (scaling cannot fix a missing dimension: use `frisbee_max`).
     """
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
-    miss, cov, rr, _ = _as_inputs(miss_xy, cov_xy, hbr)
     n = r.size
     pc = np.full(n, np.nan)
     k2 = np.full(n, np.nan)
@@ -167,30 +449,8 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     k2[infr] = 0.0
     work = np.flatnonzero(ok & ~inside & ~zero & ~infr)
     if work.size:
-        m = miss[work]
-        cv = cov[work]
-        rw = r[work]
-        gap = np.maximum(dist[work] - rw, 1e-9 * dist[work])  # miss on the edge: sup -> 1/2
-        # optimum Gaussian size lies between the gap to the disk and the far side of the disk
-        lo = np.log(1e-3 * gap / s1[work])
-        hi = np.log(10.0 * (dist[work] + rw) / s2[work])
-
-        def fun(x, rows=None):
-            k2x = np.exp(2.0 * x)
-            if rows is not None:
-                return foster(m[rows], cv[rows] * k2x[:, None, None], rw[rows])
-            return foster(m[:, None, :], cv[:, None] * k2x[..., None, None], rw[:, None])
-
-        def log_bound(x):
-            # every disk point is at least dist - R from the mean, and for X ~ N(0, k^2 C) in
-            # 2-D, P(|X| >= g) <= P(chi2_2 >= g^2 / (k^2 s1^2)) = exp(-g^2 / (2 k^2 s1^2))
-            g = (dist[work] - rw)[:, None]
-            return -0.5 * (g * g) / (np.exp(2.0 * x) * (s1[work] ** 2)[:, None])
-
-        x, f = _maximise(fun, lo, hi, log_bound)
-        p1 = foster(m, cv, rw)
-        pc[work] = np.maximum(f, p1)
-        k2[work] = np.where(f >= p1, np.exp(2.0 * x), 1.0)
+        stack = np.stack([s1[work], s2[work], mx[work], my[work], r[work]], axis=1)
+        pc[work], k2[work] = _alfano_work(stack)
     if shape == () and not ok[0]:
         raise CovarianceError("alfano_max needs a positive definite covariance")
     dil = np.where(np.isnan(k2), False, k2 < 1.0)
@@ -215,32 +475,104 @@ def frisbee_max(miss_xy, cov_known_xy, hbr):
     n = r.size
     pc = np.full(n, np.nan)
     ok = code == 0
-    p0 = np.full(n, np.nan)
-    if ok.any():
-        p0[ok] = foster(miss[ok], cov[ok], r[ok])
     dist = np.hypot(miss[:, 0], miss[:, 1])
-    simple = ok & ((dist == 0) | (r == 0) | np.isposinf(r))
-    pc[simple] = p0[simple]
-    work = np.flatnonzero(ok & ~simple)
+    simple = np.flatnonzero(ok & ((dist == 0) | (r == 0) | np.isposinf(r)))
+    if simple.size:
+        pc[simple] = foster(miss[simple], cov[simple], r[simple])
+    work = np.flatnonzero(ok & (dist > 0) & (r > 0) & np.isfinite(r))
     if work.size:
         m = miss[work]
         cv = cov[work]
         rw = r[work]
         dw = dist[work]
-        u = m / dw[:, None]
-        uu = u[:, :, None] * u[:, None, :]
         gap = np.maximum(np.abs(dw - rw), 1e-6 * rw)
         lo = np.log(1e-3 * gap)
         hi = np.log(10.0 * (dw + rw) + 10.0 * s1[work])
-
-        def fun(x):
-            s2x = np.exp(2.0 * x)
-            return foster(m[:, None, :], cv[:, None] + s2x[..., None, None] * uu[:, None],
-                          rw[:, None])
-
-        _, f = _maximise(fun, lo, hi)
-        pc[work] = np.maximum(f, p0[work])
+        stack0 = np.stack([s1[work], s2[work], mx[work], my[work], rw], axis=1)
+        pc[work] = _frisbee_work(m, cv, rw, lo, hi, stack0)
     return pc.reshape(shape)
+
+
+def _frisbee_stack(m, cv, r, s2):
+    """Principal-axes stack (n, 5: s1, s2, |mx|, |my|, R) of the miss m (n, 2) and covariance
+    cv + s2 m m^T / |m|^2 (cv (n, 2, 2), s2 (n,)), computed in extended precision from the given
+    floats (`_eig2`'s formulas): rounding cv + s2 u u^T to doubles first would move the small
+    eigenvalue of the thin sums by ~eps s2, foster by up to ~1e-8, differently at each s."""
+    ld = np.longdouble
+    m0, m1 = m[:, 0].astype(ld), m[:, 1].astype(ld)
+    w = s2.astype(ld) / (m0 * m0 + m1 * m1)
+    c11 = cv[:, 0, 0].astype(ld) + w * m0 * m0
+    c22 = cv[:, 1, 1].astype(ld) + w * m1 * m1
+    c12 = 0.5 * (cv[:, 0, 1].astype(ld) + cv[:, 1, 0].astype(ld)) + w * m0 * m1
+    hd = 0.5 * (c11 - c22)
+    rad = np.sqrt(hd * hd + c12 * c12)
+    lam1 = 0.5 * (c11 + c22) + rad
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam2 = (c11 * c22 - c12 * c12) / lam1
+        t = np.maximum(rad + np.abs(hd), ld(1e-300))
+        inv = 1.0 / np.sqrt(t * t + c12 * c12)
+    ux = np.where(hd >= 0, t, c12) * inv  # unit eigenvector of lam1 (the major axis)
+    uy = np.where(hd >= 0, c12, t) * inv
+    st = np.empty((len(r), 5))
+    st[:, 0] = np.sqrt(lam1)
+    st[:, 1] = np.sqrt(np.maximum(lam2, 0.0))
+    st[:, 2] = np.abs(ux * m0 + uy * m1)
+    st[:, 3] = np.abs(ux * m1 - uy * m0)
+    st[:, 4] = r
+    return st
+
+
+def _frisbee_work(m, cv, r, lo, hi, stack0):
+    """Maximum over s of foster(m, cv + s^2 u u^T, r), u = m/|m| (flat arrays): over x = log s
+    in [lo, hi] by `_climb` from an analytic seed, else the grid search (Pc from
+    `_frisbee_stack`), and s = 0 (x = -inf: foster of cv itself, from its principal axes
+    stack0 as foster computes them, so bit for bit, in the first call).
+
+    Seed: the small-HBR form (Aida eq. 4), density at the disk centre times its area, with the
+    covariance C + s^2 u u^T: det = det C (1 + s^2 a) and m^T (C + s^2 u u^T)^-1 m =
+    |m|^2 a / (1 + s^2 a) (Sherman-Morrison), a = u^T C^-1 u, so the density is largest at
+    1 + s^2 a = |m|^2 a, s^2 = |m|^2 - 1/a (1/a = det C / u^T adj(C) u; none when |m|^2 a <= 1:
+    the maximum is then at s -> 0, the walk finds lo)."""
+
+    def pcs(x, rows):
+        st = _frisbee_stack(m[rows], cv[rows], r[rows], np.exp(2.0 * x))
+        zero = np.isneginf(x)
+        st[zero] = stack0[rows[zero]]
+        code = np.zeros(len(rows), dtype=np.int8)
+        return _foster_stack(st, code, _classify(*st.T, code))
+
+    def logf(x, rows, raw=False):
+        p = pcs(x, rows)
+        if raw:
+            return p
+        with np.errstate(divide="ignore"):
+            return np.log(p)
+
+    d2 = np.einsum("ij,ij->i", m, m)
+    det = cv[:, 0, 0] * cv[:, 1, 1] - cv[:, 0, 1] * cv[:, 1, 0]
+    adj = (m[:, 0] ** 2 * cv[:, 1, 1] + m[:, 1] ** 2 * cv[:, 0, 0]
+           - m[:, 0] * m[:, 1] * (cv[:, 0, 1] + cv[:, 1, 0])) / d2  # u^T adj(C) u
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s2 = d2 - np.where(adj > 0, np.maximum(det, 0.0) / adj, 0.0)
+        x0 = np.where(s2 > 0, 0.5 * np.log(s2), lo)
+        a = adj / det  # u^T C^-1 u
+    # the t-model where C is regular and HBR < its sigma across the miss direction (u_perp^T C
+    # u_perp = u^T adj(C) u: the minor sigma of C + s^2 u u^T for large s)
+    use = (det > 0) & (adj > 0) & (r * r < adj)
+    tm = _TModel(lambda x, rows: 1.0 / (1.0 + a[rows] * np.exp(2.0 * x)),
+                lambda t, rows: 0.5 * np.log((1.0 / t - 1.0) / a[rows]), 0.5,
+                np.where(use, -np.inf, np.inf))
+    x, f, done, p0 = _climb(logf, x0, lo, hi, np.full(len(lo), -np.inf), tm)
+    f = np.exp(f)
+    rest = np.flatnonzero(~done)
+    if rest.size:
+
+        def fun(xg):
+            rows = np.repeat(rest, xg.shape[1])
+            return pcs(xg.ravel(), rows).reshape(xg.shape)
+
+        _, f[rest] = _maximise(fun, lo[rest], hi[rest])
+    return np.maximum(f, p0)
 
 
 def repair_cov2(cov_xy, hbr):
