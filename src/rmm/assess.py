@@ -156,7 +156,42 @@ def _known(kind: type, data: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in data.items() if k in names}
 
 
+_AS_IS = frozenset({str, int, bool, type(None)})  # exact types returned unchanged
+_FIELDS: dict[type, tuple[str, ...] | None] = {}  # dataclass type -> field names (None: not one)
+
+
 def _json_safe(x: Any) -> Any:
+    """`x` as JSON-ready values: dataclasses as dicts (field order), tuples and arrays as lists,
+    numpy scalars as Python ones, NaN and infinities as None. The common exact types (str, int,
+    bool, None, float, list, dict, the result dataclasses) take a fast path without isinstance
+    chains; anything else goes through `_json_safe_other`, which gives the same values."""
+    t = type(x)
+    if t in _AS_IS:
+        return x
+    if t is float:
+        return x if _isfinite(x) else None
+    if t is list:
+        return [v if type(v) in _AS_IS or (type(v) is float and _isfinite(v)) else _json_safe(v)
+                for v in x]
+    if t is dict:
+        return {k: v if type(v) in _AS_IS or (type(v) is float and _isfinite(v))
+                else _json_safe(v) for k, v in x.items()}
+    names = _FIELDS.get(t, ())
+    if names == ():
+        plain = is_dataclass(t) and not issubclass(t, str | int)
+        names = _FIELDS[t] = tuple(t.__dataclass_fields__) if plain else None
+    if names is None:
+        return _json_safe_other(x)
+    out = {}
+    for name in names:
+        v = getattr(x, name)
+        out[name] = (v if type(v) in _AS_IS or (type(v) is float and _isfinite(v))
+                     else _json_safe(v))
+    return out
+
+
+def _json_safe_other(x: Any) -> Any:
+    """`_json_safe` of the less common types (subclasses, tuples, numpy values, unknown ones)."""
     if isinstance(x, str | bool | int | None):
         return x
     if is_dataclass(x) and not isinstance(x, type):
@@ -172,6 +207,9 @@ def _json_safe(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
+
+
+_isfinite = math.isfinite
 
 
 # ----------------------------------------------------------------------------- entry points
