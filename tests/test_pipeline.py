@@ -366,3 +366,74 @@ def test_state_committed_at_once_after_a_report(tmp_path: Path):
     again = []
     run_batch(inbox, out, write_outputs=lambda r, h, o: again.append(r["message_id"]) or True)
     assert sorted(again) == [f"ALERT-{i}" for i in range(2, 6)]  # no report repeated
+
+
+def _reference_results(inbox: Path) -> dict[str, dict]:
+    """{sha256: result} made without the pipeline: the files in plan order (sorted, first of each
+    content), assessed as the one chunk run_batch makes of so few files, converted with
+    dataclasses.asdict + NaN->None, plus the keys batch adds (event_key is filled in later)."""
+    import dataclasses
+    import math
+
+    from rmm.assess import assess_files
+    from rmm.config import Settings
+
+    def plain(x):
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [plain(v) for v in x]
+        return None if isinstance(x, float) and not math.isfinite(x) else x
+
+    paths, digests = [], []
+    for p in find_cdm_files(inbox):
+        digest = hashlib.sha256(p.read_bytes()).hexdigest()
+        if digest not in digests:
+            paths.append(p)
+            digests.append(digest)
+    assert len(paths) <= 16  # one chunk (rmm.pipeline.split): the same nc3d_many call as batch
+    done = assess_files(paths, Settings())
+    return {d: dict(plain(dataclasses.asdict(a)), file=str(p), sha256=d)
+            for p, d, a in zip(paths, digests, done, strict=True)}
+
+
+def test_outputs_are_the_plain_encoding_of_the_results(inbox: Path, tmp_path: Path):
+    """Every observable output of a file, serial and parallel, against an encoding made without
+    the pipeline: results/SHA.json is json.dumps(result, sort_keys=True) byte for byte, the state
+    row holds the same text and fields, --json prints the same text, the log line its summary."""
+    expected = _reference_results(inbox)
+    runs = {}
+    for workers in (1, 2):
+        out = tmp_path / f"out{workers}"
+        proc = rmm("batch", inbox, "--out", out, "--workers", workers, "--json", "--no-reports")
+        assert proc.returncode == 2, proc.stderr  # the broken file
+        runs[workers] = out
+        lines = proc.stdout.splitlines()
+        db = sqlite3.connect(out / "rmm-state.sqlite")
+        rows = {r[0]: r for r in db.execute(
+            "SELECT hash, path, status, error, message_id, event_key, result FROM files")}
+        assert sorted(rows) == sorted(expected)
+        assert sorted(lines) == sorted(rows[d][6] for d in rows)  # --json: each file's text once
+        for digest, want in expected.items():
+            _, path, status, error, message_id, event_key, text = rows[digest]
+            want = dict(want, event_key=event_key)
+            assert text == json.dumps(want, sort_keys=True)
+            assert (out / "results" / f"{digest}.json").read_text() == text
+            assert (path, error, message_id) == (want["file"], want["error"], want["message_id"])
+            assert status == ("error" if want["error"] else "alert" if want["alert"] else "ok")
+            assert (event_key is None) == bool(want["error"])
+    assert tree_digest(runs[1] / "results") == tree_digest(runs[2] / "results")
+
+    log = rmm("batch", inbox, "--out", tmp_path / "log", "--workers", 2, "--no-reports")
+    want_lines = []
+    for want in expected.values():
+        if not want["error"]:
+            tag = "ALERT" if want["alert"] else "ok   "
+            pc = want["pc"]["recommended"]
+            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            want_lines.append(f"{tag}  {want['file']}  {want['message_id']}  Pc={pc_text}")
+    got = log.stdout.splitlines()
+    assert got[:-1] == want_lines  # in plan order
+    alerts = sum(bool(w["alert"]) for w in expected.values())
+    assert got[-1] == f"found 6  processed 5  alerts {alerts}  errors 1  skipped 1"
+    assert [x.split("  ")[0] for x in log.stderr.splitlines()] == ["error"]
