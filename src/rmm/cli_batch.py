@@ -41,10 +41,14 @@ class _ProgressBar:
         self.progress.stop()
 
 
-def _progress_printer(total_hint: int | None, as_json: bool):
-    """A per-result callback: JSON lines, or a plain log line per file (not a terminal)."""
-    if as_json:
-        return lambda r: print(json.dumps(r, sort_keys=True), flush=True)
+def _json_line(text: str) -> None:
+    """`--json`: the result as one line, the text of its results file (run_batch's `on_json`;
+    the same as json.dumps(result, sort_keys=True), not encoded a second time)."""
+    print(text, flush=True)
+
+
+def _log_printer():
+    """A per-result callback: a plain log line per file (not a terminal, not --json)."""
 
     def log(result: dict) -> None:
         if result.get("error"):
@@ -116,7 +120,9 @@ def batch(
     try:
         summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
                             wait=wait,
-                            on_result=bar.result if bar else _progress_printer(None, as_json),
+                            on_result=bar.result if bar else (
+                                None if as_json else _log_printer()),
+                            on_json=_json_line if as_json else None,
                             on_start=bar.start if bar else None,
                             write_outputs=None if no_reports else _alert_reports(
                                 settings, lenient, failed_deliveries),

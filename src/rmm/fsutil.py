@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import ctypes
+import itertools
 import os
 import shutil
 import tempfile
@@ -54,17 +55,26 @@ def atomic_write_bytes(path: Path | str, data: bytes, *, fsync: bool = True) -> 
 
     A reader, or a process killed at any moment, sees the old file or the new one, never a part;
     `fsync` also makes the new content survive power loss (a disk flush per file). The file gets
-    the usual permissions (0o666 minus the umask), not mkstemp's private 0o600.
+    the usual permissions (0o666 minus the umask, as `open` gives), not mkstemp's private 0o600.
     """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    write_atomically(os.fspath(path), data, fsync=fsync)
+    return path if isinstance(path, Path) else Path(path)
+
+
+def write_atomically(path: str, data: bytes, *, fsync: bool = True) -> None:
+    """`atomic_write_bytes` of a path given as text, in plain os calls (open, write, close,
+    rename): `rmm batch` writes one such file per CDM."""
+    head, name = os.path.split(path)
+    fd, tmp = _create_temp(head, name)
     try:
-        os.fchmod(fd, 0o666 & ~_umask())
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
             if fsync:
-                fh.flush()
-                os.fsync(fh.fileno())
+                os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -72,7 +82,21 @@ def atomic_write_bytes(path: Path | str, data: bytes, *, fsync: bool = True) -> 
         except FileNotFoundError:
             pass
         raise
-    return path
+
+
+_TEMP_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC
+_temp_serial = itertools.count()
+
+
+def _create_temp(folder: str, name: str) -> tuple[int, str]:
+    """A new hidden `.NAME.PID-N.tmp` in `folder`, open for writing (O_EXCL: never an existing
+    file, e.g. one a killed process of the same pid left behind; the next name is tried)."""
+    while True:
+        tmp = os.path.join(folder, f".{name}.{os.getpid()}-{next(_temp_serial)}.tmp")
+        try:
+            return os.open(tmp, _TEMP_FLAGS, 0o666), tmp
+        except FileExistsError:
+            continue
 
 
 def atomic_write_text(path: Path | str, text: str, encoding: str = "utf-8", *,

@@ -31,9 +31,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rmm.errors import RmmError
-from rmm.fsutil import atomic_write_text
+from rmm.fsutil import write_atomically
 
 CDM_SUFFIXES = (".kvn", ".xml", ".cdm", ".txt")
+# json.dumps(x, sort_keys=True) is _JSON.encode(x) (dumps builds this encoder on every call)
+_JSON = json.JSONEncoder(sort_keys=True)
 
 
 class LockedError(RmmError):
@@ -54,10 +56,18 @@ def find_cdm_files(inbox: Path, suffixes: tuple[str, ...] = CDM_SUFFIXES) -> lis
     found = []
     for root, dirs, files in os.walk(inbox):
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        folder = Path(root)
         for name in files:
             if not name.startswith(".") and name.lower().endswith(suffixes):
-                found.append(Path(root) / name)
-    return sorted(found)
+                found.append(folder / name)
+    found.sort(key=_path_order)
+    return found
+
+
+def _path_order(path: Path) -> tuple[str, ...]:
+    """The order of `sorted(paths)` (PurePosixPath compares its parts), as a key: tuples of
+    strings compare in C, Path.__lt__ is Python (a few us per comparison on a 10,000-file inbox)."""
+    return path.parts
 
 
 def content_hash(data: bytes) -> str:
@@ -328,11 +338,14 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               write_outputs: Callable[[dict, list[dict], Path], bool | None] | None = None,
               event_tolerance_s: float = 300.0, lenient: bool = False,
               on_start: Callable[[int], None] | None = None,
-              chunk_size: int = 128) -> BatchSummary:
+              chunk_size: int = 128,
+              on_json: Callable[[str], None] | None = None) -> BatchSummary:
     """Process every new CDM in `inbox`; see the module docstring for the guarantees.
 
     `write_outputs(result, history, out)` returns True when it wrote a report (the state is then
-    committed at once)."""
+    committed at once). `on_result(result)` and then `on_json(text)` are called for each file
+    after its row is committed; `text` is `json.dumps(result, sort_keys=True)`, the content of
+    its results/SHA.json (made once: `--json` prints it)."""
     out = Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
     summary = BatchSummary()
@@ -344,7 +357,8 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
             if on_start:
                 on_start(len(items))
             chunks = split(items, chunk_size)
-            finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result)
+            finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result,
+                               on_json)
             for chunk, results in zip(chunks, _assess_chunks(chunks, config_path, workers, lenient),
                                       strict=True):
                 finish.chunk(chunk, results)
@@ -380,11 +394,14 @@ class _Finisher:
     """The parent's side: outputs, then state, then the per-file callback, for each chunk."""
 
     def __init__(self, store: StateStore, out: Path, summary: BatchSummary, write_outputs,
-                 tolerance_s: float, on_result: Callable[[dict], None] | None):
+                 tolerance_s: float, on_result: Callable[[dict], None] | None,
+                 on_json: Callable[[str], None] | None = None):
         self.store, self.out, self.summary = store, out, summary
         self.write_outputs, self.tolerance_s, self.on_result = write_outputs, tolerance_s, on_result
+        self.on_json = on_json
         self.results_dir = out / "results"
-        self.pending: list[dict] = []
+        self.results_folder = str(self.results_dir)
+        self.pending: list[tuple[dict, str]] = []  # (result, its JSON text), not yet committed
 
     def chunk(self, items: list[WorkItem], results: list[dict]) -> None:
         """One transaction per chunk; committed early after a file that wrote a report."""
@@ -399,13 +416,15 @@ class _Finisher:
     def flush(self) -> None:
         """Commit, then report the committed files (so none is reported twice after a kill)."""
         self.store.commit()
-        for result in self.pending:
+        for result, text in self.pending:
             self.summary.processed += 1
             self.summary.errors += bool(result.get("error"))
             self.summary.alerts += bool(result.get("alert"))
             self.summary.results.append(result)
             if self.on_result:
                 self.on_result(result)
+            if self.on_json:
+                self.on_json(text)
         self.pending.clear()
 
     def file(self, item: WorkItem, result: dict) -> bool:
@@ -415,8 +434,8 @@ class _Finisher:
         result["event_key"] = key
         # one line, sorted keys: json's C encoder (indent= would select its pure-Python one,
         # which made this dump most of the parent's time per file)
-        text = json.dumps(result, sort_keys=True)
-        atomic_write_text(self.results_dir / f"{item.digest}.json", text, fsync=False)
+        text = _JSON.encode(result)
+        write_atomically(f"{self.results_folder}/{item.digest}.json", text.encode(), fsync=False)
         reported = False
         if self.write_outputs and not result.get("error"):
             # the history is read only when a report needs it: it grows with the event, and
@@ -424,5 +443,5 @@ class _Finisher:
             history = self.store.event_history(key) + [result] if key else [result]
             reported = bool(self.write_outputs(result, history, self.out))
         self.store.record(item.digest, item.path, result, key, text)
-        self.pending.append(result)
+        self.pending.append((result, text))
         return reported
