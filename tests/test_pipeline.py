@@ -437,3 +437,28 @@ def test_outputs_are_the_plain_encoding_of_the_results(inbox: Path, tmp_path: Pa
     alerts = sum(bool(w["alert"]) for w in expected.values())
     assert got[-1] == f"found 6  processed 5  alerts {alerts}  errors 1  skipped 1"
     assert [x.split("  ")[0] for x in log.stderr.splitlines()] == ["error"]
+
+
+def test_event_history_read_only_for_the_reports_that_use_it(tmp_path: Path, monkeypatch):
+    """write_outputs gets history() (the event so far, this CDM last) and the state store is read
+    only when it is called: a batch of quiet CDMs does not re-read its events' history per file."""
+    from rmm.pipeline import StateStore
+
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    for i in (1, 2, 3):  # one event: GREEN, then two alerts
+        (inbox / f"leo_event_{i}.kvn").write_bytes((FIXTURES / f"leo_event_{i}.kvn").read_bytes())
+    reads, seen = [], []
+    real = StateStore.event_history
+    monkeypatch.setattr(StateStore, "event_history",
+                        lambda self, key: reads.append(key) or real(self, key))
+
+    def write_outputs(result, history, out_dir):
+        if result["alert"]:
+            seen.append([h["message_id"][-2:] for h in history()])
+        return bool(result["alert"])
+
+    summary = run_batch(inbox, tmp_path / "out", write_outputs=write_outputs)
+    assert summary.alerts == 2
+    assert seen == [["01", "02"], ["01", "02", "03"]]
+    assert len(reads) == 2 and len(set(reads)) == 1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import typer
@@ -72,7 +73,7 @@ def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
     Reports go to OUT/reports/. Returns True when a report was written.
     """
 
-    def write(result: dict, history: list[dict], out: Path) -> bool:
+    def write(result: dict, history: Callable[[], list[dict]], out: Path) -> bool:
         if not result.get("alert"):
             return False
         from rmm.assess import Assessment
@@ -80,7 +81,7 @@ def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
 
         # the report is about this CDM (the last of `history`), whatever the creation dates of
         # the others; the history is the event as the state store groups it (event_key)
-        group = [Assessment.from_json(past) for past in history]
+        group = [Assessment.from_json(past) for past in history()]
         run = ReportRun(Path(out) / "reports", settings, lenient=lenient)
         if not run.report(group[-1], group):
             delivery_failures.append(result["file"])

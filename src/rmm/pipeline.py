@@ -335,7 +335,7 @@ def plan(inbox: Path, store: StateStore) -> tuple[list[WorkItem], int, int]:
 def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               config_path: Path | None = None, workers: int = 1, wait: bool = False,
               on_result: Callable[[dict], None] | None = None,
-              write_outputs: Callable[[dict, list[dict], Path], bool | None] | None = None,
+              write_outputs: Callable[[dict, Callable[[], list[dict]], Path], bool | None] | None = None,
               event_tolerance_s: float = 300.0, lenient: bool = False,
               on_start: Callable[[int], None] | None = None,
               chunk_size: int = 128,
@@ -343,9 +343,11 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
     """Process every new CDM in `inbox`; see the module docstring for the guarantees.
 
     `write_outputs(result, history, out)` returns True when it wrote a report (the state is then
-    committed at once). `on_result(result)` and then `on_json(text)` are called for each file
-    after its row is committed; `text` is `json.dumps(result, sort_keys=True)`, the content of
-    its results/SHA.json (made once: `--json` prints it)."""
+    committed at once); `history()` gives the event's results, oldest CDM first and this one last,
+    read from the state store only when called (call it during `write_outputs`).
+    `on_result(result)` and then `on_json(text)` are called for each file after its row is
+    committed; `text` is `json.dumps(result, sort_keys=True)`, the content of its results/SHA.json
+    (made once: `--json` prints it)."""
     out = Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
     summary = BatchSummary()
@@ -438,10 +440,15 @@ class _Finisher:
         write_atomically(f"{self.results_folder}/{item.digest}.json", text.encode(), fsync=False)
         reported = False
         if self.write_outputs and not result.get("error"):
-            # the history is read only when a report needs it: it grows with the event, and
-            # reading it for every file made a long batch quadratic in the number of CDMs per event
-            history = self.store.event_history(key) + [result] if key else [result]
+            # the history is read only when a report needs it (history() of an alert): it grows
+            # with the event, and reading it for every file made a long batch quadratic in the
+            # number of CDMs per event
+            history = functools.partial(self._history, key, result)
             reported = bool(self.write_outputs(result, history, self.out))
         self.store.record(item.digest, item.path, result, key, text)
         self.pending.append((result, text))
         return reported
+
+    def _history(self, key: str | None, result: dict) -> list[dict]:
+        """The event's results as the state store has them (this file not yet), then this one."""
+        return self.store.event_history(key) + [result] if key else [result]
