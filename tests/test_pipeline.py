@@ -65,6 +65,19 @@ def test_find_cdm_files_recursive_and_ignores_hidden(inbox: Path):
         find_cdm_files(inbox / "nope")
 
 
+def test_find_cdm_files_in_the_order_of_sorted_paths(tmp_path: Path):
+    """Files are processed in sorted(Path) order (event keys depend on it), also for names where
+    comparing the path text would differ ('-' and '.' sort before '/')."""
+    names = ["a/b.kvn", "a-b/c.kvn", "a.b/c.kvn", "a/a/z.kvn", "A/x.kvn", "a b/y.kvn", "ä/q.kvn",
+             "a/b-c.kvn", "a/b/c.kvn", "z.kvn", "a0/e.kvn"]
+    for name in names:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("x")
+    found = find_cdm_files(tmp_path)
+    assert found == sorted(tmp_path / n for n in names)
+    assert [str(p) for p in found] != sorted(str(tmp_path / n) for n in names)  # a real check
+
+
 def test_batch_good_bad_duplicate_then_rerun(inbox: Path, tmp_path: Path):
     before = tree_digest(inbox)
     out = tmp_path / "out"
