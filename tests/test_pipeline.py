@@ -475,3 +475,32 @@ def test_event_history_read_only_for_the_reports_that_use_it(tmp_path: Path, mon
     assert summary.alerts == 2
     assert seen == [["01", "02"], ["01", "02", "03"]]
     assert len(reads) == 2 and len(set(reads)) == 1
+
+
+def test_batch_leaves_the_garbage_collector_as_it_found_it(inbox: Path, tmp_path: Path):
+    """run_batch freezes the objects alive at its start (gc.freeze) and unfreezes them at the end,
+    also when it fails; it leaves a caller's own freeze alone."""
+    import gc
+
+    if gc.get_freeze_count():
+        pytest.skip("objects already frozen in this test process")
+    for workers in (1, 2):
+        run_batch(inbox, tmp_path / f"w{workers}", workers=workers)
+        assert gc.get_freeze_count() == 0 and gc.isenabled()
+    seen = []
+
+    def interrupt(result):
+        seen.append(gc.get_freeze_count())
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(inbox, tmp_path / "killed", on_result=interrupt)
+    assert seen[0] > 0 and gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        run_batch(inbox, tmp_path / "caller", workers=1)
+        # not unfrozen, nothing more frozen (a frozen object still goes when it is freed)
+        assert frozen - 100 < gc.get_freeze_count() <= frozen
+    finally:
+        gc.unfreeze()

@@ -18,9 +18,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import fcntl
 import functools
+import gc
 import hashlib
 import json
 import os
@@ -361,12 +363,45 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
             chunks = split(items, chunk_size)
             finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result,
                                on_json)
-            for chunk, results in zip(chunks, _assess_chunks(chunks, config_path, workers, lenient),
-                                      strict=True):
-                finish.chunk(chunk, results)
+            with _gc_frozen() as frozen:
+                assessed = _assess_chunks(chunks, config_path, workers, lenient, frozen)
+                for chunk, results in zip(chunks, assessed, strict=True):
+                    finish.chunk(chunk, results)
         finally:
             store.close()
     return summary
+
+
+@contextlib.contextmanager
+def _gc_frozen() -> Iterator[bool]:
+    """The objects alive now (modules, numpy, settings, the plan) kept out of the cyclic garbage
+    collector's way while the batch runs (gc.freeze, undone at the end): without it every full
+    collection walks them all again, ~50 us per CDM in a serial run, and in forked workers it also
+    writes to (so copies) the parent's pages. Frozen objects are still freed when their last
+    reference goes; only reference cycles among them wait for the end. Nothing is done when the
+    caller already froze objects itself (or disabled the collector): yields False."""
+    if gc.get_freeze_count() or not gc.isenabled():
+        yield False
+        return
+    gc.freeze()
+    try:
+        yield True
+    finally:
+        gc.unfreeze()
+
+
+_worker_chunks = 0  # chunks this worker process has assessed (_worker_chunk)
+
+
+def _worker_chunk(path_texts: list[str], config_path: str | None, lenient: bool) -> list[dict]:
+    """assess_chunk in a pool worker. When the parent froze its objects before forking (see
+    _gc_frozen), the worker freezes again before its second chunk: what its first one imported
+    and cached (scipy, compiled tables) is long-lived too."""
+    global _worker_chunks
+    if _worker_chunks == 1 and gc.get_freeze_count():
+        gc.freeze()
+    _worker_chunks += 1
+    return assess_chunk(path_texts, config_path, lenient)
 
 
 def split(items: list, chunk_size: int) -> list[list]:
@@ -381,15 +416,19 @@ def split(items: list, chunk_size: int) -> list[list]:
 
 
 def _assess_chunks(chunks: list[list[WorkItem]], config_path: Path | None, workers: int,
-                   lenient: bool) -> Iterator[list[dict]]:
+                   lenient: bool, frozen: bool = False) -> Iterator[list[dict]]:
+    """The results of each chunk, in order. `frozen`: run_batch froze the objects alive at its
+    start (_gc_frozen); a serial run freezes again after its first chunk, as a worker does."""
     cfg = str(config_path) if config_path else None
     paths = [[str(i.path) for i in chunk] for chunk in chunks]
     if workers <= 1 or len(chunks) < 2:
-        for p in paths:
+        for k, p in enumerate(paths):
+            if k == 1 and frozen:
+                gc.freeze()
             yield assess_chunk(p, cfg, lenient)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(assess_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
+        yield from pool.map(_worker_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
 
 
 class _Finisher:
