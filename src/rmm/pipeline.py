@@ -427,8 +427,21 @@ def _assess_chunks(chunks: list[list[WorkItem]], config_path: Path | None, worke
                 gc.freeze()
             yield assess_chunk(p, cfg, lenient)
         return
+    _preload_worker_modules()
     with ProcessPoolExecutor(max_workers=workers) as pool:
         yield from pool.map(_worker_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
+
+
+def _preload_worker_modules() -> None:
+    """Import, before the workers are forked, the modules rmm.assess imports on first use (the
+    CDM reader, its compiled parts, the Pc and nc3d code): each worker then inherits them instead
+    of importing them again (~0.1 s CPU per worker). Only a saving: a module missing here is
+    imported by the worker as before."""
+    import importlib
+
+    for name in ("rmm.cdm", "rmm.encounter", "rmm.frames", "rmm.risk.maxpc", "rmm.risk.pc2d",
+                 "rmm.assess3d", "rmm.risk.nc3d", "rmm.risk.validity"):
+        importlib.import_module(name)
 
 
 class _Finisher:
