@@ -418,7 +418,8 @@ def split(items: list, chunk_size: int) -> list[list]:
 def _assess_chunks(chunks: list[list[WorkItem]], config_path: Path | None, workers: int,
                    lenient: bool, frozen: bool = False) -> Iterator[list[dict]]:
     """The results of each chunk, in order. `frozen`: run_batch froze the objects alive at its
-    start (_gc_frozen); a serial run freezes again after its first chunk, as a worker does."""
+    start (_gc_frozen); a serial run freezes again after its first chunk, as a worker does, and
+    a parallel one after preloading the workers' modules."""
     cfg = str(config_path) if config_path else None
     paths = [[str(i.path) for i in chunk] for chunk in chunks]
     if workers <= 1 or len(chunks) < 2:
@@ -428,6 +429,8 @@ def _assess_chunks(chunks: list[list[WorkItem]], config_path: Path | None, worke
             yield assess_chunk(p, cfg, lenient)
         return
     _preload_worker_modules()
+    if frozen:
+        gc.freeze()  # the preloaded modules too, in the parent and the forked workers
     with ProcessPoolExecutor(max_workers=workers) as pool:
         yield from pool.map(_worker_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
 
