@@ -65,6 +65,19 @@ def test_find_cdm_files_recursive_and_ignores_hidden(inbox: Path):
         find_cdm_files(inbox / "nope")
 
 
+def test_find_cdm_files_in_the_order_of_sorted_paths(tmp_path: Path):
+    """Files are processed in sorted(Path) order (event keys depend on it), also for names where
+    comparing the path text would differ ('-' and '.' sort before '/')."""
+    names = ["a/b.kvn", "a-b/c.kvn", "a.b/c.kvn", "a/a/z.kvn", "A/x.kvn", "a b/y.kvn", "ä/q.kvn",
+             "a/b-c.kvn", "a/b/c.kvn", "z.kvn", "a0/e.kvn"]
+    for name in names:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("x")
+    found = find_cdm_files(tmp_path)
+    assert found == sorted(tmp_path / n for n in names)
+    assert [str(p) for p in found] != sorted(str(tmp_path / n) for n in names)  # a real check
+
+
 def test_batch_good_bad_duplicate_then_rerun(inbox: Path, tmp_path: Path):
     before = tree_digest(inbox)
     out = tmp_path / "out"
@@ -366,3 +379,128 @@ def test_state_committed_at_once_after_a_report(tmp_path: Path):
     again = []
     run_batch(inbox, out, write_outputs=lambda r, h, o: again.append(r["message_id"]) or True)
     assert sorted(again) == [f"ALERT-{i}" for i in range(2, 6)]  # no report repeated
+
+
+def _reference_results(inbox: Path) -> dict[str, dict]:
+    """{sha256: result} made without the pipeline: the files in plan order (sorted, first of each
+    content), assessed as the one chunk run_batch makes of so few files, converted with
+    dataclasses.asdict + NaN->None, plus the keys batch adds (event_key is filled in later)."""
+    import dataclasses
+    import math
+
+    from rmm.assess import assess_files
+    from rmm.config import Settings
+
+    def plain(x):
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [plain(v) for v in x]
+        return None if isinstance(x, float) and not math.isfinite(x) else x
+
+    paths, digests = [], []
+    for p in find_cdm_files(inbox):
+        digest = hashlib.sha256(p.read_bytes()).hexdigest()
+        if digest not in digests:
+            paths.append(p)
+            digests.append(digest)
+    assert len(paths) <= 16  # one chunk (rmm.pipeline.split): the same nc3d_many call as batch
+    done = assess_files(paths, Settings())
+    return {d: dict(plain(dataclasses.asdict(a)), file=str(p), sha256=d)
+            for p, d, a in zip(paths, digests, done, strict=True)}
+
+
+def test_outputs_are_the_plain_encoding_of_the_results(inbox: Path, tmp_path: Path):
+    """Every observable output of a file, serial and parallel, against an encoding made without
+    the pipeline: results/SHA.json is json.dumps(result, sort_keys=True) byte for byte, the state
+    row holds the same text and fields, --json prints the same text, the log line its summary."""
+    expected = _reference_results(inbox)
+    runs = {}
+    for workers in (1, 2):
+        out = tmp_path / f"out{workers}"
+        proc = rmm("batch", inbox, "--out", out, "--workers", workers, "--json", "--no-reports")
+        assert proc.returncode == 2, proc.stderr  # the broken file
+        runs[workers] = out
+        lines = proc.stdout.splitlines()
+        db = sqlite3.connect(out / "rmm-state.sqlite")
+        rows = {r[0]: r for r in db.execute(
+            "SELECT hash, path, status, error, message_id, event_key, result FROM files")}
+        assert sorted(rows) == sorted(expected)
+        assert sorted(lines) == sorted(rows[d][6] for d in rows)  # --json: each file's text once
+        for digest, want in expected.items():
+            _, path, status, error, message_id, event_key, text = rows[digest]
+            want = dict(want, event_key=event_key)
+            assert text == json.dumps(want, sort_keys=True)
+            assert (out / "results" / f"{digest}.json").read_text() == text
+            assert (path, error, message_id) == (want["file"], want["error"], want["message_id"])
+            assert status == ("error" if want["error"] else "alert" if want["alert"] else "ok")
+            assert (event_key is None) == bool(want["error"])
+    assert tree_digest(runs[1] / "results") == tree_digest(runs[2] / "results")
+
+    log = rmm("batch", inbox, "--out", tmp_path / "log", "--workers", 2, "--no-reports")
+    want_lines = []
+    for want in expected.values():
+        if not want["error"]:
+            tag = "ALERT" if want["alert"] else "ok   "
+            pc = want["pc"]["recommended"]
+            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            want_lines.append(f"{tag}  {want['file']}  {want['message_id']}  Pc={pc_text}")
+    got = log.stdout.splitlines()
+    assert got[:-1] == want_lines  # in plan order
+    alerts = sum(bool(w["alert"]) for w in expected.values())
+    assert got[-1] == f"found 6  processed 5  alerts {alerts}  errors 1  skipped 1"
+    assert [x.split("  ")[0] for x in log.stderr.splitlines()] == ["error"]
+
+
+def test_event_history_read_only_for_the_reports_that_use_it(tmp_path: Path, monkeypatch):
+    """write_outputs gets history() (the event so far, this CDM last) and the state store is read
+    only when it is called: a batch of quiet CDMs does not re-read its events' history per file."""
+    from rmm.pipeline import StateStore
+
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    for i in (1, 2, 3):  # one event: GREEN, then two alerts
+        (inbox / f"leo_event_{i}.kvn").write_bytes((FIXTURES / f"leo_event_{i}.kvn").read_bytes())
+    reads, seen = [], []
+    real = StateStore.event_history
+    monkeypatch.setattr(StateStore, "event_history",
+                        lambda self, key: reads.append(key) or real(self, key))
+
+    def write_outputs(result, history, out_dir):
+        if result["alert"]:
+            seen.append([h["message_id"][-2:] for h in history()])
+        return bool(result["alert"])
+
+    summary = run_batch(inbox, tmp_path / "out", write_outputs=write_outputs)
+    assert summary.alerts == 2
+    assert seen == [["01", "02"], ["01", "02", "03"]]
+    assert len(reads) == 2 and len(set(reads)) == 1
+
+
+def test_batch_leaves_the_garbage_collector_as_it_found_it(inbox: Path, tmp_path: Path):
+    """run_batch freezes the objects alive at its start (gc.freeze) and unfreezes them at the end,
+    also when it fails; it leaves a caller's own freeze alone."""
+    import gc
+
+    if gc.get_freeze_count():
+        pytest.skip("objects already frozen in this test process")
+    for workers in (1, 2):
+        run_batch(inbox, tmp_path / f"w{workers}", workers=workers)
+        assert gc.get_freeze_count() == 0 and gc.isenabled()
+    seen = []
+
+    def interrupt(result):
+        seen.append(gc.get_freeze_count())
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(inbox, tmp_path / "killed", on_result=interrupt)
+    assert seen[0] > 0 and gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        run_batch(inbox, tmp_path / "caller", workers=1)
+        # not unfrozen, nothing more frozen (a frozen object still goes when it is freed)
+        assert frozen - 100 < gc.get_freeze_count() <= frozen
+    finally:
+        gc.unfreeze()

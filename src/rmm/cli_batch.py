@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import typer
@@ -41,10 +42,14 @@ class _ProgressBar:
         self.progress.stop()
 
 
-def _progress_printer(total_hint: int | None, as_json: bool):
-    """A per-result callback: JSON lines, or a plain log line per file (not a terminal)."""
-    if as_json:
-        return lambda r: print(json.dumps(r, sort_keys=True), flush=True)
+def _json_line(text: str) -> None:
+    """`--json`: the result as one line, the text of its results file (run_batch's `on_json`;
+    the same as json.dumps(result, sort_keys=True), not encoded a second time)."""
+    print(text, flush=True)
+
+
+def _log_printer():
+    """A per-result callback: a plain log line per file (not a terminal, not --json)."""
 
     def log(result: dict) -> None:
         if result.get("error"):
@@ -68,7 +73,7 @@ def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
     Reports go to OUT/reports/. Returns True when a report was written.
     """
 
-    def write(result: dict, history: list[dict], out: Path) -> bool:
+    def write(result: dict, history: Callable[[], list[dict]], out: Path) -> bool:
         if not result.get("alert"):
             return False
         from rmm.assess import Assessment
@@ -76,7 +81,7 @@ def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
 
         # the report is about this CDM (the last of `history`), whatever the creation dates of
         # the others; the history is the event as the state store groups it (event_key)
-        group = [Assessment.from_json(past) for past in history]
+        group = [Assessment.from_json(past) for past in history()]
         run = ReportRun(Path(out) / "reports", settings, lenient=lenient)
         if not run.report(group[-1], group):
             delivery_failures.append(result["file"])
@@ -116,7 +121,9 @@ def batch(
     try:
         summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
                             wait=wait,
-                            on_result=bar.result if bar else _progress_printer(None, as_json),
+                            on_result=bar.result if bar else (
+                                None if as_json else _log_printer()),
+                            on_json=_json_line if as_json else None,
                             on_start=bar.start if bar else None,
                             write_outputs=None if no_reports else _alert_reports(
                                 settings, lenient, failed_deliveries),

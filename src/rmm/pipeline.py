@@ -18,9 +18,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import fcntl
 import functools
+import gc
 import hashlib
 import json
 import os
@@ -31,9 +33,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rmm.errors import RmmError
-from rmm.fsutil import atomic_write_text
+from rmm.fsutil import write_atomically
 
 CDM_SUFFIXES = (".kvn", ".xml", ".cdm", ".txt")
+# json.dumps(x, sort_keys=True) is _JSON.encode(x) (dumps builds this encoder on every call)
+_JSON = json.JSONEncoder(sort_keys=True)
 
 
 class LockedError(RmmError):
@@ -54,10 +58,18 @@ def find_cdm_files(inbox: Path, suffixes: tuple[str, ...] = CDM_SUFFIXES) -> lis
     found = []
     for root, dirs, files in os.walk(inbox):
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        folder = Path(root)
         for name in files:
             if not name.startswith(".") and name.lower().endswith(suffixes):
-                found.append(Path(root) / name)
-    return sorted(found)
+                found.append(folder / name)
+    found.sort(key=_path_order)
+    return found
+
+
+def _path_order(path: Path) -> tuple[str, ...]:
+    """The order of `sorted(paths)` (PurePosixPath compares its parts), as a key: tuples of
+    strings compare in C, Path.__lt__ is Python (a few us per comparison on a 10,000-file inbox)."""
+    return path.parts
 
 
 def content_hash(data: bytes) -> str:
@@ -325,14 +337,19 @@ def plan(inbox: Path, store: StateStore) -> tuple[list[WorkItem], int, int]:
 def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               config_path: Path | None = None, workers: int = 1, wait: bool = False,
               on_result: Callable[[dict], None] | None = None,
-              write_outputs: Callable[[dict, list[dict], Path], bool | None] | None = None,
+              write_outputs: Callable[[dict, Callable[[], list[dict]], Path], bool | None] | None = None,
               event_tolerance_s: float = 300.0, lenient: bool = False,
               on_start: Callable[[int], None] | None = None,
-              chunk_size: int = 128) -> BatchSummary:
+              chunk_size: int = 128,
+              on_json: Callable[[str], None] | None = None) -> BatchSummary:
     """Process every new CDM in `inbox`; see the module docstring for the guarantees.
 
     `write_outputs(result, history, out)` returns True when it wrote a report (the state is then
-    committed at once)."""
+    committed at once); `history()` gives the event's results, oldest CDM first and this one last,
+    read from the state store only when called (call it during `write_outputs`).
+    `on_result(result)` and then `on_json(text)` are called for each file after its row is
+    committed; `text` is `json.dumps(result, sort_keys=True)`, the content of its results/SHA.json
+    (made once: `--json` prints it)."""
     out = Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
     summary = BatchSummary()
@@ -344,13 +361,47 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
             if on_start:
                 on_start(len(items))
             chunks = split(items, chunk_size)
-            finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result)
-            for chunk, results in zip(chunks, _assess_chunks(chunks, config_path, workers, lenient),
-                                      strict=True):
-                finish.chunk(chunk, results)
+            finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result,
+                               on_json)
+            with _gc_frozen() as frozen:
+                assessed = _assess_chunks(chunks, config_path, workers, lenient, frozen)
+                for chunk, results in zip(chunks, assessed, strict=True):
+                    finish.chunk(chunk, results)
         finally:
             store.close()
     return summary
+
+
+@contextlib.contextmanager
+def _gc_frozen() -> Iterator[bool]:
+    """The objects alive now (modules, numpy, settings, the plan) kept out of the cyclic garbage
+    collector's way while the batch runs (gc.freeze, undone at the end): without it every full
+    collection walks them all again, ~50 us per CDM in a serial run, and in forked workers it also
+    writes to (so copies) the parent's pages. Frozen objects are still freed when their last
+    reference goes; only reference cycles among them wait for the end. Nothing is done when the
+    caller already froze objects itself (or disabled the collector): yields False."""
+    if gc.get_freeze_count() or not gc.isenabled():
+        yield False
+        return
+    gc.freeze()
+    try:
+        yield True
+    finally:
+        gc.unfreeze()
+
+
+_worker_chunks = 0  # chunks this worker process has assessed (_worker_chunk)
+
+
+def _worker_chunk(path_texts: list[str], config_path: str | None, lenient: bool) -> list[dict]:
+    """assess_chunk in a pool worker. When the parent froze its objects before forking (see
+    _gc_frozen), the worker freezes again before its second chunk: what its first one imported
+    and cached (scipy, compiled tables) is long-lived too."""
+    global _worker_chunks
+    if _worker_chunks == 1 and gc.get_freeze_count():
+        gc.freeze()
+    _worker_chunks += 1
+    return assess_chunk(path_texts, config_path, lenient)
 
 
 def split(items: list, chunk_size: int) -> list[list]:
@@ -365,26 +416,49 @@ def split(items: list, chunk_size: int) -> list[list]:
 
 
 def _assess_chunks(chunks: list[list[WorkItem]], config_path: Path | None, workers: int,
-                   lenient: bool) -> Iterator[list[dict]]:
+                   lenient: bool, frozen: bool = False) -> Iterator[list[dict]]:
+    """The results of each chunk, in order. `frozen`: run_batch froze the objects alive at its
+    start (_gc_frozen); a serial run freezes again after its first chunk, as a worker does, and
+    a parallel one after preloading the workers' modules."""
     cfg = str(config_path) if config_path else None
     paths = [[str(i.path) for i in chunk] for chunk in chunks]
     if workers <= 1 or len(chunks) < 2:
-        for p in paths:
+        for k, p in enumerate(paths):
+            if k == 1 and frozen:
+                gc.freeze()
             yield assess_chunk(p, cfg, lenient)
         return
+    _preload_worker_modules()
+    if frozen:
+        gc.freeze()  # the preloaded modules too, in the parent and the forked workers
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(assess_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
+        yield from pool.map(_worker_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
+
+
+def _preload_worker_modules() -> None:
+    """Import, before the workers are forked, the modules rmm.assess imports on first use (the
+    CDM reader, its compiled parts, the Pc and nc3d code): each worker then inherits them instead
+    of importing them again (~0.1 s CPU per worker). Only a saving: a module missing here is
+    imported by the worker as before."""
+    import importlib
+
+    for name in ("rmm.cdm", "rmm.encounter", "rmm.frames", "rmm.risk.maxpc", "rmm.risk.pc2d",
+                 "rmm.assess3d", "rmm.risk.nc3d", "rmm.risk.validity"):
+        importlib.import_module(name)
 
 
 class _Finisher:
     """The parent's side: outputs, then state, then the per-file callback, for each chunk."""
 
     def __init__(self, store: StateStore, out: Path, summary: BatchSummary, write_outputs,
-                 tolerance_s: float, on_result: Callable[[dict], None] | None):
+                 tolerance_s: float, on_result: Callable[[dict], None] | None,
+                 on_json: Callable[[str], None] | None = None):
         self.store, self.out, self.summary = store, out, summary
         self.write_outputs, self.tolerance_s, self.on_result = write_outputs, tolerance_s, on_result
+        self.on_json = on_json
         self.results_dir = out / "results"
-        self.pending: list[dict] = []
+        self.results_folder = str(self.results_dir)
+        self.pending: list[tuple[dict, str]] = []  # (result, its JSON text), not yet committed
 
     def chunk(self, items: list[WorkItem], results: list[dict]) -> None:
         """One transaction per chunk; committed early after a file that wrote a report."""
@@ -399,13 +473,15 @@ class _Finisher:
     def flush(self) -> None:
         """Commit, then report the committed files (so none is reported twice after a kill)."""
         self.store.commit()
-        for result in self.pending:
+        for result, text in self.pending:
             self.summary.processed += 1
             self.summary.errors += bool(result.get("error"))
             self.summary.alerts += bool(result.get("alert"))
             self.summary.results.append(result)
             if self.on_result:
                 self.on_result(result)
+            if self.on_json:
+                self.on_json(text)
         self.pending.clear()
 
     def file(self, item: WorkItem, result: dict) -> bool:
@@ -415,14 +491,19 @@ class _Finisher:
         result["event_key"] = key
         # one line, sorted keys: json's C encoder (indent= would select its pure-Python one,
         # which made this dump most of the parent's time per file)
-        text = json.dumps(result, sort_keys=True)
-        atomic_write_text(self.results_dir / f"{item.digest}.json", text, fsync=False)
+        text = _JSON.encode(result)
+        write_atomically(f"{self.results_folder}/{item.digest}.json", text.encode(), fsync=False)
         reported = False
         if self.write_outputs and not result.get("error"):
-            # the history is read only when a report needs it: it grows with the event, and
-            # reading it for every file made a long batch quadratic in the number of CDMs per event
-            history = self.store.event_history(key) + [result] if key else [result]
+            # the history is read only when a report needs it (history() of an alert): it grows
+            # with the event, and reading it for every file made a long batch quadratic in the
+            # number of CDMs per event
+            history = functools.partial(self._history, key, result)
             reported = bool(self.write_outputs(result, history, self.out))
         self.store.record(item.digest, item.path, result, key, text)
-        self.pending.append(result)
+        self.pending.append((result, text))
         return reported
+
+    def _history(self, key: str | None, result: dict) -> list[dict]:
+        """The event's results as the state store has them (this file not yet), then this one."""
+        return self.store.event_history(key) + [result] if key else [result]
