@@ -148,6 +148,71 @@ def test_flux_sum(fast_ndtr):
 
 
 @compiled
+def test_flux_tails_node_by_node():
+    """The compiled term skips the erfc where m/s > 8.5 (flux = m) and the whole term where
+    m/s < −38.7 (exactly 0): node by node (one node per row) it equals the numpy formula on both
+    sides of both thresholds and far out in both tails. For m/s < −3 the formula itself cancels
+    (m Φ(m/s) + s φ(m/s) → 0: both paths carry relative errors ~1e-16 x⁴, 1e-11 at −20, from
+    their different Φ), so there the compiled terms are checked against Mills' bound
+    0 <= flux <= s φ(x)/x² instead."""
+    from scipy.special import ndtr as scipy_ndtr
+
+    rng = np.random.default_rng(8)
+    x = np.concatenate([np.linspace(8.3, 8.7, 401), np.linspace(-38.9, -38.5, 401),
+                        np.linspace(-40, 12, 521), rng.uniform(-1e4, 1e4, 200),
+                        [8.5, -38.7, np.nextafter(8.5, 9), np.nextafter(-38.7, 0)]])
+    s = rng.lognormal(0, 4, x.size)
+    m = x * s
+    log_w = rng.uniform(-30, 30, x.size)
+    with mod.numpy_kernel():
+        ref = mod._flux_sum(log_w[:, None].copy(), m[:, None].copy(), (s * s)[:, None].copy(),
+                            scipy_ndtr)
+    got = mod._fast.flux_sum(log_w[:, None], m[:, None], (s * s)[:, None])
+    fine = x > -3
+    assert np.allclose(got[fine], ref[fine], rtol=1e-14, atol=0)
+    xt, st, lt = x[~fine], s[~fine], log_w[~fine]
+    mills = np.exp(lt - 0.5 * xt * xt) * st / np.sqrt(2 * np.pi) / (xt * xt) * (1 + 1e-9) + 1e-300
+    assert np.all((got[~fine] >= -1e-300) & (got[~fine] <= mills))
+    above, below = x > 8.5 + 1e-9, x < -38.7 - 1e-9     # (m/s rounds: not at the thresholds)
+    assert np.allclose(got[above], (m * np.exp(log_w))[above], rtol=3e-16, atol=0)   # m exp(f₀)
+    assert np.all(got[below] == 0.0)
+
+
+@compiled
+@pytest.mark.parametrize("kind", ["thin", "wide"])
+def test_rows_in_the_flux_tails(kind):
+    """Fast, nearly deterministic relative velocities (σ_v/|u| ~ 1e-6..1e-3): most nodes of every
+    row are in one of the skipped tails (m/s > 8.5 or < −38.7; checked on the numpy nodes), and
+    the sum still agrees with the numpy path."""
+    rng = np.random.default_rng(zlib.crc32(kind.encode()))
+    rho, u, cov, hbr = _random_states(rng, 300, kind)
+    u *= (rng.uniform(7e3, 15e3, u.shape[0]) / np.linalg.norm(u, axis=1))[:, None]
+    cov[:, 3:, :] *= 1e-3
+    cov[:, :, 3:] *= 1e-3
+    xs = []
+    real = mod._flux_sum
+
+    def record(log_w, m, s2, ndtr, scratch=False):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xs.append((m / np.sqrt(np.maximum(s2, 0.0))).ravel())
+        return real(log_w, m, s2, ndtr, scratch)
+
+    got = sphere_rate(rho, u, cov, hbr, (18, 20))
+    with mod.numpy_kernel():
+        mod._flux_sum = record
+        try:
+            ref = sphere_rate(rho, u, cov, hbr, (18, 20))
+        finally:
+            mod._flux_sum = real
+    x = np.concatenate(xs)
+    assert np.mean(x > 8.5) > 0.25 and np.mean(x < -38.7) > 0.25
+    if kind == "thin":
+        assert _thin_rows(cov, hbr).mean() > 0.5
+    assert np.any(ref > 0)
+    _close(got, ref)
+
+
+@compiled
 def test_a_wrong_sum_would_be_seen():
     """The comparison above can fail: the numpy sum on half the ϕ weight is far off."""
     rng = np.random.default_rng(5)
