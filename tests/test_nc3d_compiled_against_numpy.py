@@ -213,6 +213,33 @@ def test_rows_in_the_flux_tails(kind):
 
 
 @compiled
+def test_eigenframe_against_numpy():
+    """The per-row eigenframe moments of sphere_rate in C (_fast.eigenframe) against the numpy
+    lines (_eigenframe): both signs of the pole, and rank-deficient C_ρρ (the λ floor)."""
+    rng = np.random.default_rng(31)
+    rho, u, cov, hbr = _random_states(rng, 400, "mixed")
+    flat = slice(0, 400, 4)
+    cov[flat, :3, :3] = np.einsum("ni,nj->nij", rho[flat], rho[flat])    # rank 1: λ₀, λ₁ floored
+    lam, q = np.linalg.eigh(cov[:, :3, :3])
+    ref = mod._eigenframe(q, lam.copy(), rho, u, cov, hbr)
+    lam_c = lam.copy()
+    got = mod._fast.eigenframe(np.ascontiguousarray(q), lam_c, rho, u, cov, hbr)
+    assert np.mean(ref[1][:, 0] == np.einsum("nji,nj->ni", q, rho)[:, 0]) < 0.9   # signs flipped
+    assert np.all(lam_c[flat, 0] == ref[0][flat, 0]) and np.any(lam[flat, 0] < lam_c[flat, 0])
+    assert np.array_equal(lam_c, ref[0])
+    # K = C_uρ diag(1/λ) is ill-conditioned where λ was floored (ũ, gs, Σ cancel huge terms in
+    # both): those rows are compared on mp only. Elsewhere the two differ by the rounding of
+    # qᵀCq amplified by λ_max/λ_min (up to 1e6 here): 1e-11 of the row's largest entry (mp: 1e-14).
+    good = np.ones(400, bool)
+    good[flat] = False
+    for k, (g, r) in enumerate(zip(got, ref[1:], strict=True)):
+        rows = slice(None) if k == 0 else good
+        g, r = g[rows], r[rows]
+        scale = np.max(np.abs(r).reshape(r.shape[0], -1), axis=1).reshape((-1,) + (1,) * (r.ndim - 1))
+        assert np.all(np.abs(g - r) <= (1e-14 if k == 0 else 1e-11) * scale)
+
+
+@compiled
 def test_a_wrong_sum_would_be_seen():
     """The comparison above can fail: the numpy sum on half the ϕ weight is far off."""
     rng = np.random.default_rng(5)

@@ -197,3 +197,107 @@ def flux_sum(const double[:, :] log_w, const double[:, :] m, const double[:, :] 
                 total += term(v0, m[i, j], s2[i, j])
             res[i] = total
     return out
+
+
+def eigenframe(const double[:, :, ::1] q, double[:, ::1] lam, const double[:, ::1] rho,
+               const double[:, ::1] u, const double[:, :, ::1] cov, const double[::1] R):
+    """The per-row moments of rmm.risk.nc3d.sphere_rate in the eigenframe of C_ρρ (its numpy
+    lines, row by row in C): from eigh's q (N, 3, 3) and λ (N, 3, clamped here in place as there),
+    returns mp = qᵀρ̄ (axis 0 signed so that mp₀ >= 0), ũ = qᵀū − K mp, gs = −R (K + Kᵀ)/2 and
+    Σ = qᵀC_uu q − K (qᵀC_uρ q)ᵀ with K = (qᵀC_uρ q) diag(1/λ) — arrays (N, 3), (N, 3),
+    (N, 3, 3), (N, 3, 3)."""
+    cdef Py_ssize_t n = q.shape[0], i, j, k, l
+    if lam.shape[0] != n or rho.shape[0] != n or u.shape[0] != n or cov.shape[0] != n \
+            or R.shape[0] != n or cov.shape[1] != 6 or cov.shape[2] != 6:
+        raise ValueError("inconsistent shapes")
+    mp_a, ut_a = np.empty((n, 3)), np.empty((n, 3))
+    gs_a, sig_a = np.empty((n, 3, 3)), np.empty((n, 3, 3))
+    cdef double[:, ::1] mp = mp_a, ut = ut_a
+    cdef double[:, :, ::1] gs = gs_a, sig = sig_a
+    cdef double qs[3][3]
+    cdef double t[3][3]
+    cdef double cup[3][3]
+    cdef double cuu[3][3]
+    cdef double gain[3][3]
+    cdef double mv[3]
+    cdef double floor, sign, acc, half_r
+    with nogil:
+        for i in range(n):
+            floor = 1e-14 * lam[i, 2] + 1e-300          # λ = max(λ, 1e-14 λ_max + 1e-300)
+            for j in range(3):
+                if lam[i, j] < floor:
+                    lam[i, j] = floor
+            for j in range(3):
+                mp[i, j] = (q[i, 0, j] * rho[i, 0] + q[i, 1, j] * rho[i, 1]) + q[i, 2, j] * rho[i, 2]
+            sign = -1.0 if mp[i, 0] < 0 else 1.0
+            for k in range(3):
+                qs[k][0] = q[i, k, 0] * sign
+                qs[k][1] = q[i, k, 1]
+                qs[k][2] = q[i, k, 2]
+            mp[i, 0] = mp[i, 0] * sign
+            for j in range(3):
+                mv[j] = (qs[0][j] * u[i, 0] + qs[1][j] * u[i, 1]) + qs[2][j] * u[i, 2]
+            # cup = qᵀ C_uρ q, cuu = qᵀ C_uu q  (left to right: (qᵀ C) q)
+            for j in range(3):
+                for k in range(3):
+                    t[j][k] = (qs[0][j] * cov[i, 3, k] + qs[1][j] * cov[i, 4, k]) + qs[2][j] * cov[i, 5, k]
+            for j in range(3):
+                for k in range(3):
+                    cup[j][k] = (t[j][0] * qs[0][k] + t[j][1] * qs[1][k]) + t[j][2] * qs[2][k]
+            for j in range(3):
+                for k in range(3):
+                    t[j][k] = ((qs[0][j] * cov[i, 3, 3 + k] + qs[1][j] * cov[i, 4, 3 + k])
+                               + qs[2][j] * cov[i, 5, 3 + k])
+            for j in range(3):
+                for k in range(3):
+                    cuu[j][k] = (t[j][0] * qs[0][k] + t[j][1] * qs[1][k]) + t[j][2] * qs[2][k]
+            for j in range(3):
+                for k in range(3):
+                    gain[j][k] = cup[j][k] / lam[i, k]
+            for j in range(3):
+                for k in range(3):
+                    acc = (gain[j][0] * cup[k][0] + gain[j][1] * cup[k][1]) + gain[j][2] * cup[k][2]
+                    sig[i, j, k] = cuu[j][k] - acc
+                ut[i, j] = mv[j] - ((gain[j][0] * mp[i, 0] + gain[j][1] * mp[i, 1])
+                                    + gain[j][2] * mp[i, 2])
+            half_r = -R[i] * 0.5
+            for j in range(3):
+                for k in range(3):
+                    gs[i, j, k] = half_r * (gain[j][k] + gain[k][j])
+    return mp_a, ut_a, gs_a, sig_a
+
+
+def thin_axis_rate(const double[::1] R, const double[:, ::1] lam, const double[:, ::1] mp,
+                   const double[:, ::1] u_tilde, const double[:, :, ::1] gs,
+                   const double[:, :, ::1] sig, const double[:, ::1] w,
+                   const double[:, ::1] log_wy, const double[::1] xg, const double[::1] wg):
+    """thin_axis_sum with the three forms built here from the eigenframe moments, as
+    rmm.risk.nc3d._rate_thin_axis builds them: log p without the thin axis
+    (A = diag(0, −R²/2λ₁, −R²/2λ₂), b = (0, R mp₁/λ₁, R mp₂/λ₂),
+    c = −½ Σ_{i=1,2} (log 2πλᵢ + mpᵢ²/λᵢ)), the mean normal velocity (gs, −ũ, 0) and its variance
+    (Σ, 0, 0)."""
+    cdef Py_ssize_t n = R.shape[0], i, j, k
+    if lam.shape[0] != n or mp.shape[0] != n or u_tilde.shape[0] != n or gs.shape[0] != n \
+            or sig.shape[0] != n:
+        raise ValueError("inconsistent shapes")
+    a_a, b_a, c_a = np.zeros((n, 3, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3))
+    cdef double[:, :, :, ::1] a = a_a
+    cdef double[:, :, ::1] b = b_a
+    cdef double[:, ::1] c = c_a
+    cdef double inv1, inv2
+    with nogil:
+        for i in range(n):
+            inv1 = 1.0 / lam[i, 1]
+            inv2 = 1.0 / lam[i, 2]
+            a[i, 0, 1, 1] = -0.5 * R[i] * R[i] * inv1
+            a[i, 0, 2, 2] = -0.5 * R[i] * R[i] * inv2
+            b[i, 0, 1] = R[i] * mp[i, 1] * inv1
+            b[i, 0, 2] = R[i] * mp[i, 2] * inv2
+            c[i, 0] = -0.5 * ((log(2 * M_PI * lam[i, 1]) + mp[i, 1] * mp[i, 1] * inv1)
+                              + (log(2 * M_PI * lam[i, 2]) + mp[i, 2] * mp[i, 2] * inv2))
+            for j in range(3):
+                b[i, 1, j] = -u_tilde[i, j]
+                for k in range(3):
+                    a[i, 1, j, k] = gs[i, j, k]
+                    a[i, 2, j, k] = sig[i, j, k]
+    return thin_axis_sum(w, log_wy, u_tilde, a, b, c, xg, wg)

@@ -1272,6 +1272,17 @@ def sphere_rate(rho, u, cov, hbr, nq: tuple[int, int], *, fast_ndtr: bool = Fals
 
     R = np.broadcast_to(np.asarray(hbr, dtype=float), rho.shape[:1])
     lam, q = np.linalg.eigh(cov[:, :3, :3])
+    if _fast is not None:      # the same per-row lines in C (rmm.risk._nc3d_fast.eigenframe)
+        R = np.ascontiguousarray(R)
+        q, rho, u, cov = (np.ascontiguousarray(x, dtype=float) for x in (q, rho, u, cov))
+        mp, u_tilde, gs, sig = _fast.eigenframe(q, lam, rho, u, cov, R)   # λ clamped in place
+    else:
+        lam, mp, u_tilde, gs, sig = _eigenframe(q, lam, rho, u, cov, R)
+    return R**2 * _rates_by_rule(R, lam, mp, u_tilde, gs, sig, nq, ndtr)
+
+
+def _eigenframe(q, lam, rho, u, cov, R):
+    """λ clamped, mp, ũ, gs, Σ of sphere_rate (its docstring) from eigh's λ, q."""
     lam = np.maximum(lam, 1e-14 * lam[:, -1:] + 1e-300)
     mp = np.einsum("nji,nj->ni", q, rho)                       # mean in the eigenframe
     sign = np.where(mp[:, 0] < 0, -1.0, 1.0)                   # pole signed so that ρ̄₀ >= 0
@@ -1285,20 +1296,27 @@ def sphere_rate(rho, u, cov, hbr, nq: tuple[int, int], *, fast_ndtr: bool = Fals
     sig = cuu - gain @ np.swapaxes(cup, 1, 2)                   # Σ = C_uu − K C_ρu
     u_tilde = mv - np.einsum("nij,nj->ni", gain, mp)            # E[u | ρ = 0]
     gs = -R[:, None, None] * 0.5 * (gain + np.swapaxes(gain, 1, 2))   # symmetric part of −R K
+    return lam, mp, u_tilde, gs, sig
 
+
+def _rates_by_rule(R, lam, mp, u_tilde, gs, sig, nq, ndtr):
+    """Σ w p flux per row by the sphere rule its cloud calls for (module doc)."""
+    if R.size == 0:
+        return np.empty(0)
     n_y, n_phi = nq
     smooth = np.sqrt(lam[:, 0]) > 3 * R
     patch = ~smooth & (np.sqrt(lam[:, 1]) < R / 3)
     thin = ~smooth & ~patch
-    out = np.empty(R.shape)
     parts = (R, lam, mp, u_tilde, gs, sig)
-    if smooth.any():
-        out[smooth] = _rate_velocity_pole(*(x[smooth] for x in parts), n_y, n_phi, ndtr)
-    if thin.any():
-        out[thin] = _rate_thin_axis(*(x[thin] for x in parts), n_y, n_phi, ndtr)
-    if patch.any():
-        out[patch] = _rate_patch(*(x[patch] for x in parts), n_y, n_phi, ndtr)
-    return R**2 * out
+    rules = ((smooth, _rate_velocity_pole), (thin, _rate_thin_axis), (patch, _rate_patch))
+    for rows, rule in rules:
+        if rows.all():         # one rule for every row (the usual call): no row selection
+            return rule(*parts, n_y, n_phi, ndtr)
+    out = np.empty(R.shape)
+    for rows, rule in rules:
+        if rows.any():
+            out[rows] = rule(*(x[rows] for x in parts), n_y, n_phi, ndtr)
+    return out
 
 
 def _flux_sum(log_w, m, s2, ndtr, scratch: bool = False) -> np.ndarray:
@@ -1417,6 +1435,12 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     With n̂ = (w, c₁, c₂) and w constant on a latitude circle, every form is
     α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂², coefficients per (row, latitude) from
     _ring_coefficients."""
+    if _fast is not None and n_phi % 2 == 0 and n_phi // 2 <= 64:
+        # the same forms and sum node by node in C (rmm.risk._nc3d_fast): no per-node arrays
+        w, log_wy = _thin_axis_latitudes(mp, lam, R, u_tilde, n_y)
+        xg, wg = _leggauss(n_phi // 2)
+        return _fast.thin_axis_rate(*(np.ascontiguousarray(x) for x in (R, lam, mp, u_tilde, gs, sig)),
+                                    w, log_wy, xg, wg)
     inv = 1.0 / lam
     zero = np.zeros_like(lam)
     # log p without the thin axis: −½ Σ_{i=1,2} (R cᵢ − ρ̄ᵢ)²/λᵢ − ½ Σ_{i=1,2} log 2πλᵢ
@@ -1425,14 +1449,6 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     b_log = R[:, None] * mp * inv
     b_log[:, 0] = 0.0
     c_log = -0.5 * np.sum((np.log(2 * np.pi * lam) + mp * mp * inv)[:, 1:], axis=1)
-    if _fast is not None and n_phi % 2 == 0 and n_phi // 2 <= 64:
-        # the same sum node by node in C (rmm.risk._nc3d_fast): no per-node arrays
-        w, log_wy = _thin_axis_latitudes(mp, lam, R, u_tilde, n_y)
-        a = np.ascontiguousarray(np.stack([a_log, gs, sig], axis=1))
-        b = np.ascontiguousarray(np.stack([b_log, -u_tilde, zero], axis=1))
-        c = np.stack([c_log, np.zeros_like(c_log), np.zeros_like(c_log)], axis=1)
-        xg, wg = _leggauss(n_phi // 2)
-        return _fast.thin_axis_sum(w, log_wy, np.ascontiguousarray(u_tilde), a, b, c, xg, wg)
     w, c1, c2, log_w = _thin_axis_nodes(mp, lam, R, u_tilde, n_y, n_phi)
     # the node functions (c₁, c₂, c₁², c₁c₂, c₂²) per ring (N, n_y, 5, n_ϕ), the coefficients of
     # the three forms per ring (N, n_y, 3, 5): one batched matrix product for all nodes
@@ -1512,15 +1528,19 @@ def _thin_axis_latitudes(mp, lam, R, u_tilde, n_y):
 
     a = mp[:, 0] / R
     b = np.sqrt(lam[:, 0]) / R
-    log_pa, log_pb = log_ndtr((-1 - a) / b), log_ndtr((1 - a) / b)
-    ratio = np.exp(log_pa - log_pb)                             # Φ(α)/Φ(β) <= 1
-    log_z = -np.log(R) + log_pb + np.log1p(-np.minimum(ratio, 1 - 1e-16))
-    # y of the tangency latitudes w* = ±|ũ⊥|/|ũ|, then three Gauss–Legendre panels in y
+    # the tangency latitudes w* = ±|ũ⊥|/|ũ| (their y below), and log Φ at w = −1, 1, −w*, w*
+    # (one call: these are small arrays)
     un = np.maximum(np.linalg.norm(u_tilde, axis=-1), 1e-300)
     w_star = np.hypot(u_tilde[:, 1], u_tilde[:, 2]) / un
-    y_of = lambda wv: np.clip((np.exp(log_ndtr((wv - a) / b) - log_pb) - ratio)  # noqa: E731
-                              / np.maximum(1 - ratio, 1e-300), 0.0, 1.0)
-    edges = np.stack([np.zeros_like(a), y_of(-w_star), y_of(w_star), np.ones_like(a)], axis=-1)
+    log_p4 = log_ndtr(np.stack([-1 - a, 1 - a, -w_star - a, w_star - a]) / b)
+    log_pa, log_pb = log_p4[0], log_p4[1]
+    ratio = np.exp(log_pa - log_pb)                             # Φ(α)/Φ(β) <= 1
+    log_z = -np.log(R) + log_pb + np.log1p(-np.minimum(ratio, 1 - 1e-16))
+    # y of the tangency latitudes, then three Gauss–Legendre panels in y
+    edges = np.empty((a.size, 4))
+    edges[:, 0], edges[:, 3] = 0.0, 1.0
+    edges[:, 1:3] = np.clip((np.exp(log_p4[2:] - log_pb) - ratio) / np.maximum(1 - ratio, 1e-300),
+                            0.0, 1.0).T
     edges = np.sort(edges, axis=-1)
     k = n_y // 3
     xg, wg = _cos_gauss(k)
