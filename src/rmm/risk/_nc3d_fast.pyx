@@ -34,7 +34,7 @@ nearly deterministic relative velocity), so only ~20 % need the erfc. Results ag
 numpy path up to summation order (~1e-15 relative; tests/test_nc3d_compiled_against_numpy.py).
 """
 
-from libc.math cimport M_PI, acos, atan2, cos, erfc, exp, hypot, isfinite, log, sin, sqrt
+from libc.math cimport M_PI, acos, atan2, cos, erfc, exp, fabs, hypot, isfinite, log, sin, sqrt
 
 import numpy as np
 
@@ -301,3 +301,97 @@ def thin_axis_rate(const double[::1] R, const double[:, ::1] lam, const double[:
                     a[i, 1, j, k] = gs[i, j, k]
                     a[i, 2, j, k] = sig[i, j, k]
     return thin_axis_sum(w, log_wy, u_tilde, a, b, c, xg, wg)
+
+
+def velocity_pole_rate(const double[::1] R, const double[:, ::1] lam, const double[:, ::1] mp,
+                       const double[:, ::1] u_tilde, const double[:, :, ::1] gs,
+                       const double[:, :, ::1] sig, const double[:, ::1] monomials,
+                       const double[::1] log_w):
+    """rmm.risk.nc3d._rate_velocity_pole row by row: the pole frame E = [ê₃ ê₁ ê₂] (_pole_frame),
+    the three forms turned into it (EᵀAE, Eᵀb: the 9 coefficients of the fixed node monomials
+    (p₀², p₁², p₂², p₀p₁, p₀p₂, p₁p₂, p₀, p₁, p₂), monomials (9, J)), then Σ_j term per node."""
+    cdef Py_ssize_t n = R.shape[0], n_nodes = log_w.shape[0], i, j, k, l, f
+    if lam.shape[0] != n or mp.shape[0] != n or u_tilde.shape[0] != n or gs.shape[0] != n \
+            or sig.shape[0] != n or monomials.shape[0] != 9 or monomials.shape[1] != n_nodes:
+        raise ValueError("inconsistent shapes")
+    out = np.empty(n)
+    cdef double[::1] res = out
+    cdef double e[3][3]           # columns ê₃, ê₁, ê₂
+    cdef double am[3][3][3]       # the three forms' matrices
+    cdef double bv[3][3]          # and vectors
+    cdef double t[3][3]
+    cdef double at[3][3]
+    cdef double co[3][9]
+    cdef double e3[3]
+    cdef double hp[3]
+    cdef double e1[3]
+    cdef double e2[3]
+    cdef double inv[3]
+    cdef double fv[3][128]
+    cdef Py_ssize_t j0, nb
+    cdef double norm, nrm1, const, total, v0, rr
+    with nogil:
+        for i in range(n):
+            # _pole_frame
+            norm = sqrt((u_tilde[i, 0] * u_tilde[i, 0] + u_tilde[i, 1] * u_tilde[i, 1])
+                        + u_tilde[i, 2] * u_tilde[i, 2])
+            for k in range(3):
+                e3[k] = u_tilde[i, k] / (norm if norm > 1e-300 else 1e-300)
+            if not (norm > 0):
+                e3[0], e3[1], e3[2] = 1.0, 0.0, 0.0
+            if fabs(e3[0]) < 0.9:
+                hp[0], hp[1], hp[2] = 1.0, 0.0, 0.0
+            else:
+                hp[0], hp[1], hp[2] = 0.0, 1.0, 0.0
+            e1[0] = e3[1] * hp[2] - e3[2] * hp[1]
+            e1[1] = e3[2] * hp[0] - e3[0] * hp[2]
+            e1[2] = e3[0] * hp[1] - e3[1] * hp[0]
+            nrm1 = sqrt((e1[0] * e1[0] + e1[1] * e1[1]) + e1[2] * e1[2])
+            for k in range(3):
+                e1[k] = e1[k] / nrm1
+            e2[0] = e3[1] * e1[2] - e3[2] * e1[1]
+            e2[1] = e3[2] * e1[0] - e3[0] * e1[2]
+            e2[2] = e3[0] * e1[1] - e3[1] * e1[0]
+            for k in range(3):
+                e[k][0], e[k][1], e[k][2] = e3[k], e1[k], e2[k]
+            # the forms: log p (diag −R²/2λ, R mp/λ), mean normal velocity (gs, −ũ), variance (Σ)
+            rr = R[i]
+            for k in range(3):
+                inv[k] = 1.0 / lam[i, k]
+                bv[0][k] = rr * mp[i, k] * inv[k]
+                bv[1][k] = -u_tilde[i, k]
+                bv[2][k] = 0.0
+                for l in range(3):
+                    am[0][k][l] = -0.5 * (rr * rr) * inv[k] if k == l else 0.0
+                    am[1][k][l] = gs[i, k, l]
+                    am[2][k][l] = sig[i, k, l]
+            for f in range(3):
+                for k in range(3):          # t = Eᵀ A, at = t E
+                    for l in range(3):
+                        t[k][l] = (e[0][k] * am[f][0][l] + e[1][k] * am[f][1][l]) + e[2][k] * am[f][2][l]
+                for k in range(3):
+                    for l in range(3):
+                        at[k][l] = (t[k][0] * e[0][l] + t[k][1] * e[1][l]) + t[k][2] * e[2][l]
+                co[f][0], co[f][1], co[f][2] = at[0][0], at[1][1], at[2][2]
+                co[f][3], co[f][4], co[f][5] = 2 * at[0][1], 2 * at[0][2], 2 * at[1][2]
+                for k in range(3):
+                    co[f][6 + k] = (e[0][k] * bv[f][0] + e[1][k] * bv[f][1]) + e[2][k] * bv[f][2]
+            const = -0.5 * ((log(2 * M_PI * lam[i, 0]) + mp[i, 0] * mp[i, 0] * inv[0])
+                            + (log(2 * M_PI * lam[i, 1]) + mp[i, 1] * mp[i, 1] * inv[1])
+                            + (log(2 * M_PI * lam[i, 2]) + mp[i, 2] * mp[i, 2] * inv[2]))
+            total = 0.0
+            for j0 in range(0, n_nodes, 128):
+                nb = min(128, n_nodes - j0)
+                for f in range(3):          # the forms of 128 nodes: branch-free, vectorised
+                    for j in range(nb):
+                        fv[f][j] = 0.0
+                    for k in range(9):
+                        for j in range(nb):
+                            fv[f][j] = fv[f][j] + co[f][k] * monomials[k, j0 + j]
+                for j in range(nb):
+                    v0 = fv[0][j] + (const + log_w[j0 + j])
+                    if v0 < -746.0:       # exp(v0) == 0: the term is exactly 0
+                        continue
+                    total += term(v0, fv[1][j], fv[2][j])
+            res[i] = total
+    return out

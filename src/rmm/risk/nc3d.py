@@ -1370,6 +1370,10 @@ def _rate_velocity_pole(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     E = [ê₃ ê₁ ê₂] (n̂ = E P), so each quadratic form cᵀAc + bᵀc becomes Pᵀ(EᵀAE)P + (Eᵀb)ᵀP:
     all three forms for all rows are one matrix product of the 9 fixed monomials of P with the
     per-row coefficients (9 multiply-adds per node and form, done by BLAS)."""
+    if _fast is not None:      # the same frame, coefficients and sum row by row in C
+        monomials, log_w = _velocity_pole_pattern(n_y, n_phi)
+        return _fast.velocity_pole_rate(*(np.ascontiguousarray(x) for x in
+                                          (R, lam, mp, u_tilde, gs, sig)), monomials, log_w)
     frame = _pole_frame(u_tilde)                                # (N, 3, 3), columns ê₃ ê₁ ê₂
     monomials, log_w = _velocity_pole_pattern(n_y, n_phi)      # (9, J), (J,)
     inv = 1.0 / lam
