@@ -1,7 +1,14 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
-"""Compiled inner sum of nc3d's thin-axis sphere rule (see rmm.risk.nc3d._rate_thin_axis).
+"""Compiled sphere sums of nc3d (rmm.risk.nc3d.sphere_rate and its rules), each the same lines as
+the numpy path, row by row in C:
 
+    eigenframe(q, lam, rho, u, cov, R) -> mp, ũ, gs, Σ      (sphere_rate's per-row moments)
+    thin_axis_rate(R, lam, mp, ũ, gs, Σ, w, log_wy, xg, wg)  (_rate_thin_axis: forms + sum)
     thin_axis_sum(w, log_wy, u_tilde, a, b, c, xg, wg) -> (N,) Σ_nodes exp(log w) E[max(0, X)]
+    velocity_pole_rate(R, lam, mp, ũ, gs, Σ, monomials, log_w)  (_rate_velocity_pole)
+    flux_sum(log_w, m, s2)                                   (_flux_sum, for the patch rule)
+
+thin_axis_sum:
 
 Same nodes, weights and formula as the numpy path (_phi_nodes, _ring_coefficients, _flux_sum),
 evaluated node by node in C loops instead of arrays of (rows × latitudes × ϕ nodes):
@@ -14,9 +21,12 @@ evaluated node by node in C loops instead of arrays of (rows × latitudes × ϕ 
       α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂² as _ring_coefficients does;
   xg, wg: Gauss–Legendre nodes and weights of one ϕ arc (n_ϕ/2 of them, symmetric about 0).
 
-cos ϕ and sin ϕ of the node pairs ϕ = mid ± h|x_j| come from one sincos of h|x_j| and the addition
-theorem (half the trigonometric calls; within an ulp or two of cos/sin of the rounded ϕ, the same
-size as the rounding of ϕ itself).
+cos ϕ and sin ϕ of the nodes come from the addition theorem: arc 1 (half-width h₁ = α) is centred
+on ϕᵤ and arc 2 (h₂ = π − α) on ϕᵤ + π, the nodes are mid ± h|x_j| (the Gauss rule is symmetric),
+and cos, sin of h₂|x_j| = π|x_j| − h₁|x_j| follow from those of h₁|x_j| and the fixed π|x_j|: one
+sincos per node pair of arc 1, i.e. a quarter of the nodes, plus one per row for ϕᵤ (each value
+within an ulp or two of cos/sin of the rounded ϕ, the size of the rounding of ϕ itself; the rates
+move by ≲ 2e-14 relative against computing every ϕ).
 
 Per node: f₀ = form₀ + log w_ϕ + log w_y, m = form₁, s² = form₂, s = √max(s², 0),
 term = exp(f₀) (m Φ(m/s) + s φ(m/s)) (max(m, 0) exp(f₀) when s = 0), Φ(x) = erfc(−x/√2)/2 (as
@@ -31,7 +41,8 @@ compiler); the terms another, which skips the work whose double result is known 
 The tails are told apart without √ or division (m² against 8.5² s² and 38.7² s²). On the
 bench/batch.py mix ~40 % of the nodes are in the x > 8.5 tail and ~33 % in the x < −38.7 one (a
 nearly deterministic relative velocity), so only ~20 % need the erfc. Results agree with the
-numpy path up to summation order (~1e-15 relative; tests/test_nc3d_compiled_against_numpy.py).
+numpy path to rounding (≲ 2e-14 relative, the ϕ node rounding above; Nc ~1e-15;
+tests/test_nc3d_compiled_against_numpy.py).
 """
 
 from libc.math cimport M_PI, acos, atan2, cos, erfc, exp, fabs, hypot, isfinite, log, sin, sqrt
@@ -74,11 +85,13 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
                   const double[::1] xg, const double[::1] wg):
     """Σ_nodes exp(log w) E[max(0, X)] per row (N,) of the thin-axis rule (module doc)."""
     cdef Py_ssize_t n_rows = w.shape[0], n_rings = w.shape[1], half = xg.shape[0]
-    cdef Py_ssize_t i, r, j, f, arc
+    cdef Py_ssize_t i, r, j, f
     out = np.empty(n_rows)
     cdef double[::1] res = out
-    cdef double total, wr, sr, u0, u_perp, phi_u, cr, alpha, start, arc1, arc2, a0, h, lwa, lwy
-    cdef double c1, c2, v0, v1, v2, mid, cm, sm, d, cd, sd
+    cdef double total, wr, sr, u0, u_perp, phi_u, cr, alpha, arc1, arc2, lwy
+    cdef double c1, c2, d, cd, sd, cd2, sd2, cmu, smu, h1, h2, lwa, lwb
+    cdef double cpx[32]
+    cdef double spx[32]
     cdef double cphi[128]
     cdef double sphi[128]
     cdef double lw[128]
@@ -86,7 +99,7 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
     cdef double f1[128]
     cdef double f2[128]
     cdef double q11, q12, q22
-    cdef Py_ssize_t o, n_phi = 2 * half
+    cdef Py_ssize_t n_phi = 2 * half
     cdef double co[3][6]          # per form: α, β, γ, δ, ε, ζ on the current ring
     cdef double log_wg[64]
     if half > 64:
@@ -101,11 +114,16 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
     with nogil:
         for j in range(half):
             log_wg[j] = log(wg[j])
+        for j in range(half // 2):
+            cpx[j] = cos(M_PI * xg[half - 1 - j])
+            spx[j] = sin(M_PI * xg[half - 1 - j])
         for i in range(n_rows):
             total = 0.0
             u0 = u_tilde[i, 0]
             u_perp = hypot(u_tilde[i, 1], u_tilde[i, 2])
             phi_u = atan2(u_tilde[i, 2], u_tilde[i, 1])
+            cmu = cos(phi_u)
+            smu = sin(phi_u)
             for r in range(n_rings):
                 wr = w[i, r]
                 lwy = log_wy[i, r]
@@ -127,36 +145,38 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
                     alpha = acos(cr)
                 else:
                     alpha = 0.5 * M_PI
-                start = phi_u - alpha
                 arc1 = 2 * alpha
                 arc2 = 2 * M_PI - arc1
-                for arc in range(2):
-                    if arc == 0:
-                        a0 = start
-                        h = 0.5 * arc1
-                    else:
-                        a0 = start + arc1
-                        h = 0.5 * arc2
-                    lwa = log(h)
-                    # cos, sin of ϕ_j = a0 + h (x_j + 1) = mid ± h|x_j| (the Gauss nodes are
-                    # symmetric): one sincos per pair by the addition theorem (~1 ulp from cos ϕ_j)
-                    mid = a0 + h
-                    cm = cos(mid)
-                    sm = sin(mid)
-                    o = arc * half
-                    for j in range(half // 2):
-                        d = h * xg[half - 1 - j]
-                        cd = cos(d)
-                        sd = sin(d)
-                        cphi[o + half - 1 - j] = cm * cd - sm * sd
-                        sphi[o + half - 1 - j] = sm * cd + cm * sd
-                        cphi[o + j] = cm * cd + sm * sd
-                        sphi[o + j] = sm * cd - cm * sd
-                    if half % 2:
-                        cphi[o + half // 2] = cm
-                        sphi[o + half // 2] = sm
-                    for j in range(half):
-                        lw[o + j] = (lwa + log_wg[j]) + lwy
+                h1 = 0.5 * arc1
+                h2 = 0.5 * arc2
+                # cos, sin of ϕ = mid ± h|x_j| on each arc (the Gauss nodes are symmetric), by the
+                # addition theorem: arc 1 is centred on ϕᵤ, arc 2 on ϕᵤ + π, and with h₂ = π − h₁,
+                # cos, sin of h₂|x_j| follow from those of h₁|x_j| and of π|x_j| (fixed): one
+                # sincos per node pair of arc 1 only (each value within an ulp or two)
+                for j in range(half // 2):
+                    d = h1 * xg[half - 1 - j]
+                    cd = cos(d)
+                    sd = sin(d)
+                    cphi[half - 1 - j] = cmu * cd - smu * sd
+                    sphi[half - 1 - j] = smu * cd + cmu * sd
+                    cphi[j] = cmu * cd + smu * sd
+                    sphi[j] = smu * cd - cmu * sd
+                    cd2 = cpx[j] * cd + spx[j] * sd          # cos(π|x| − h₁|x|)
+                    sd2 = spx[j] * cd - cpx[j] * sd
+                    cphi[2 * half - 1 - j] = -cmu * cd2 + smu * sd2
+                    sphi[2 * half - 1 - j] = -smu * cd2 - cmu * sd2
+                    cphi[half + j] = -cmu * cd2 - smu * sd2
+                    sphi[half + j] = -smu * cd2 + cmu * sd2
+                if half % 2:
+                    cphi[half // 2] = cmu
+                    sphi[half // 2] = smu
+                    cphi[half + half // 2] = -cmu
+                    sphi[half + half // 2] = -smu
+                lwa = log(h1)
+                lwb = log(h2)
+                for j in range(half):
+                    lw[j] = (lwa + log_wg[j]) + lwy
+                    lw[half + j] = (lwb + log_wg[j]) + lwy
                 # the three forms at every node of the ring (a branch-free loop: vectorised)
                 for j in range(n_phi):
                     c1 = cphi[j] * sr
