@@ -181,14 +181,12 @@ def test_flux_tails_node_by_node():
 @compiled
 @pytest.mark.parametrize("kind", ["thin", "wide"])
 def test_rows_in_the_flux_tails(kind):
-    """Fast, nearly deterministic relative velocities (σ_v/|u| ~ 1e-6..1e-3): most nodes of every
-    row are in one of the skipped tails (m/s > 8.5 or < −38.7; checked on the numpy nodes), and
-    the sum still agrees with the numpy path."""
+    """Fast, nearly deterministic relative velocities (σ_v/|u| ~ 1e-7..3e-3): most nodes of every
+    row are in one of the cheap tails (m/s > 8.5 or < −38.7; checked on the numpy nodes), some in
+    the bounded-skip one (−38.7 < m/s < −8.5), and the sum still agrees with the numpy path."""
     rng = np.random.default_rng(zlib.crc32(kind.encode()))
     rho, u, cov, hbr = _random_states(rng, 300, kind)
     u *= (rng.uniform(7e3, 15e3, u.shape[0]) / np.linalg.norm(u, axis=1))[:, None]
-    cov[:, 3:, :] *= 1e-3
-    cov[:, :, 3:] *= 1e-3
     xs = []
     real = mod._flux_sum
 
@@ -206,10 +204,43 @@ def test_rows_in_the_flux_tails(kind):
             mod._flux_sum = real
     x = np.concatenate(xs)
     assert np.mean(x > 8.5) > 0.25 and np.mean(x < -38.7) > 0.25
+    assert np.mean((x > -38.7) & (x < -8.5)) > 0.005       # the bounded-skip tail too
     if kind == "thin":
         assert _thin_rows(cov, hbr).mean() > 0.5
     assert np.any(ref > 0)
     _close(got, ref)
+
+
+@compiled
+def test_negligible_terms_skipped_only_below_their_bound():
+    """A row's term is dropped only when its bound is below 2⁻⁶⁰ of the running sum: after a term
+    of 10 (m/s = 10), lower-tail (m/s = −9, −20) and middle (m/s = −2, 1) nodes of relative size
+    1e-20 are dropped (sum exactly 10, as the numpy sum rounds too), those of 1e-12 and 1e-9 are
+    kept (the sum moves by them as in the numpy path); before the large term nothing is dropped."""
+    x = np.array([-9.0, -20.0, -2.0, 1.0])
+    s = np.ones(4)
+    flux1 = np.array([mod._fast.flux_sum(np.zeros((1, 1)), np.array([[v]]), np.ones((1, 1)))[0]
+                      for v in x])                  # the flux of each node alone (weight 1)
+    for rel, kept in ((1e-20, False), (1e-12, True), (1e-9, True)):
+        log_w = np.concatenate([[0.0], np.log(rel * 10 / flux1)])
+        m = np.concatenate([[10.0], x * s])[None]
+        got = mod._fast.flux_sum(log_w[None], m, np.ones((1, 5)))[0]
+        with mod.numpy_kernel():
+            ref = mod._flux_sum(log_w[None].copy(), m.copy(), np.ones((1, 5)), _scipy_ndtr())[0]
+        if kept:
+            assert got - 10.0 == pytest.approx(ref - 10.0, rel=1e-3)
+            assert got - 10.0 == pytest.approx(4 * rel * 10, rel=1e-3)
+        else:
+            assert got == 10.0 and ref == pytest.approx(10.0, rel=1e-18)
+        # the same nodes before the large one: the running sum is still 0, nothing is skipped
+        first = mod._fast.flux_sum(log_w[None, ::-1].copy(), m[:, ::-1].copy(), np.ones((1, 5)))[0]
+        assert first - 10.0 == pytest.approx(ref - 10.0, rel=1e-3, abs=1e-300)
+
+
+def _scipy_ndtr():
+    from scipy.special import ndtr
+
+    return ndtr
 
 
 @compiled

@@ -79,6 +79,37 @@ cdef inline double term(double v0, double m, double s2) noexcept nogil:
     return m * exp(v0) if m > 0.0 else 0.0
 
 
+cdef double NEGLIGIBLE = 2.0 ** -60   # of the row's running sum (tail_term)
+
+
+cdef inline double tail_term(double v0, double m, double s2, double total) noexcept nogil:
+    """term(v0, m, s2), except that a node whose term is provably below 2⁻⁶⁰ of the row's running
+    sum `total` gives 0 (so the skipped terms of a row add up to at most n_nodes · 2⁻⁶⁰ <= 1e-15 of
+    its sum), without its erfc and, in the lower tail, its second exp. The bounds:
+      −38.7 < x = m/s < −8.5: flux = s(φ(x) + xΦ(x)) <= s φ(x)/x² (Mills' ratio,
+          Φ(x) >= φ(x)(1/|x| − 1/|x|³)): one exp, of v0 − x²/2;
+      otherwise: flux <= max(m, 0) + s φ(0) (E max(0, X) <= max(m, 0) + E max(0, X − m)),
+          times exp(v0), which the term needs anyway."""
+    cdef double sd, x, mm, bound, ev
+    if s2 > 0.0:
+        mm = m * m
+        if mm > PHI_ONE2 * s2:
+            if m > 0.0:
+                return m * exp(v0)
+            if mm > FLUX_ZERO2 * s2:
+                return 0.0
+            bound = exp(v0 - 0.5 * (mm / s2)) * sqrt(s2) * INV_SQRT_2PI * (s2 / mm)
+            if bound < NEGLIGIBLE * total:
+                return 0.0
+        sd = sqrt(s2)
+        ev = exp(v0)
+        if ev * ((m if m > 0.0 else 0.0) + sd * INV_SQRT_2PI) < NEGLIGIBLE * total:
+            return 0.0                # flux <= max(m, 0) + s φ(0) (E max(0, X − m) = s φ(0))
+        x = m / sd
+        return (0.5 * erfc(-x * RSQRT2) * m + exp((x * x) * -0.5) * sd * INV_SQRT_2PI) * ev
+    return m * exp(v0) if m > 0.0 else 0.0
+
+
 def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
                   const double[:, ::1] u_tilde, const double[:, :, :, ::1] a,
                   const double[:, :, ::1] b, const double[:, ::1] c,
@@ -193,7 +224,7 @@ def thin_axis_sum(const double[:, ::1] w, const double[:, ::1] log_wy,
                 for j in range(n_phi):
                     if f0[j] < -746.0:       # exp(f0) == 0: the term is exactly 0
                         continue
-                    total += term(f0[j], f1[j], f2[j])
+                    total += tail_term(f0[j], f1[j], f2[j], total)
             res[i] = total
     return out
 
@@ -214,7 +245,7 @@ def flux_sum(const double[:, :] log_w, const double[:, :] m, const double[:, :] 
                 v0 = log_w[i, j]
                 if v0 < -746.0:       # exp(v0) == 0: the term is exactly 0
                     continue
-                total += term(v0, m[i, j], s2[i, j])
+                total += tail_term(v0, m[i, j], s2[i, j], total)
             res[i] = total
     return out
 
@@ -412,6 +443,6 @@ def velocity_pole_rate(const double[::1] R, const double[:, ::1] lam, const doub
                     v0 = fv[0][j] + (const + log_w[j0 + j])
                     if v0 < -746.0:       # exp(v0) == 0: the term is exactly 0
                         continue
-                    total += term(v0, fv[1][j], fv[2][j])
+                    total += tail_term(v0, fv[1][j], fv[2][j], total)
             res[i] = total
     return out
