@@ -433,12 +433,17 @@ def velocity_pole_rate(const double[::1] R, const double[:, ::1] lam, const doub
             total = 0.0
             for j0 in range(0, n_nodes, 128):
                 nb = min(128, n_nodes - j0)
-                for f in range(3):          # the forms of 128 nodes: branch-free, vectorised
-                    for j in range(nb):
-                        fv[f][j] = 0.0
-                    for k in range(9):
-                        for j in range(nb):
-                            fv[f][j] = fv[f][j] + co[f][k] * monomials[k, j0 + j]
+                for j in range(nb):         # the forms of 128 nodes: branch-free, vectorised
+                    for f in range(3):
+                        fv[f][j] = ((((((((co[f][0] * monomials[0, j0 + j]
+                                           + co[f][1] * monomials[1, j0 + j])
+                                          + co[f][2] * monomials[2, j0 + j])
+                                         + co[f][3] * monomials[3, j0 + j])
+                                        + co[f][4] * monomials[4, j0 + j])
+                                       + co[f][5] * monomials[5, j0 + j])
+                                      + co[f][6] * monomials[6, j0 + j])
+                                     + co[f][7] * monomials[7, j0 + j])
+                                    + co[f][8] * monomials[8, j0 + j])
                 for j in range(nb):
                     v0 = fv[0][j] + (const + log_w[j0 + j])
                     if v0 < -746.0:       # exp(v0) == 0: the term is exactly 0
