@@ -244,6 +244,28 @@ def _scipy_ndtr():
 
 
 @compiled
+@pytest.mark.parametrize("n_y", [12, 18, 24])
+def test_latitudes_against_numpy(n_y):
+    """_thin_axis_latitudes with its panel lines in C (_fast.latitude_panels) against the numpy
+    lines: latitudes and log weights, rows with three panels and with one (a tangency near a pole),
+    ũ = 0 and ũ along the thin axis."""
+    rng = np.random.default_rng(40 + n_y)
+    rho, u, cov, hbr = _random_states(rng, 400, "thin")
+    u[::7] = 0.0
+    u[1::7, 1:] = 0.0
+    lam, q = np.linalg.eigh(cov[:, :3, :3])
+    lam, mp, u_tilde, gs, sig = mod._eigenframe(q, lam, rho, u, cov, hbr)
+    got = mod._thin_axis_latitudes(mp, lam, hbr, u_tilde, n_y)
+    with mod.numpy_kernel():
+        ref = mod._thin_axis_latitudes(mp, lam, hbr, u_tilde, n_y)
+    assert np.allclose(got[0], ref[0], rtol=0, atol=1e-14)
+    assert np.allclose(got[1], ref[1], rtol=1e-14, atol=1e-13)
+    _, w1 = mod._cos_gauss(3 * (n_y // 3))             # one panel: weights ∝ the 3k-point rule
+    single = np.all(np.isclose(ref[1] - ref[1][:, :1], np.log(w1 / w1[0]), atol=1e-12), axis=1)
+    assert np.any(single) and not np.all(single)         # both kinds of row occur
+
+
+@compiled
 def test_eigenframe_against_numpy():
     """The per-row eigenframe moments of sphere_rate in C (_fast.eigenframe) against the numpy
     lines (_eigenframe): both signs of the pole, and rank-deficient C_ρρ (the λ floor)."""

@@ -7,6 +7,7 @@ the numpy path, row by row in C:
     thin_axis_sum(w, log_wy, u_tilde, a, b, c, xg, wg) -> (N,) Σ_nodes exp(log w) E[max(0, X)]
     velocity_pole_rate(R, lam, mp, ũ, gs, Σ, monomials, log_w)  (_rate_velocity_pole)
     flux_sum(log_w, m, s2)                                   (_flux_sum, for the patch rule)
+    latitude_panels(log_p4, R, xg, wg, x1, w1)               (_thin_axis_latitudes' y panels)
 
 thin_axis_sum:
 
@@ -45,7 +46,7 @@ numpy path to rounding (≲ 2e-14 relative, the ϕ node rounding above; Nc ~1e-1
 tests/test_nc3d_compiled_against_numpy.py).
 """
 
-from libc.math cimport M_PI, acos, atan2, cos, erfc, exp, fabs, hypot, isfinite, log, sin, sqrt
+from libc.math cimport M_PI, acos, atan2, cos, erfc, exp, fabs, hypot, isfinite, log, log1p, sin, sqrt
 
 import numpy as np
 
@@ -451,3 +452,50 @@ def velocity_pole_rate(const double[::1] R, const double[:, ::1] lam, const doub
                     total += tail_term(v0, fv[1][j], fv[2][j], total)
             res[i] = total
     return out
+
+
+def latitude_panels(const double[:, ::1] log_p4, const double[::1] R, const double[::1] xg,
+                    const double[::1] wg, const double[::1] x1, const double[::1] w1):
+    """The y panels of rmm.risk.nc3d._thin_axis_latitudes row by row (its numpy lines after the
+    log Φ values log_p4 (4, N) at w = −1, 1, −w*, w*): three panels (xg, wg: k-point rule on
+    [0, 1]) split at the tangency y values, or one (x1, w1: 3k points) when a panel is thinner than
+    0.1. Returns log p = log Φ of the nodes' w (for ndtri_exp) and log(w_y Z), both (N, 3k)."""
+    cdef Py_ssize_t n = R.shape[0], k = xg.shape[0], i, j, p
+    if log_p4.shape[0] != 4 or log_p4.shape[1] != n or wg.shape[0] != k \
+            or x1.shape[0] != 3 * k or w1.shape[0] != 3 * k:
+        raise ValueError("inconsistent shapes")
+    lp_a, lw_a = np.empty((n, 3 * k)), np.empty((n, 3 * k))
+    cdef double[:, ::1] log_p = lp_a, log_w = lw_a
+    cdef double ratio, log_z, y1, y2, den, yv, wv, lpb
+    cdef double edges[4]
+    cdef double width[3]
+    with nogil:
+        for i in range(n):
+            lpb = log_p4[1, i]
+            ratio = exp(log_p4[0, i] - lpb)                  # Φ(α)/Φ(β) <= 1
+            log_z = (-log(R[i]) + lpb) + log1p(-(ratio if ratio < 1 - 1e-16 else 1 - 1e-16))
+            den = 1 - ratio
+            if not (den >= 1e-300):
+                den = 1e-300
+            y1 = (exp(log_p4[2, i] - lpb) - ratio) / den
+            y2 = (exp(log_p4[3, i] - lpb) - ratio) / den
+            y1 = 0.0 if y1 < 0.0 else (1.0 if y1 > 1.0 else y1)
+            y2 = 0.0 if y2 < 0.0 else (1.0 if y2 > 1.0 else y2)
+            edges[0], edges[3] = 0.0, 1.0
+            edges[1], edges[2] = (y1, y2) if y1 <= y2 else (y2, y1)
+            for p in range(3):
+                width[p] = edges[p + 1] - edges[p]
+            if width[0] < 0.1 or width[1] < 0.1 or width[2] < 0.1:
+                for j in range(3 * k):
+                    yv = x1[j]
+                    log_p[i, j] = lpb + log(yv + (1 - yv) * ratio)
+                    wv = w1[j]
+                    log_w[i, j] = log(wv if wv > 1e-300 else 1e-300) + log_z
+            else:
+                for p in range(3):
+                    for j in range(k):
+                        yv = edges[p] + width[p] * xg[j]
+                        log_p[i, p * k + j] = lpb + log(yv + (1 - yv) * ratio)
+                        wv = width[p] * wg[j]
+                        log_w[i, p * k + j] = log(wv if wv > 1e-300 else 1e-300) + log_z
+    return lp_a, lw_a

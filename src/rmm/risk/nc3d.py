@@ -1537,6 +1537,11 @@ def _thin_axis_latitudes(mp, lam, R, u_tilde, n_y):
     un = np.maximum(np.linalg.norm(u_tilde, axis=-1), 1e-300)
     w_star = np.hypot(u_tilde[:, 1], u_tilde[:, 2]) / un
     log_p4 = log_ndtr(np.stack([-1 - a, 1 - a, -w_star - a, w_star - a]) / b)
+    k = n_y // 3
+    if _fast is not None:      # the panel lines below, row by row in C
+        log_p, log_w = _fast.latitude_panels(log_p4, np.ascontiguousarray(R), *_cos_gauss(k),
+                                             *_cos_gauss(3 * k))
+        return np.clip(a[:, None] + b[:, None] * ndtri_exp(log_p), -1.0, 1.0), log_w
     log_pa, log_pb = log_p4[0], log_p4[1]
     ratio = np.exp(log_pa - log_pb)                             # Φ(α)/Φ(β) <= 1
     log_z = -np.log(R) + log_pb + np.log1p(-np.minimum(ratio, 1 - 1e-16))
@@ -1546,7 +1551,6 @@ def _thin_axis_latitudes(mp, lam, R, u_tilde, n_y):
     edges[:, 1:3] = np.clip((np.exp(log_p4[2:] - log_pb) - ratio) / np.maximum(1 - ratio, 1e-300),
                             0.0, 1.0).T
     edges = np.sort(edges, axis=-1)
-    k = n_y // 3
     xg, wg = _cos_gauss(k)
     lo, width = edges[:, :-1, None], np.diff(edges, axis=-1)[:, :, None]
     y = (lo + width * xg).reshape(-1, 3 * k)
