@@ -18,9 +18,11 @@ nc3d.numpy_kernel(), against the default compiled one when it is built), the sha
 integrated by adaptive panels (the rest by the pulse rule) and the largest relative difference
 from the loop implementation. Columns "many" / "many np": nc3d_many with the default (compiled)
 and the numpy thin-axis sphere sum, "x np" their ratio.
+Last, the sphere rates alone: the sphere_rate calls of one nc3d_many over the mix, recorded and
+replayed with the compiled and the numpy sphere code (CPU per event of the mix).
 Ends with RESULT lines (nc3d_ms_per_event: first table; nc3d_many_*: the mix;
 nc3d_many_ms_per_event is the default path, compiled when built, nc3d_many_pure_ms_per_event
-the numpy one).
+the numpy one; nc3d_sphere_rate_*: the replayed sphere_rate calls).
 """
 
 from __future__ import annotations
@@ -114,6 +116,9 @@ def main() -> None:
         print(f"RESULT nc3d_many_speedup_vs_loop {many['speedup_loop']:.1f} x")
         print(f"RESULT nc3d_many_adaptive_share {many['adaptive']:.3f}")
         print(f"RESULT nc3d_many_max_rel_diff_vs_loop {many['rel']:.1e}")
+        print(f"RESULT nc3d_sphere_rate_ms_per_event {many['sphere_ms']:.3f} ms")
+        print(f"RESULT nc3d_sphere_rate_pure_ms_per_event {many['sphere_pure_ms']:.3f} ms")
+        print(f"RESULT nc3d_sphere_rate_max_rel_diff_vs_numpy {many['sphere_rel']:.1e}")
 
 
 def cpu(fn):
@@ -188,10 +193,45 @@ def mix_table(n: int) -> dict:
     print(f"the same call with the numpy sphere sum: {1e3 * t_all_pure / names.size:.3f} ms/event CPU "
           f"({t_all_pure / t_all:.2f} x the {nc3d_module.kernel()} one); largest relative "
           f"difference of Nc {rel_np:.1e}")
+    sphere = sphere_rate_table(ev, names.size)
     return dict(ms=1e3 * t_all / names.size, speedup=totals[1] / t_all,
                 speedup_loop=totals[0] / t_all, adaptive=adaptive, rel=rel,
                 pure_ms=1e3 * t_all_pure / names.size, compiled_speedup=t_all_pure / t_all,
-                rel_np=rel_np)
+                rel_np=rel_np, **sphere)
+
+
+def sphere_rate_table(ev: dict, n: int) -> dict:
+    """CPU of the sphere rates alone: the sphere_rate calls of one nc3d_many over the mix,
+    recorded and replayed (best of 3, compiled and numpy alternated), per event of the mix."""
+    calls, real = [], nc3d_module.sphere_rate
+
+    def record(rho, u, cov, hbr, nq, *, fast_ndtr=False):
+        calls.append((rho.copy(), u.copy(), cov.copy(), np.array(hbr, dtype=float), nq, fast_ndtr))
+        return real(rho, u, cov, hbr, nq, fast_ndtr=fast_ndtr)
+
+    nc3d_module.sphere_rate = record
+    try:
+        nc3d_many(*(ev[k] for k in KEYS))
+    finally:
+        nc3d_module.sphere_rate = real
+
+    def replay():
+        return [real(*c[:5], fast_ndtr=c[5]) for c in calls]
+
+    t_c = t_np = np.inf
+    for _ in range(3):
+        got, t = cpu(replay)
+        t_c = min(t_c, t)
+        with nc3d_module.numpy_kernel():
+            ref, t = cpu(replay)
+        t_np = min(t_np, t)
+    rel = max(float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300 + 1e-30 * np.max(b))))
+              for a, b in zip(got, ref, strict=True))
+    points = sum(c[0].shape[0] for c in calls)
+    print(f"sphere_rate alone ({len(calls)} calls, {points} time points of the mix's nc3d_many, "
+          f"best of 3): {1e3 * t_c / n:.3f} ms/event {nc3d_module.kernel()}, {1e3 * t_np / n:.3f} "
+          f"numpy ({t_np / t_c:.2f} x); largest relative difference of the rates {rel:.1e}")
+    return dict(sphere_ms=1e3 * t_c / n, sphere_pure_ms=1e3 * t_np / n, sphere_rel=rel)
 
 
 if __name__ == "__main__":
