@@ -148,6 +148,151 @@ def test_flux_sum(fast_ndtr):
 
 
 @compiled
+def test_flux_tails_node_by_node():
+    """The compiled term skips the erfc where m/s > 8.5 (flux = m) and the whole term where
+    m/s < −38.7 (exactly 0): node by node (one node per row) it equals the numpy formula on both
+    sides of both thresholds and far out in both tails. For m/s < −3 the formula itself cancels
+    (m Φ(m/s) + s φ(m/s) → 0: both paths carry relative errors ~1e-16 x⁴, 1e-11 at −20, from
+    their different Φ), so there the compiled terms are checked against Mills' bound
+    0 <= flux <= s φ(x)/x² instead."""
+    from scipy.special import ndtr as scipy_ndtr
+
+    rng = np.random.default_rng(8)
+    x = np.concatenate([np.linspace(8.3, 8.7, 401), np.linspace(-38.9, -38.5, 401),
+                        np.linspace(-40, 12, 521), rng.uniform(-1e4, 1e4, 200),
+                        [8.5, -38.7, np.nextafter(8.5, 9), np.nextafter(-38.7, 0)]])
+    s = rng.lognormal(0, 4, x.size)
+    m = x * s
+    log_w = rng.uniform(-30, 30, x.size)
+    with mod.numpy_kernel():
+        ref = mod._flux_sum(log_w[:, None].copy(), m[:, None].copy(), (s * s)[:, None].copy(),
+                            scipy_ndtr)
+    got = mod._fast.flux_sum(log_w[:, None], m[:, None], (s * s)[:, None])
+    fine = x > -3
+    assert np.allclose(got[fine], ref[fine], rtol=1e-14, atol=0)
+    xt, st, lt = x[~fine], s[~fine], log_w[~fine]
+    mills = np.exp(lt - 0.5 * xt * xt) * st / np.sqrt(2 * np.pi) / (xt * xt) * (1 + 1e-9) + 1e-300
+    assert np.all((got[~fine] >= -1e-300) & (got[~fine] <= mills))
+    above, below = x > 8.5 + 1e-9, x < -38.7 - 1e-9     # (m/s rounds: not at the thresholds)
+    assert np.allclose(got[above], (m * np.exp(log_w))[above], rtol=3e-16, atol=0)   # m exp(f₀)
+    assert np.all(got[below] == 0.0)
+
+
+@compiled
+@pytest.mark.parametrize("kind", ["thin", "wide"])
+def test_rows_in_the_flux_tails(kind):
+    """Fast, nearly deterministic relative velocities (σ_v/|u| ~ 1e-7..3e-3): most nodes of every
+    row are in one of the cheap tails (m/s > 8.5 or < −38.7; checked on the numpy nodes), some in
+    the bounded-skip one (−38.7 < m/s < −8.5), and the sum still agrees with the numpy path."""
+    rng = np.random.default_rng(zlib.crc32(kind.encode()))
+    rho, u, cov, hbr = _random_states(rng, 300, kind)
+    u *= (rng.uniform(7e3, 15e3, u.shape[0]) / np.linalg.norm(u, axis=1))[:, None]
+    xs = []
+    real = mod._flux_sum
+
+    def record(log_w, m, s2, ndtr, scratch=False):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xs.append((m / np.sqrt(np.maximum(s2, 0.0))).ravel())
+        return real(log_w, m, s2, ndtr, scratch)
+
+    got = sphere_rate(rho, u, cov, hbr, (18, 20))
+    with mod.numpy_kernel():
+        mod._flux_sum = record
+        try:
+            ref = sphere_rate(rho, u, cov, hbr, (18, 20))
+        finally:
+            mod._flux_sum = real
+    x = np.concatenate(xs)
+    assert np.mean(x > 8.5) > 0.25 and np.mean(x < -38.7) > 0.25
+    assert np.mean((x > -38.7) & (x < -8.5)) > 0.005       # the bounded-skip tail too
+    if kind == "thin":
+        assert _thin_rows(cov, hbr).mean() > 0.5
+    assert np.any(ref > 0)
+    _close(got, ref)
+
+
+@compiled
+def test_negligible_terms_skipped_only_below_their_bound():
+    """A row's term is dropped only when its bound is below 2⁻⁶⁰ of the running sum: after a term
+    of 10 (m/s = 10), lower-tail (m/s = −9, −20) and middle (m/s = −2, 1) nodes of relative size
+    1e-20 are dropped (sum exactly 10, as the numpy sum rounds too), those of 1e-12 and 1e-9 are
+    kept (the sum moves by them as in the numpy path); before the large term nothing is dropped."""
+    x = np.array([-9.0, -20.0, -2.0, 1.0])
+    s = np.ones(4)
+    flux1 = np.array([mod._fast.flux_sum(np.zeros((1, 1)), np.array([[v]]), np.ones((1, 1)))[0]
+                      for v in x])                  # the flux of each node alone (weight 1)
+    for rel, kept in ((1e-20, False), (1e-12, True), (1e-9, True)):
+        log_w = np.concatenate([[0.0], np.log(rel * 10 / flux1)])
+        m = np.concatenate([[10.0], x * s])[None]
+        got = mod._fast.flux_sum(log_w[None], m, np.ones((1, 5)))[0]
+        with mod.numpy_kernel():
+            ref = mod._flux_sum(log_w[None].copy(), m.copy(), np.ones((1, 5)), _scipy_ndtr())[0]
+        if kept:
+            assert got - 10.0 == pytest.approx(ref - 10.0, rel=1e-3)
+            assert got - 10.0 == pytest.approx(4 * rel * 10, rel=1e-3)
+        else:
+            assert got == 10.0 and ref == pytest.approx(10.0, rel=1e-18)
+        # the same nodes before the large one: the running sum is still 0, nothing is skipped
+        first = mod._fast.flux_sum(log_w[None, ::-1].copy(), m[:, ::-1].copy(), np.ones((1, 5)))[0]
+        assert first - 10.0 == pytest.approx(ref - 10.0, rel=1e-3, abs=1e-300)
+
+
+def _scipy_ndtr():
+    from scipy.special import ndtr
+
+    return ndtr
+
+
+@compiled
+@pytest.mark.parametrize("n_y", [12, 18, 24])
+def test_latitudes_against_numpy(n_y):
+    """_thin_axis_latitudes with its panel lines in C (_fast.latitude_panels) against the numpy
+    lines: latitudes and log weights, rows with three panels and with one (a tangency near a pole),
+    ũ = 0 and ũ along the thin axis."""
+    rng = np.random.default_rng(40 + n_y)
+    rho, u, cov, hbr = _random_states(rng, 400, "thin")
+    u[::7] = 0.0
+    u[1::7, 1:] = 0.0
+    lam, q = np.linalg.eigh(cov[:, :3, :3])
+    lam, mp, u_tilde, gs, sig = mod._eigenframe(q, lam, rho, u, cov, hbr)
+    got = mod._thin_axis_latitudes(mp, lam, hbr, u_tilde, n_y)
+    with mod.numpy_kernel():
+        ref = mod._thin_axis_latitudes(mp, lam, hbr, u_tilde, n_y)
+    assert np.allclose(got[0], ref[0], rtol=0, atol=1e-14)
+    assert np.allclose(got[1], ref[1], rtol=1e-14, atol=1e-13)
+    _, w1 = mod._cos_gauss(3 * (n_y // 3))             # one panel: weights ∝ the 3k-point rule
+    single = np.all(np.isclose(ref[1] - ref[1][:, :1], np.log(w1 / w1[0]), atol=1e-12), axis=1)
+    assert np.any(single) and not np.all(single)         # both kinds of row occur
+
+
+@compiled
+def test_eigenframe_against_numpy():
+    """The per-row eigenframe moments of sphere_rate in C (_fast.eigenframe) against the numpy
+    lines (_eigenframe): both signs of the pole, and rank-deficient C_ρρ (the λ floor)."""
+    rng = np.random.default_rng(31)
+    rho, u, cov, hbr = _random_states(rng, 400, "mixed")
+    flat = slice(0, 400, 4)
+    cov[flat, :3, :3] = np.einsum("ni,nj->nij", rho[flat], rho[flat])    # rank 1: λ₀, λ₁ floored
+    lam, q = np.linalg.eigh(cov[:, :3, :3])
+    ref = mod._eigenframe(q, lam.copy(), rho, u, cov, hbr)
+    lam_c = lam.copy()
+    got = mod._fast.eigenframe(np.ascontiguousarray(q), lam_c, rho, u, cov, hbr)
+    assert np.mean(ref[1][:, 0] == np.einsum("nji,nj->ni", q, rho)[:, 0]) < 0.9   # signs flipped
+    assert np.all(lam_c[flat, 0] == ref[0][flat, 0]) and np.any(lam[flat, 0] < lam_c[flat, 0])
+    assert np.array_equal(lam_c, ref[0])
+    # K = C_uρ diag(1/λ) is ill-conditioned where λ was floored (ũ, gs, Σ cancel huge terms in
+    # both): those rows are compared on mp only. Elsewhere the two differ by the rounding of
+    # qᵀCq amplified by λ_max/λ_min (up to 1e6 here): 1e-11 of the row's largest entry (mp: 1e-14).
+    good = np.ones(400, bool)
+    good[flat] = False
+    for k, (g, r) in enumerate(zip(got, ref[1:], strict=True)):
+        rows = slice(None) if k == 0 else good
+        g, r = g[rows], r[rows]
+        scale = np.max(np.abs(r).reshape(r.shape[0], -1), axis=1).reshape((-1,) + (1,) * (r.ndim - 1))
+        assert np.all(np.abs(g - r) <= (1e-14 if k == 0 else 1e-11) * scale)
+
+
+@compiled
 def test_a_wrong_sum_would_be_seen():
     """The comparison above can fail: the numpy sum on half the ϕ weight is far off."""
     rng = np.random.default_rng(5)
