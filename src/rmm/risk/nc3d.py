@@ -126,20 +126,20 @@ window (``_FitBook``), 30 instead of 57 moment evaluations per event on the mix.
 rate is written as three quadratic forms in the node directions; for the velocity-pole rule the
 node pattern is fixed and all forms of all time points are one BLAS product.
 
-Cost (bench/nc3d.py, CPU, a loaded 2-core machine, noisy): the sphere sums run node by node in C
-when the optional extension rmm.risk._nc3d_fast is built (``kernel()`` says which;
-RMM_PURE_PYTHON=1 or ``numpy_kernel()`` selects numpy): the thin-axis rule whole (ϕ nodes, ring
-forms, flux), and the flux sum of the velocity-pole and patch rules. Same nodes, weights and
-formula as the numpy path; Nc agrees to ~1e-15 relative (tests/test_nc3d_compiled_against_numpy.py).
-On the 1400-event bench/batch.py mix: 1.3 ms per event compiled against 1.8 ms numpy in the same
-run (~0.5 ms per wide-cloud compact event either way, 0.8-1.2 ms per thin compact one against
-1.6-2.1 ms, 2.4-5 ms per slow or adaptive one against 3.7-6.4 ms); 5-8 ms for the per-event code
-before nc3d_many. About 0.4 ms of an event is the window scan and bookkeeping; the thin-axis
-sum costs ~20-40 ns per time point × sphere node in C (two exp, an erfc and half a sincos per
-node) against ~50-100 ns in numpy, 20 to ~200 time points × 324-400 nodes. The thin-axis rule's
-rate is not smooth in time at the 1e-7 level (its nodes follow the moving kink), so those events
-need the 50-point rule or adaptive panels; a cheaper sphere rule would move Nc by its own error
-(~1e-5 there), beyond the regression tolerance.
+Cost (bench/nc3d.py, CPU, the 2-core development machine, noisy): when the optional extension
+rmm.risk._nc3d_fast is built (``kernel()`` says which; RMM_PURE_PYTHON=1 or ``numpy_kernel()``
+selects numpy) the sphere rules run row by row in C — the eigenframe moments, the thin-axis rule
+whole (ϕ nodes, ring forms, flux), the velocity-pole rule whole and the patch rule's flux sum —
+with the same nodes, weights and formula as the numpy path; the flux tails (m/s > 8.5: m;
+m/s < −38.7: 0) and terms provably below 2⁻⁶⁰ of their row's sum skip the erfc. Nc agrees with
+numpy to ~2e-15 relative (tests/test_nc3d_compiled_against_numpy.py). On the 1400-event
+bench/batch.py mix: 0.59 ms per event compiled against 1.41 ms numpy in the same run (0.23 ms per
+fast wide-cloud event, ~0.47 per 50-point one, 0.5-0.7 per LEO-sequence one, 1.9 per slow GEO
+one); 2.9 ms for the per-event loop code. The thin-axis sum costs ~14 ns per time point × sphere
+node in C, 20 to ~120 time points × 324-400 nodes. The thin-axis rule's rate is not smooth in
+time at the 1e-8 level (its nodes follow the moving kink), so those events need the 50-point rule
+or adaptive panels; a cheaper sphere rule would move Nc by its own error (~1e-5 there), beyond
+the regression tolerance.
 
 Limits (known, not handled): the covariance is Cartesian and linearly propagated, so the curved
 "banana" of a very long along-track uncertainty (tens of km) is represented by its tangent line —
