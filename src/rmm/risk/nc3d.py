@@ -64,7 +64,12 @@ N_y × N_ϕ nodes with N_y = 6(⌈q/1.5⌉ + 2) ≤ 24, N_ϕ = 2(⌈1.5πq⌉ + 
 Measured against the straight-line 2-D Pc on fast encounters (where the two must agree; tests
 test_nc3d_against_montecarlo.py), R/σ_min from 0.005 to 12: |Nc/Pc − 1| ≤ 1e-6 (the remaining
 difference is the physics of curved motion); R ≈ 17σ_min: 2e-4; the patch branch converges only
-algebraically when the flux kink runs through the patch (3e-3 at R ≈ 40σ_min).
+algebraically when the flux kink runs through the patch (3e-3 at R ≈ 40σ_min). On the fixture
+scenarios' perturbed events, against the same rate with 96 × 192 sphere nodes: ≤ 2e-7 for the
+wide clouds, but up to 4e-6–1.2e-5 for the LEO events on the thin-axis rule (R/σ₀ ≈ 0.3–0.5,
+the y integral converging only algebraically past the kink tangencies) and 3e-5 for the slow GEO
+one; its rate also jumps by up to 5e-5 where a three-panel layout becomes one panel (a middle
+panel narrower than 0.1). Known, left: more nodes there would cost proportionally.
 
 Time window and integration
 ---------------------------
