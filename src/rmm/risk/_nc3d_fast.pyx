@@ -62,31 +62,15 @@ cdef double PHI_ONE2 = PHI_ONE * PHI_ONE
 cdef double FLUX_ZERO2 = FLUX_ZERO * FLUX_ZERO
 
 
-cdef inline double term(double v0, double m, double s2) noexcept nogil:
-    """exp(v0) E[max(0, X)], X ~ N(m, s2) = exp(v0) (m Φ(m/s) + s φ(m/s)) (max(m, 0) exp(v0) when
-    s2 <= 0), as rmm.risk.nc3d._flux_sum. The two tails, told apart by m² against x² s² (no √ or
-    division there), skip the erfc and the second exp: their double result is known (module doc)."""
-    cdef double sd, x, mm
-    if s2 > 0.0:
-        mm = m * m
-        if mm > PHI_ONE2 * s2:
-            if m > 0.0:
-                return m * exp(v0)
-            if mm > FLUX_ZERO2 * s2:
-                return 0.0
-        sd = sqrt(s2)
-        x = m / sd
-        return (0.5 * erfc(-x * RSQRT2) * m + exp((x * x) * -0.5) * sd * INV_SQRT_2PI) * exp(v0)
-    return m * exp(v0) if m > 0.0 else 0.0
-
-
 cdef double NEGLIGIBLE = 2.0 ** -60   # of the row's running sum (tail_term)
 
 
 cdef inline double tail_term(double v0, double m, double s2, double total) noexcept nogil:
-    """term(v0, m, s2), except that a node whose term is provably below 2⁻⁶⁰ of the row's running
-    sum `total` gives 0 (so the skipped terms of a row add up to at most n_nodes · 2⁻⁶⁰ <= 1e-15 of
-    its sum), without its erfc and, in the lower tail, its second exp. The bounds:
+    """exp(v0) E[max(0, X)], X ~ N(m, s2) = exp(v0) (m Φ(m/s) + s φ(m/s)) (max(m, 0) exp(v0) when
+    s2 <= 0), as rmm.risk.nc3d._flux_sum. The two tails, told apart by m² against x² s² (no √ or
+    division there), skip the erfc and the second exp: their double result is known (module doc).
+    A node whose term is provably below 2⁻⁶⁰ of the row's running sum `total` gives 0 (so the
+    skipped terms of a row add up to at most n_nodes · 2⁻⁶⁰ <= 1e-15 of its sum), without its erfc and, in the lower tail, its second exp. The bounds:
       −38.7 < x = m/s < −8.5: flux = s(φ(x) + xΦ(x)) <= s φ(x)/x² (Mills' ratio,
           Φ(x) >= φ(x)(1/|x| − 1/|x|³)): one exp, of v0 − x²/2;
       otherwise: flux <= max(m, 0) + s φ(0) (E max(0, X) <= max(m, 0) + E max(0, X − m)),
