@@ -70,7 +70,8 @@ cdef inline double tail_term(double v0, double m, double s2, double total) noexc
     s2 <= 0), as rmm.risk.nc3d._flux_sum. The two tails, told apart by m² against x² s² (no √ or
     division there), skip the erfc and the second exp: their double result is known (module doc).
     A node whose term is provably below 2⁻⁶⁰ of the row's running sum `total` gives 0 (so the
-    skipped terms of a row add up to at most n_nodes · 2⁻⁶⁰ <= 1e-15 of its sum), without its erfc and, in the lower tail, its second exp. The bounds:
+    skipped terms of a row add up to at most n_nodes · 2⁻⁶⁰ <= 1e-15 of its sum), without its
+    erfc and, in the lower tail, its second exp. The bounds:
       −38.7 < x = m/s < −8.5: flux = s(φ(x) + xΦ(x)) <= s φ(x)/x² (Mills' ratio,
           Φ(x) >= φ(x)(1/|x| − 1/|x|³)): one exp, of v0 − x²/2;
       otherwise: flux <= max(m, 0) + s φ(0) (E max(0, X) <= max(m, 0) + E max(0, X − m)),
