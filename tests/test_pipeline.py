@@ -386,17 +386,10 @@ def _reference_results(inbox: Path) -> dict[str, dict]:
     content), assessed as the one chunk run_batch makes of so few files, converted with
     dataclasses.asdict + NaN->None, plus the keys batch adds (event_key is filled in later)."""
     import dataclasses
-    import math
 
+    from json_reference import reference
     from rmm.assess import assess_files
     from rmm.config import Settings
-
-    def plain(x):
-        if isinstance(x, dict):
-            return {k: plain(v) for k, v in x.items()}
-        if isinstance(x, list | tuple):
-            return [plain(v) for v in x]
-        return None if isinstance(x, float) and not math.isfinite(x) else x
 
     paths, digests = [], []
     for p in find_cdm_files(inbox):
@@ -406,7 +399,7 @@ def _reference_results(inbox: Path) -> dict[str, dict]:
             digests.append(digest)
     assert len(paths) <= 16  # one chunk (rmm.pipeline.split): the same nc3d_many call as batch
     done = assess_files(paths, Settings())
-    return {d: dict(plain(dataclasses.asdict(a)), file=str(p), sha256=d)
+    return {d: dict(reference(dataclasses.asdict(a)), file=str(p), sha256=d)
             for p, d, a in zip(paths, digests, done, strict=True)}
 
 

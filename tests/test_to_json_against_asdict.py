@@ -8,33 +8,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cdm_paths import BAD, SAMPLES
+from json_reference import reference
 from rmm.assess import Assessment, Encounter2D, ObjectSummary, PcResult, assess_files
 from rmm.config import Settings
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
-
-
-def reference(x):
-    """The plain recursive conversion of an `asdict` result."""
-    if isinstance(x, dict):
-        return {k: reference(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [reference(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return reference(x.tolist())
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def same(a, b) -> bool:
