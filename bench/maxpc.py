@@ -39,6 +39,10 @@ from rmm.risk.maxpc import _maximise, alfano_max, frisbee_max
 from rmm.risk.pc2d import _as_inputs, _prepare, foster
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from pc2d_reference import rotated_encounter  # noqa: E402  (tests/)
+
 CHUNK = 128
 OLD_POINTS = [0]
 
@@ -122,13 +126,8 @@ def random_events(n, seed, ratio=3.0, hbr=(-3.0, 1.0), lmax=8.0):
     lm = rng.uniform(0, lmax, n)
     ph = rng.uniform(0, 2 * np.pi, n)
     ang = rng.uniform(0, np.pi, n)
-    c, s = np.cos(ang), np.sin(ang)
-    cov = np.empty((n, 2, 2))
-    cov[:, 0, 0] = c * c * s1**2 + s * s * s2**2
-    cov[:, 1, 1] = s * s * s1**2 + c * c * s2**2
-    cov[:, 0, 1] = cov[:, 1, 0] = c * s * (s1**2 - s2**2)
-    xp, yp = lm * s1 * np.cos(ph), lm * s2 * np.sin(ph)
-    return np.stack([c * xp - s * yp, s * xp + c * yp], -1), cov, r
+    miss, cov = rotated_encounter(s1, s2, ang, lm, ph)
+    return miss, cov, r
 
 
 def batch_events(n=1280):

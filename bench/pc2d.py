@@ -24,6 +24,8 @@ from rmm.risk.pc2d import _C_QUAD, _SERIES_ORDERS, _classify, _prepare, chan, fo
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from pc2d_reference import rotated_encounter  # noqa: E402  (tests/)
+
 
 def encounters(n, seed=1):
     rng = np.random.default_rng(seed)
@@ -32,15 +34,9 @@ def encounters(n, seed=1):
     ratio = np.exp(rng.uniform(0.0, np.log(np.minimum(100.0, s1 / 10.0)), n))
     s2 = s1 / ratio
     ang = rng.uniform(0, np.pi, n)
-    c, s = np.cos(ang), np.sin(ang)
-    cov = np.empty((n, 2, 2))
-    cov[:, 0, 0] = c * c * s1**2 + s * s * s2**2
-    cov[:, 1, 1] = s * s * s1**2 + c * c * s2**2
-    cov[:, 0, 1] = cov[:, 1, 0] = c * s * (s1**2 - s2**2)
     lm = rng.uniform(0, 5, n)
     ph = rng.uniform(0, 2 * np.pi, n)
-    xp, yp = lm * s1 * np.cos(ph), lm * s2 * np.sin(ph)
-    miss = np.stack([c * xp - s * yp, s * xp + c * yp], -1)
+    miss, cov = rotated_encounter(s1, s2, ang, lm, ph)
     return miss, cov, hbr
 
 

@@ -8,9 +8,25 @@ import math
 import warnings
 from decimal import Decimal, getcontext
 
+import numpy as np
 from scipy import integrate
 
 getcontext().prec = 60
+
+
+
+def rotated_encounter(s1, s2, angle, mahalanobis, phase):
+    """(miss (n, 2), cov (n, 2, 2)) of encounter-plane test cases: principal sigmas s1, s2 rotated
+    by `angle`, the miss at Mahalanobis distance `mahalanobis` and polar angle `phase` in the
+    principal frame (all arrays (n,))."""
+    c, s = np.cos(angle), np.sin(angle)
+    cov = np.empty(np.shape(angle) + (2, 2))
+    cov[..., 0, 0] = c * c * s1**2 + s * s * s2**2
+    cov[..., 1, 1] = s * s * s1**2 + c * c * s2**2
+    cov[..., 0, 1] = cov[..., 1, 0] = c * s * (s1**2 - s2**2)
+    xp, yp = mahalanobis * s1 * np.cos(phase), mahalanobis * s2 * np.sin(phase)
+    return np.stack([c * xp - s * yp, s * xp + c * yp], -1), cov
+
 
 K_BOX = 40.0  # box half-width in sigmas: the density outside is < e^-800 of its peak
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from pc2d_reference import rotated_encounter
 from rmm.errors import CovarianceError, GeometryError
 from rmm.risk import alfano_max, chan, foster, frisbee_max, repair_cov2
 from rmm.risk.maxpc import l2, pc_max_small_hbr, pc_small_hbr
@@ -79,13 +80,7 @@ def test_chan_within_documented_bias():
     lm = rng.uniform(0, 5, n)
     ph = rng.uniform(0, 2 * np.pi, n)
     ang = rng.uniform(0, np.pi, n)
-    c, s = np.cos(ang), np.sin(ang)
-    cov = np.empty((n, 2, 2))
-    cov[:, 0, 0] = c * c * s1**2 + s * s * s2**2
-    cov[:, 1, 1] = s * s * s1**2 + c * c * s2**2
-    cov[:, 0, 1] = cov[:, 1, 0] = c * s * (s1**2 - s2**2)
-    xp, yp = lm * s1 * np.cos(ph), lm * s2 * np.sin(ph)
-    miss = np.stack([c * xp - s * yp, s * xp + c * yp], -1)
+    miss, cov = rotated_encounter(s1, s2, ang, lm, ph)
     rel = np.abs(chan(miss, cov, r) / foster(miss, cov, r) - 1)
     bound = 0.15 * (r / s2) ** 2 * (1 + lm**2)
     assert np.all(rel <= bound), (rel / bound).max()

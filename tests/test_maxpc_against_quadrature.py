@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from pc2d_reference import rotated_encounter
 from rmm.errors import CovarianceError, RmmError
 from rmm.risk.maxpc import alfano_max
 
@@ -78,13 +79,8 @@ def encounters(n, seed):
     lm = rng.uniform(0, 8, n)
     ph = rng.uniform(0, 2 * np.pi, n)
     ang = rng.uniform(0, np.pi, n)
-    c, s = np.cos(ang), np.sin(ang)
-    cov = np.empty((n, 2, 2))
-    cov[:, 0, 0] = c * c * s1**2 + s * s * s2**2
-    cov[:, 1, 1] = s * s * s1**2 + c * c * s2**2
-    cov[:, 0, 1] = cov[:, 1, 0] = c * s * (s1**2 - s2**2)
-    xp, yp = lm * s1 * np.cos(ph), lm * s2 * np.sin(ph)
-    return np.stack([c * xp - s * yp, s * xp + c * yp], -1), cov, r
+    miss, cov = rotated_encounter(s1, s2, ang, lm, ph)
+    return miss, cov, r
 
 
 def reference_max(miss, cov, r):
