@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import os
+from contextlib import contextmanager
 
 
 def forced_pure() -> bool:
@@ -25,3 +26,14 @@ def load(module: str):
         return importlib.import_module(module)
     except ImportError:
         return None
+
+
+@contextmanager
+def pure_twin(namespace: dict, name: str):
+    """Run the block with the module global `name` of `namespace` (a module's globals(), holding
+    what `load` gave) set to None, i.e. with that module's pure-Python/numpy twin."""
+    saved, namespace[name] = namespace[name], None
+    try:
+        yield
+    finally:
+        namespace[name] = saved

@@ -11,9 +11,7 @@ compiled modules).
 
 from __future__ import annotations
 
-from contextlib import contextmanager
-
-from rmm.accel import forced_pure, load  # noqa: F401  (forced_pure: part of this module's API)
+from rmm.accel import forced_pure, load, pure_twin  # noqa: F401  (forced_pure: part of this module's API)
 
 kvn = load("rmm.cdm._kvn_fast")   # parse_kvn(data, name, lenient, warnings) -> Cdm | None
 
@@ -23,12 +21,6 @@ def reader() -> str:
     return "compiled" if kvn is not None else "pure Python"
 
 
-@contextmanager
 def pure_python():
     """Run the block with the pure-Python reader (tests and bench/parse.py compare the two)."""
-    global kvn
-    saved, kvn = kvn, None
-    try:
-        yield
-    finally:
-        kvn = saved
+    return pure_twin(globals(), "kvn")

@@ -155,12 +155,11 @@ shorter orbital period only (a later pass is another conjunction).
 from __future__ import annotations
 
 import functools
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmm.accel import load
+from rmm.accel import load, pure_twin
 from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError, RmmError
 
@@ -172,15 +171,9 @@ def kernel() -> str:
     return "compiled" if _fast is not None else "numpy"
 
 
-@contextmanager
 def numpy_kernel():
     """Run the block with the numpy sphere sum (tests and bench/nc3d.py compare the two)."""
-    global _fast
-    saved, _fast = _fast, None
-    try:
-        yield
-    finally:
-        _fast = saved
+    return pure_twin(globals(), "_fast")
 
 # Gauss–Kronrod 7/15 nodes on [-1, 1] (Kronrod nodes; the Gauss nodes are the odd-indexed ones).
 _XK = np.array([
