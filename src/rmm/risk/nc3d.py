@@ -620,7 +620,7 @@ def _choose_windows(events: _Events, k: float, lo_limit: np.ndarray, hi_limit: n
         # a zoomed interval lies inside the one already fitted; an exact "fit" (an interval too
         # long for 64 points) is redone on the zoomed interval, which may be short enough
         refit[scanning[grow]] = True
-        refit[scanning[book.exact[scanning]]] = True
+        refit[scanning[book.spans()[2][scanning] == 0]] = True
         scanning = scanning[~done]
     rows = np.arange(m)
     lo = t_all[rows, np.maximum(i_lo - 1, 0)]
@@ -671,13 +671,21 @@ class _FitBook:
         self.fits: list = []
         self.which = np.full(m, -1)       # index into fits, per event
         self.row = np.zeros(m, int)       # row within that fit
-        self.exact = np.zeros(m, bool)    # that fit propagates exactly at every point
 
     def add(self, events: _Events, ev: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
         self.which[ev] = len(self.fits)
         self.row[ev] = np.arange(ev.size)
         self.fits.append(events.chebyshev_fit(ev, lo, hi))
-        self.exact[ev] = self.fits[-1][3] == 0
+
+    def spans(self):
+        """(lo, hi, points) (M,) of each event's current fit (points 0: exact propagation)."""
+        m = self.which.size
+        lo, hi, points = np.empty(m), np.empty(m), np.zeros(m, int)
+        for f, fit in enumerate(self.fits):
+            mine = np.flatnonzero(self.which == f)
+            rows = self.row[mine]
+            lo[mine], hi[mine], points[mine] = fit[1][rows], fit[2][rows], fit[3][rows]
+        return lo, hi, points
 
     def positions(self, events: _Events, ev: np.ndarray, t: np.ndarray):
         """ρ̄ (m, K, 3) and C_ρρ (m, K, 3, 3) of events `ev` at t (m, K)."""
@@ -691,32 +699,24 @@ class _FitBook:
     def final_fit(self, events: _Events, lo: np.ndarray, hi: np.ndarray):
         """One chebyshev_fit of all M events covering [lo, hi] (M,): each event's scan fit when it
         interpolates (16–64 points) and covers the interval, a new fit otherwise."""
-        m = lo.size
-        f_lo, f_hi, points = np.empty(m), np.empty(m), np.zeros(m, int)
-        for f, fit in enumerate(self.fits):
-            mine = np.flatnonzero(self.which == f)
-            rows = self.row[mine]
-            f_lo[mine], f_hi[mine], points[mine] = fit[1][rows], fit[2][rows], fit[3][rows]
+        f_lo, f_hi, points = self.spans()
         again = np.flatnonzero(~((points > 0) & (f_lo <= lo) & (f_hi >= hi)))
         if again.size:
             self.add(events, again, lo[again], hi[again])
-            f_lo[again], f_hi[again] = lo[again], hi[again]
-            points[again] = self.fits[-1][3]
-        groups: dict[int, tuple] = {}
+            f_lo, f_hi, points = self.spans()
+        parts: dict[int, list] = {}                  # points: [(events, coefficient arrays)]
         for f, fit in enumerate(self.fits):
             owner = np.full(fit[0].size, -1)         # event of each row still using this fit
             mine = np.flatnonzero(self.which == f)
             owner[self.row[mine]] = mine
             for n, (rows, coef) in fit[4].items():
                 keep = owner[rows] >= 0
-                if not keep.any():
-                    continue
-                got = groups.get(n)
-                new = (owner[rows[keep]], [c[keep] for c in coef])
-                groups[n] = new if got is None else (
-                    np.concatenate([got[0], new[0]]),
-                    [np.concatenate([a, b]) for a, b in zip(got[1], new[1], strict=True)])
-        return np.arange(m), f_lo, f_hi, points, groups, False
+                if keep.any():
+                    parts.setdefault(n, []).append((owner[rows[keep]], [c[keep] for c in coef]))
+        groups = {n: (np.concatenate([ev for ev, _ in got]),
+                      [np.concatenate(cs) for cs in zip(*(c for _, c in got), strict=True)])
+                  for n, got in parts.items()}
+        return np.arange(lo.size), f_lo, f_hi, points, groups, False
 
 
 def _inverse_form_3x3(a: np.ndarray, x: np.ndarray) -> np.ndarray:
