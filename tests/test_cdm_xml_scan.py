@@ -1,0 +1,198 @@
+"""The strict XML scanner (rmm.cdm._xml_fast, `rmm.cdm.xml._c_scan`) against lxml, the reference:
+parse_cdm on its default path (scanner first) gives the same model, warnings and error text as
+the pure-lxml path (lxml parse, Python walk, Python builder), for crafted documents that each make
+one local change to a valid CDM (every XML 1.0 / Namespaces well-formedness violation we could
+think of in printable ASCII, things outside the scanner's subset, valid variations it must read
+exactly as lxml does: quotes, blanks inside tags, comments, CRLF, multi-line tags and the lines
+they give), for every fixture, and for random re-formattings and corruptions (hypothesis).
+Besides the outcomes: valid documents inside the subset must be taken by the scanner (the fast
+path is really exercised), documents outside it or not well-formed must be handed back to lxml.
+"""
+
+import random
+from contextlib import contextmanager
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cdm_compare import assert_same, outcome
+from cdm_paths import BAD, DATA, ROOT, SAMPLES
+from rmm.cdm import read_cdm, to_xml
+from rmm.cdm import xml as X
+from rmm.errors import CdmError
+from xml_scan_cases import BAIL, BASE, BROKEN, CASES, OUTSIDE, TAKE, V2, VALID, corrupt, reformat
+
+_load = getattr(X, "_load_compiled_scan", None)
+SCAN = _load() if _load is not None else None
+pytestmark = pytest.mark.skipif(
+    SCAN is None, reason="no strict XML scanner: rmm.cdm.xml._load_compiled_scan missing (older "
+    "rmm) or it returned None (rmm.cdm._xml_fast not built: pure-Python install or "
+    "RMM_PURE_PYTHON=1)")
+
+COMPILED = ("_c_scan", "_c_walk", "_c_reader")
+
+
+@contextmanager
+def pure_lxml():
+    """parse_cdm's XML path without any compiled code: lxml, Python walk, Python builder."""
+    saved = {n: getattr(X, n, False) for n in COMPILED}
+    for n in COMPILED:
+        setattr(X, n, None)
+    try:
+        yield
+    finally:
+        for n, v in saved.items():
+            setattr(X, n, v)
+
+
+def same_parse(data: bytes, lenient: bool):
+    """The default path's outcome equals the pure-lxml one (model, warnings, error text)."""
+    got = outcome(data, lenient)
+    with pure_lxml():
+        ref = outcome(data, lenient)
+    assert_same(got, ref)
+    return ref
+
+
+def taken(data: bytes, lenient: bool = False) -> bool:
+    """Whether the scanner reads `data` itself (None or a CdmError: handed back to lxml)."""
+    if data[:3] == b"\xef\xbb\xbf":
+        data = data[3:]  # parse_cdm strips one BOM before the XML reader sees the bytes
+    try:
+        return SCAN(data, "f", lenient, []) is not None
+    except CdmError:
+        return False
+
+
+def in_subset(data: bytes) -> bool:
+    """The scanner's stated subset, roughly (an upper bound used for the corpus): printable ASCII
+    plus tab/LF/CR, no '&', no lone CR, no CDATA/PI/DOCTYPE, no declaration past byte 0."""
+    if any(not (32 <= c < 127 or c in (9, 10, 13)) for c in data) or b"&" in data:
+        return False
+    if data.replace(b"\r\n", b"").find(b"\r") >= 0 or b"<![CDATA[" in data or b"<!D" in data:
+        return False
+    return data.find(b"<?", 1) < 0
+
+
+@pytest.mark.parametrize("lenient", [False, True], ids=["strict", "lenient"])
+@pytest.mark.parametrize("what, data, expect", CASES, ids=[c[0] for c in CASES])
+def test_crafted_case_same_outcome_as_lxml(what, data, expect, lenient):
+    ref = same_parse(data, lenient)
+    if expect == TAKE:
+        assert ref[0] == "ok", ref[1]  # the case itself: a valid CDM
+        assert taken(data, lenient), "a valid CDM inside the subset was handed back to lxml"
+    elif expect == BAIL:
+        assert not taken(data, lenient), "outside the subset / not well-formed, yet taken"
+
+
+def test_crafted_cases_are_many_and_varied():
+    assert len(CASES) >= 120
+    kinds = {expect for _w, _d, expect in CASES}
+    assert kinds == {TAKE, BAIL, None}
+
+
+@pytest.mark.parametrize("lenient", [False, True], ids=["strict", "lenient"])
+def test_cases_are_what_they_claim(lenient):
+    """The case lists themselves, checked with lxml: the broken ones are rejected as XML (or
+    refused for a declaration), the others are well-formed (a model, or a CDM-level error)."""
+    def xml_error(msg):
+        return ": XML: not well-formed XML" in msg or "declarations are not allowed" in msg
+
+    with pure_lxml():
+        for what, data, _e in BROKEN:
+            kind, msg = outcome(data, lenient)[:2]
+            assert kind == "error" and xml_error(msg), (what, msg)
+        for what, data, _e in VALID + OUTSIDE:
+            kind, msg = outcome(data, lenient)[:2]
+            assert kind == "ok" or not xml_error(msg), (what, msg)
+    assert all(e == BAIL for _w, _d, e in OUTSIDE + BROKEN)
+
+
+def test_line_numbers_are_those_of_the_closing_bracket():
+    """libxml2's sourceline is the line of the start tag's '>' (spelled out here, not taken from
+    either reader): the scanner must give that line in the unit warning."""
+    data = next(d for w, d, _e in CASES if w == "multi-line start tag: line of '>'")
+    line = data[:data.index(b'units="km"\n\n>')].count(b"\n") + 3
+    r = outcome(data, False)
+    assert r[0] == "ok" and r[2] and r[2][0].startswith(f"f:{line}: MISS_DISTANCE: unit [km]")
+    assert taken(data)
+
+
+def fixtures() -> list[tuple[str, bytes, bool]]:
+    """Every valid XML input we have: XML files, and KVN files (and the CARA samples) through
+    to_xml."""
+    out = []
+    for folder in (DATA, ROOT / "fixtures" / "cdm"):
+        for p in sorted(folder.glob("*.xml")):
+            out.append((p.name, p.read_bytes(), False))
+        for p in sorted(folder.glob("*.kvn")):
+            out.append((p.name + ".xml", to_xml(read_cdm(p).cdm).encode(), False))
+    if SAMPLES.is_dir():
+        for p in sorted(SAMPLES.glob("*.cdm")):
+            out.append((p.name + ".xml", to_xml(read_cdm(p, lenient=True).cdm).encode(), True))
+    return out
+
+
+FIXTURES = fixtures()
+
+
+@pytest.mark.parametrize("name, data, lenient", FIXTURES, ids=[f[0] for f in FIXTURES])
+def test_fixture_same_outcome_and_taken(name, data, lenient):
+    ref = same_parse(data, lenient)
+    if ref[0] == "ok" and in_subset(data):
+        assert taken(data, lenient), "a valid fixture inside the subset was handed back"
+    elif not in_subset(data):
+        assert not taken(data, lenient)
+
+
+@pytest.mark.parametrize("path", sorted(BAD.glob("*.xml")), ids=lambda p: p.name)
+def test_bad_corpus_same_error(path):
+    same_parse(path.read_bytes(), True)
+    same_parse(path.read_bytes(), False)
+
+
+def test_most_fixtures_exercise_the_scanner():
+    """The scanner is really used: nearly every converted fixture is inside its subset."""
+    inside = [n for n, d, _l in FIXTURES if in_subset(d)]
+    assert len(inside) >= 0.8 * len(FIXTURES)
+
+
+def test_scanner_warnings_and_name():
+    """Taken documents carry the file name given, and only the scanner's own warnings."""
+    data = next(d for w, d, _e in CASES if w == "two warnings on two lines")
+    warnings = ["left over"]
+    got = outcome(data, False, name="dir/some file.xml")
+    with pure_lxml():
+        assert_same(got, outcome(data, False, name="dir/some file.xml"))
+    assert len(got[2]) == 2 and all(w.startswith("dir/some file.xml:") for w in got[2])
+    assert SCAN(data, "dir/some file.xml", False, warnings) is not None
+    assert warnings[1:] == got[2]
+
+
+def _trees():
+    from lxml import etree
+
+    return [etree.fromstring(d, X._get_parser()) for d in (BASE, V2)
+            + tuple(d for n, d, _l in FIXTURES[::4] if in_subset(d))]
+
+
+TREES = _trees() if SCAN is not None else [None]
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(range(len(TREES))), st.integers(0, 2**32), st.booleans(),
+       st.booleans(), st.booleans())
+def test_hypothesis_reformatted_and_corrupted(which, seed, km, broken, lenient):
+    """Random valid formatting of a fixture (taken by the scanner and read as lxml reads it),
+    and the same with one or two corruptions from an alphabet of XML-special snippets (read as
+    lxml reads it, which is usually an error)."""
+    rnd = random.Random(seed)
+    data, warned = reformat(rnd, TREES[which], km)
+    if not broken:
+        ref = same_parse(data, lenient)
+        assert ref[0] == "ok", ref[1]
+        assert bool(ref[2]) >= warned
+        assert taken(data, lenient)
+        return
+    same_parse(corrupt(rnd, data), lenient)
