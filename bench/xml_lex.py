@@ -14,7 +14,9 @@ fixtures/cdm, and the to_xml conversion of every KVN file there and of the CARA 
     builder + model                    tokens -> Cdm (finish: mandatory keys, arrays, the model)
     parse_cdm XML, pure Python         bytes -> Cdm: Python walk, Python builder
     parse_cdm XML, compiled walk       compiled walk, Python builder (rmm.cdm._xmlwalk)
-    parse_cdm XML, compiled reader     tree -> Cdm in C (rmm.cdm._xml_fast), the default
+    parse_cdm XML, lxml + tree reader  lxml, then tree -> Cdm in C (rmm.cdm._xml_fast.read_tree)
+    parse_cdm XML, scanner (default)   bytes -> Cdm in C without lxml (_xml_fast.read_plain), lxml
+                                       and the tree reader for the documents it hands back
 
 The rows run interleaved, so each sees the same machine load; the machine is shared and timings
 are noisy, so the medians over many runs and the same-run ratios are the figures to quote.
@@ -91,16 +93,17 @@ def cases(docs, tokens):
         for t, lenient in tokens:
             build(t, name="f", lenient=lenient, warnings=[], xml=True)
 
-    def without(walk: bool, reader: bool):
+    def without(walk: bool, reader: bool, scan: bool):
         def run():
-            saved = X._c_walk, X._c_reader
+            saved = X._c_walk, X._c_reader, X._c_scan
             X._c_walk = X._c_walk if walk else None
             X._c_reader = X._c_reader if reader else None
+            X._c_scan = X._c_scan if scan else None
             try:
                 for d, lenient in docs:
                     parse_cdm(d, lenient=lenient)
             finally:
-                X._c_walk, X._c_reader = saved
+                X._c_walk, X._c_reader, X._c_scan = saved
         return run
 
     return [("lxml fromstring, default parser", lxml_default),
@@ -110,9 +113,10 @@ def cases(docs, tokens):
             ("lex_xml, compiled walk", lex_compiled),
             ("builder loop (no model)", builder_loop),
             ("builder + model", builder_model),
-            ("parse_cdm XML, pure Python", without(False, False)),
-            ("parse_cdm XML, compiled walk", without(True, False)),
-            ("parse_cdm XML, compiled reader", without(True, True))]
+            ("parse_cdm XML, pure Python", without(False, False, False)),
+            ("parse_cdm XML, compiled walk", without(True, False, False)),
+            ("parse_cdm XML, lxml + tree reader", without(True, True, False)),
+            ("parse_cdm XML, scanner (default)", without(True, True, True))]
 
 
 def main() -> None:
@@ -121,6 +125,9 @@ def main() -> None:
     args = ap.parse_args()
     docs = inputs()
     compiled = X._load_compiled_walk() is not None and X._load_compiled_reader() is not None
+    scanned = 0
+    if X._load_compiled_scan() is not None:
+        scanned = sum(X._c_scan(d, "f", lenient, []) is not None for d, lenient in docs)
     tokens = [(X.lex_xml(d), lenient) for d, lenient in docs]
     rows = cases(docs, tokens)
     for _name, fn in rows:  # warm up
@@ -136,13 +143,15 @@ def main() -> None:
     size = sum(len(d) for d, _ in docs) / len(docs)
     print(f"{len(docs)} XML CDMs, {size / 1e3:.1f} kB on average; compiled walk and reader "
           f"{'built' if compiled else 'NOT built (the compiled rows are pure Python)'}")
-    print(f"{'what':<34}{'CPU median':>12}{'CPU min':>10}   (us per file)")
+    print(f"the scanner reads {scanned} of the {len(docs)} itself (the others: lxml)")
+    print(f"{'what':<36}{'CPU median':>12}{'CPU min':>10}   (us per file)")
     for name, _ in rows:
-        print(f"{name:<34}{med[name]:>12.1f}{low[name]:>10.1f}")
+        print(f"{name:<36}{med[name]:>12.1f}{low[name]:>10.1f}")
     lex, lex_py = med["lex_xml, compiled walk"], med["lex_xml, Python walk"]
     lxml_alone, checks = med["lxml fromstring, default parser"], med["parse + root checks"]
     pure, walk = med["parse_cdm XML, pure Python"], med["parse_cdm XML, compiled walk"]
-    fast = med["parse_cdm XML, compiled reader"]
+    tree = med["parse_cdm XML, lxml + tree reader"]
+    fast = med["parse_cdm XML, scanner (default)"]
     loop, model = med["builder loop (no model)"], med["builder + model"]
     print(f"walk beyond parse + checks: compiled {lex - checks:.1f} us, Python "
           f"{lex_py - checks:.1f} us")
@@ -150,9 +159,10 @@ def main() -> None:
           f"({lex / walk:.0%}), builder loop {loop:.1f} us ({loop / walk:.0%}), finish + model "
           f"{model - loop:.1f} us ({(model - loop) / walk:.0%}), rest {walk - lex - model:.1f} us "
           f"(parse_cdm's own checks, ~5 us, and lexer and builder back to back on fresh memory)")
-    print(f"compiled reader, split: parse + root checks {checks:.1f} us ({checks / fast:.0%}), "
-          f"tree -> Cdm {fast - checks:.1f} us ({(fast - checks) / fast:.0%})")
-    print(f"same-run ratios to lxml alone: compiled reader {fast / lxml_alone:.2f}x, compiled "
+    print(f"lxml + tree reader, split: parse + root checks {checks:.1f} us "
+          f"({checks / tree:.0%}), tree -> Cdm {tree - checks:.1f} us ({(tree - checks) / tree:.0%})")
+    print(f"same-run ratios to lxml alone: scanner {fast / lxml_alone:.2f}x, lxml + tree reader "
+          f"{tree / lxml_alone:.2f}x, compiled "
           f"walk + Python builder {walk / lxml_alone:.2f}x, pure Python {pure / lxml_alone:.2f}x; "
           f"lexer {lex / lxml_alone:.2f}x (Python walk {lex_py / lxml_alone:.2f}x)")
     print(f"({args.runs} interleaved runs; shared machine, noisy; load average "
@@ -163,6 +173,7 @@ def main() -> None:
     print(f"RESULT xml_builder_model_us_per_file {model:.1f} us")
     print(f"RESULT xml_parse_cdm_pure_us_per_file {pure:.1f} us")
     print(f"RESULT xml_parse_cdm_walk_us_per_file {walk:.1f} us")
+    print(f"RESULT xml_parse_cdm_tree_us_per_file {tree:.1f} us")
     print(f"RESULT xml_parse_cdm_us_per_file {fast:.1f} us")
     print(f"RESULT xml_parse_cdm_over_lxml_alone {fast / lxml_alone:.2f} x")
 

@@ -53,12 +53,12 @@ def lexed(data: bytes, compiled: bool):
 @contextmanager
 def pure_xml():
     """parse_cdm with the pure-Python XML reader: Python walk, Python builder."""
-    saved = X._c_walk, X._c_reader
-    X._c_walk = X._c_reader = None
+    saved = X._c_walk, X._c_reader, X._c_scan
+    X._c_walk = X._c_reader = X._c_scan = None
     try:
         yield
     finally:
-        X._c_walk, X._c_reader = saved
+        X._c_walk, X._c_reader, X._c_scan = saved
 
 
 def same_parse(data: bytes, lenient: bool) -> None:

@@ -14,7 +14,7 @@ nodes -- makes `walk` return False, and the caller uses the pure-Python walk for
 """
 
 from cpython.unicode cimport PyUnicode_AsUTF8, PyUnicode_DecodeUTF8
-from libc.string cimport strcmp, strlen
+from libc.string cimport strcmp, strlen, strncmp
 
 from lxml.includes cimport etreepublic as cetree
 from lxml.includes cimport tree
@@ -46,23 +46,27 @@ cdef list _slot_str = [None] * _SLOTS
 cdef const char* _slot_utf8[_SLOTS]
 
 
-cdef object _cached(const char* s):
-    """str of the NUL-terminated UTF-8 string s, from the cache when it is there."""
+cdef object _cached_n(const char* s, Py_ssize_t n):
+    """str of the n UTF-8 bytes at s (no NUL among them), from the cache when it is there."""
     cdef unsigned int h = 2166136261u
-    cdef const unsigned char* p = <const unsigned char*>s
-    while p[0]:
-        h = (h ^ p[0]) * 16777619u
-        p += 1
-    if p - <const unsigned char*>s > _LONGEST:
-        return PyUnicode_DecodeUTF8(s, <Py_ssize_t>(<const char*>p - s), NULL)
+    cdef Py_ssize_t i
+    if n > _LONGEST:
+        return PyUnicode_DecodeUTF8(s, n, NULL)
+    for i in range(n):
+        h = (h ^ <unsigned char>s[i]) * 16777619u
     h &= _SLOTS - 1
     cdef const char* known = _slot_utf8[h]
-    if known is not NULL and strcmp(known, s) == 0:
+    if known is not NULL and strncmp(known, s, n) == 0 and known[n] == 0:
         return _slot_str[h]
-    text = PyUnicode_DecodeUTF8(s, <Py_ssize_t>(<const char*>p - s), NULL)
+    text = PyUnicode_DecodeUTF8(s, n, NULL)
     _slot_str[h] = text             # keeps the str (and so its UTF-8 bytes) alive ...
     _slot_utf8[h] = PyUnicode_AsUTF8(text)   # ... for as long as it is in the slot
     return text
+
+
+cdef inline object _cached(const char* s):
+    """str of the NUL-terminated UTF-8 string s, from the cache when it is there."""
+    return _cached_n(s, strlen(s))
 
 
 cdef inline bint _is_space(unsigned char c) noexcept nogil:
@@ -70,9 +74,9 @@ cdef inline bint _is_space(unsigned char c) noexcept nogil:
     return c == 32 or 9 <= c <= 13 or 28 <= c <= 31
 
 
-cdef inline Py_ssize_t _blank_ends(const char* s, Py_ssize_t* start) noexcept nogil:
-    """s[*start:end] is s without the ASCII blanks str.strip() removes at its ends: returns end."""
-    cdef Py_ssize_t n = strlen(s)
+cdef inline Py_ssize_t _blank_ends(const char* s, Py_ssize_t n, Py_ssize_t* start) noexcept nogil:
+    """s[*start:end] is the n bytes at s without the ASCII blanks str.strip() removes at its
+    ends: returns end."""
     cdef Py_ssize_t a = 0
     while a < n and _is_space(<unsigned char>s[a]):
         a += 1
@@ -82,14 +86,18 @@ cdef inline Py_ssize_t _blank_ends(const char* s, Py_ssize_t* start) noexcept no
     return n
 
 
-cdef object _stripped(const char* s):
-    """str(s).strip() for the UTF-8 bytes s: ASCII blanks cut here, the rest by str.strip()."""
+cdef object _stripped_n(const char* s, Py_ssize_t n):
+    """str(s[:n]).strip() for UTF-8 bytes: ASCII blanks cut here, the rest by str.strip()."""
     cdef Py_ssize_t a
-    cdef Py_ssize_t n = _blank_ends(s, &a)
+    n = _blank_ends(s, n, &a)
     text = PyUnicode_DecodeUTF8(s + a, n - a, NULL)
     if n > a and (<unsigned char>s[a] >= 128 or <unsigned char>s[n - 1] >= 128):
         text = text.strip()  # a non-ASCII end may be Unicode blank space (NBSP, ...)
     return text
+
+
+cdef inline object _stripped(const char* s):
+    return _stripped_n(s, strlen(s))
 
 
 cdef inline bint _is_text(xmlNode* c) noexcept nogil:

@@ -114,6 +114,15 @@ def read_xml(data: bytes, name: str, lenient: bool, warnings: list[str]):
     gives the model, or the error, and the warnings."""
     from rmm.cdm.builder import build
 
+    scan = _c_scan if _c_scan is not False else _load_compiled_scan()
+    if scan is not None:
+        try:
+            cdm = scan(data, name, lenient, warnings)
+        except CdmError:
+            cdm = None
+        if cdm is not None:
+            return cdm
+        warnings.clear()  # lxml and the readers after it start again
     root, first = _parse(data, name)
     reader = _c_reader if _c_reader is not False else _load_compiled_reader()
     if reader is not None:
@@ -193,6 +202,7 @@ _c_walk = False
 
 
 _c_reader = False  # the same for rmm.cdm._xml_fast.read_tree
+_c_scan = False    # and for rmm.cdm._xml_fast.read_plain, the scanner read_xml tries first
 
 
 def _compiled(module_name: str):
@@ -221,3 +231,10 @@ def _load_compiled_reader():
     module = _compiled("rmm.cdm._xml_fast")
     _c_reader = module.read_tree if module is not None else None
     return _c_reader
+
+
+def _load_compiled_scan():
+    global _c_scan
+    module = _compiled("rmm.cdm._xml_fast")
+    _c_scan = module.read_plain if module is not None else None
+    return _c_scan
