@@ -21,7 +21,7 @@ from cdm_paths import BAD, DATA, ROOT, SAMPLES
 from rmm.cdm import read_cdm, to_xml
 from rmm.cdm import xml as X
 from rmm.errors import CdmError
-from xml_scan_cases import BAIL, BASE, BROKEN, CASES, OUTSIDE, TAKE, V2, VALID, corrupt, reformat
+from xml_scan_cases import BAIL, BASE, BIG, BROKEN, CASES, OUTSIDE, TAKE, UTF8, V2, VALID, corrupt, reformat
 
 _load = getattr(X, "_load_compiled_scan", None)
 SCAN = _load() if _load is not None else None
@@ -48,7 +48,10 @@ def pure_lxml():
 
 def same_parse(data: bytes, lenient: bool):
     """The default path's outcome equals the pure-lxml one (model, warnings, error text)."""
-    got = outcome(data, lenient)
+    try:
+        got = outcome(data, lenient)
+    except Exception as exc:  # only CdmError may leave parse_cdm for bad input
+        pytest.fail(f"parse_cdm raised {type(exc).__name__}: {exc}")
     with pure_lxml():
         ref = outcome(data, lenient)
     assert_same(got, ref)
@@ -63,12 +66,19 @@ def taken(data: bytes, lenient: bool = False) -> bool:
         return SCAN(data, "f", lenient, []) is not None
     except CdmError:
         return False
+    except Exception as exc:
+        pytest.fail(f"the scanner raised {type(exc).__name__}: {exc}")
 
 
 def in_subset(data: bytes) -> bool:
-    """The scanner's stated subset, roughly (an upper bound used for the corpus): printable ASCII
-    plus tab/LF/CR, no '&', no lone CR, no CDATA/PI/DOCTYPE, no declaration past byte 0."""
-    if any(not (32 <= c < 127 or c in (9, 10, 13)) for c in data) or b"&" in data:
+    """The scanner's subset, roughly (used for the fixtures): UTF-8 text (the brief said printable
+    ASCII; the scanner reads UTF-8) with no control character but tab/LF/CR, no '&', no lone CR,
+    no CDATA/PI/DOCTYPE, no declaration past byte 0."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    if any(ord(c) < 32 and c not in "\t\n\r" for c in text) or b"&" in data:
         return False
     if data.replace(b"\r\n", b"").find(b"\r") >= 0 or b"<![CDATA[" in data or b"<!D" in data:
         return False
@@ -103,10 +113,21 @@ def test_cases_are_what_they_claim(lenient):
         for what, data, _e in BROKEN:
             kind, msg = outcome(data, lenient)[:2]
             assert kind == "error" and xml_error(msg), (what, msg)
-        for what, data, _e in VALID + OUTSIDE:
+        for what, data, _e in VALID + UTF8 + OUTSIDE:
             kind, msg = outcome(data, lenient)[:2]
             assert kind == "ok" or not xml_error(msg), (what, msg)
     assert all(e == BAIL for _w, _d, e in OUTSIDE + BROKEN)
+
+
+@pytest.mark.parametrize("what, make, expect", BIG, ids=[c[0] for c in BIG])
+def test_big_document_same_outcome_as_lxml(what, make, expect):
+    """libxml2's 10 MB limits (text node, comment, input buffer): the scanner must hand back what
+    lxml refuses. One document at a time, strict mode only (the limits are lenient-blind)."""
+    data = make()
+    ref = same_parse(data, False)
+    if expect == BAIL:
+        assert ref[0] == "error" and ": XML: not well-formed XML" in ref[1], ref[1][:200]
+        assert not taken(data), "past libxml2's limits, yet taken"
 
 
 def test_line_numbers_are_those_of_the_closing_bracket():

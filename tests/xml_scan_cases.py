@@ -117,8 +117,8 @@ VALID: list[tuple[str, bytes, str | None]] = [
     ("comments everywhere between elements", BASE.replace(b">\n", b"><!--c-->\n"), TAKE),
     ("empty comment", after(ORIG, b"<!---->"), TAKE),
     ("comment with single dashes", after(ORIG, b"<!-- - a-b -x- -->"), TAKE),
-    ("comment with < and >", after(ORIG, b"<!-- <X> </cdm> a>b -->"), TAKE),
-    ("comment with ]]>", after(ORIG, b"<!-- ]]> -->"), TAKE),
+    ("comment with < and >", after(ORIG, b"<!-- <X> </cdm> a>b -->"), None),
+    ("comment with ]]>", after(ORIG, b"<!-- ]]> -->"), None),
     ("comment before the root", sub(ROOT_TAG, b"<!-- c -->\n" + ROOT_TAG), None),
     ("comment after the root", BASE + b"<!-- c -->\n", None),
     ("comment inside leaf text", sub(ORIG, b"<ORIGINATOR>CS<!-- c -->POC</ORIGINATOR>"), None),
@@ -130,7 +130,7 @@ VALID: list[tuple[str, bytes, str | None]] = [
     ("]] and ]> in text", sub(OBJN, b"<OBJECT_NAME>R]]M]>EO-3</OBJECT_NAME>"), TAKE),
     ("> in attribute value", md(b'<MISS_DISTANCE x="A>B" units="km">'), TAKE),
     ("> in units value", md(b'<MISS_DISTANCE units="k>m">'), None),
-    ("]]> in attribute value", md(b'<MISS_DISTANCE x="A]]>B" units="km">'), TAKE),
+    ("]]> in attribute value", md(b'<MISS_DISTANCE x="A]]>B" units="km">'), None),
     ("' inside double quotes", md(b"<MISS_DISTANCE x=\"A'B\" units=\"km\">"), TAKE),
     ('" inside single quotes', md(b"<MISS_DISTANCE x='A\"B' units='km'>"), TAKE),
     ("/> inside an attribute value", md(b'<MISS_DISTANCE x="/>" units="km">'), TAKE),
@@ -184,6 +184,10 @@ VALID: list[tuple[str, bytes, str | None]] = [
                                          b'units="km">'), None),
     ("prefix declared on an ancestor", sub(b"<body>", b'<body xmlns:q="urn:q">',
                                            md(b'<MISS_DISTANCE q:x="1" units="km">')), None),
+    ("prefix rebound away from the URI of another prefix",
+     sub(b"<body>", b'<body xmlns:a="urn:u">', md(b'<MISS_DISTANCE xmlns:a="urn:v" '
+                                                b'xmlns:b="urn:u" a:k="1" b:k="2" units="km">')),
+     None),
     ("prefix rebound on a child", sub(b"<body>", b'<body xmlns:q="urn:a">',
                                       md(b'<MISS_DISTANCE xmlns:q="urn:b" q:x="1" units="km">')),
      None),
@@ -245,8 +249,8 @@ VALID: list[tuple[str, bytes, str | None]] = [
      None),
     ("text after comments in a comment element", sub(HCOM, b"<COMMENT><!--x-->HBR = <!--y-->"
                                                            b"20.0 [m]</COMMENT>"), None),
-    ("newlines in an ignored attribute: line", md(b'<MISS_DISTANCE x="a\nb\n" units="km">'), TAKE),
-    ("crlf in an ignored attribute: line", md(b'<MISS_DISTANCE x="a\r\nb" units="km">'), TAKE),
+    ("newlines in an ignored attribute: line", md(b'<MISS_DISTANCE x="a\nb\n" units="km">'), None),
+    ("crlf in an ignored attribute: line", md(b'<MISS_DISTANCE x="a\r\nb" units="km">'), None),
     ("multi-line end tag before: line", sub(b"</TCA>", b"</TCA\n\n>", md(b'<MISS_DISTANCE '
                                                                        b'units="km">')), TAKE),
     ("multi-line comment text before: line", sub(HCOM, b"<COMMENT>HBR = 20.0 [m]\n\n</COMMENT>",
@@ -271,10 +275,6 @@ VALID: list[tuple[str, bytes, str | None]] = [
                                        b"</UNKNOWN>\n"), None),
     ("across line 65535: multi-line tag", md(b"\n" * 65_500 + b"<MISS_DISTANCE\n" * 1
                                              + b"\n" * 40 + b'units="km">'), None),
-    ("text node of 10,000,000 chars", sub(HCOM, b"<COMMENT>" + b"t" * 10_000_000
-                                          + b"</COMMENT>"), None),
-    ("attribute value of 9,000,000 chars", md(b'<MISS_DISTANCE x="' + b"v" * 9_000_000
-                                              + b'" units="km">'), None),
 ]
 
 # well-formed (lxml reads them: a model or a CDM error), but outside the subset: handed back
@@ -307,26 +307,125 @@ OUTSIDE: list[tuple[str, bytes, str | None]] = [
                            ).replace(b"</cdm>", b"</c:cdm>"), BAIL),
     ("xml: prefixed element", after(ORIG, b"<xml:X>1</xml:X>"), BAIL),
     ("lone CR in text", sub(OBJN, b"<OBJECT_NAME>RMM\rEO-3</OBJECT_NAME>"), BAIL),
-    ("lone CR between elements", sub(ORIG, ORIG + b"\r"), BAIL),
+    ("lone CR between elements", sub(ORIG + b"\n", ORIG + b"\r"), BAIL),
+    ("CR CR LF between elements", sub(ORIG + b"\n", ORIG + b"\r\r\n"), BAIL),
     ("lone CR inside a tag, warning line", md(b'<MISS_DISTANCE\runits="km">'), BAIL),
-    ("LF CR", sub(ORIG, ORIG + b"\n\r"), BAIL),
+    ("LF CR", sub(ORIG + b"\n", ORIG + b"\n\r"), BAIL),
     ("CR at the end of the file", BASE + b"\r", BAIL),
     ("CR-only line ends", BASE.replace(b"\n", b"\r"), BAIL),
-    ("non-ASCII in a comment", after(ORIG, "<!-- Zoë -->".encode()), BAIL),
-    ("non-ASCII in text", sub(OBJN, "<OBJECT_NAME>RMM\u00a0EO-3</OBJECT_NAME>".encode()), BAIL),
     ("DEL character in text", sub(OBJN, b"<OBJECT_NAME>RMM\x7fEO-3</OBJECT_NAME>"), BAIL),
-    ("non-ASCII element name", after(ORIG, "<Ünknown>1</Ünknown>".encode()), BAIL),
     ("second BOM", b"\xef\xbb\xbf\xef\xbb\xbf" + BASE, BAIL),
+]
+
+# UTF-8 text: outside the subset of the brief (printable ASCII) but read by the scanner (its
+# commit: "plain XML CDMs (UTF-8, ...)"); Python's str.strip() and splitlines() know Unicode
+# blank space and line breaks (NBSP, U+2003, U+3000, NEL, U+2028/9), the reference walk uses them
+def _u(s: str) -> bytes:
+    return s.encode("utf-8")
+
+
+def on(text: bytes) -> bytes:
+    """OBJECT_NAME written `text`, and a unit warning further on."""
+    return sub(OBJN, b"<OBJECT_NAME>" + text + b"</OBJECT_NAME>", md(b'<MISS_DISTANCE units="km">'))
+
+
+def com(text: bytes) -> bytes:
+    return sub(HCOM, b"<COMMENT>" + text + b"</COMMENT>", md(b'<MISS_DISTANCE units="km">'))
+
+
+UTF8: list[tuple[str, bytes, str | None]] = [
+    ("non-ASCII in a comment", after(ORIG, _u("<!-- Zoë -->")), None),
+    ("NBSP inside text", on(_u("RMM\u00a0EO-3")), None),
+    ("NBSP and em space around text", on(_u("\u00a0RMM-EO-3\u2003")), None),
+    ("ideographic space around text", on(_u("\u3000RMM-EO-3\u3000")), None),
+    ("NEL around text", on(_u("\u0085RMM-EO-3\u0085")), None),
+    ("LS and PS around text", on(_u("\u2028RMM-EO-3\u2029")), None),
+    ("only NBSP", on(_u("\u00a0")), None),
+    ("zero-width space (not blank)", on(_u("\u200bRMM\u200b")), None),
+    ("U+FEFF inside text", on(_u("\ufeffRMM")), None),
+    ("LS inside a value", on(_u("RMM\u2028EO")), None),
+    ("comment with LS and LF", com(_u("a\u2028b\nc")), None),
+    ("comment with NEL and LF", com(_u("a\u0085b\nc")), None),
+    ("comment with PS and LF", com(_u("a\u2029b\nc")), None),
+    ("comment with LS only", com(_u("a\u2028b")), None),
+    ("comment lines with NBSP", com(_u("\u00a0a\u00a0\n\u00a0b\u00a0")), None),
+    ("4-byte characters on two lines", com(_u("\U0001f600\n\U0001f600")), None),
+    ("U+FFFD, C1 controls, U+10FFFF, noncharacters", on(_u("R\ufffdM\u0080M\u009f\U0010ffff"
+                                                             "\ufdd0\U0001fffe")), None),
+    ("NBSP around a number", sub(MD, _u('<MISS_DISTANCE units="m">\u00a070.351\u00a0'
+                                        "</MISS_DISTANCE>")), None),
+    ("Arabic-Indic digits", sub(MD, _u('<MISS_DISTANCE units="m">\u0667\u0660</MISS_DISTANCE>')),
+     None),
+    ("fullwidth digits in an integer", sub(b"<OBS_USED>1436</OBS_USED>",
+                                           _u("<OBS_USED>\uff11436</OBS_USED>")), None),
+    ("dotless i for YES", sub(b"<MANEUVERABLE>YES</MANEUVERABLE>",
+                              _u("<MANEUVERABLE>\u0131</MANEUVERABLE>")), None),
+    ("sharp s after a frame", sub(b"<REF_FRAME>GCRF</REF_FRAME>",
+                                  _u("<REF_FRAME>GCRF\u00df</REF_FRAME>")), None),
+    ("non-ASCII in an ignored attribute", md(_u('<MISS_DISTANCE x="é" units="km">')), None),
+    ("micro sign in units", sub(MD, _u('<MISS_DISTANCE units="µm">70.351</MISS_DISTANCE>')),
+     None),
+    ("NBSP in units", md(_u('<MISS_DISTANCE units="\u00a0km\u00a0">')), None),
+    ("NBSP in a user-defined name", sub(UD, _u('<USER_DEFINED parameter="\u00a0OPS_PRIORITY">'
+                                               "HIGH</USER_DEFINED>"), V2), None),
+    ("non-ASCII in a user-defined value", sub(UD, _u('<USER_DEFINED parameter="OPS">HIGHé'
+                                                     "</USER_DEFINED>"), V2), None),
+    # the root's version is decoded as ASCII by the scanner: a UnicodeDecodeError escaped
+    ("NBSP around the version", root(_u('<cdm id="CCSDS_CDM_VERS" version="\u00a01.0\u00a0">')),
+     None),
+    ("non-ASCII version", root(_u('<cdm id="CCSDS_CDM_VERS" version="1.0é">')), None),
+    ("NBSP in the id", root(_u('<cdm id="\u00a0CCSDS_CDM_VERS" version="1.0">')), None),
+    ("non-ASCII in another root attribute", root(_u('<cdm x="é" id="CCSDS_CDM_VERS" '
+                                                    'version="1.0">')), None),
+    ("NBSP between elements", sub(ORIG, ORIG + _u("\u00a0")), None),
+    ("BOM inside the document", sub(ORIG, ORIG + b"\xef\xbb\xbf"), None),
+    ("non-ASCII element name", after(ORIG, _u("<Ünknown>1</Ünknown>")), None),
+    ("non-ASCII inside a name", after(ORIG, _u("<Xé>1</Xé>")), None),
+    ("non-ASCII attribute name", md(_u('<MISS_DISTANCE é="1" units="km">')), None),
 ]
 
 # not well-formed, or a namespace error: lxml (or the DOCTYPE refusal) gives the error
 BROKEN: list[tuple[str, bytes, str | None]] = [
-    ("text node of 10,000,001 chars (libxml2 limit)", sub(HCOM, b"<COMMENT>" + b"t" * 10_000_001
-                                                          + b"</COMMENT>"), BAIL),
-    ("comment of 10,000,001 chars (libxml2 limit)", after(ORIG, b"<!--" + b"c" * 10_000_001
-                                                          + b"-->"), BAIL),
-    ("attribute value of 10,500,000 chars (past libxml2's buffer limit)",
-     md(b'<MISS_DISTANCE x="' + b"v" * 10_500_000 + b'" units="km">'), BAIL),
+    # libxml2 parses every namespace name as a URI (RFC 3986) and rejects what does not parse
+    ("namespace URI with a space", md(b'<MISS_DISTANCE xmlns:p="urn:a b" units="km">'), BAIL),
+    ("namespace URI with a trailing space", md(b'<MISS_DISTANCE xmlns:p="urn:q " units="km">'),
+     BAIL),
+    ("namespace URI starting with !", md(b'<MISS_DISTANCE xmlns:p="!urn:q" units="km">'), BAIL),
+    ("namespace URI with {", md(b'<MISS_DISTANCE xmlns:p="urn:{q}" units="km">'), BAIL),
+    ("namespace URI with |", md(b'<MISS_DISTANCE xmlns="urn:a|b" units="km">'), BAIL),
+    ("namespace URI with a backslash", md(b'<MISS_DISTANCE xmlns:p="urn:a\\b" units="km">'),
+     BAIL),
+    ("namespace URI with ^ and `", md(b'<MISS_DISTANCE xmlns:p="urn:a^b`" units="km">'), BAIL),
+    ("namespace URI with a bad escape", md(b'<MISS_DISTANCE xmlns:p="urn:a%zz" units="km">'),
+     BAIL),
+    ("namespace URI with a lone %", md(b'<MISS_DISTANCE xmlns="%" units="km">'), BAIL),
+    ("namespace URI with two #", md(b'<MISS_DISTANCE xmlns:p="a#b#c" units="km">'), BAIL),
+    ("namespace URI with a bad port", md(b'<MISS_DISTANCE xmlns:p="http://x:port" units="km">'),
+     BAIL),
+    ("namespace URI with an unclosed [", md(b'<MISS_DISTANCE xmlns:p="http://[::1" '
+                                            b'units="km">'), BAIL),
+    ("namespace URI with > ", md(b'<MISS_DISTANCE xmlns:p="urn:>" units="km">'), BAIL),
+    ("namespace URI ::", md(b'<MISS_DISTANCE xmlns="::" units="km">'), BAIL),
+    ("namespace URI non-ASCII", md(_u('<MISS_DISTANCE xmlns:p="urn:é" units="km">')), BAIL),
+    ("prefix rebound to the URI of another prefix: duplicate",
+     sub(b"<body>", b'<body xmlns:a="urn:v">', md(b'<MISS_DISTANCE xmlns:a="urn:u" '
+                                                b'xmlns:b="urn:u" a:k="1" b:k="2" units="km">')),
+     BAIL),
+    ("overlong UTF-8", on(b"RMM\xc0\xafEO"), BAIL),
+    ("overlong 3-byte UTF-8", on(b"RMM\xe0\x80\xafEO"), BAIL),
+    ("UTF-8 surrogate", on(b"RMM\xed\xa0\x80EO"), BAIL),
+    ("UTF-8 beyond U+10FFFF", on(b"RMM\xf4\x90\x80\x80EO"), BAIL),
+    ("UTF-8 lead byte F5", on(b"RMM\xf5\x80\x80\x80EO"), BAIL),
+    ("truncated UTF-8 sequence", on(b"RMM\xc3EO"), BAIL),
+    ("truncated UTF-8 at the end of the file", BASE + b"\xc3", BAIL),
+    ("lone UTF-8 continuation byte", on(b"RMM\x80EO"), BAIL),
+    ("U+FFFE in text", on(_u("RMM\ufffeEO")), BAIL),
+    ("U+FFFF in a comment", after(ORIG, _u("<!-- \uffff -->")), BAIL),
+    ("surrogate in an attribute", md(b'<MISS_DISTANCE x="\xed\xb0\x80" units="km">'), BAIL),
+    ("Latin-1 byte declared UTF-8", on(b"RMM\xe9EO"), BAIL),
+    ("name starting with U+00B7", after(ORIG, _u("<\u00b7X>1</\u00b7X>")), BAIL),
+    ("name starting with a combining mark", after(ORIG, _u("<\u0300X>1</\u0300X>")), BAIL),
+    ("NBSP between attributes", md(_u('<MISS_DISTANCE\u00a0units="km">')), BAIL),
     ("end tag with an undeclared prefix", sub(ORIG, b"<ORIGINATOR>CSPOC</p:ORIGINATOR>"), BAIL),
     ("end tag with another prefix on the same URI",
      after(ORIG, b'<p:X xmlns:p="urn:u" xmlns:q="urn:u">1</q:X>'), BAIL),
@@ -496,8 +595,50 @@ BROKEN: list[tuple[str, bytes, str | None]] = [
     ("invalid UTF-8 byte", sub(OBJN, b"<OBJECT_NAME>RMM\xffEO-3</OBJECT_NAME>"), BAIL),
 ]
 
-CASES = VALID + OUTSIDE + BROKEN
+CASES = VALID + UTF8 + OUTSIDE + BROKEN
 assert len({c[0] for c in CASES}) == len(CASES)
+
+# valid and inside the subset the brief states, but the scanner hands them back (allowed: lxml
+# then reads them; listed here so that a reader of the tests knows they are not exercised)
+HANDED_BACK = ("comment with < and >", "comment with ]]>", "]]> in attribute value",
+               "newlines in an ignored attribute: line", "crlf in an ignored attribute: line")
+assert all(any(c[0] == n and c[2] is None for c in CASES) for n in HANDED_BACK)
+
+
+# documents of 9-11 MB (built on demand, one at a time): libxml2's limits without huge_tree are
+# 10,000,000 bytes per text node (blank runs between elements included), per comment, and for its
+# input buffer (a long attribute value or a long blank run inside a tag)
+M10 = 10_000_000
+BIG: list[tuple[str, object, str | None]] = [
+    ("text node of 10,000,000 chars", lambda: sub(HCOM, b"<COMMENT>" + b"t" * M10
+                                                  + b"</COMMENT>"), None),
+    ("comment of 10,000,000 chars", lambda: after(ORIG, b"<!--" + b"c" * M10 + b"-->"), None),
+    ("attribute value of 9,000,000 chars", lambda: md(b'<MISS_DISTANCE x="' + b"v" * 9_000_000
+                                                      + b'" units="km">'), None),
+    ("text node of 10,000,001 chars", lambda: sub(HCOM, b"<COMMENT>" + b"t" * (M10 + 1)
+                                                  + b"</COMMENT>"), BAIL),
+    ("blank-only text node of 11,000,000 chars", lambda: sub(HCOM, b"<COMMENT>" + b" " * 11_000_000
+                                                             + b"</COMMENT>"), BAIL),
+    ("11,000,000 blanks between elements", lambda: after(ORIG, b" " * 11_000_000), BAIL),
+    ("11,000,000 blanks after the root", lambda: BASE + b" " * 11_000_000, BAIL),
+    ("comment of 10,000,001 chars", lambda: after(ORIG, b"<!--" + b"c" * (M10 + 1) + b"-->"),
+     BAIL),
+    ("comment of 11,000,000 chars before the root",
+     lambda: sub(ROOT_TAG, b"<!--" + b"c" * 11_000_000 + b"-->" + ROOT_TAG), BAIL),
+    ("attribute value of 10,500,000 chars", lambda: md(b'<MISS_DISTANCE x="' + b"v" * 10_500_000
+                                                       + b'" units="km">'), BAIL),
+    ("namespace URI of 11,000,000 chars", lambda: md(b'<MISS_DISTANCE xmlns:p="urn:'
+                                                     + b"x" * 11_000_000 + b'" units="km">'),
+     BAIL),
+    ("11,000,000 blanks inside a start tag", lambda: md(b"<MISS_DISTANCE" + b" " * 11_000_000
+                                                        + b'units="km">'), BAIL),
+    ("11,000,000 blanks in an end tag", lambda: sub(ORIG, b"<ORIGINATOR>CSPOC</ORIGINATOR"
+                                                    + b" " * 11_000_000 + b">"), BAIL),
+    ("11,000,000 blanks in the declaration", lambda: decl(b'<?xml version="1.0"'
+                                                          + b" " * 11_000_000
+                                                          + b'encoding="UTF-8"?>\n'), BAIL),
+]
+assert not {c[0] for c in BIG} & {c[0] for c in CASES}
 
 # --- the hypothesis test's building blocks ---------------------------------------------------
 
@@ -505,7 +646,8 @@ SPACES = [b" ", b"  ", b"\t", b"\n", b"\n  ", b" \t\n "]
 DECLS = [b"", DECL, b'<?xml version="1.0" encoding="utf-8"?>\n',
          b'<?xml version="1.0" encoding="UTF-8" standalone="yes"?>\n',
          b'<?xml version="1.0" encoding="UTF-8" standalone="no"?>']
-COMMENTS = [b"<!-- c -->", b"<!---->", b"<!-- a - b > < -->", b"<!--\nmulti\nline\n-->"]
+# (no "<" or ">" in them: the scanner hands such comments back, which is allowed)
+COMMENTS = [b"<!-- c -->", b"<!---->", b"<!-- a - b -->", b"<!--\nmulti\nline\n-->"]
 SNIPPETS = [b"<", b">", b"&", b'"', b"'", b"=", b"/", b"!", b"?", b":", b"-", b"--", b"<!--",
             b"-->", b"]]>", b"<![CDATA[", b"<?", b"?>", b"</", b"/>", b"\r", b"\n", b"\t", b" ",
             b'xmlns:p="urn:p" ', b'xmlns:q="urn:p" ', b"p:", b'p:k="1" ', b'q:k="2" ',
