@@ -191,6 +191,34 @@ def test_scanner_warnings_and_name():
     assert warnings[1:] == got[2]
 
 
+def _any_outcome(data: bytes):
+    try:
+        return outcome(data, False)
+    except Exception as exc:  # reported by the case tests; here only sameness counts
+        return ("exception", repr(exc), [], None)
+
+
+def test_threads_same_outcomes():
+    """The scanner keeps no state between calls: four threads reading the cases at once get what
+    one thread gets."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    docs = [d for _w, d, _e in CASES[::2] if len(d) < 1_000_000]
+    expected = [_any_outcome(d) for d in docs]
+
+    def run(k):
+        return [_any_outcome(d) for d in docs[k:] + docs[:k]]
+
+    with ThreadPoolExecutor(4) as pool:
+        runs = list(pool.map(run, range(0, 40, 10)))
+    for k, got in zip(range(0, 40, 10), runs, strict=True):
+        for a, b in zip(got, expected[k:] + expected[:k], strict=True):
+            if a[0] == "exception":
+                assert a == b
+            else:
+                assert_same(a, b)
+
+
 def _trees():
     from lxml import etree
 
@@ -201,7 +229,7 @@ def _trees():
 TREES = _trees() if SCAN is not None else [None]
 
 
-@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(range(len(TREES))), st.integers(0, 2**32), st.booleans(),
        st.booleans(), st.booleans())
 def test_hypothesis_reformatted_and_corrupted(which, seed, km, broken, lenient):

@@ -275,6 +275,66 @@ VALID: list[tuple[str, bytes, str | None]] = [
                                        b"</UNKNOWN>\n"), None),
     ("across line 65535: multi-line tag", md(b"\n" * 65_500 + b"<MISS_DISTANCE\n" * 1
                                              + b"\n" * 40 + b'units="km">'), None),
+    ("xsi schema location on the root (real CDMs)", root(
+        b'<cdm xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" '
+        b'xsi:noNamespaceSchemaLocation="http://sanaregistry.org/r/ndmxml/ndmxml-1.0-master.xsd" '
+        b'id="CCSDS_CDM_VERS" version="1.0">'), TAKE),
+    ("default namespace on the header", sub(b"<header>", b'<header xmlns="urn:x">'), TAKE),
+    ("default namespace on a COMMENT", sub(HCOM, b'<COMMENT xmlns="urn:x">HBR = 20.0 [m]'
+                                                 b"</COMMENT>"), TAKE),
+    ("default namespace on a USER_DEFINED", sub(UD, b'<USER_DEFINED xmlns="urn:x" '
+                                                    b'parameter="OPS_PRIORITY">HIGH'
+                                                    b"</USER_DEFINED>", V2), TAKE),
+    ("default namespace on a segment", sub(b"<segment>", b'<segment xmlns="urn:x">'), TAKE),
+    ("default namespace on root, undeclared on header", root(
+        b'<cdm xmlns="urn:x" id="CCSDS_CDM_VERS" version="1.0">').replace(
+        b"<header>", b'<header xmlns="">'), TAKE),
+    ("id with blanks", root(b'<cdm id=" CCSDS_CDM_VERS " version="1.0">'), None),
+    ("empty id", root(b'<cdm id="" version="1.0">'), None),
+    ("empty version", root(b'<cdm id="CCSDS_CDM_VERS" version="">'), None),
+    ("blank version", root(b'<cdm id="CCSDS_CDM_VERS" version="   ">'), None),
+    ("version 2.0 on a 1.0 message", root(b'<cdm id="CCSDS_CDM_VERS" version="2.0">'), None),
+    ("version 3.0", root(b'<cdm id="CCSDS_CDM_VERS" version="3.0">'), None),
+    ("prefixed and plain version", root(b'<cdm xmlns:p="urn:p" p:version="2.0" '
+                                        b'id="CCSDS_CDM_VERS" version="1.0">'), TAKE),
+    ("prefixed id only", root(b'<cdm xmlns:p="urn:p" p:id="X" version="1.0">'), TAKE),
+    ("empty units", md(b'<MISS_DISTANCE units="">'), None),
+    ("blank units", md(b'<MISS_DISTANCE units=" ">'), None),
+    ("bracketed units", md(b'<MISS_DISTANCE units="[km]">'), None),
+    ("unterminated units bracket", md(b'<MISS_DISTANCE units="[km">'), None),
+    ("user defined without parameter", sub(UD, b"<USER_DEFINED>HIGH</USER_DEFINED>", V2), None),
+    ("user defined, empty parameter", sub(UD, b'<USER_DEFINED parameter="">H</USER_DEFINED>', V2),
+     None),
+    ("user defined, blanks around parameter", sub(UD, b'<USER_DEFINED parameter="  OPS_PRIORITY'
+                                                      b'  ">HIGH</USER_DEFINED>', V2), None),
+    ("user defined with units", sub(UD, b'<USER_DEFINED parameter="OPS_PRIORITY" units="km">'
+                                        b"HIGH</USER_DEFINED>", V2), None),
+    ("user defined, prefixed and plain parameter", sub(
+        UD, b'<USER_DEFINED xmlns:p="urn:p" p:parameter="X" parameter="OPS_PRIORITY">HIGH'
+            b"</USER_DEFINED>", V2), None),
+    ("user defined, prefixed parameter only", sub(
+        UD, b'<USER_DEFINED xmlns:p="urn:p" p:parameter="X">HIGH</USER_DEFINED>', V2), None),
+    ("user defined self-closing", sub(UD, b'<USER_DEFINED parameter="OPS_PRIORITY"/>', V2), None),
+    ("user defined with a child", sub(UD, b'<USER_DEFINED parameter="OPS_PRIORITY"><X/>'
+                                          b"</USER_DEFINED>", V2), None),
+    ("COMMENT with a child", sub(HCOM, b"<COMMENT><X/></COMMENT>"), None),
+    ("COMMENT with text and a child", sub(HCOM, b"<COMMENT>a<X/></COMMENT>"), None),
+    ("COMMENT with units", sub(HCOM, b'<COMMENT units="m">HBR = 20.0 [m]</COMMENT>'), None),
+    ("COMMENT lines with CRLF and blanks", sub(HCOM, b"<COMMENT>a\r\n  b  \r\n\r\nc</COMMENT>"),
+     None),
+    ("COMMENT with leading and trailing newlines", sub(HCOM, b"<COMMENT>\nHBR = 20.0 [m]\n"
+                                                             b"</COMMENT>"), None),
+    ("COMMENT with a tab-only line", sub(HCOM, b"<COMMENT>a\n\t\nb</COMMENT>"), None),
+    ("two HBR comments", sub(HCOM, b"<COMMENT>  HBR = 20.0 [m]  \n HBR=5 [m]</COMMENT>"), None),
+    ("keyword with a child", sub(b"<TCA>2027-01-21T07:30:45.561000</TCA>",
+                                 b"<TCA><X>1</X></TCA>"), None),
+    ("keyword given twice", after(ORIG, ORIG), None),
+    ("lower-case element with text", after(ORIG, b"<xy>text</xy>"), None),
+    ("empty lower-case element", after(ORIG, b"<xy/>"), None),
+    ("text, comment, text in a container", sub(b"<header>", b"<header>a<!--c-->b"), None),
+    ("empty root element", DECL + b'<cdm id="CCSDS_CDM_VERS" version="1.0"></cdm>', None),
+    ("root element not cdm", root(b'<cdmx id="CCSDS_CDM_VERS" version="1.0">').replace(
+        b"</cdm>", b"</cdmx>"), None),
 ]
 
 # well-formed (lxml reads them: a model or a CDM error), but outside the subset: handed back
@@ -648,6 +708,8 @@ DECLS = [b"", DECL, b'<?xml version="1.0" encoding="utf-8"?>\n',
          b'<?xml version="1.0" encoding="UTF-8" standalone="no"?>']
 # (no "<" or ">" in them: the scanner hands such comments back, which is allowed)
 COMMENTS = [b"<!-- c -->", b"<!---->", b"<!-- a - b -->", b"<!--\nmulti\nline\n-->"]
+# extra attributes inside the subset (ignored by the reader, or changing only namespaces)
+EXTRA_ATTRS = [b'x="1"', b"x='a>b'", b'xmlns:q="urn:q" q:x="1"', b'xmlns="urn:x"', b'x=""']
 SNIPPETS = [b"<", b">", b"&", b'"', b"'", b"=", b"/", b"!", b"?", b":", b"-", b"--", b"<!--",
             b"-->", b"]]>", b"<![CDATA[", b"<?", b"?>", b"</", b"/>", b"\r", b"\n", b"\t", b" ",
             b'xmlns:p="urn:p" ', b'xmlns:q="urn:p" ', b"p:", b'p:k="1" ', b'q:k="2" ',
@@ -659,7 +721,8 @@ SNIPPETS = [b"<", b">", b"&", b'"', b"'", b"=", b"/", b"!", b"?", b":", b"-", b"
 def reformat(rnd: random.Random, tree, km: bool) -> tuple[bytes, bool]:
     """The CDM in `tree` (an lxml root read from to_xml output) written again with random valid
     formatting inside the scanner's subset: whitespace inside tags and around '=', quote styles,
-    self-closing empty elements, comments between elements, CRLF, the XML declaration on/off;
+    self-closing empty elements, comments between elements, CRLF, the XML declaration on/off,
+    extra ignored attributes and namespace declarations;
     with km=True, one units="m" becomes a km value (a warning that carries its line).
     Returns (bytes, whether a km value was written)."""
     out = [rnd.choice(DECLS)]
@@ -680,6 +743,8 @@ def reformat(rnd: random.Random, tree, km: bool) -> tuple[bytes, bool]:
             q = rnd.choice((b'"', b"'"))
             out.append(rnd.choice(SPACES[:4]) + name.encode() + ws() + b"=" + ws() + q + value
                        + q)
+        if rnd.random() < 0.05:
+            out.append(rnd.choice(SPACES[:4]) + rnd.choice(EXTRA_ATTRS))
         out.append(ws())
         if not len(el) and not text.strip() and rnd.random() < 0.5:
             out.append(b"/>")
