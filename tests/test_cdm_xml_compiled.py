@@ -296,3 +296,33 @@ def test_hypothesis_mutations_same_outcome(seed, where, junk):
     i = where % (len(seed) + 1)
     for data in (seed[:i] + junk + seed[i:], seed[:i], fuzz_mutate(random.Random(where), seed)):
         assert lexed(data, True) == lexed(data, False)
+
+
+SCAN = X._load_compiled_scan()
+needs_scan = pytest.mark.skipif(SCAN is None, reason="rmm.cdm._xml_fast not built (pure Python "
+                                "install or RMM_PURE_PYTHON=1)")
+PLAIN_CDM = to_xml(read_cdm(ROOT / "fixtures" / "cdm" / "leo_high_pc.kvn").cdm).encode()
+
+
+def with_root_attribute(attr: str, value: str) -> bytes:
+    return PLAIN_CDM.replace(b"<cdm ", f'<cdm {attr}="{value}" '.encode(), 1)
+
+
+@needs_scan
+def test_scanner_takes_the_usual_namespace_names():
+    for value in ("http://www.w3.org/2001/XMLSchema-instance", "urn:ccsds:schema:ndmxml",
+                  "https://sanaregistry.org:8080/r/ndmxml_unqualified", ""):
+        data = with_root_attribute("xmlns", value)
+        assert SCAN(data, "f", False, []) is not None, value
+        same_parse(data, False)
+
+
+@needs_scan
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["http://", "urn:", "", "h://a:12/", "x:", "1:", "a+b.c-d:", "a_b:"]),
+       st.text(alphabet="ab:/.-_~@%?#[]!$'()*+,;= 1AZ09<\\^`{|}\té", max_size=20),
+       st.sampled_from(["xmlns", "xmlns:q"]))
+def test_namespace_names_read_as_lxml_reads_them(lead, rest, attr):
+    """libxml2 refuses a namespace name that is not a URI reference: whatever the scanner takes
+    (its plain-URI forms), lxml must take too, with the same model; the rest it hands back."""
+    same_parse(with_root_attribute(attr, lead + rest), False)

@@ -15,14 +15,16 @@ a byte outside printable ASCII (non-ASCII text, a line break) go to the referenc
 (Builder.key) as Python strings.
 
 read_plain is a strict scanner for the XML that CDM senders write: UTF-8 (printable ASCII, tab,
-LF and CRLF line ends, and valid UTF-8 of XML characters in text and values), no `&` at all (so no entity or character references), no DOCTYPE, CDATA
-or processing instruction, an optional `<?xml version="1.0" encoding="UTF-8"?>` declaration,
-XML comments, unprefixed element names, prefixed attributes only with declared prefixes. Inside
-that subset it checks every well-formedness and namespace rule of XML 1.0 itself (names, quoting,
-matching end tags, unique attributes, comment syntax, nothing after the root) and gives the
-element lines libxml2 gives (the line of a start tag's closing `>`). Anything outside the subset,
-and anything it finds wrong, it hands back: it never resolves anything, and lxml then parses the
-document with its safe settings and words every error.
+LF and CRLF line ends, and valid UTF-8 of XML characters in text and values); no `&` at all (so
+no entity or character reference), no DOCTYPE, CDATA section or processing instruction; an
+optional `<?xml version="1.0" encoding="UTF-8"?>` declaration; XML comments; ASCII names,
+unprefixed on elements; prefixed attributes only with declared prefixes; namespace names that
+are plain URIs (`http://host/path`, `urn:a:b`). Inside that subset it checks every
+well-formedness and namespace rule of XML 1.0 itself (names, quoting, matching end tags, unique
+attributes, comment syntax, nothing after the root) and gives the element lines libxml2 gives
+(the line of a start tag's closing `>`). Anything outside the subset, and anything it finds
+wrong, it hands back: it never resolves anything, and lxml then parses the document with its
+safe settings and words every error.
 
 None (and a CdmError, which rmm.cdm.xml.read_xml catches) means: the next reader decides (lxml
 and read_tree, then the Python reader, from the tokens), so errors and their wording are always
@@ -470,6 +472,42 @@ cdef bint _xml_declaration(Scan* S) noexcept nogil:
     return True
 
 
+cdef inline bint _uri_char(char c) noexcept nogil:
+    """A letter, digit or one of - . _ ~ : @ (characters any URI path segment may hold)."""
+    return _name_char(c) or c == 126 or c == 58 or c == 64
+
+
+cdef bint _plain_uri(Span v) noexcept nogil:
+    """v is a namespace name libxml2 surely takes as a URI: scheme:path, or
+    scheme://host[:port]path, the host of letters, digits and - . _ ~, the path of those and
+    : @ /. (libxml2 refuses a namespace name that is not a URI reference; anything fancier --
+    %-escapes, queries, fragments, a user -- is handed back to it.)"""
+    cdef Py_ssize_t i = 0, host
+    if v.n == 0 or not (65 <= v.s[0] <= 90 or 97 <= v.s[0] <= 122):
+        return False
+    while i < v.n and (_name_char(v.s[i]) and v.s[i] != 95 or v.s[i] == 43):   # scheme
+        i += 1
+    if i == v.n or v.s[i] != 58:   # ':'
+        return False
+    i += 1
+    if i + 1 < v.n and v.s[i] == 47 and v.s[i + 1] == 47:   # //host[:port]
+        i += 2
+        host = i
+        while i < v.n and (_name_char(v.s[i]) or v.s[i] == 126):
+            i += 1
+        if i == host:
+            return False
+        if i < v.n and v.s[i] == 58:
+            i += 1
+            while i < v.n and 48 <= v.s[i] <= 57:
+                i += 1
+        if i < v.n and v.s[i] != 47:
+            return False
+    while i < v.n and (_uri_char(v.s[i]) or v.s[i] == 47):
+        i += 1
+    return i == v.n
+
+
 cdef bint _namespaces(Scan* S, int depth) noexcept nogil:
     """The namespace rules on the last start tag's attributes: its declarations (kept in scope
     until its end tag), then every prefixed attribute's prefix declared, and no two prefixed
@@ -481,6 +519,8 @@ cdef bint _namespaces(Scan* S, int depth) noexcept nogil:
         value = S.attr_value[i]
         if _equals(name, "xmlns") or (name.n > 6 and memcmp(name.s, "xmlns:", 6) == 0):
             if _equals(value, XML_NS) or _equals(value, XMLNS_NS):
+                return False
+            if value.n and not _plain_uri(value):
                 return False
             if name.n > 5:
                 prefix.s = name.s + 6

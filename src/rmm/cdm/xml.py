@@ -8,11 +8,18 @@ in document order: a container (lower-case name) gives a SECTION_START token, an
 carries, in its unit field, the code of the section holding it (H, R, M, D) for the builder.
 
 Speed: the parser drops blank text nodes (the indentation between elements). With the optional
-extensions built, parse_cdm's XML path (read_xml) hands the tree to rmm.cdm._xml_fast, which walks
-it at C level into the compiled KVN reader's keyword store (no tokens, no Python proxy per
-element), and lex_xml walks it with rmm.cdm._xmlwalk. The pure-Python walk `_walk_py` and the
-Python builder remain the reference: they take any document the compiled code hands back, and
-tests/test_cdm_xml_compiled.py checks both give the same tokens, models, warnings and errors.
+extensions built, parse_cdm's XML path (read_xml) first tries rmm.cdm._xml_fast.read_plain, a
+strict scanner in C for plain XML (UTF-8, no `&`, DOCTYPE, CDATA or processing instruction, ASCII
+names; its docstring lists the subset). It checks XML 1.0 and namespace well-formedness itself
+and feeds the compiled KVN reader's keyword store without building a tree; it cannot resolve
+anything, as it takes no reference or declaration at all. Every other document, and every
+document it finds anything wrong with, goes to lxml as above, and every error message is lxml's
+and the Python builder's. After lxml, read_xml hands the tree to rmm.cdm._xml_fast.read_tree,
+which walks it at C level into the same keyword store (no tokens, no Python proxy per element),
+and lex_xml walks it with rmm.cdm._xmlwalk. The pure-Python walk `_walk_py` and the Python
+builder remain the reference: they take any document the compiled code hands back, and
+tests/test_cdm_xml_compiled.py and tests/test_cdm_xml_scan.py check both give the same tokens,
+models, warnings and errors.
 """
 
 from __future__ import annotations
