@@ -264,6 +264,11 @@ VALID: list[tuple[str, bytes, str | None]] = [
                                                    b'xmlns:a="urn:u" k="1" a:k="2" units="km">'),
      None),
     ("relative namespace URI", md(b'<MISS_DISTANCE xmlns:p="relative" units="km">'), None),
+    ("namespace URI with the largest port", md(b'<MISS_DISTANCE xmlns:p="http://x:2147483647/a" '
+                                               b'units="km">'), None),
+    ("namespace URIs of common forms", md(b'<MISS_DISTANCE xmlns:a="urn:ietf:params:xml:ns:x" '
+                                          b'xmlns:b="HTTP://X:80/p?q=1#f" xmlns:c="x:1:" '
+                                          b'units="km">'), None),
     ("element named xmlns", after(ORIG, b"<xmlns>1</xmlns>"), None),
     # past line 65535 libxml2 stores 65535 and lxml's sourceline looks at the first child, or
     # the next sibling: an element whose text spans lines, an empty one, a container
@@ -466,6 +471,14 @@ BROKEN: list[tuple[str, bytes, str | None]] = [
                                             b'units="km">'), BAIL),
     ("namespace URI with > ", md(b'<MISS_DISTANCE xmlns:p="urn:>" units="km">'), BAIL),
     ("namespace URI ::", md(b'<MISS_DISTANCE xmlns="::" units="km">'), BAIL),
+    ("namespace URI with an empty port", md(b'<MISS_DISTANCE xmlns:p="http://x:/a" units="km">'),
+     BAIL),
+    ("namespace URI ending in an empty port", md(b'<MISS_DISTANCE xmlns="http://x:" units="km">'),
+     BAIL),
+    ("namespace URI with a port past 2**31-1", md(b'<MISS_DISTANCE xmlns:p="http://x:2147483648" '
+                                                  b'units="km">'), BAIL),
+    ("namespace URI with a port of 11 digits", md(b'<MISS_DISTANCE xmlns="http://x:99999999999" '
+                                                  b'units="km">'), BAIL),
     ("namespace URI non-ASCII", md(_u('<MISS_DISTANCE xmlns:p="urn:é" units="km">')), BAIL),
     ("prefix rebound to the URI of another prefix: duplicate",
      sub(b"<body>", b'<body xmlns:a="urn:v">', md(b'<MISS_DISTANCE xmlns:a="urn:u" '
