@@ -340,10 +340,25 @@ VALID: list[tuple[str, bytes, str | None]] = [
     ("empty root element", DECL + b'<cdm id="CCSDS_CDM_VERS" version="1.0"></cdm>', None),
     ("root element not cdm", root(b'<cdmx id="CCSDS_CDM_VERS" version="1.0">').replace(
         b"</cdm>", b"</cdmx>"), None),
+    ("decl with a tab after xml", decl(b'<?xml\tversion="1.0"?>\n'), None),
+    ("decl with CRLF inside", decl(b'<?xml\r\nversion="1.0"\r\n?>\r\n'), None),
+    ("decl single quotes with standalone", decl(b"<?xml version='1.0' encoding='utf-8' "
+                                                b"standalone='no'?>\n"), None),
+    ("decl standalone without encoding", decl(b'<?xml version="1.0" standalone="yes"?>\n'), None),
+    ("decl directly followed by the root", decl(b'<?xml version="1.0"?>'), None),
+    ("comment before the root, no decl", b"<!-- a -->\n" + BASE[len(DECL):], None),
+    ("two comments between decl and root", decl(b'<?xml version="1.0"?><!--a--><!--b-->'), None),
+    ("blanks, comment, CRLF after the root", BASE + b"\n \t<!--x-->\n\r\n", None),
+    ("BOM without decl", b"\xef\xbb\xbf" + BASE[len(DECL):], None),
+    ("end tag with a tab", BASE.replace(b"</header>", b"</header\t>"), TAKE),
+    ("end tag with CRLF", BASE.replace(b"</header>", b"</header\r\n>"), TAKE),
+    ("CRLF before />", sub(OBJN, b"<OBJECT_NAME\r\n/>"), None),
 ]
 
 # well-formed (lxml reads them: a model or a CDM error), but outside the subset: handed back
 OUTSIDE: list[tuple[str, bytes, str | None]] = [
+    ("xml-stylesheet PI at byte 0", b'<?xml-stylesheet href="a"?>\n' + BASE[len(DECL):], BAIL),
+    ("PI xmlfoo at byte 0", b"<?xmlfoo?>\n" + BASE[len(DECL):], BAIL),
     ("decl version 1.00", decl(b'<?xml version="1.00" encoding="UTF-8"?>\n'), BAIL),
     ("&amp; in text", sub(OBJN, b"<OBJECT_NAME>RMM&amp;EO-3</OBJECT_NAME>"), BAIL),
     ("&lt; in text", sub(OBJN, b"<OBJECT_NAME>RMM&lt;EO-3</OBJECT_NAME>"), BAIL),
@@ -451,6 +466,19 @@ UTF8: list[tuple[str, bytes, str | None]] = [
 
 # not well-formed, or a namespace error: lxml (or the DOCTYPE refusal) gives the error
 BROKEN: list[tuple[str, bytes, str | None]] = [
+    ("decl standalone YES", decl(b'<?xml version="1.0" standalone="YES"?>\n'), BAIL),
+    ("decl ? > split", decl(b'<?xml version="1.0"? >\n'), BAIL),
+    ("decl with junk after encoding", decl(b'<?xml version="1.0" encoding="UTF-8"x?>\n'), BAIL),
+    ("-- in a comment before the root", decl(b'<?xml version="1.0"?>\n<!-- a -- b -->\n'), BAIL),
+    ("---> closing a comment before the root", decl(b'<?xml version="1.0"?>\n<!-- a --->\n'),
+     BAIL),
+    ("unclosed comment before the root", decl(b'<?xml version="1.0"?>\n<!-- a \n'), BAIL),
+    ("-- in a comment after the root", BASE + b"<!-- a -- b -->", BAIL),
+    ("unclosed comment after the root", BASE + b"<!-- a ", BAIL),
+    ("BOM after the decl", sub(DECL, DECL + b"\xef\xbb\xbf"), BAIL),
+    ("root end tag without >", BASE.replace(b"</cdm>", b"</cdm"), BAIL),
+    ("root end tag with a prefix", BASE.replace(b"</cdm>", b"</x:cdm>"), BAIL),
+    ("root closed early", BASE.replace(b"</header>", b"</header></cdm>"), BAIL),
     # libxml2 parses every namespace name as a URI (RFC 3986) and rejects what does not parse
     ("namespace URI with a space", md(b'<MISS_DISTANCE xmlns:p="urn:a b" units="km">'), BAIL),
     ("namespace URI with a trailing space", md(b'<MISS_DISTANCE xmlns:p="urn:q " units="km">'),
