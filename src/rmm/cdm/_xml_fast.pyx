@@ -479,7 +479,7 @@ cdef inline bint _uri_char(char c) noexcept nogil:
 
 cdef bint _plain_uri(Span v) noexcept nogil:
     """v is a namespace name libxml2 surely takes as a URI: scheme:path, or
-    scheme://host[:port]path, the host of letters, digits and - . _ ~, the path of those and
+    scheme://host[:port]path, the port of 1 to 9 digits, the host of letters, digits and - . _ ~, the path of those and
     : @ /. (libxml2 refuses a namespace name that is not a URI reference; anything fancier --
     %-escapes, queries, fragments, a user -- is handed back to it.)"""
     cdef Py_ssize_t i = 0, host
@@ -497,10 +497,13 @@ cdef bint _plain_uri(Span v) noexcept nogil:
             i += 1
         if i == host:
             return False
-        if i < v.n and v.s[i] == 58:
-            i += 1
+        if i < v.n and v.s[i] == 58:   # a port: 1 to 9 digits (libxml2 refuses an empty
+            i += 1                      # one, and one past 2**31 - 1)
+            host = i
             while i < v.n and 48 <= v.s[i] <= 57:
                 i += 1
+            if not 1 <= i - host <= 9:
+                return False
         if i < v.n and v.s[i] != 47:
             return False
     while i < v.n and (_uri_char(v.s[i]) or v.s[i] == 47):
