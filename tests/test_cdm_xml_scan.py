@@ -7,6 +7,8 @@ exactly as lxml does: quotes, blanks inside tags, comments, CRLF, multi-line tag
 they give), for every fixture, and for random re-formattings and corruptions (hypothesis).
 Besides the outcomes: valid documents inside the subset must be taken by the scanner (the fast
 path is really exercised), documents outside it or not well-formed must be handed back to lxml.
+The cases live in tests/xml_scan_cases.py; documents of 9-11 MB (libxml2's limits without
+huge_tree) are built one at a time in test_big_document_same_outcome_as_lxml.
 """
 
 import random
