@@ -247,6 +247,8 @@ cdef enum:
     SCAN_NAME = 1000   # bytes in a name
     SCAN_NS = 16       # prefixes declared at once
     LINE_CAP = 65535   # libxml2's line numbers stop here (read_tree hands these back too)
+    SCAN_BYTES = 1000000   # larger documents go to lxml, which knows libxml2's 10 MB limits on
+                           # one text, comment, attribute or run of blanks (a CDM is ~10 kB)
 
 cdef struct Scan:
     const char* p          # where the scan is (the document ends with the bytes object's NUL)
@@ -682,7 +684,7 @@ def read_plain(bytes data, str name, bint lenient, list warnings):
     cdef const char* lt
     cdef int depth = 0, kind, i
     cdef bint has_id = False, has_version = False
-    if not _plain_document(s, len(data)):
+    if len(data) > SCAN_BYTES or not _plain_document(s, len(data)):
         return None
     S.p = s
     S.line = 1
@@ -703,12 +705,14 @@ def read_plain(bytes data, str name, bint lenient, list warnings):
         return None   # rmm.cdm.xml._parse words these errors
     b = Builder(name, lenient, warnings, True)
     r = Reader(b)
-    if r.key_token("CCSDS_CDM_VERS", text(version).strip(), None, root.line, -1) == BAIL:
-        return None
     open_names[0] = root.name
     depth = 1
     hint = None
     try:
+        # the version as rmm.cdm.xml._parse gives it: the attribute's str, .strip()ped
+        if r.key_token("CCSDS_CDM_VERS", _stripped_n(version.s, version.n), None, root.line,
+                       -1) == BAIL:
+            return None
         while depth:
             lt = <const char*>strchr(S.p, 60)   # the text between elements is not read
             if lt == NULL:
@@ -742,9 +746,9 @@ def read_plain(bytes data, str name, bint lenient, list warnings):
                 if kind == 1:
                     open_names[depth] = e.name
                     depth += 1
-                elif S.nns and S.ns_depth[S.nns - 1] == depth:
+                else:
                     while S.nns and S.ns_depth[S.nns - 1] == depth:
-                        S.nns -= 1
+                        S.nns -= 1   # <name xmlns:p="..."/>: out of scope at once
     except (_Bail, UnicodeDecodeError):
         return None
     if not _misc(&S) or S.p != end:
