@@ -8,11 +8,18 @@ in document order: a container (lower-case name) gives a SECTION_START token, an
 carries, in its unit field, the code of the section holding it (H, R, M, D) for the builder.
 
 Speed: the parser drops blank text nodes (the indentation between elements). With the optional
-extensions built, parse_cdm's XML path (read_xml) hands the tree to rmm.cdm._xml_fast, which walks
-it at C level into the compiled KVN reader's keyword store (no tokens, no Python proxy per
-element), and lex_xml walks it with rmm.cdm._xmlwalk. The pure-Python walk `_walk_py` and the
-Python builder remain the reference: they take any document the compiled code hands back, and
-tests/test_cdm_xml_compiled.py checks both give the same tokens, models, warnings and errors.
+extensions built, parse_cdm's XML path (read_xml) first tries rmm.cdm._xml_fast.read_plain, a
+strict scanner in C for plain XML (UTF-8, no `&`, DOCTYPE, CDATA or processing instruction, ASCII
+names; its docstring lists the subset). It checks XML 1.0 and namespace well-formedness itself
+and feeds the compiled KVN reader's keyword store without building a tree; it cannot resolve
+anything, as it takes no reference or declaration at all. Every other document, and every
+document it finds anything wrong with, goes to lxml as above, and every error message is lxml's
+and the Python builder's. After lxml, read_xml hands the tree to rmm.cdm._xml_fast.read_tree,
+which walks it at C level into the same keyword store (no tokens, no Python proxy per element),
+and lex_xml walks it with rmm.cdm._xmlwalk. The pure-Python walk `_walk_py` and the Python
+builder remain the reference: they take any document the compiled code hands back, and
+tests/test_cdm_xml_compiled.py and tests/test_cdm_xml_scan.py check both give the same tokens,
+models, warnings and errors.
 """
 
 from __future__ import annotations
@@ -114,6 +121,15 @@ def read_xml(data: bytes, name: str, lenient: bool, warnings: list[str]):
     gives the model, or the error, and the warnings."""
     from rmm.cdm.builder import build
 
+    scan = _c_scan if _c_scan is not False else _load_compiled_scan()
+    if scan is not None:
+        try:
+            cdm = scan(data, name, lenient, warnings)
+        except CdmError:
+            cdm = None
+        if cdm is not None:
+            return cdm
+        warnings.clear()  # lxml and the readers after it start again
     root, first = _parse(data, name)
     reader = _c_reader if _c_reader is not False else _load_compiled_reader()
     if reader is not None:
@@ -193,6 +209,7 @@ _c_walk = False
 
 
 _c_reader = False  # the same for rmm.cdm._xml_fast.read_tree
+_c_scan = False    # and for rmm.cdm._xml_fast.read_plain, the scanner read_xml tries first
 
 
 def _compiled(module_name: str):
@@ -221,3 +238,10 @@ def _load_compiled_reader():
     module = _compiled("rmm.cdm._xml_fast")
     _c_reader = module.read_tree if module is not None else None
     return _c_reader
+
+
+def _load_compiled_scan():
+    global _c_scan
+    module = _compiled("rmm.cdm._xml_fast")
+    _c_scan = module.read_plain if module is not None else None
+    return _c_scan
