@@ -115,37 +115,42 @@ def lex_xml(data: bytes, name: str = "<input>", *, compiled: bool = True) -> lis
 
 
 def read_xml(data: bytes, name: str, lenient: bool, warnings: list[str]):
-    """The Cdm of the XML CDM in `data` (rmm.cdm.parse_cdm's XML path). With the compiled reader
-    (rmm.cdm._xml_fast) the tree goes straight to the compiled keyword store; when it hands the
-    document back (None or a CdmError), the tokens go through the Python builder, which then
-    gives the model, or the error, and the warnings."""
+    """The Cdm of the XML CDM in `data` (rmm.cdm.parse_cdm's XML path). With the compiled readers
+    (rmm.cdm._xml_fast) the scanner reads a plain document itself, else lxml parses it and its
+    tree goes straight to the compiled keyword store; when both hand the document back (None or
+    a CdmError), the tokens go through the Python builder, which then gives the model, or the
+    error, and the warnings."""
     from rmm.cdm.builder import build
 
     scan = _c_scan if _c_scan is not False else _load_compiled_scan()
-    if scan is not None:
-        try:
-            cdm = scan(data, name, lenient, warnings)
-        except CdmError:
-            cdm = None
-        if cdm is not None:
-            return cdm
-        warnings.clear()  # lxml and the readers after it start again
+    cdm = _compiled_read(scan, (data, name, lenient, warnings), warnings)
+    if cdm is not None:
+        return cdm
     root, first = _parse(data, name)
     reader = _c_reader if _c_reader is not False else _load_compiled_reader()
-    if reader is not None:
-        try:
-            cdm = reader(root, first, name, lenient, warnings)
-        except CdmError:
-            cdm = None
-        if cdm is not None:
-            return cdm
-        warnings.clear()  # the Python reader starts again and gives its own
+    cdm = _compiled_read(reader, (root, first, name, lenient, warnings), warnings)
+    if cdm is not None:
+        return cdm
     out = [first]
     walk = _c_walk if _c_walk is not False else _load_compiled_walk()
     if walk is None or not walk(root, out, _HINT):
         del out[1:]
         _walk_py(root, out)
     return build(out, name=name, lenient=lenient, warnings=warnings, xml=True)
+
+
+def _compiled_read(read, args: tuple, warnings: list[str]):
+    """read(*args) of a compiled reader, or None when it is not built or hands the document back
+    (None or a CdmError); then its warnings are cleared, as the next reader gives its own."""
+    if read is None:
+        return None
+    try:
+        cdm = read(*args)
+    except CdmError:
+        cdm = None
+    if cdm is None:
+        warnings.clear()
+    return cdm
 
 
 def _walk_py(root, out: list) -> None:
