@@ -301,16 +301,16 @@ cdef bint _utf8_chars(const unsigned char* s, Py_ssize_t n) noexcept nogil:
 cdef bint _plain_document(const char* s, Py_ssize_t n) noexcept nogil:
     """Every ASCII byte printable, tab, LF or the CR of a CRLF, no `&`, no `]]>`, and the rest
     valid UTF-8 of XML characters."""
-    cdef Py_ssize_t i
     cdef int high
+    cdef const char* cr = <const char*>memchr(s, 13, n)
     if odd_bytes(s, n, &high) or (high and not _utf8_chars(<const unsigned char*>s, n)):
         return False
     if memchr(s, 93, n) != NULL and strstr(s, "]]>") != NULL:
         return False   # `]]>` is not allowed in text (and rare anywhere in a CDM)
-    if memchr(s, 13, n) != NULL:
-        for i in range(n):
-            if s[i] == 13 and s[i + 1] != 10:   # s[n] is the NUL ending the bytes
-                return False
+    while cr != NULL:
+        if cr[1] != 10:   # s[n] is the NUL ending the bytes
+            return False
+        cr = <const char*>memchr(cr + 2, 13, s + n - (cr + 2))
     return True
 
 
