@@ -106,13 +106,12 @@ def main() -> None:
     X._load_compiled_scan()
     # (row, files, function, pure Python KVN forced, XML scanner on); the first four rows keep
     # their RESULT indexes
-    cases = [(f"KVN  read_cdm -> model ({accel.reader()})", kvn, parse, False),
-             ("KVN  baseline dict split", kvn, dict_split, False),
-             ("XML  read_cdm -> model", xml, parse, False),
-             ("XML  baseline lxml parse only", xml, lxml_only, False),
-             ("KVN  read_cdm, pure Python", kvn, parse, True),
+    cases = [(f"KVN  read_cdm -> model ({accel.reader()})", kvn, parse, False, True),
+             ("KVN  baseline dict split", kvn, dict_split, False, True),
+             ("XML  read_cdm -> model", xml, parse, False, True),
+             ("XML  baseline lxml parse only", xml, lxml_only, False, True),
+             ("KVN  read_cdm, pure Python", kvn, parse, True, True),
              ("XML  read_cdm, lxml + tree reader", xml, parse, False, False)]
-    cases = [c if len(c) == 5 else (*c, True) for c in cases]
     for _name, files, fn, pure, scan in cases:  # warm up (imports, caches)
         one_pass_us(files, fn, pure, scan)
     samples: list[list[tuple[float, float]]] = [[] for _ in cases]
