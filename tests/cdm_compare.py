@@ -1,19 +1,23 @@
 """The compiled and the pure-Python CDM readers on the same bytes (a helper for the tests).
 
 outcomes(data, lenient) reads `data` with both (rmm.cdm.parse_cdm, then again inside
-accel.pure_python()); assert_same checks they agree on everything a caller can see: the model
-(every field, numpy arrays by dtype, shape, layout and value, the private raw texts and NaN keys,
-the set of fields given), the warnings, the encoding, or the error text.
+accel.pure_python()), and same_xml_parse does so for XML (then inside pure_xml()); assert_same
+checks they agree on everything a caller can see: the model (every field, numpy arrays by dtype,
+shape, layout and value, the private raw texts and NaN keys, the set of fields given), the
+warnings, the encoding, or the error text.
 """
 
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 
 import numpy as np
+import pytest
 from pydantic import BaseModel
 
 from rmm.cdm import accel, parse_cdm, to_kvn
+from rmm.cdm import xml as X
 from rmm.errors import CdmError
 
 
@@ -32,6 +36,34 @@ def outcomes(data: bytes, lenient: bool, name: str = "f"):
     with accel.pure_python():
         pure = outcome(data, lenient, name)
     return compiled, pure
+
+
+@contextmanager
+def pure_xml():
+    """parse_cdm's XML path without any compiled code: lxml, Python walk, Python builder (the
+    scanner, the tree reader and the compiled walk turned off)."""
+    names = ("_c_scan", "_c_walk", "_c_reader")
+    saved = [getattr(X, n) for n in names]
+    for n in names:
+        setattr(X, n, None)
+    try:
+        yield
+    finally:
+        for n, v in zip(names, saved, strict=True):
+            setattr(X, n, v)
+
+
+def same_xml_parse(data: bytes, lenient: bool):
+    """parse_cdm on its default path gives the outcome of the pure-XML path (model, every field,
+    warnings, error text); returns that outcome."""
+    try:
+        got = outcome(data, lenient)
+    except Exception as exc:  # only CdmError may leave parse_cdm for bad input
+        pytest.fail(f"parse_cdm raised {type(exc).__name__}: {exc}")
+    with pure_xml():
+        ref = outcome(data, lenient)
+    assert_same(got, ref)
+    return ref
 
 
 def assert_same(compiled, pure) -> None:

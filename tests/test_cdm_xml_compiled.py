@@ -4,13 +4,13 @@ we have (valid corpus, CARA samples converted to XML, bad corpus, crafted edge c
 bytes); and the fast parser settings against a plain lxml parse of the same bytes."""
 
 import random
-from contextlib import contextmanager
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cdm_compare import assert_same, outcome
+from cdm_compare import assert_same, outcome, pure_xml
+from cdm_compare import same_xml_parse as same_parse
 from cdm_paths import BAD, DATA, ROOT, SAMPLES
 from rmm.cdm import read_cdm, to_xml
 from rmm.cdm import xml as X
@@ -48,25 +48,6 @@ def lexed(data: bytes, compiled: bool):
         return "tokens", X.lex_xml(data, "f", compiled=compiled)
     except CdmError as exc:
         return "error", str(exc)
-
-
-@contextmanager
-def pure_xml():
-    """parse_cdm with the pure-Python XML reader: Python walk, Python builder."""
-    saved = X._c_walk, X._c_reader, X._c_scan
-    X._c_walk = X._c_reader = X._c_scan = None
-    try:
-        yield
-    finally:
-        X._c_walk, X._c_reader, X._c_scan = saved
-
-
-def same_parse(data: bytes, lenient: bool) -> None:
-    """parse_cdm gives the same model (every field, arrays, raw texts, NaN keys), warnings and
-    error with the compiled XML reader as with the pure-Python one."""
-    got = outcome(data, lenient)
-    with pure_xml():
-        assert_same(got, outcome(data, lenient))
 
 
 def test_corpus_is_all_there():
@@ -297,32 +278,3 @@ def test_hypothesis_mutations_same_outcome(seed, where, junk):
     for data in (seed[:i] + junk + seed[i:], seed[:i], fuzz_mutate(random.Random(where), seed)):
         assert lexed(data, True) == lexed(data, False)
 
-
-SCAN = X._load_compiled_scan()
-needs_scan = pytest.mark.skipif(SCAN is None, reason="rmm.cdm._xml_fast not built (pure Python "
-                                "install or RMM_PURE_PYTHON=1)")
-PLAIN_CDM = to_xml(read_cdm(ROOT / "fixtures" / "cdm" / "leo_high_pc.kvn").cdm).encode()
-
-
-def with_root_attribute(attr: str, value: str) -> bytes:
-    return PLAIN_CDM.replace(b"<cdm ", f'<cdm {attr}="{value}" '.encode(), 1)
-
-
-@needs_scan
-def test_scanner_takes_the_usual_namespace_names():
-    for value in ("http://www.w3.org/2001/XMLSchema-instance", "urn:ccsds:schema:ndmxml",
-                  "https://sanaregistry.org:8080/r/ndmxml_unqualified", ""):
-        data = with_root_attribute("xmlns", value)
-        assert SCAN(data, "f", False, []) is not None, value
-        same_parse(data, False)
-
-
-@needs_scan
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.sampled_from(["http://", "urn:", "", "h://a:12/", "x:", "1:", "a+b.c-d:", "a_b:"]),
-       st.text(alphabet="ab:/.-_~@%?#[]!$'()*+,;= 1AZ09<\\^`{|}\té", max_size=20),
-       st.sampled_from(["xmlns", "xmlns:q"]))
-def test_namespace_names_read_as_lxml_reads_them(lead, rest, attr):
-    """libxml2 refuses a namespace name that is not a URI reference: whatever the scanner takes
-    (its plain-URI forms), lxml must take too, with the same model; the rest it hands back."""
-    same_parse(with_root_attribute(attr, lead + rest), False)

@@ -12,13 +12,13 @@ huge_tree) are built one at a time in test_big_document_same_outcome_as_lxml.
 """
 
 import random
-from contextlib import contextmanager
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cdm_compare import assert_same, outcome
+from cdm_compare import assert_same, outcome, pure_xml
+from cdm_compare import same_xml_parse as same_parse
 from cdm_paths import BAD, DATA, ROOT, SAMPLES
 from rmm.cdm import read_cdm, to_xml
 from rmm.cdm import xml as X
@@ -31,34 +31,6 @@ pytestmark = pytest.mark.skipif(
     SCAN is None, reason="no strict XML scanner: rmm.cdm.xml._load_compiled_scan missing (older "
     "rmm) or it returned None (rmm.cdm._xml_fast not built: pure-Python install or "
     "RMM_PURE_PYTHON=1)")
-
-COMPILED = ("_c_scan", "_c_walk", "_c_reader")
-
-
-@contextmanager
-def pure_lxml():
-    """parse_cdm's XML path without any compiled code: lxml, Python walk, Python builder."""
-    saved = {n: getattr(X, n, False) for n in COMPILED}
-    for n in COMPILED:
-        setattr(X, n, None)
-    try:
-        yield
-    finally:
-        for n, v in saved.items():
-            setattr(X, n, v)
-
-
-def same_parse(data: bytes, lenient: bool):
-    """The default path's outcome equals the pure-lxml one (model, warnings, error text)."""
-    try:
-        got = outcome(data, lenient)
-    except Exception as exc:  # only CdmError may leave parse_cdm for bad input
-        pytest.fail(f"parse_cdm raised {type(exc).__name__}: {exc}")
-    with pure_lxml():
-        ref = outcome(data, lenient)
-    assert_same(got, ref)
-    return ref
-
 
 def taken(data: bytes, lenient: bool = False) -> bool:
     """Whether the scanner reads `data` itself (None or a CdmError: handed back to lxml)."""
@@ -111,7 +83,7 @@ def test_cases_are_what_they_claim(lenient):
     def xml_error(msg):
         return ": XML: not well-formed XML" in msg or "declarations are not allowed" in msg
 
-    with pure_lxml():
+    with pure_xml():
         for what, data, _e in BROKEN:
             kind, msg = outcome(data, lenient)[:2]
             assert kind == "error" and xml_error(msg), (what, msg)
@@ -186,7 +158,7 @@ def test_scanner_warnings_and_name():
     data = next(d for w, d, _e in CASES if w == "two warnings on two lines")
     warnings = ["left over"]
     got = outcome(data, False, name="dir/some file.xml")
-    with pure_lxml():
+    with pure_xml():
         assert_same(got, outcome(data, False, name="dir/some file.xml"))
     assert len(got[2]) == 2 and all(w.startswith("dir/some file.xml:") for w in got[2])
     assert SCAN(data, "dir/some file.xml", False, warnings) is not None
@@ -247,3 +219,25 @@ def test_hypothesis_reformatted_and_corrupted(which, seed, km, broken, lenient):
         assert taken(data, lenient)
         return
     same_parse(corrupt(rnd, data), lenient)
+
+
+def with_root_attribute(attr: str, value: str) -> bytes:
+    return BASE.replace(b"<cdm ", f'<cdm {attr}="{value}" '.encode(), 1)
+
+
+def test_scanner_takes_the_usual_namespace_names():
+    for value in ("http://www.w3.org/2001/XMLSchema-instance", "urn:ccsds:schema:ndmxml",
+                  "https://sanaregistry.org:8080/r/ndmxml_unqualified", ""):
+        data = with_root_attribute("xmlns", value)
+        assert SCAN(data, "f", False, []) is not None, value
+        same_parse(data, False)
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["http://", "urn:", "", "h://a:12/", "x:", "1:", "a+b.c-d:", "a_b:"]),
+       st.text(alphabet="ab:/.-_~@%?#[]!$'()*+,;= 1AZ09<\\^`{|}\té", max_size=20),
+       st.sampled_from(["xmlns", "xmlns:q"]))
+def test_namespace_names_read_as_lxml_reads_them(lead, rest, attr):
+    """libxml2 refuses a namespace name that is not a URI reference: whatever the scanner takes
+    (its plain-URI forms), lxml must take too, with the same model; the rest it hands back."""
+    same_parse(with_root_attribute(attr, lead + rest), False)
