@@ -2,15 +2,11 @@
 
     python bench/parse.py [--runs N]
 
-Inputs: the hand-written valid CDMs (tests/data/cdm), the generated fixtures (fixtures/cdm, when
-present), the CARA samples (../shared/cdm-samples, read with lenient=True, when present), and the
-XML conversion of each KVN input. Baselines measured in the same run: a plain `dict` split-parse of
-the same KVN text (no validation, no model) and `lxml.etree.fromstring` alone on the same XML. The
-KVN row uses the compiled reader when it is built (rmm.cdm.accel; the table says which); the
-"pure Python" row forces the Python reader in the same run, for the compiled/pure ratio. The XML
-row is the default path (the compiled scanner, rmm.cdm._xml_fast.read_plain, with lxml for what
-it hands back); the "lxml + tree reader" row turns the scanner off, for the scanner/lxml ratio. The
-machine is shared: numbers are noisy; the median over many runs is reported.
+Inputs: the hand-written valid CDMs (tests/data/cdm), the generated fixtures (fixtures/cdm), NASA
+CARA's samples (tests/data/cara, read with lenient=True), and the XML conversion of each KVN
+input. Baselines measured in the same run: a plain `dict` split-parse of the same KVN text (no
+validation, no model) and `lxml.etree.fromstring` alone on the same XML. The machine is shared:
+numbers are noisy; the median over many runs is reported.
 """
 
 from __future__ import annotations
@@ -25,21 +21,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from rmm.cdm import accel, read_cdm, to_xml  # noqa: E402
-from rmm.cdm import xml as X  # noqa: E402
+from rmm.cdm import read_cdm, to_xml  # noqa: E402
 
 
 def inputs() -> tuple[list[tuple[Path, bool]], list[tuple[Path, bool]]]:
     kvn, xml = [], []
     folders = [ROOT / "tests" / "data" / "cdm", ROOT / "fixtures" / "cdm",
-               ROOT.parent / "shared" / "cdm-samples",          # beside the clone (CI)
-               ROOT.parent.parent / "shared" / "cdm-samples"]   # from a worktree /work/wt/<name>
-    seen = set()
+               ROOT / "tests" / "data" / "cara"]
     for folder in folders:
-        if not folder.is_dir() or folder.resolve() in seen:
-            continue
-        seen.add(folder.resolve())
-        lenient = folder.name == "cdm-samples"
+        lenient = folder.name == "cara"
         for p in sorted(folder.iterdir()):
             if p.suffix in (".kvn", ".cdm", ".txt"):
                 kvn.append((p, lenient))
@@ -48,25 +38,15 @@ def inputs() -> tuple[list[tuple[Path, bool]], list[tuple[Path, bool]]]:
     return kvn, xml
 
 
-def one_pass_us(files: list[tuple[Path, bool]], fn, pure: bool = False,
-                scan: bool = True) -> tuple[float, float]:
-    """(CPU, wall) µs per file of one pass over `files` (with the pure-Python KVN reader if
-    `pure`; without the XML scanner, i.e. lxml and the compiled tree reader, if not `scan`).
+def one_pass_us(files: list[tuple[Path, bool]], fn) -> tuple[float, float]:
+    """(CPU, wall) µs per file of one pass over `files`.
 
     CPU time (time.process_time) is what this process used; on a machine shared with other jobs
     it is steadier than wall-clock time, which also counts the time others had the CPU."""
-    saved, saved_scan = accel.kvn, X._c_scan
-    if pure:
-        accel.kvn = None
-    if not scan:
-        X._c_scan = None
-    try:
-        c0, t0 = time.process_time(), time.perf_counter()
-        for p, lenient in files:
-            fn(p, lenient)
-        c1, t1 = time.process_time(), time.perf_counter()
-    finally:
-        accel.kvn, X._c_scan = saved, saved_scan
+    c0, t0 = time.process_time(), time.perf_counter()
+    for p, lenient in files:
+        fn(p, lenient)
+    c1, t1 = time.process_time(), time.perf_counter()
     n = len(files)
     return (c1 - c0) / n * 1e6, (t1 - t0) / n * 1e6
 
@@ -103,32 +83,25 @@ def main() -> None:
     def parse(p, lenient):
         return read_cdm(p, lenient=lenient)
 
-    X._load_compiled_scan()
-    # (row, files, function, pure Python KVN forced, XML scanner on); the first four rows keep
-    # their RESULT indexes
-    cases = [(f"KVN  read_cdm -> model ({accel.reader()})", kvn, parse, False, True),
-             ("KVN  baseline dict split", kvn, dict_split, False, True),
-             ("XML  read_cdm -> model", xml, parse, False, True),
-             ("XML  baseline lxml parse only", xml, lxml_only, False, True),
-             ("KVN  read_cdm, pure Python", kvn, parse, True, True),
-             ("XML  read_cdm, lxml + tree reader", xml, parse, False, False)]
-    for _name, files, fn, pure, scan in cases:  # warm up (imports, caches)
-        one_pass_us(files, fn, pure, scan)
+    cases = [("KVN  read_cdm -> model", kvn, parse),
+             ("KVN  baseline dict split", kvn, dict_split),
+             ("XML  read_cdm -> model", xml, parse),
+             ("XML  baseline lxml parse only", xml, lxml_only)]
+    for _name, files, fn in cases:  # warm up (imports, caches)
+        one_pass_us(files, fn)
     samples: list[list[tuple[float, float]]] = [[] for _ in cases]
     for _ in range(args.runs):  # interleaved, so each row sees the same machine load
-        for k, (_name, files, fn, pure, scan) in enumerate(cases):
-            samples[k].append(one_pass_us(files, fn, pure, scan))
+        for k, (_name, files, fn) in enumerate(cases):
+            samples[k].append(one_pass_us(files, fn))
     med = [(statistics.median(c for c, _ in s), statistics.median(w for _, w in s),
             min(c for c, _ in s)) for s in samples]
     print(f"{'what':<40}{'files':>6}{'CPU median':>12}{'CPU min':>10}{'wall median':>13}"
           "   (us per file)")
-    for (name, files, _fn, _pure, _scan), (cpu, wall, low) in zip(cases, med, strict=True):
+    for (name, files, _fn), (cpu, wall, low) in zip(cases, med, strict=True):
         print(f"{name:<40}{len(files):>6}{cpu:>12.1f}{low:>10.1f}{wall:>13.1f}")
     # the ratios to the same-run baselines are the load-robust figures on a shared machine
     print(f"model / baseline (CPU median): KVN {med[0][0] / med[1][0]:.2f}x dict split, "
           f"XML {med[2][0] / med[3][0]:.2f}x lxml alone")
-    print(f"KVN {accel.reader()} / pure Python (CPU median): {med[0][0] / med[4][0]:.2f}x")
-    print(f"XML scanner / lxml + tree reader (CPU median): {med[2][0] / med[5][0]:.2f}x")
     print(f"model / baseline (wall median): KVN {med[0][1] / med[1][1]:.2f}x dict split, "
           f"XML {med[2][1] / med[3][1]:.2f}x lxml alone")
     print(f"({args.runs} interleaved runs; shared machine, noisy; load average "
@@ -139,8 +112,6 @@ def main() -> None:
     print(f"RESULT parse_xml_over_lxml_alone {med[2][0] / med[3][0]:.2f} x")
     print(f"RESULT parse_kvn_us_per_file {med[0][0]:.1f} us")
     print(f"RESULT parse_xml_us_per_file {med[2][0]:.1f} us")
-    print(f"RESULT parse_kvn_pure_us_per_file {med[4][0]:.1f} us")
-    print(f"RESULT parse_xml_lxml_us_per_file {med[5][0]:.1f} us")
 
 if __name__ == "__main__":
     main()

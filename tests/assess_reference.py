@@ -56,8 +56,9 @@ def dblquad_pc(miss, cov, hbr):
     from scipy.integrate import dblquad
 
     cov = np.asarray(cov, float)
-    inv = np.linalg.inv(cov)
-    norm = 1.0 / (2 * np.pi * np.sqrt(np.linalg.det(cov)))
+    w, vec = np.linalg.eigh(cov)  # by eigenvalues: a clipped, very thin covariance is not singular
+    inv = (vec / w) @ vec.T
+    norm = 1.0 / (2 * np.pi * np.sqrt(np.prod(w)))
     mx, my = miss
 
     def f(y, x):

@@ -5,11 +5,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "cdm"
 BAD = ROOT / "fixtures" / "cdm" / "bad"
-# ../shared/cdm-samples beside the clone (CI, /work/main); worktrees in /work/wt/<name> look one
-# level higher
-SAMPLES = next((p for p in (ROOT.parent / "shared" / "cdm-samples",
-                            ROOT.parent.parent / "shared" / "cdm-samples") if p.is_dir()),
-               ROOT.parent / "shared" / "cdm-samples")
+# NASA CARA's sample CDMs, in the repository (tests/data/cara/README.md: source and licence)
+SAMPLES = ROOT / "tests" / "data" / "cara"
 SKELETON_KVN = DATA / "skeleton_v1.kvn"
 SKELETON_XML = DATA / "skeleton_v2.xml"
 

@@ -25,7 +25,7 @@ class _Recorded(Exception):
 def nc3d_inputs(text: str, name: str = "<cdm>"):
     """(r1, v1, cov1, r2, v2, cov2, hbr) that rmm.assess passes to nc3d for this KVN text, or
     None when assess never gets to nc3d."""
-    import rmm.risk.nc3d as mod
+    import rmm.risk.nc3d_cartesian as mod
     from rmm.assess import assess_cdm
     from rmm.cdm import parse_cdm
     from rmm.config import Settings

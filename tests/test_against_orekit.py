@@ -54,10 +54,7 @@ from rmm.frames import cov_rtn_to_inertial, normalise_frame, pair_in_inertial
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
-# ../shared beside the clone (CI, /work/main); a worktree under /work/wt/ has it one level up
-SAMPLES = next((p / "shared" / "cdm-samples" for p in Path(__file__).resolve().parents[2:4]
-                if (p / "shared" / "cdm-samples").is_dir()),
-               Path(__file__).resolve().parents[2] / "shared" / "cdm-samples")
+SAMPLES = Path(__file__).resolve().parent / "data" / "cara"  # NASA CARA samples (README there)
 STEMS = sorted(p.stem for p in FIXTURES.glob("*.kvn"))
 FILES = sorted(p.name for p in FIXTURES.glob("*.kvn")) + sorted(p.name for p in FIXTURES.glob("*.xml"))
 
@@ -278,8 +275,7 @@ def test_orekit_reads_what_rmm_reads(orekit, name):
 @pytest.mark.parametrize("name", CARA)
 def test_orekit_reads_cara_samples_as_rmm(orekit, name, tmp_path):
     src = SAMPLES / f"{name}.cdm"
-    if not src.is_file():
-        pytest.skip(f"CARA samples not found at {SAMPLES} (shared/ is beside the clone in CI)")
+    assert src.is_file(), src
     mended = tmp_path / src.name
     assert _mend_cara(src, mended), "expected at least one quirk Orekit refuses"
     cdm = read_cdm(src, lenient=True).cdm
@@ -425,8 +421,7 @@ def test_assess_refined_tca_against_orekit(orekit, stem):
 @pytest.mark.parametrize("name", CARA)
 def test_pc_cara_samples_against_orekit(orekit, name, tmp_path):
     src = SAMPLES / f"{name}.cdm"
-    if not src.is_file():
-        pytest.skip(f"CARA samples not found at {SAMPLES} (shared/ is beside the clone in CI)")
+    assert src.is_file(), src
     mended = tmp_path / src.name
     _mend_cara(src, mended)
     cdm = read_cdm(src, lenient=True).cdm

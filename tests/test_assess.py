@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import subprocess
 import sys
@@ -27,8 +26,7 @@ from rmm.config import Settings
 
 ROOT = Path(__file__).parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
-SAMPLES = Path(os.environ.get("RMM_CDM_SAMPLES",
-                              Path(__file__).parents[2] / "shared" / "cdm-samples"))
+SAMPLES = Path(__file__).parent / "data" / "cara"  # NASA CARA samples (README there)
 SETTINGS = Settings()
 
 JSON_KEYS = {"file", "message_id", "tca", "tca_shift_s", "miss_distance_m", "relative_speed_mps",

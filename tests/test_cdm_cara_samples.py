@@ -1,4 +1,4 @@
-"""The 34 real NASA CARA CDMs (../shared/cdm-samples): read with lenient=True, values checked
+"""The 34 real NASA CARA CDMs (tests/data/cara, see its README): read with lenient=True, values checked
 against the file text read independently here (plain string handling, not the reader)."""
 
 import re

@@ -1,7 +1,6 @@
 """Fuzz: mutated bytes of valid CDMs (bit flips, truncations, insertions, deleted/duplicated lines)
 fed to the readers. Only CdmError may escape; and the builder's inline path must give the same
-outcome (model, or error text, and warnings) as its reference path, and the compiled reader the
-same as the pure-Python one."""
+outcome (model, or error text, and warnings) as its reference path."""
 
 import random
 
@@ -9,7 +8,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cdm_compare import assert_same, outcomes
 from cdm_paths import SAMPLES, SKELETON_KVN, SKELETON_XML
 from rmm.cdm import parse_cdm, to_kvn, to_xml
 from rmm.cdm.builder import build
@@ -79,7 +77,6 @@ def check(data: bytes) -> None:
         a = outcome(data, lenient, True)
         b = outcome(data, lenient, False)
         assert a[0] == b[0] and a[1] == b[1] and a[2] == b[2], (a[1], b[1])
-        assert_same(*outcomes(data, lenient))  # compiled reader (when built) = pure Python
         if a[0] == "ok":  # whatever is accepted must also survive both writers
             cdm = a[1]
             assert parse_cdm(to_kvn(cdm).encode(), lenient=lenient).cdm == cdm

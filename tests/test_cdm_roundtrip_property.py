@@ -1,13 +1,11 @@
 """Property: random valid CDMs survive KVN -> model -> XML -> model -> KVN -> model exactly, and the
-builder's inline path gives the same model as its reference path, and the compiled reader the same
-as the pure-Python one."""
+builder's inline path gives the same model as its reference path."""
 
 from datetime import UTC, datetime, timedelta
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cdm_compare import assert_same, outcomes
 from rmm.cdm import parse_cdm, to_kvn, to_xml
 from rmm.cdm.builder import build
 from rmm.cdm.keywords import ENUMS, EXTRA_ROWS, ROW_KEYS, SPECS, XYZ_KEYS
@@ -109,12 +107,6 @@ def test_inline_path_equals_reference_path(text):
     slow = build(tokens, name="x", lenient=False, warnings=[], xml=False, inline=False)
     assert fast == slow
     assert to_kvn(fast) == to_kvn(slow)
-
-
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(kvn_cdm(), st.sampled_from(["\n", "\r\n"]), st.booleans())
-def test_compiled_reader_equals_python_reader(text, eol, lenient):
-    assert_same(*outcomes(text.replace("\n", eol).encode(), lenient))
 
 
 @given(TIME)

@@ -23,10 +23,7 @@ from rmm.frames import cov_rtn_to_inertial, state_in_inertial
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
-# ../shared beside the clone (CI, /work/main); a worktree under /work/wt/ has it one level up
-SAMPLES = next((p / "shared" / "cdm-samples" for p in Path(__file__).resolve().parents[2:4]
-                if (p / "shared" / "cdm-samples").is_dir()),
-               Path(__file__).resolve().parents[2] / "shared" / "cdm-samples")
+SAMPLES = Path(__file__).resolve().parent / "data" / "cara"  # NASA CARA samples (README there)
 STEMS = sorted(p.stem for p in FIXTURES.glob("*.kvn"))
 REQUIRED = ["leo_head_on", "leo_shallow_angle", "geo_slow", "formation_pair", "leo_high_pc",
             "leo_zero_pc", "leo_itrf", "leo_eme2000", "leo_no_secondary_cov", "cdm2_hbr",
@@ -357,8 +354,7 @@ CARA_REVERSED = ["AlfanoTestCase01.cdm", "AlfanoTestCase04.cdm", "AlfanoTestCase
 
 
 def _cara(name):
-    if not SAMPLES.is_dir():
-        pytest.skip(f"CARA samples not found at {SAMPLES} (shared/ is beside the clone in CI)")
+    assert SAMPLES.is_dir(), SAMPLES
     return read_kvn(SAMPLES / name)
 
 

@@ -18,7 +18,7 @@ from nc3d_reference import (
     pc2d_reference,
 )
 from rmm.kepler import propagate
-from rmm.risk.nc3d import _Event, nc3d, sphere_rate
+from rmm.risk.nc3d_cartesian import _Event, nc3d, sphere_rate
 
 
 def run(c, **kw):
@@ -189,7 +189,7 @@ def test_fixture_nc3d_inside_montecarlo_99(stem, n, points):
 
 
 def _adaptive_only(monkeypatch):
-    import rmm.risk.nc3d as mod
+    import rmm.risk.nc3d_cartesian as mod
 
     monkeypatch.setattr(mod, "_compact", lambda *a: False)
 
@@ -203,7 +203,7 @@ def test_pulse_rule_matches_tight_adaptive_reference(name, rule, evals, monkeypa
     """The fixed pulse rules for compact encounters (the 8/12-node Gaussian-pulse rule of wide
     clouds, and the 20/30-node Gauss–Legendre rule) against the adaptive G7/K15 integration of
     the same rate at rtol = 1e-11 (an independent rule, far tighter)."""
-    import rmm.risk.nc3d as mod
+    import rmm.risk.nc3d_cartesian as mod
 
     c = case(name)
     if rule == "legendre":
@@ -226,7 +226,7 @@ def test_pulse_rule_matches_tight_adaptive_reference(name, rule, evals, monkeypa
 
 def test_pulse_rule_rejected_falls_back_to_adaptive(monkeypatch):
     """A pulse estimate that fails its error check must not be returned: the adaptive result is."""
-    import rmm.risk.nc3d as mod
+    import rmm.risk.nc3d_cartesian as mod
 
     c = case("fast_head_on")
     monkeypatch.setattr(mod, "_PULSE_ACCEPT", 0.0)      # never accept

@@ -13,7 +13,7 @@ import pytest
 from nc3d_reference import case, pc2d_reference
 from rmm.assess import assess_file
 from rmm.config import Settings
-from rmm.risk.nc3d import nc3d
+from rmm.risk.nc3d_cartesian import nc3d
 from rmm.risk.validity import INDICATORS, ValidityCutoffs, check, encounter_duration, recommend
 
 FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
@@ -174,15 +174,14 @@ def test_cli_json_fields_and_mc_on_request():
     assert json.loads(out.stdout.strip().splitlines()[-1])["pc"]["montecarlo"] is None
 
 
-CARA = Path(__file__).parents[2] / "shared" / "cdm-samples"
+CARA = Path(__file__).parent / "data" / "cara"  # NASA CARA samples (README there)
 
 
 def test_cara_samples_get_indicators_and_never_silently_2d():
     """The 34 real-format CARA CDMs (slow GEO Alfano cases, NPD covariances, a 3-D Nc case):
     every assessable one gets all indicators; an invalid one is never recommended as 'foster'."""
-    files = sorted(CARA.glob("*.cdm")) if CARA.is_dir() else []
-    if not files:
-        pytest.skip(f"CARA samples not found at {CARA}")
+    files = sorted(CARA.glob("*.cdm"))
+    assert len(files) == 34, CARA
     for path in files:
         a = assess_file(path, SETTINGS, lenient=True)
         if a.error is not None:

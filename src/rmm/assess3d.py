@@ -21,14 +21,14 @@ def nc3d_many(r1, v1, cov1, r2, v2, cov2, hbr, *, sigma_window: float, rtol: flo
     """rmm.risk.nc3d.nc3d_many (branch nc3dvec) when it is there, else nc3d event by event:
     element i is the Nc3dResult of event i or the RmmError its nc3d raised."""
     try:
-        from rmm.risk.nc3d import nc3d_many as many
+        from rmm.risk.nc3d_cartesian import nc3d_many as many
     except ImportError:
         many = _nc3d_each
     return many(r1, v1, cov1, r2, v2, cov2, hbr, sigma_window=sigma_window, rtol=rtol)
 
 
 def _nc3d_each(r1, v1, cov1, r2, v2, cov2, hbr, **options) -> list:
-    from rmm.risk.nc3d import nc3d
+    from rmm.risk.nc3d_cartesian import nc3d
 
     out = []
     for i in range(len(hbr)):

@@ -24,24 +24,19 @@ app = typer.Typer(
 
 
 def _print_version(value: bool) -> None:
-    """`rmm --version`: the version, and which CDM reader and nc3d sphere sum are in use."""
+    """`rmm --version`: the version."""
     if not value:
         return
     from rmm import __version__
-    from rmm.cdm import accel
 
     typer.echo(f"rmm {__version__}")
-    from rmm.risk.nc3d import kernel
-
-    typer.echo(f"cdm reader: {accel.reader()}")
-    typer.echo(f"nc3d sphere sum: {kernel()}")
     raise typer.Exit(0)
 
 
 @app.callback()
 def _root(
     version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version,
-                                 help="Print the version and the compiled parts in use, then exit."),
+                                 help="Print the version, then exit."),
 ) -> None:
     """Conjunction risk assessment and avoidance maneuver planning from CCSDS CDMs."""
 

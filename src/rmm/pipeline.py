@@ -443,7 +443,7 @@ def _preload_worker_modules() -> None:
     import importlib
 
     for name in ("rmm.cdm", "rmm.encounter", "rmm.frames", "rmm.risk.maxpc", "rmm.risk.pc2d",
-                 "rmm.assess3d", "rmm.risk.nc3d", "rmm.risk.validity"):
+                 "rmm.assess3d", "rmm.risk.nc3d_cartesian", "rmm.risk.validity"):
         importlib.import_module(name)
 
 

@@ -16,7 +16,6 @@ import os
 import stat
 from dataclasses import dataclass, field
 
-from rmm.cdm import accel
 from rmm.cdm.builder import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
@@ -57,10 +56,6 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
         from rmm.cdm.xml import read_xml
 
         return ReadResult(read_xml(data, name, lenient, warnings), warnings, "xml")
-    if accel.kvn is not None:
-        cdm = _compiled_kvn(data, name, lenient, warnings)
-        if cdm is not None:
-            return ReadResult(cdm, warnings, "kvn")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -69,22 +64,6 @@ def parse_cdm(data: bytes, *, name: str = "<input>", lenient: bool = False) -> R
     tokens = lex_kvn(text, name)
     return ReadResult(build(tokens, name=name, lenient=lenient, warnings=warnings, xml=False),
                       warnings, "kvn")
-
-
-def _compiled_kvn(data: bytes, name: str, lenient: bool, warnings: list[str]) -> Cdm | None:
-    """The compiled reader's model, or None when the Python reader must decide: the compiled one
-    gave up (a control character, a line that is not KVN, a duplicate keyword, a missing part) or
-    found an error. Errors always come from the Python reader, so they are the same whichever
-    reader runs (for a file with several problems, the first one the Python reader meets)."""
-    if type(data) is not bytes:
-        data = bytes(data)  # a bytes subclass
-    try:
-        cdm = accel.kvn.parse_kvn(data, name, lenient, warnings)
-    except CdmError:
-        cdm = None
-    if cdm is None:
-        warnings.clear()  # the Python reader starts again and gives its own
-    return cdm
 
 
 def _read_bytes(path, name: str, max_bytes: int) -> bytes:

@@ -152,9 +152,7 @@ class Builder:
     def run(self, tokens) -> Cdm:
         """Consume the tokens. The common case (a known keyword, in its section, first seen, in the
         standard unit, a plain number / text / calendar time) is handled inline; everything else,
-        including every error and warning, goes through `key`, the reference path.
-        rmm.cdm._kvn_fast (the compiled KVN reader) mirrors this inline path and `finish` in C:
-        change them together; tests/test_cdm_compiled_against_python.py compares the two."""
+        including every error and warning, goes through `key`, the reference path."""
         key = self.key
         cur = self.cur
         table = {} if not self.inline else FAST_V1 if self.version == "1.0" else FAST

@@ -17,7 +17,6 @@ _PLAIN = bytes(range(0x20, 0x7F)) + b"\t\n\r"
 
 
 def lex_kvn(text: str, name: str = "<input>") -> list[tuple]:
-    # rmm.cdm._kvn_fast scans lines by the same rules in C: change them together
     # plain ASCII text is checked with one bytes.translate (a regex over the text is much slower)
     if text.isascii() and not text.encode().translate(None, _PLAIN):
         bad = None

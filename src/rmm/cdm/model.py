@@ -65,8 +65,7 @@ class _Section(BaseModel):
     @classmethod
     def fast(cls, values: dict[str, Any], raw: dict | None = None,
              nan: frozenset = frozenset()):
-        """Build without re-validation (the builder has validated every value already).
-        rmm.cdm._kvn_fast.model does the same steps in C: change them together."""
+        """Build without re-validation (the builder has validated every value already)."""
         obj = _new(cls)
         d = cls._defaults.copy()  # type: ignore[attr-defined]
         d.update(values)

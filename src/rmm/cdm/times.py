@@ -20,8 +20,7 @@ def _int(text: str, what: str) -> int:
 
 def fast_time(text: str) -> datetime | None:
     """The common calendar form `YYYY-MM-DDThh:mm:ss[.ffffff][Z]` via the C parser, or None when
-    the text is anything else (then `parse_time` decides, with its error messages).
-    rmm.cdm._kvn_fast has the same test in C (plain_time)."""
+    the text is anything else (then `parse_time` decides, with its error messages)."""
     if text[-1:] == "Z":
         text = text[:-1]
     n = len(text)

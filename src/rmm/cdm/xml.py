@@ -7,19 +7,8 @@ USER_DEFINED_NAME; the root `<cdm version="1.0">` becomes CCSDS_CDM_VERS. Elemen
 in document order: a container (lower-case name) gives a SECTION_START token, and a COMMENT token
 carries, in its unit field, the code of the section holding it (H, R, M, D) for the builder.
 
-Speed: the parser drops blank text nodes (the indentation between elements). With the optional
-extensions built, parse_cdm's XML path (read_xml) first tries rmm.cdm._xml_fast.read_plain, a
-strict scanner in C for plain XML (UTF-8, no `&`, DOCTYPE, CDATA or processing instruction, ASCII
-names; its docstring lists the subset). It checks XML 1.0 and namespace well-formedness itself
-and feeds the compiled KVN reader's keyword store without building a tree; it cannot resolve
-anything, as it takes no reference or declaration at all. Every other document, and every
-document it finds anything wrong with, goes to lxml as above, and every error message is lxml's
-and the Python builder's. After lxml, read_xml hands the tree to rmm.cdm._xml_fast.read_tree,
-which walks it at C level into the same keyword store (no tokens, no Python proxy per element),
-and lex_xml walks it with rmm.cdm._xmlwalk. The pure-Python walk `_walk_py` and the Python
-builder remain the reference: they take any document the compiled code hands back, and
-tests/test_cdm_xml_compiled.py and tests/test_cdm_xml_scan.py check both give the same tokens,
-models, warnings and errors.
+Speed: the parser drops blank text nodes (the indentation between elements); the walk takes the
+common case (a keyword element without namespace) first.
 """
 
 from __future__ import annotations
@@ -100,62 +89,24 @@ def _parse(data: bytes, name: str):
     return root, (0, "CCSDS_CDM_VERS", version.strip(), None, root.sourceline)
 
 
-def lex_xml(data: bytes, name: str = "<input>", *, compiled: bool = True) -> list[tuple]:
-    """The tokens of the CDM in `data`. compiled=False forces the pure-Python walk (the tests
-    check both walks give the same tokens); without the compiled module it is always used."""
+def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
+    """The tokens of the CDM in `data`."""
     root, first = _parse(data, name)
     out: list[tuple] = [first]
-    walk = _c_walk if _c_walk is not False else _load_compiled_walk()
-    if compiled and walk is not None:
-        if walk(root, out, _HINT):
-            return out
-        del out[1:]  # something only the Python walk reproduces exactly: start again there
     _walk_py(root, out)
     return out
 
 
 def read_xml(data: bytes, name: str, lenient: bool, warnings: list[str]):
-    """The Cdm of the XML CDM in `data` (rmm.cdm.parse_cdm's XML path). With the compiled readers
-    (rmm.cdm._xml_fast) the scanner reads a plain document itself, else lxml parses it and its
-    tree goes straight to the compiled keyword store; when both hand the document back (None or
-    a CdmError), the tokens go through the Python builder, which then gives the model, or the
-    error, and the warnings."""
+    """The Cdm of the XML CDM in `data` (rmm.cdm.parse_cdm's XML path): lxml's tree, walked into
+    tokens, through the builder the KVN reader uses."""
     from rmm.cdm.builder import build
 
-    scan = _c_scan if _c_scan is not False else _load_compiled_scan()
-    cdm = _compiled_read(scan, (data, name, lenient, warnings), warnings)
-    if cdm is not None:
-        return cdm
-    root, first = _parse(data, name)
-    reader = _c_reader if _c_reader is not False else _load_compiled_reader()
-    cdm = _compiled_read(reader, (root, first, name, lenient, warnings), warnings)
-    if cdm is not None:
-        return cdm
-    out = [first]
-    walk = _c_walk if _c_walk is not False else _load_compiled_walk()
-    if walk is None or not walk(root, out, _HINT):
-        del out[1:]
-        _walk_py(root, out)
-    return build(out, name=name, lenient=lenient, warnings=warnings, xml=True)
-
-
-def _compiled_read(read, args: tuple, warnings: list[str]):
-    """read(*args) of a compiled reader, or None when it is not built or hands the document back
-    (None or a CdmError); then its warnings are cleared, as the next reader gives its own."""
-    if read is None:
-        return None
-    try:
-        cdm = read(*args)
-    except CdmError:
-        cdm = None
-    if cdm is None:
-        warnings.clear()
-    return cdm
+    return build(lex_xml(data, name), name=name, lenient=lenient, warnings=warnings, xml=True)
 
 
 def _walk_py(root, out: list) -> None:
-    """Append the tokens of every element under `root`, in document order (the reference walk;
-    rmm.cdm._xmlwalk does the same at C level)."""
+    """Append the tokens of every element under `root`, in document order."""
     append = out.append
     hint = None
     leaf = _LEAF
@@ -206,47 +157,3 @@ _LEAF = _leaf_tags()  # keyword elements that take the plain path in lex_xml
 # the section a COMMENT belongs to, by the container it is in
 _HINT = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D"}
 
-
-# the compiled walk: False until the first lex_xml call looks for it (importing the extension
-# imports lxml), then rmm.cdm._xmlwalk.walk, or None: not built, RMM_PURE_PYTHON=1, or built
-# against another lxml/libxml2 (it reads their structs, which are not a stable ABI)
-_c_walk = False
-
-
-_c_reader = False  # the same for rmm.cdm._xml_fast.read_tree
-_c_scan = False    # and for rmm.cdm._xml_fast.read_plain, the scanner read_xml tries first
-
-
-def _compiled(module_name: str):
-    """The compiled module when it is built for the lxml and libxml2 in use, else None."""
-    from rmm.accel import load
-
-    module = load(module_name)
-    if module is not None:
-        from lxml import etree
-
-        libxml = ".".join(map(str, etree.LIBXML_VERSION))
-        if module.LXML_VERSION == etree.__version__ and module.LIBXML_VERSION == libxml:
-            return module
-    return None
-
-
-def _load_compiled_walk():
-    global _c_walk
-    module = _compiled("rmm.cdm._xmlwalk")
-    _c_walk = module.walk if module is not None else None
-    return _c_walk
-
-
-def _load_compiled_reader():
-    global _c_reader
-    module = _compiled("rmm.cdm._xml_fast")
-    _c_reader = module.read_tree if module is not None else None
-    return _c_reader
-
-
-def _load_compiled_scan():
-    global _c_scan
-    module = _compiled("rmm.cdm._xml_fast")
-    _c_scan = module.read_plain if module is not None else None
-    return _c_scan

@@ -1,4 +1,8 @@
-r"""Curvilinear 3-D collision probability: the expected number of collisions ``Nc`` over a window.
+r"""Cartesian 3-D collision probability: the expected number of collisions ``Nc`` over a window.
+
+The Cartesian alternative (``pc.nc3d_cartesian``): the CDM covariance taken as a Gaussian in
+Cartesian position/velocity, linearised about the mean. It is wrong for long in-track
+uncertainties (see Limits); rmm.risk.nc3d is the curvilinear (equinoctial) method.
 
 Method: Hall (2021), "Expected collision rates for tracked satellites" (J. Spacecraft Rockets 58),
 after Coppola (2012), "Including velocity uncertainty in the probability of collision between space
@@ -131,17 +135,8 @@ window (``_FitBook``), 30 instead of 57 moment evaluations per event on the mix.
 rate is written as three quadratic forms in the node directions; for the velocity-pole rule the
 node pattern is fixed and all forms of all time points are one BLAS product.
 
-Cost (bench/nc3d.py, CPU, the 2-core development machine, noisy): when the optional extension
-rmm.risk._nc3d_fast is built (``kernel()`` says which; RMM_PURE_PYTHON=1 or ``numpy_kernel()``
-selects numpy) the sphere rules run row by row in C — the eigenframe moments, the thin-axis rule
-whole (ϕ nodes, ring forms, flux), the velocity-pole rule whole and the patch rule's flux sum —
-with the same nodes, weights and formula as the numpy path; the flux tails (m/s > 8.5: m;
-m/s < −38.7: 0) and terms provably below 2⁻⁶⁰ of their row's sum skip the erfc. Nc agrees with
-numpy to ~2e-15 relative (tests/test_nc3d_compiled_against_numpy.py). On the 1400-event
-bench/batch.py mix: 0.59 ms per event compiled against 1.41 ms numpy in the same run (0.23 ms per
-fast wide-cloud event, ~0.47 per 50-point one, 0.5-0.7 per LEO-sequence one, 1.9 per slow GEO
-one); 2.9 ms for the per-event loop code. The thin-axis sum costs ~14 ns per time point × sphere
-node in C, 20 to ~120 time points × 324-400 nodes. The thin-axis rule's rate is not smooth in
+Cost (bench/nc3d.py, CPU, the 2-core development machine, noisy): on the 1400-event
+bench/batch.py mix about 1.4 ms per event in numpy. The thin-axis rule's rate is not smooth in
 time at the 1e-8 level (its nodes follow the moving kink), so those events need the 50-point rule
 or adaptive panels; a cheaper sphere rule would move Nc by its own error (~1e-5 there), beyond
 the regression tolerance.
@@ -159,21 +154,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmm.accel import load, pure_twin
 from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError, RmmError
-
-_fast = load("rmm.risk._nc3d_fast")   # the compiled sphere sums, or None (rmm.accel)
-
-
-def kernel() -> str:
-    """'compiled' or 'numpy': which sphere sums run."""
-    return "compiled" if _fast is not None else "numpy"
-
-
-def numpy_kernel():
-    """Run the block with the numpy sphere sum (tests and bench/nc3d.py compare the two)."""
-    return pure_twin(globals(), "_fast")
 
 # Gauss–Kronrod 7/15 nodes on [-1, 1] (Kronrod nodes; the Gauss nodes are the odd-indexed ones).
 _XK = np.array([
@@ -1371,12 +1353,7 @@ def sphere_rate(rho, u, cov, hbr, nq: tuple[int, int], *, fast_ndtr: bool = Fals
 
     R = np.broadcast_to(np.asarray(hbr, dtype=float), rho.shape[:1])
     lam, q = np.linalg.eigh(cov[:, :3, :3])
-    if _fast is not None:      # the same per-row lines in C (rmm.risk._nc3d_fast.eigenframe)
-        R = np.ascontiguousarray(R)
-        q, rho, u, cov = (np.ascontiguousarray(x, dtype=float) for x in (q, rho, u, cov))
-        mp, u_tilde, gs, sig = _fast.eigenframe(q, lam, rho, u, cov, R)   # λ clamped in place
-    else:
-        lam, mp, u_tilde, gs, sig = _eigenframe(q, lam, rho, u, cov, R)
+    lam, mp, u_tilde, gs, sig = _eigenframe(q, lam, rho, u, cov, R)
     return R**2 * _rates_by_rule(R, lam, mp, u_tilde, gs, sig, nq, ndtr)
 
 
@@ -1422,10 +1399,6 @@ def _flux_sum(log_w, m, s2, ndtr, scratch: bool = False) -> np.ndarray:
     """Σ_nodes exp(log_w) E[max(0, X)], X ~ N(m, s²): m Φ(m/s) + s φ(m/s) (→ max(m, 0) as s → 0);
     sums over every axis but the first. `scratch`: the inputs are temporaries and may be
     overwritten (fewer passes over memory)."""
-    if _fast is not None:      # the same sum in one C pass (rmm.risk._nc3d_fast)
-        log_w, m, s2 = np.broadcast_arrays(log_w, m, s2)
-        rows = log_w.shape[0]
-        return _fast.flux_sum(log_w.reshape(rows, -1), m.reshape(rows, -1), s2.reshape(rows, -1))
     sd = np.maximum(s2, 0.0, out=s2 if scratch else None)
     np.sqrt(sd, out=sd)
     spread = bool(np.all(sd > 0))                # the usual case: no deterministic velocity
@@ -1469,10 +1442,6 @@ def _rate_velocity_pole(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     E = [ê₃ ê₁ ê₂] (n̂ = E P), so each quadratic form cᵀAc + bᵀc becomes Pᵀ(EᵀAE)P + (Eᵀb)ᵀP:
     all three forms for all rows are one matrix product of the 9 fixed monomials of P with the
     per-row coefficients (9 multiply-adds per node and form, done by BLAS)."""
-    if _fast is not None:      # the same frame, coefficients and sum row by row in C
-        monomials, log_w = _velocity_pole_pattern(n_y, n_phi)
-        return _fast.velocity_pole_rate(*(np.ascontiguousarray(x) for x in
-                                          (R, lam, mp, u_tilde, gs, sig)), monomials, log_w)
     frame = _pole_frame(u_tilde)                                # (N, 3, 3), columns ê₃ ê₁ ê₂
     monomials, log_w = _velocity_pole_pattern(n_y, n_phi)      # (9, J), (J,)
     inv = 1.0 / lam
@@ -1538,12 +1507,6 @@ def _rate_thin_axis(R, lam, mp, u_tilde, gs, sig, n_y, n_phi, ndtr):
     With n̂ = (w, c₁, c₂) and w constant on a latitude circle, every form is
     α + β c₁ + γ c₂ + δ c₁² + ε c₁c₂ + ζ c₂², coefficients per (row, latitude) from
     _ring_coefficients."""
-    if _fast is not None and n_phi % 2 == 0 and n_phi // 2 <= 64:
-        # the same forms and sum node by node in C (rmm.risk._nc3d_fast): no per-node arrays
-        w, log_wy = _thin_axis_latitudes(mp, lam, R, u_tilde, n_y)
-        xg, wg = _leggauss(n_phi // 2)
-        return _fast.thin_axis_rate(*(np.ascontiguousarray(x) for x in (R, lam, mp, u_tilde, gs, sig)),
-                                    w, log_wy, xg, wg)
     inv = 1.0 / lam
     zero = np.zeros_like(lam)
     # log p without the thin axis: −½ Σ_{i=1,2} (R cᵢ − ρ̄ᵢ)²/λᵢ − ½ Σ_{i=1,2} log 2πλᵢ
@@ -1637,10 +1600,6 @@ def _thin_axis_latitudes(mp, lam, R, u_tilde, n_y):
     w_star = np.hypot(u_tilde[:, 1], u_tilde[:, 2]) / un
     log_p4 = log_ndtr(np.stack([-1 - a, 1 - a, -w_star - a, w_star - a]) / b)
     k = n_y // 3
-    if _fast is not None:      # the panel lines below, row by row in C
-        log_p, log_w = _fast.latitude_panels(log_p4, np.ascontiguousarray(R), *_cos_gauss(k),
-                                             *_cos_gauss(3 * k))
-        return np.clip(a[:, None] + b[:, None] * ndtri_exp(log_p), -1.0, 1.0), log_w
     log_pa, log_pb = log_p4[0], log_p4[1]
     ratio = np.exp(log_pa - log_pb)                             # Φ(α)/Φ(β) <= 1
     log_z = -np.log(R) + log_pb + np.log1p(-np.minimum(ratio, 1 - 1e-16))
