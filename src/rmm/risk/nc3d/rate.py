@@ -1,0 +1,135 @@
+r"""The collision rate Ṅc(t): Hall's flux of the relative Gaussian into the hard-body sphere,
+integrated over the 5810-point Lebedev rule (CARA note §3.1; Coppola 2012a eqs 31/36–39, Hall
+2021 eqs 51–52).
+
+For a unit vector r̂ (sphere point H r̂, outward normal r̂) and the relative Gaussian of
+rmm.risk.nc3d.pop at time t:
+
+    d = H r̂ − r_u,  M²(r̂) = dᵀ A_s⁻¹ d,  N0 = (2π)^(−3/2) (det A_s)^(−1/2),
+    m = r̂·(v_u + b_s d), s² = r̂ᵀ C_s' r̂,  b_s = B_s A_s⁻¹,  C_s' = C_s − b_s B_sᵀ,
+    ν(r̂) = E[max(0, −r̂·v) | position] = s/√(2π) [exp(−z²) − √π z erfc(z)],  z = m/(√2 s)
+           (= max(0, −v_u·r̂) when s² <= 0: CARA's unconditional v_u, kept),
+    Ṅc(t) = H² ∮ ν N0 exp(−M²/2) dΩ ≈ H² Σ_k w_k ν_k N0 exp(−M_k²/2)   (Σ w_k = 4π).
+
+Shortcuts (§3.1): the small-HBR rate Ṅc_SH = π H² N0 exp(−MD2eff/2) |v_u|, MD2eff = r_uᵀA_s⁻¹r_u;
+MS2eff = MD2eff − 2H|A_s⁻¹ r_u| (first-order minimum of M² on the sphere): above 1491 the rate is
+0 without quadrature. Ṅc <= 1e-300 is 0; a point whose POP did not converge has Ṅc = NaN.
+LebNumb = the number of sphere points whose integrand exceeds 1e-3 of its maximum.
+
+Vectorised over time points × sphere points: M², m and s² are quadratic forms in r̂, so the three
+are one (3N × 10) @ (10 × 5810) product; ν uses erfcx (exp(−z²) − √π z erfc(z) =
+exp(−z²)(1 − √π z erfcx(z)) without the cancellation of the direct form at large z).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import erfcx
+
+from rmm.risk.nc3d.params import DEFAULTS, Params
+from rmm.risk.nc3d.pop import RelativeGaussian
+
+__all__ = ["Rate", "collision_rate", "lebedev", "LEBEDEV_ORDER"]
+
+LEBEDEV_ORDER = 131          # 5810 points (CARA's deg_Lebedev = 5810)
+_CHUNK = 400_000             # time points × sphere points per evaluation block
+
+
+@functools.lru_cache(maxsize=4)
+def lebedev(order: int = LEBEDEV_ORDER):
+    """(r̂ (K, 3), w (K,)) of scipy's Lebedev rule; weights sum to 4π; and the monomial basis
+    (10, K): x², y², z², 2xy, 2xz, 2yz, x, y, z, 1 for the quadratic forms."""
+    from scipy.integrate import lebedev_rule
+
+    x, w = lebedev_rule(order)
+    x = np.ascontiguousarray(x.T)
+    px, py, pz = x.T
+    basis = np.stack([px * px, py * py, pz * pz, 2 * px * py, 2 * px * pz, 2 * py * pz,
+                      px, py, pz, np.ones_like(px)])
+    return x, w, basis
+
+
+@dataclass
+class Rate:
+    """Ṅc at times t (N,): ncdot [1/s] (NaN where the POP did not converge), ncdot_small_hbr
+    [1/s], md2eff, ms2eff, leb_numb (int; 0 where not integrated)."""
+
+    t: np.ndarray
+    ncdot: np.ndarray
+    ncdot_small_hbr: np.ndarray
+    md2eff: np.ndarray
+    ms2eff: np.ndarray
+    leb_numb: np.ndarray
+
+
+def _quad_coeffs(s: np.ndarray) -> np.ndarray:
+    """Coefficients (..., 6) of r̂ᵀ S r̂ on the first six basis rows (S symmetrised)."""
+    return np.stack([s[..., 0, 0], s[..., 1, 1], s[..., 2, 2], 0.5 * (s[..., 0, 1] + s[..., 1, 0]),
+                     0.5 * (s[..., 0, 2] + s[..., 2, 0]), 0.5 * (s[..., 1, 2] + s[..., 2, 1])],
+                    axis=-1)
+
+
+def collision_rate(rel: RelativeGaussian, hbr: float, params: Params = DEFAULTS) -> Rate:
+    """Ṅc(t) of CARA note §3.1 at the times of `rel`; hbr: combined hard-body radius [m]."""
+    h = float(hbr)
+    n = rel.t.size
+    a_inv = rel.a_inv
+    ainv_r = np.einsum("nij,nj->ni", a_inv, rel.r_u)
+    md2 = rel.md2
+    ms2 = md2 - 2.0 * h * np.linalg.norm(ainv_r, axis=-1)
+    n0 = (2.0 * np.pi) ** -1.5 * np.exp(-0.5 * rel.logdet_a)
+    with np.errstate(under="ignore"):
+        small = np.pi * h * h * n0 * np.exp(-0.5 * md2) * np.linalg.norm(rel.v_u, axis=-1)
+    ncdot = np.where(rel.converged, 0.0, np.nan)
+    leb = np.zeros(n, int)
+    todo = np.flatnonzero(rel.converged & (ms2 <= params.md2_cut))
+    if todo.size:
+        pts, w, basis = lebedev()
+        per = max(1, _CHUNK // w.size)
+        for s in range(0, todo.size, per):
+            ix = todo[s:s + per]
+            ncdot[ix], leb[ix] = _sphere_sum(rel, ix, a_inv[ix], ainv_r[ix], md2[ix], n0[ix], h,
+                                             pts, w, basis, params)
+    ncdot = np.where(ncdot <= params.rate_tiny, 0.0, ncdot)
+    small = np.where(small <= params.rate_tiny, 0.0, small)
+    return Rate(rel.t, ncdot, small, md2, ms2, leb)
+
+
+def _sphere_sum(rel, ix, a_inv, ainv_r, md2, n0, h, pts, w, basis, params):
+    b = np.einsum("nij,njk->nik", rel.b_s[ix], a_inv)                    # b_s = B_s A_s⁻¹
+    c_cond = rel.c_s[ix] - b @ np.swapaxes(rel.b_s[ix], -1, -2)          # C_s − b_s B_sᵀ
+    r_u, v_u = rel.r_u[ix], rel.v_u[ix]
+    m = ix.size
+    coef = np.zeros((3, m, 10))
+    # M² = H² r̂ᵀA⁻¹r̂ − 2H r̂·A⁻¹r_u + r_uᵀA⁻¹r_u
+    coef[0, :, :6] = h * h * _quad_coeffs(a_inv)
+    coef[0, :, 6:9] = -2.0 * h * ainv_r
+    coef[0, :, 9] = md2
+    # m = r̂·(v_u − b_s r_u) + H r̂ᵀ b_s r̂
+    coef[1, :, :6] = h * _quad_coeffs(b)
+    coef[1, :, 6:9] = v_u - np.einsum("nij,nj->ni", b, r_u)
+    coef[2, :, :6] = _quad_coeffs(c_cond)                                # s² = r̂ᵀC'r̂
+    forms = coef.reshape(3 * m, 10) @ basis
+    m2, mean, var = forms[:m], forms[m:2 * m], forms[2 * m:]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        s = np.sqrt(np.maximum(var, 0.0))
+        z = mean / (math.sqrt(2.0) * s)
+        zc = np.maximum(z, -25.0)                                        # erfcx overflows below
+        g = np.exp(-0.5 * m2 - zc * zc) * (1.0 - math.sqrt(math.pi) * zc * erfcx(zc))
+        f = (s / math.sqrt(2.0 * math.pi)) * g
+        low = z < -25.0                                                  # erfc(z) = 2 there
+        if np.any(low):
+            f = np.where(low, -mean * np.exp(-0.5 * m2), f)
+        det = ~(var > 0.0)                                               # deterministic limit
+        if np.any(det):
+            flux = np.maximum(0.0, -(v_u @ pts.T))                       # unconditional v_u
+            f = np.where(det, flux * np.exp(-0.5 * m2), f)
+    f *= n0[:, None]
+    rate = h * h * (f @ w)
+    fmax = f.max(axis=1)
+    leb = np.count_nonzero(f > params.leb_rel * fmax[:, None], axis=1)
+    return rate, leb
