@@ -149,6 +149,10 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, limits=None, n_eph: in
     n_eph: see the module doc. Raises GeometryError / CovarianceError for unusable input (wrong
     shapes, non-finite values, HBR <= 0); undefined elements give a result with pc None and the
     reason."""
+    return _nc3d(r1, v1, cov1, r2, v2, cov2, hbr, window, limits, n_eph, params)
+
+
+def _nc3d(r1, v1, cov1, r2, v2, cov2, hbr, window, limits, n_eph, params) -> Nc3dResult:
     (r1, v1, r2, v2), (cov1, cov2), h = _checked(r1, v1, cov1, r2, v2, cov2, hbr)
     n_eph = params.n_eph if n_eph is None else int(n_eph)
     if math.isinf(h):

@@ -36,7 +36,7 @@ from rmm.risk.nc3d.pop import RelativeGaussian
 __all__ = ["Rate", "collision_rate", "lebedev", "LEBEDEV_ORDER"]
 
 LEBEDEV_ORDER = 131          # 5810 points (CARA's deg_Lebedev = 5810)
-_CHUNK = 400_000             # time points × sphere points per evaluation block
+_CHUNK = 24 * 5810            # time points × sphere points per evaluation block (cache-sized)
 
 
 @functools.lru_cache(maxsize=4)
@@ -100,36 +100,39 @@ def collision_rate(rel: RelativeGaussian, hbr: float, params: Params = DEFAULTS)
 
 
 def _sphere_sum(rel, ix, a_inv, ainv_r, md2, n0, h, pts, w, basis, params):
+    """Ṅc and LebNumb of the time points ix; arrays are (sphere points K, time points m)."""
     b = np.einsum("nij,njk->nik", rel.b_s[ix], a_inv)                    # b_s = B_s A_s⁻¹
     c_cond = rel.c_s[ix] - b @ np.swapaxes(rel.b_s[ix], -1, -2)          # C_s − b_s B_sᵀ
     r_u, v_u = rel.r_u[ix], rel.v_u[ix]
     m = ix.size
-    coef = np.zeros((3, m, 10))
+    coef = np.zeros((10, 3, m))
     # M² = H² r̂ᵀA⁻¹r̂ − 2H r̂·A⁻¹r_u + r_uᵀA⁻¹r_u
-    coef[0, :, :6] = h * h * _quad_coeffs(a_inv)
-    coef[0, :, 6:9] = -2.0 * h * ainv_r
-    coef[0, :, 9] = md2
+    coef[:6, 0] = (h * h * _quad_coeffs(a_inv)).T
+    coef[6:9, 0] = (-2.0 * h * ainv_r).T
+    coef[9, 0] = md2
     # m = r̂·(v_u − b_s r_u) + H r̂ᵀ b_s r̂
-    coef[1, :, :6] = h * _quad_coeffs(b)
-    coef[1, :, 6:9] = v_u - np.einsum("nij,nj->ni", b, r_u)
-    coef[2, :, :6] = _quad_coeffs(c_cond)                                # s² = r̂ᵀC'r̂
-    forms = coef.reshape(3 * m, 10) @ basis
-    m2, mean, var = forms[:m], forms[m:2 * m], forms[2 * m:]
+    coef[:6, 1] = (h * _quad_coeffs(b)).T
+    coef[6:9, 1] = (v_u - np.einsum("nij,nj->ni", b, r_u)).T
+    coef[:6, 2] = _quad_coeffs(c_cond).T                                 # s² = r̂ᵀC'r̂
+    forms = basis.T @ coef.reshape(10, 3 * m)                             # (K, 3m)
+    m2, mean, var = forms[:, :m], forms[:, m:2 * m], forms[:, 2 * m:]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
-        s = np.sqrt(np.maximum(var, 0.0))
-        z = mean / (math.sqrt(2.0) * s)
-        zc = np.maximum(z, -25.0)                                        # erfcx overflows below
-        g = np.exp(-0.5 * m2 - zc * zc) * (1.0 - math.sqrt(math.pi) * zc * erfcx(zc))
-        f = (s / math.sqrt(2.0 * math.pi)) * g
-        low = z < -25.0                                                  # erfc(z) = 2 there
-        if np.any(low):
-            f = np.where(low, -mean * np.exp(-0.5 * m2), f)
-        det = ~(var > 0.0)                                               # deterministic limit
-        if np.any(det):
-            flux = np.maximum(0.0, -(v_u @ pts.T))                       # unconditional v_u
-            f = np.where(det, flux * np.exp(-0.5 * m2), f)
-    f *= n0[:, None]
-    rate = h * h * (f @ w)
-    fmax = f.max(axis=1)
-    leb = np.count_nonzero(f > params.leb_rel * fmax[:, None], axis=1)
+        dens = np.exp(-0.5 * m2)
+        # ν: where |z| >= 8 it is max(0, −m) to 1e-28 relative (erfc(±8) ~ 1e-29); erfcx only
+        # in the band |z| < 8 around the sphere's grazing circle
+        nu = np.maximum(-mean, 0.0)
+        band = mean * mean < 128.0 * var                                 # |z| < 8
+        if np.any(band):
+            sb = np.sqrt(var[band])
+            zb = mean[band] / (math.sqrt(2.0) * sb)
+            nu[band] = (sb / math.sqrt(2.0 * math.pi)) * np.exp(-zb * zb) * (
+                1.0 - math.sqrt(math.pi) * zb * erfcx(zb))
+        if not np.all(var > 0.0):                                        # deterministic limit
+            det = ~(var > 0.0)
+            flux = np.maximum(0.0, -(pts @ v_u.T))                       # unconditional v_u
+            nu[det] = flux[det]
+    f = dens * nu
+    rate = (h * h) * (w @ f) * n0
+    fmax = f.max(axis=0)
+    leb = np.count_nonzero(f > params.leb_rel * fmax, axis=0)
     return rate, leb
