@@ -161,14 +161,14 @@ def to_cartesian(elements, dt=0.0, mu: float = MU_EARTH, fr: float = 1.0):
     return r, v
 
 
-def _jacobian_at(el: np.ndarray, a, big_b, x, y, xd, yd, fr: float) -> np.ndarray:
+def _jacobian_at(el: np.ndarray, a, big_b, x, y, xd, yd, fr: float, basis=None) -> np.ndarray:
     """∂(r, v)/∂E at the elements' own epoch (Vallado & Alfano 2015 p. 23; CARA note §1.4).
 
     The ψ column's ŵ term carries f_r (∂ĝ/∂ψ = (2/C)(f_r ŵ − f_r χ f̂)): the note states it for
     f_r = +1, the only factor CARA's 3-D path uses; tests/test_equinoctial.py checks both signs
     against central differences."""
     n, af, ag, chi, psi = (el[..., k] for k in range(5))
-    f, g, w = _basis(chi, psi, fr)
+    f, g, w = _basis(chi, psi, fr) if basis is None else basis
     big_a = n * a * a
     r_mag = np.hypot(x, y)
     r3 = r_mag**3
@@ -226,10 +226,10 @@ def to_cartesian_with_jacobian(elements, dt=0.0, mu: float = MU_EARTH, fr: float
     a, big_b, x, y, xd, yd = _in_plane(el, dt, mu)
     now = el.copy()
     now[..., 5] = np.mod(el[..., 5] + el[..., 0] * dt, TWO_PI)
+    f, g, w = _basis(el[..., 3], el[..., 4], fr)
     with np.errstate(invalid="ignore", divide="ignore"):
-        jac = _jacobian_at(now, a, big_b, x, y, xd, yd, fr)
+        jac = _jacobian_at(now, a, big_b, x, y, xd, yd, fr, (f, g, w))
     jac[..., :, 0] += dt[..., None] * jac[..., :, 5]
-    f, g, _ = _basis(el[..., 3], el[..., 4], fr)
     r = x[..., None] * f + y[..., None] * g
     v = xd[..., None] * f + yd[..., None] * g
     return r, v, jac

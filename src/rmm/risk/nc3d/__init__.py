@@ -35,6 +35,7 @@ initial grid (CARA default 101). CARA's Alfano tests: window=limits=(−T_L, T_L
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -108,6 +109,21 @@ class Nc3dResult:
     ncdot: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
 
 
+@functools.lru_cache(maxsize=1)
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context in which BLAS runs on one thread. nc3d's matrix products are small (the sphere
+    sum's (5810 × 10) @ (10 × 3m) per block, batched 3×3 and 6×6 products): on the shared 2-core
+    machine OpenBLAS's own threads made a whole nc3d 2.2x slower in CPU time (median over the
+    fixture LEO events, 170-182 ms against 76-83 ms, bench/nc3d.py)."""
+    return _blas_controller().limit(limits=1, user_api="blas")
+
+
 def _checked(r1, v1, cov1, r2, v2, cov2, hbr):
     vecs = [np.asarray(x, dtype=float) for x in (r1, v1, r2, v2)]
     covs = [np.asarray(c, dtype=float) for c in (cov1, cov2)]
@@ -149,7 +165,8 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, limits=None, n_eph: in
     n_eph: see the module doc. Raises GeometryError / CovarianceError for unusable input (wrong
     shapes, non-finite values, HBR <= 0); undefined elements give a result with pc None and the
     reason."""
-    return _nc3d(r1, v1, cov1, r2, v2, cov2, hbr, window, limits, n_eph, params)
+    with one_blas_thread():
+        return _nc3d(r1, v1, cov1, r2, v2, cov2, hbr, window, limits, n_eph, params)
 
 
 def _nc3d(r1, v1, cov1, r2, v2, cov2, hbr, window, limits, n_eph, params) -> Nc3dResult:
@@ -206,12 +223,13 @@ def nc3d_many(events, **options) -> list[Nc3dResult | RmmError]:
     (refine.py); each event's work is vectorised over its time points and sphere points."""
     keys = ("r1", "v1", "cov1", "r2", "v2", "cov2", "hbr")
     out: list[Nc3dResult | RmmError] = []
-    for ev in events:
-        args = [ev[k] for k in keys] if isinstance(ev, dict) else list(ev)
-        try:
-            out.append(nc3d(*args, **options))
-        except RmmError as exc:
-            out.append(exc)
+    with one_blas_thread():
+        for ev in events:
+            args = [ev[k] for k in keys] if isinstance(ev, dict) else list(ev)
+            try:
+                out.append(nc3d(*args, **options))
+            except RmmError as exc:
+                out.append(exc)
     return out
 
 

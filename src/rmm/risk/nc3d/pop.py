@@ -188,7 +188,9 @@ def peak_overlap(pdf: PairPdf, t, hbr: float, params: Params = DEFAULTS) -> Pop:
         xu[:, a], ps[:, a] = xu_a, ps_a
         r_u, v_u = xu_a[..., :3], xu_a[..., 3:]
         a_inv, _ = clipped_inverse(ps_a[..., :3, :3], l_clip)
-        sp, _ = clipped_inverse(a_inv[0] + a_inv[1], sp_floor)   # (Σp⁻¹ clipped)⁻¹
+        w_sp, u_sp = np.linalg.eigh(a_inv[0] + a_inv[1])
+        w_sp = np.maximum(w_sp, sp_floor)                        # Σp = (Σp⁻¹, clipped)⁻¹
+        sp = (u_sp / w_sp[:, None, :]) @ np.swapaxes(u_sp, -1, -2)
         mp = _mv(sp, _mv(a_inv[0], r_u[0]) + _mv(a_inv[1], r_u[1]))
         if params.pop_maxiter <= 1:                              # mean-centred (Coppola 2012)
             mu_p[a] = mp
@@ -207,7 +209,8 @@ def peak_overlap(pdf: PairPdf, t, hbr: float, params: Params = DEFAULTS) -> Pop:
         done = np.zeros(a.size, bool)
         stop = np.zeros(a.size, bool)
         if k > 0:
-            srem_inv, _ = clipped_inverse(sp + h2 * np.eye(3), 0.0)
+            # (Σp + H²I)⁻¹ from Σp's own eigenvectors
+            srem_inv = (u_sp / (1.0 / w_sp + h2)[:, None, :]) @ np.swapaxes(u_sp, -1, -2)
             d = mp_prev[a] - mp
             dm2 = np.einsum("ni,nij,nj->n", d, srem_inv, d)
             done = (dm2 <= tol) & (k != iter_adj[a])
