@@ -117,12 +117,12 @@ def _sphere_sum(rel, ix, a_inv, ainv_r, md2, n0, h, pts, w, basis, params):
     forms = basis.T @ coef.reshape(10, 3 * m)                             # (K, 3m)
     m2, mean, var = forms[:, :m], forms[:, m:2 * m], forms[:, 2 * m:]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
-        dens = np.exp(-0.5 * m2)
         # ν: where |z| >= 8 it is max(0, −m) to 1e-28 relative (erfc(±8) ~ 1e-29); erfcx only
         # in the band |z| < 8 around the sphere's grazing circle
-        nu = np.maximum(-mean, 0.0)
-        band = mean * mean < 128.0 * var                                 # |z| < 8
-        if np.any(band):
+        nu = np.negative(mean)
+        np.maximum(nu, 0.0, out=nu)
+        band = np.square(mean) < 128.0 * var                             # |z| < 8
+        if band.any():
             sb = np.sqrt(var[band])
             zb = mean[band] / (math.sqrt(2.0) * sb)
             nu[band] = (sb / math.sqrt(2.0 * math.pi)) * np.exp(-zb * zb) * (
@@ -131,7 +131,9 @@ def _sphere_sum(rel, ix, a_inv, ainv_r, md2, n0, h, pts, w, basis, params):
             det = ~(var > 0.0)
             flux = np.maximum(0.0, -(pts @ v_u.T))                       # unconditional v_u
             nu[det] = flux[det]
-    f = dens * nu
+        dens = np.multiply(m2, -0.5, out=m2)
+        np.exp(dens, out=dens)
+    f = np.multiply(dens, nu, out=nu)
     rate = (h * h) * (w @ f) * n0
     fmax = f.max(axis=0)
     leb = np.count_nonzero(f > params.leb_rel * fmax, axis=0)
