@@ -98,6 +98,6 @@ def test_cli_one_line_per_bad_file_no_traceback():
     assert len(errors) == len(names)
     for name, line in zip(names, errors, strict=True):
         e = EXPECTED[name]
-        assert line.startswith(f"{BAD / name}:{e['line']}: {e['key']}: ")
+        assert line.startswith(f"rmm: {BAD / name}:{e['line']}: {e['key']}: ")
     assert "Traceback" not in proc.stderr
     assert proc.stdout.splitlines() == [f"{SKELETON_KVN}: OK", f"{SKELETON_XML}: OK"]

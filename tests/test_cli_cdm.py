@@ -25,8 +25,8 @@ def test_validate_ok_and_bad():
     assert r.exit_code == 2
     errs = [ln for ln in r.stderr.splitlines()]
     assert errs == [
-        f"{BAD / 'missing_tca.kvn'}:7: TCA: mandatory keyword missing from relative metadata/data",
-        f"{BAD / 'xml_billion_laughs.xml'}:2: DOCTYPE: DOCTYPE declarations are not allowed in a "
+        f"rmm: {BAD / 'missing_tca.kvn'}:7: TCA: mandatory keyword missing from relative metadata/data",
+        f"rmm: {BAD / 'xml_billion_laughs.xml'}:2: DOCTYPE: DOCTYPE declarations are not allowed in a "
         "CDM (refused: entity expansion and external DTDs/entities are unsafe)"]
 
 
@@ -46,7 +46,7 @@ def test_validate_converted_unit_warns_exit_0():
 
 def test_missing_file_one_line():
     r = run("validate", "/nonexistent/x.kvn")
-    assert r.exit_code == 2 and r.stderr == "/nonexistent/x.kvn: FILE: no such file\n"
+    assert r.exit_code == 2 and r.stderr == "rmm: /nonexistent/x.kvn: FILE: no such file\n"
 
 
 def test_show_human():

@@ -14,7 +14,7 @@ from typing import Annotated
 import typer
 
 from rmm.assess import Assessment, assess_file
-from rmm.cli import app, fail
+from rmm.cli import app, check_hbr, fail
 from rmm.config import Settings, load_config
 from rmm.errors import ConfigError
 
@@ -49,7 +49,7 @@ def assess(
     files: Annotated[list[Path], typer.Argument(
         help="CDM files (KVN or XML, CDM 1.0 or 2.0).")],
     hbr: Annotated[float | None, typer.Option(
-        "--hbr", min=0.0, help="Hard-body radius of the pair [m]; overrides the CDM and config.")
+        "--hbr", help="Hard-body radius of the pair [m], >= 0; overrides the CDM and config.")
     ] = None,
     json_out: Annotated[bool, typer.Option(
         "--json", help="One JSON object per file (JSON Lines) instead of the table.")] = False,
@@ -73,6 +73,7 @@ def assess(
 ) -> None:
     """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max, nc3d), validity of
     the 2-D assumptions, recommended Pc, risk level."""
+    check_hbr(hbr, zero_ok=True)
     try:
         settings = load_config(config)
     except ConfigError as exc:

@@ -1,4 +1,5 @@
-"""`rmm validate`, `rmm show`, `rmm convert`: the CDM commands (exit 2 on bad input)."""
+"""`rmm validate`, `rmm show`, `rmm convert`: the CDM commands (exit 2 on bad input, one line per
+problem: `rmm: FILE:LINE: KEYWORD: reason`, as `rmm assess` prints it)."""
 
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ def validate(
             _read(path, lenient)
         except RmmError as exc:
             bad += 1
-            _err(exc.one_line())
+            _err(f"rmm: {exc.one_line()}")
             continue
         typer.echo(f"{path}: OK")
     if bad:
@@ -146,7 +147,7 @@ def show(
     try:
         result = _read(file, lenient)
     except RmmError as exc:
-        _err(exc.one_line())
+        _err(f"rmm: {exc.one_line()}")
         raise typer.Exit(2) from None
     if as_json:
         typer.echo(json.dumps(to_json_dict(result.cdm), indent=2))
@@ -182,6 +183,6 @@ def convert(
         except OSError as exc:
             raise CdmError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
     except RmmError as exc:
-        _err(exc.one_line())
+        _err(f"rmm: {exc.one_line()}")
         raise typer.Exit(2) from None
     typer.echo(f"{file} -> {out}", err=True)

@@ -13,7 +13,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from rmm.cli import app, fail
+from rmm.cli import app, check_hbr, fail
 from rmm.errors import ConfigError, RmmError
 
 _UNITS = {"": 1.0, "s": 1.0, "min": 60.0, "h": 3600.0}
@@ -196,6 +196,7 @@ def maneuver(
     from rmm.maneuver.from_cdm import conjunction_from_cdm
     from rmm.maneuver.plan import plan
 
+    check_hbr(hbr, zero_ok=False)
     planning = False
     try:
         settings = load_config(config)
@@ -213,8 +214,6 @@ def maneuver(
         tp = m.target_pc if target_pc is None else target_pc
         if not (0.0 < tp < 1.0):
             raise ConfigError(f"--target-pc: must be in (0, 1), got {tp:g}")
-        if hbr is not None and not (math.isfinite(hbr) and hbr > 0):
-            raise ConfigError(f"--hbr: must be a radius > 0 m, got {hbr:g}")
         cc = conjunction_from_cdm(file, settings, hbr, lenient)
         pc_path = partner or (Path(settings.formation.partner_cdm)
                               if settings.formation.partner_cdm else None)
