@@ -2,6 +2,7 @@
 
 The received message is parsed with the standard library's email parser: subject, body and the
 attached figures must have arrived. Server down: one clear line, exit code 3, the .eml stays.
+Logins and TLS (a login is only allowed over TLS) are in test_smtp_tls.py.
 """
 
 from __future__ import annotations
@@ -87,23 +88,6 @@ def test_sent_message_has_subject_body_and_attachments(smtp_server, report):
     for p in msg.walk():
         if p.get_content_type() == "image/png":
             assert p.get_content() == (report / p.get_filename()).read_bytes()
-
-
-def test_login_password_comes_from_the_environment(smtp_server, report, monkeypatch):
-    port, inbox, logins = smtp_server
-    cfg = SmtpSettings(host="127.0.0.1", port=port, to=["fd@example.org"], username="rmm",
-                       password_env="RMM_TEST_SMTP_PW")
-    monkeypatch.delenv("RMM_TEST_SMTP_PW", raising=False)
-    with pytest.raises(ConfigError, match="RMM_TEST_SMTP_PW is not set"):
-        send_eml(report / "summary.eml", cfg)
-    monkeypatch.setenv("RMM_TEST_SMTP_PW", "wrong")
-    # (aiosmtpd answers 535 and then stalls smtplib's next mechanism: short timeout)
-    with pytest.raises(DeliveryError):
-        send_eml(report / "summary.eml", cfg.model_copy(update={"timeout_s": 1.5}))
-    monkeypatch.setenv("RMM_TEST_SMTP_PW", "s3cret")
-    send_eml(report / "summary.eml", cfg)
-    assert logins[-1] == (b"rmm", b"s3cret")
-    assert len(inbox.messages) == 1
 
 
 def test_password_key_in_the_config_file_is_refused(tmp_path):

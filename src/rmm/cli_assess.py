@@ -95,9 +95,14 @@ def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool,
     from rmm.report.run import ReportRun
 
     try:
-        return ReportRun(out, settings, force=report, send=send, lenient=lenient, parallel=True)
+        run = ReportRun(out, settings, force=report, send=send, lenient=lenient, parallel=True)
+        if run.send:  # a wrong mail setup is said before the first file, not after its report
+            from rmm.report.smtp import check_delivery
+
+            check_delivery(settings.smtp)
     except ConfigError as exc:
         fail(exc.one_line())
+    return run
 
 
 def with_montecarlo(settings: Settings, run: bool, samples: int | None) -> Settings:

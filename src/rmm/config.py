@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from rmm.errors import ConfigError
 
@@ -83,20 +84,63 @@ class ReportSettings(Section):
     workers: int = Field(2, ge=1, le=16, description="processes rendering figures (1 = serial)")
 
 
+TLS_PORTS = {"none": 25, "starttls": 587, "implicit": 465}  # the standard port of each mode
+
+
 class SmtpSettings(Section):
-    """Optional e-mail delivery of summary.eml. The password never lives in the file."""
+    """Optional e-mail delivery of summary.eml. The password never lives in the file and never
+    goes over a connection without TLS."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
     host: str = Field("", description="SMTP server; empty = no delivery")
-    port: int = Field(25, gt=0, lt=65536)
-    starttls: bool = Field(False, description="upgrade the connection with STARTTLS")
+    port: int = Field(0, ge=0, lt=65536,
+                      description="0 = the standard port of `tls` (none 25, starttls 587, implicit 465)")
+    tls: Literal["starttls", "implicit", "none"] = Field(
+        "none", description="starttls: upgrade a plain connection (RFC 3207); implicit: TLS from "
+                            "the first byte (SMTPS, RFC 8314); none: no encryption")
+    ca_file: str = Field("", description="PEM file of the CA certificates to trust instead of "
+                                         "the system's (a private CA); '' = the system's")
     sender: str = Field("rmm <rmm@localhost>", alias="from", description="From: address")
     to: list[str] = Field(default_factory=list, description="recipients")
-    username: str = Field("", description="log in as this user (needs password_env); empty = none")
+    username: str = Field("", description="log in as this user (needs password_env and TLS); "
+                                          "empty = none")
     password_env: str = Field("", description="NAME of the environment variable holding the password")
     timeout_s: float = Field(15.0, gt=0)
     auto_send: bool = Field(False, description="send every written report without --send")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _starttls_alias(cls, data: Any) -> Any:
+        """The boolean `starttls` of rmm 0.1 (deprecated): true is tls = "starttls" on port 25
+        (its old default port) unless a port is given, false is tls = "none"."""
+        if not isinstance(data, dict) or "starttls" not in data:
+            return data
+        data = dict(data)
+        old = data.pop("starttls")
+        if not isinstance(old, bool):
+            raise ValueError(f"starttls (deprecated, use tls) must be true or false, got {old!r}")
+        mode = "starttls" if old else "none"
+        if "tls" in data and data["tls"] != mode:
+            raise ValueError(f"starttls = {str(old).lower()} contradicts tls = {data['tls']!r} "
+                             "(starttls is deprecated: keep only tls)")
+        data["tls"] = mode
+        if old and "port" not in data:
+            data["port"] = 25
+        return data
+
+    @model_validator(mode="after")
+    def _no_password_in_clear(self) -> SmtpSettings:
+        if self.username and self.tls == "none":
+            raise ValueError('username is set but tls = "none": the password would cross the '
+                             'network in clear; set tls = "starttls" (port 587) or "implicit" '
+                             '(port 465)')
+        return self
+
+    @property
+    def server_port(self) -> int:
+        """The port to connect to: `port`, else the standard port of the TLS mode."""
+        return self.port or TLS_PORTS[self.tls]
 
 
 class ManeuverSettings(Section):
@@ -193,8 +237,13 @@ def load_config(path: Path | str | None = None) -> Settings:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{path}: config file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read config file: {exc}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: config file: is a directory, not a TOML file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: cannot read config file: not UTF-8 text ({exc.reason} at "
+                          f"byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     try:
