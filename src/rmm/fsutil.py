@@ -22,10 +22,13 @@ import ctypes
 import itertools
 import os
 import shutil
+import sys
 import tempfile
 import time
 import uuid
 from pathlib import Path
+
+from rmm.errors import RmmError
 
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
@@ -97,6 +100,30 @@ def _create_temp(folder: str, name: str) -> tuple[int, str]:
             return os.open(tmp, _TEMP_FLAGS, 0o666), tmp
         except FileExistsError:
             continue
+
+
+def usable_dir(path: Path | str, role: str = "output folder") -> Path:
+    """Create the folder `path` (and its parents) when missing and check that a file can be
+    created in it, so that a command fails before its work, not after it. An RmmError
+    `PATH: ROLE: why` otherwise (a file in the way, a parent missing or read-only, no permission)."""
+    path = Path(path)
+    try:
+        if path.is_file():
+            raise RmmError(f"{path}: {role}: is a file, not a folder")
+        path.mkdir(parents=True, exist_ok=True)
+    except RmmError:
+        raise
+    except (FileExistsError, NotADirectoryError):
+        raise RmmError(f"{path}: {role}: cannot create it: a file is in the way") from None
+    except OSError as exc:
+        raise RmmError(f"{path}: {role}: cannot create it: {exc.strerror or exc}") from None
+    try:
+        fd, probe = _create_temp(os.fspath(path), "rmm-write-check")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise RmmError(f"{path}: {role}: cannot write in it: {exc.strerror or exc}") from None
+    return path
 
 
 def atomic_write_text(path: Path | str, text: str, encoding: str = "utf-8", *,
@@ -182,3 +209,60 @@ def recover_dir(target: Path | str) -> bool:
         return False
     os.rename(olds[-1], target)
     return True
+
+
+def tidy_folder(folder: Path | str) -> list[str]:
+    """Remove what interrupted or earlier writes left in `folder` (not below it): hidden temp files
+    `.NAME.*.tmp` (`atomic_write_*`), hidden build folders `.NAME.tmp-*` (`temp_sibling_dir`) and
+    the replaced folders `.NAME.old-*` that `replace_dir` keeps for its grace period. An `.old-*`
+    folder whose NAME is missing is the last complete version (a crash inside the two-rename
+    fallback) and is renamed back instead (`recover_dir`). Only for a caller that is the folder's
+    only writer (`rmm batch` under its lock). Returns `PATH: why` for each thing it could not
+    remove (nothing is raised)."""
+    folder = Path(folder)
+    failed: list[str] = []
+    try:
+        with os.scandir(folder) as listing:
+            names = sorted(e.name for e in listing if e.name.startswith("."))
+    except FileNotFoundError:
+        return failed
+    except OSError as exc:
+        return [f"{folder}: cannot list it: {exc.strerror or exc}"]
+    for name in names:
+        if ".old-" in name and not os.path.exists(folder / name[1:name.rindex(".old-")]):
+            try:
+                recover_dir(folder / name[1:name.rindex(".old-")])
+            except OSError as exc:
+                failed.append(f"{folder / name}: cannot rename it back: {exc.strerror or exc}")
+    with os.scandir(folder) as listing:
+        leftovers = sorted((e.name, e.is_dir(follow_symlinks=False)) for e in listing
+                           if e.name.startswith(".") and (
+                               ".old-" in e.name or ".tmp-" in e.name or e.name.endswith(".tmp")))
+    for name, is_dir in leftovers:
+        path = folder / name
+        errors: list[str] = []
+        try:
+            if is_dir:
+                _rmtree(path, errors)
+            else:
+                os.unlink(path)
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            errors.append(f"{path}: {exc.strerror or exc}")
+        if errors:
+            failed.append(f"{path}: cannot remove it ({errors[0]})")
+    return failed
+
+
+def _rmtree(path: Path, errors: list[str]) -> None:
+    """shutil.rmtree that goes on past what it cannot remove, listing each as `PATH: why`."""
+    def note(_func, where, exc):
+        exc = exc[1] if isinstance(exc, tuple) else exc  # onerror passes exc_info
+        if not isinstance(exc, FileNotFoundError):
+            errors.append(f"{where}: {getattr(exc, 'strerror', None) or exc}")
+
+    if sys.version_info >= (3, 12):
+        shutil.rmtree(path, onexc=note)
+    else:
+        shutil.rmtree(path, onerror=note)
