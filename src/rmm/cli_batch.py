@@ -38,8 +38,17 @@ class _ProgressBar:
                                         soft_wrap=True)
         self.progress.advance(self.task)
 
+    def warning(self, line: str) -> None:
+        self.progress.console.print(f"rmm: warning: {line}", style="yellow", markup=False,
+                                    highlight=False, soft_wrap=True)
+
     def stop(self) -> None:
         self.progress.stop()
+
+
+def _warn(line: str) -> None:
+    """A warning of the run (a skipped inbox entry, a leftover it could not remove): stderr."""
+    print(f"rmm: warning: {line}", file=sys.stderr, flush=True)
 
 
 def _json_line(text: str) -> None:
@@ -115,6 +124,10 @@ def batch(
     from rmm.pipeline import run_batch
 
     settings = load_config(config)  # fail early, with one line, on a bad config
+    if not no_reports and settings.smtp.auto_send and settings.smtp.host:
+        from rmm.report.smtp import check_delivery
+
+        check_delivery(settings.smtp)  # before the first report, not after it
     lenient = lenient or settings.batch.lenient
     failed_deliveries: list[str] = []
     bar = _ProgressBar() if sys.stdout.isatty() and not as_json else None
@@ -128,7 +141,9 @@ def batch(
                             write_outputs=None if no_reports else _alert_reports(
                                 settings, lenient, failed_deliveries),
                             event_tolerance_s=settings.batch.event_tca_tolerance_s,
-                            lenient=lenient, chunk_size=settings.batch.chunk_size)
+                            lenient=lenient, chunk_size=settings.batch.chunk_size,
+                            on_warning=bar.warning if bar else _warn,
+                            max_file_bytes=settings.cdm.max_file_bytes)
     finally:
         if bar:
             bar.stop()
@@ -155,22 +170,33 @@ def regress(
 ) -> None:
     """Assess every CDM under FIXTURES and compare key results with a baseline.
 
-    Exit code 0: no change beyond tolerance; 1: changes (a diff table is printed).
+    Exit code 0: no change beyond tolerance; 1: changes (a diff table is printed); 2: a folder,
+    baseline or config that cannot be used.
     """
     from rmm.config import load_config
-    from rmm.fsutil import atomic_write_text
+    from rmm.fsutil import atomic_write_text, usable_dir
+    from rmm.inbox import check_inbox
     from rmm.pipeline import assess_path
     from rmm.regress import baseline_text, collect, compare, load_baseline
 
-    if not fixtures.is_dir():
-        fail(f"{fixtures}: not a directory")
+    check_inbox(fixtures, "fixtures folder")
     load_config(config)
-    current = collect(fixtures, lambda p: assess_path(str(p), str(config) if config else None))
+    if baseline.is_dir():
+        fail(f"{baseline}: baseline: is a folder, not a file")
     if update:
-        atomic_write_text(baseline, baseline_text(current))
+        usable_dir(baseline.parent, "baseline folder")  # before the assessments, not after
+    else:
+        known = load_baseline(baseline)
+    current = collect(fixtures, lambda p: assess_path(str(p), str(config) if config else None),
+                      warn=_warn)
+    if update:
+        try:
+            atomic_write_text(baseline, baseline_text(current))
+        except OSError as exc:
+            fail(f"{baseline}: baseline: cannot write it: {exc.strerror or exc}")
         typer.echo(f"baseline {baseline}: {len(current)} CDMs written")
         return
-    diffs = compare(load_baseline(baseline), current, rtol)
+    diffs = compare(known, current, rtol)
     if not diffs:
         typer.echo(f"{len(current)} CDMs: no change beyond rtol={rtol:g}")
         return

@@ -13,7 +13,13 @@
 - Workers assess chunks of files (`rmm.assess.assess_files`: one array call per step across the
   chunk); outputs and state are written by the parent in input order, so results are identical
   to a serial run (and to `rmm assess` of the same file).
-- Inputs are only ever read.
+- Inputs are only ever read, and only regular files among them (rmm.inbox): the output and
+  state folders are never scanned, even inside the inbox.
+- Every failure a user can cause (a path that cannot be used, a state file that is not one) is
+  an RmmError: one line naming the path, with what to do where there is something to do.
+- Each run starts and ends by tidying results/ and reports/ (temp files, build folders and
+  replaced report copies a killed or earlier run left, `rmm.fsutil.tidy_folder`); what it cannot
+  remove it names in a warning.
 """
 
 from __future__ import annotations
@@ -33,9 +39,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rmm.errors import RmmError
-from rmm.fsutil import write_atomically
+from rmm.fsutil import tidy_folder, usable_dir, write_atomically
+from rmm.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: still imported from here)
+    CDM_SUFFIXES,
+    NotRegularFile,
+    find_cdm_files,
+    folder_id,
+    read_regular,
+    regular_or_kind,
+)
 
-CDM_SUFFIXES = (".kvn", ".xml", ".cdm", ".txt")
 # json.dumps(x, sort_keys=True) is _JSON.encode(x) (dumps builds this encoder on every call)
 _JSON = json.JSONEncoder(sort_keys=True)
 
@@ -44,32 +57,6 @@ class LockedError(RmmError):
     """Another run holds the lock on the state file."""
 
     exit_code = 4
-
-
-# ---------------------------------------------------------------------------------------------
-# Inbox scan
-
-
-def find_cdm_files(inbox: Path, suffixes: tuple[str, ...] = CDM_SUFFIXES) -> list[Path]:
-    """CDM files under `inbox` (recursive), sorted; hidden files and folders are ignored."""
-    inbox = Path(inbox)
-    if not inbox.is_dir():
-        raise RmmError(f"{inbox}: inbox is not a directory")
-    found = []
-    for root, dirs, files in os.walk(inbox):
-        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
-        folder = Path(root)
-        for name in files:
-            if not name.startswith(".") and name.lower().endswith(suffixes):
-                found.append(folder / name)
-    found.sort(key=_path_order)
-    return found
-
-
-def _path_order(path: Path) -> tuple[str, ...]:
-    """The order of `sorted(paths)` (PurePosixPath compares its parts), as a key: tuples of
-    strings compare in C, Path.__lt__ is Python (a few us per comparison on a 10,000-file inbox)."""
-    return path.parts
 
 
 def content_hash(data: bytes) -> str:
@@ -112,17 +99,55 @@ class StateStore:
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
-        # WAL + NORMAL: a committed row survives the process being killed at any moment (the
-        # guarantee cron needs); only an OS crash or power loss could drop the last commits.
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=NORMAL")
-        self.db.executescript(SCHEMA)
+        if self.path.is_dir():
+            raise RmmError(f"{self.path}: state file: is a folder, not a file")
+        usable_dir(self.path.parent, "state folder")
+        self.db = None
+        try:
+            self.db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
+            self._check_tables()  # first: another program's database must not be changed
+            # WAL + NORMAL: a committed row survives the process being killed at any moment (the
+            # guarantee cron needs); only an OS crash or power loss could drop the last commits.
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            self.db.executescript(SCHEMA)
+            self._check_writable()
+        except sqlite3.Error as exc:
+            self.close()
+            raise state_error(self.path, exc) from None
+        except RmmError:
+            self.close()
+            raise
         self._pairs: dict[tuple, dict[str, tuple[str, dt.datetime]]] = {}
 
+    def _check_writable(self) -> None:
+        """Fail now, not after the first report, when the state cannot be written (a read-only
+        file, -wal file or folder): a write that is rolled back."""
+        version = int(self.db.execute("PRAGMA user_version").fetchone()[0])
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            self.db.execute(f"PRAGMA user_version = {version}")
+        finally:
+            self.db.execute("ROLLBACK")
+
+    def _check_tables(self) -> None:
+        """Refuse an SQLite file that is not an rmm state file (another program's database, or
+        an rmm state of another layout) instead of adding tables to it or failing mid-run."""
+        tables = {name: {c[1] for c in self.db.execute(f"PRAGMA table_info('{name}')")}
+                  for (name,) in self.db.execute(
+                      "SELECT name FROM sqlite_master WHERE type = 'table' "
+                      "AND name NOT LIKE 'sqlite_%'")}
+        if not tables:
+            return  # new, empty: SCHEMA creates the tables
+        ours = {"files": FILE_COLUMNS, "events": EVENT_COLUMNS, "deliveries": DELIVERY_COLUMNS}
+        if not set(tables) <= set(ours) or any(tables[t] != ours[t] for t in tables):
+            raise RmmError(f"{self.path}: state file: an SQLite database, but not an rmm state "
+                           f"file (tables: {', '.join(sorted(tables))}); {MOVE_ASIDE}")
+
     def close(self) -> None:
-        self.db.close()
+        if self.db is not None:
+            self.db.close()
+            self.db = None
 
     def seen(self, digest: str) -> bool:
         return self.db.execute("SELECT 1 FROM files WHERE hash=?", (digest,)).fetchone() is not None
@@ -210,6 +235,30 @@ class StateStore:
         return dict(rows)
 
 
+FILE_COLUMNS = {"hash", "path", "status", "error", "message_id", "event_key", "processed_at",
+                "result"}
+EVENT_COLUMNS = {"event_key", "hash", "object1", "object2", "tca", "creation_date"}
+DELIVERY_COLUMNS = {"hash", "status", "detail", "at"}
+MOVE_ASIDE = ("move it aside (with its -wal and -shm files, if any) to start a new state: the "
+              "next run then assesses every CDM in the inbox again")
+
+
+def state_error(path: Path, exc: sqlite3.Error) -> RmmError:
+    """An SQLite error on the state file as one line that says what to do."""
+    name = getattr(exc, "sqlite_errorname", "") or ""
+    why = " ".join(str(exc).split())
+    if name in ("SQLITE_NOTADB",) or name.startswith("SQLITE_CORRUPT") or "not a database" in why:
+        return RmmError(f"{path}: state file: not an rmm state file ({why}); {MOVE_ASIDE}")
+    if name.startswith("SQLITE_READONLY") or "readonly" in why:
+        return RmmError(f"{path}: state file: cannot write it ({why}); check the permissions of "
+                        "the file, its -wal and -shm files and its folder")
+    if name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")):
+        return RmmError(f"{path}: state file: in use by another program ({why})")
+    if name.startswith("SQLITE_FULL"):
+        return RmmError(f"{path}: state file: cannot write it: the disk is full")
+    return RmmError(f"{path}: state file: {why}")
+
+
 def parse_time(text: str) -> dt.datetime:
     return dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
 
@@ -227,8 +276,10 @@ class RunLock:
         self.fd: int | None = None
 
     def __enter__(self) -> RunLock:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise RmmError(f"{self.path}: lock file: cannot open it: {exc.strerror or exc}") from None
         try:
             fcntl.flock(self.fd, fcntl.LOCK_EX | (0 if self.wait else fcntl.LOCK_NB))
         except BlockingIOError:
@@ -273,6 +324,7 @@ class BatchSummary:
     skipped: int = 0
     delivery_failures: int = 0
     results: list[dict] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
 
 @functools.lru_cache(maxsize=4)
@@ -291,10 +343,15 @@ def assess_chunk(path_texts: list[str], config_path: str | None,
                  lenient: bool = False) -> list[dict]:
     """Worker: assess a chunk of files together (rmm.assess.assess_files), JSON results in order
     (element i is `assess_path(path_texts[i])`; never raises for bad input)."""
-    from rmm.assess import assess_files
+    from rmm.assess import Assessment, assess_files
 
-    done = assess_files([Path(p) for p in path_texts], _settings(config_path), lenient=lenient)
-    return [a.to_json() for a in done]
+    # the scan read only regular files, but a file can be replaced by a FIFO since: look again
+    # (non-blocking) right before the reader's plain open, which would wait for a writer
+    odd = {k: kind for k, p in enumerate(path_texts) if (kind := regular_or_kind(p))}
+    keep = [Path(p) for k, p in enumerate(path_texts) if k not in odd]
+    done = iter(assess_files(keep, _settings(config_path), lenient=lenient))
+    return [Assessment(file=p, error=f"{p}: FILE: not a regular file ({odd[k]})").to_json()
+            if k in odd else next(done).to_json() for k, p in enumerate(path_texts)]
 
 
 def event_key_for(result: dict, store: StateStore, tolerance_s: float) -> str | None:
@@ -317,21 +374,66 @@ def object_ids(result: dict) -> tuple[str | None, str | None]:
     return tuple((o.get("designator") or o.get("name")) for o in objects[:2])
 
 
-def plan(inbox: Path, store: StateStore) -> tuple[list[WorkItem], int, int]:
-    """The files to process now, the number found, and the number skipped (seen before)."""
+def plan(inbox: Path, store: StateStore, *, skip: tuple[Path, ...] = (),
+         max_bytes: int = 10_000_000,
+         warn: Callable[[str], None] | None = None) -> tuple[list[WorkItem], int, int]:
+    """The files to process now, the number found, and the number skipped (seen before).
+    Only regular files are read (non-blocking open, type and size checked first, at most
+    max_bytes + 1 bytes: an oversized CDM is identified by its first bytes and refused by the
+    reader); anything else is named to `warn`."""
     items, seen, skipped = [], set(), 0
-    files = find_cdm_files(inbox)
+    warn = warn or (lambda line: None)
+    files = find_cdm_files(inbox, skip=skip, warn=warn)
+    found = len(files)
     for path in files:
         try:
-            digest = content_hash(path.read_bytes())
-        except OSError:
-            continue  # vanished or unreadable: the next run will see it again
+            digest = content_hash(read_regular(path, max_bytes))
+        except NotRegularFile as exc:
+            warn(f"{path}: not a regular file ({exc.kind}): skipped")
+            found -= 1
+            continue
+        except FileNotFoundError:
+            found -= 1
+            continue  # vanished since the scan
+        except OSError as exc:
+            warn(f"{path}: cannot read it: {exc.strerror or exc}; skipped (tried again next run)")
+            continue
         if digest in seen or store.seen(digest):
             skipped += 1
             continue
         seen.add(digest)
         items.append(WorkItem(path, digest))
-    return items, len(files), skipped
+    return items, found, skipped
+
+
+def check_paths(inbox: Path, out: Path, state_path: Path) -> tuple[Path, ...]:
+    """Check the inbox, the output folder (created when missing) and the state file's place
+    before anything is done; return the folders of ours that the inbox scan must not enter (the
+    output and state folders, when they lie inside the inbox). RmmError naming the path."""
+    from rmm.inbox import check_inbox
+
+    check_inbox(inbox)
+    if folder_id(out) == folder_id(inbox):  # before usable_dir writes its probe into it
+        raise RmmError(f"{out}: output folder: is the inbox itself; give the outputs a folder of "
+                       "their own (it may be inside the inbox)")
+    usable_dir(out, "output folder")
+    usable_dir(out / "results", "results folder")
+    if (out / "reports").exists():
+        usable_dir(out / "reports", "reports folder")
+    if state_path.is_dir():
+        raise RmmError(f"{state_path}: state file: is a folder, not a file")
+    usable_dir(state_path.parent, "state folder")
+    if folder_id(state_path.parent) == folder_id(inbox):
+        return (out,)  # the state files themselves have no CDM suffix
+    return (out, state_path.parent)
+
+
+def tidy_outputs(out: Path, warn: Callable[[str], None]) -> None:
+    """Leave results/ and reports/ with nothing hidden of ours in them (rmm.fsutil.tidy_folder:
+    temp files, report build folders, replaced report copies); name what could not go."""
+    for name in ("results", "reports"):
+        for line in tidy_folder(out / name):
+            warn(line)
 
 
 def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
@@ -341,7 +443,9 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               event_tolerance_s: float = 300.0, lenient: bool = False,
               on_start: Callable[[int], None] | None = None,
               chunk_size: int = 128,
-              on_json: Callable[[str], None] | None = None) -> BatchSummary:
+              on_json: Callable[[str], None] | None = None,
+              on_warning: Callable[[str], None] | None = None,
+              max_file_bytes: int = 10_000_000) -> BatchSummary:
     """Process every new CDM in `inbox`; see the module docstring for the guarantees.
 
     `write_outputs(result, history, out)` returns True when it wrote a report (the state is then
@@ -349,15 +453,25 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
     read from the state store only when called (call it during `write_outputs`).
     `on_result(result)` and then `on_json(text)` are called for each file after its row is
     committed; `text` is `json.dumps(result, sort_keys=True)`, the content of its results/SHA.json
-    (made once: `--json` prints it)."""
-    out = Path(out)
+    (made once: `--json` prints it). `on_warning(line)` gets each `PATH: why` warning (a
+    skipped entry of the inbox, a leftover that could not be removed); they are also kept in
+    `summary.warnings`."""
+    inbox, out = Path(inbox), Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
     summary = BatchSummary()
+
+    def warn(line: str) -> None:
+        summary.warnings.append(line)
+        if on_warning:
+            on_warning(line)
+
+    skip = check_paths(inbox, out, state_path)
     with RunLock(state_path.with_name(state_path.name + ".lock"), wait=wait):
-        remove_stale_temps(out)
+        tidy_outputs(out, warn)
         store = StateStore(state_path)
         try:
-            items, summary.found, summary.skipped = plan(Path(inbox), store)
+            items, summary.found, summary.skipped = plan(inbox, store, skip=skip,
+                                                         max_bytes=max_file_bytes, warn=warn)
             if on_start:
                 on_start(len(items))
             chunks = split(items, chunk_size)
@@ -367,8 +481,11 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
                 assessed = _assess_chunks(chunks, config_path, workers, lenient, frozen)
                 for chunk, results in zip(chunks, assessed, strict=True):
                     finish.chunk(chunk, results)
+        except sqlite3.Error as exc:  # e.g. the disk filled up under the state file
+            raise state_error(state_path, exc) from None
         finally:
             store.close()
+        tidy_outputs(out, warn)
     return summary
 
 

@@ -54,13 +54,14 @@ def key_results(result: dict) -> dict:
     return picked
 
 
-def collect(fixtures: Path, assess) -> dict[str, dict]:
-    """Key results of every CDM under `fixtures`, by relative path. `assess(path) -> dict`."""
-    from rmm.pipeline import find_cdm_files
+def collect(fixtures: Path, assess, warn=None) -> dict[str, dict]:
+    """Key results of every CDM under `fixtures`, by relative path. `assess(path) -> dict`;
+    `warn(line)` hears of entries skipped (not regular files, unreadable folders)."""
+    from rmm.inbox import find_cdm_files
 
     fixtures = Path(fixtures)
     results = {}
-    for path in find_cdm_files(fixtures):
+    for path in find_cdm_files(fixtures, warn=warn, role="fixtures folder"):
         name = path.relative_to(fixtures).as_posix()
         picked = key_results(assess(path))
         if picked.get("error"):  # the message names the file as given: make it location-free
@@ -101,11 +102,13 @@ def load_baseline(path: Path) -> dict[str, dict]:
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise RmmError(f"{path}: baseline not found (create it with --update)") from None
-    except (OSError, ValueError) as exc:
-        raise RmmError(f"{path}: cannot read baseline: {exc}") from None
+        raise RmmError(f"{path}: baseline: not found (create it with --update)") from None
+    except OSError as exc:
+        raise RmmError(f"{path}: baseline: cannot read it: {exc.strerror or exc}") from None
+    except ValueError as exc:  # not UTF-8, not JSON
+        raise RmmError(f"{path}: baseline: not JSON ({exc})") from None
     if not isinstance(data, dict) or not isinstance(data.get("results"), dict):
-        raise RmmError(f"{path}: not an rmm regression baseline (no 'results' object)")
+        raise RmmError(f"{path}: baseline: not an rmm regression baseline (no 'results' object)")
     return data["results"]
 
 
