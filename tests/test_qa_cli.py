@@ -109,7 +109,7 @@ def test_maneuver_out_on_a_file_says_not_a_directory(tmp_path):
     r = runner.invoke(app, ["maneuver", str(FIX / "leo_high_pc.kvn"), "--epochs", "0:1h:30min",
                             "--dv", "-0.01:0.01:0.01", "--out", str(target)])
     assert r.exit_code == 2
-    assert r.stderr.strip() == f"rmm: {target}: cannot write: not a directory"
+    assert r.stderr.strip() == f"rmm: {target}: output folder: is a file, not a folder"
     assert target.read_text() == "keep me"
 
 

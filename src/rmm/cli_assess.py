@@ -16,7 +16,7 @@ import typer
 from rmm.assess import Assessment, assess_file
 from rmm.cli import app, check_hbr, fail
 from rmm.config import Settings, load_config
-from rmm.errors import ConfigError
+from rmm.errors import ConfigError, RmmError
 
 EXIT_OK, EXIT_ALERT, EXIT_UNASSESSED = 0, 1, 2
 
@@ -92,15 +92,17 @@ def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool,
         if report or send:
             fail("--report and --send need --out DIR")
         return None
+    from rmm.fsutil import usable_dir
     from rmm.report.run import ReportRun
 
     try:
+        usable_dir(out, "report folder")  # before the first assessment, not after it
         run = ReportRun(out, settings, force=report, send=send, lenient=lenient, parallel=True)
         if run.send:  # a wrong mail setup is said before the first file, not after its report
             from rmm.report.smtp import check_delivery
 
             check_delivery(settings.smtp)
-    except ConfigError as exc:
+    except RmmError as exc:
         fail(exc.one_line())
     return run
 

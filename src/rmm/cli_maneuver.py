@@ -15,6 +15,7 @@ import typer
 
 from rmm.cli import app, check_hbr, fail
 from rmm.errors import ConfigError, RmmError
+from rmm.fsutil import usable_dir
 
 _UNITS = {"": 1.0, "s": 1.0, "min": 60.0, "h": 3600.0}
 MAX_POINTS = 5_000_000
@@ -108,6 +109,40 @@ def write_grid(out_dir: Path, s, extra) -> list[Path]:
     _write_atomic(csv, w_csv)
     _write_atomic(npz, w_npz)
     return [csv, npz]
+
+
+def check_partner(cc, pcc, tolerance_s: float, source: str) -> None:
+    """A formation partner's CDM (Aida §4.2) is a conjunction of the partner with the same
+    secondary at nearly the same time: the partner meets the secondary about (along-track
+    separation) / (orbital speed) after the planned object, seconds for a formation. A CDM of
+    another secondary, or of another pass (half an orbit or more away), is refused: an RmmError
+    naming the partner file."""
+    mine, theirs = cc.designators[1], pcc.designators[1]
+    if not mine or not theirs or mine != theirs:
+        raise RmmError(f"{pcc.file}: {source}: its secondary {theirs or '(no designator)'} is not "
+                       f"the secondary {mine or '(no designator)'} of {cc.file}; a formation "
+                       f"partner's CDM must be with the same object")
+    if cc.tca is None or pcc.tca is None:
+        raise RmmError(f"{pcc.file}: {source}: no TCA to compare with {cc.file}'s")
+    gap = abs((_utc(pcc.tca) - _utc(cc.tca)).total_seconds())
+    if gap > tolerance_s:
+        raise RmmError(f"{pcc.file}: {source}: its TCA {pcc.tca} is {_span(gap)} from {cc.file}'s "
+                       f"TCA {cc.tca}, more than formation.tca_tolerance_s = {tolerance_s:g} s: "
+                       f"not the same encounter")
+
+
+def _utc(text: str):
+    from datetime import datetime
+
+    return datetime.fromisoformat(text.replace("Z", "+00:00"))
+
+
+def _span(seconds: float) -> str:
+    """A time span readably: 12.5 s, 35.0 min, 6.0 h, 70.0 days."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.1f} {unit}"
+    return f"{seconds:.1f} s"
 
 
 def _hms(sec: float) -> str:
@@ -214,21 +249,22 @@ def maneuver(
         tp = m.target_pc if target_pc is None else target_pc
         if not (0.0 < tp < 1.0):
             raise ConfigError(f"--target-pc: must be in (0, 1), got {tp:g}")
+        if out is not None:
+            usable_dir(out)  # before the sweep, not after it
         cc = conjunction_from_cdm(file, settings, hbr, lenient)
         pc_path = partner or (Path(settings.formation.partner_cdm)
                               if settings.formation.partner_cdm else None)
         pc = None
         if pc_path is not None:
             pcc = conjunction_from_cdm(pc_path, settings, hbr, lenient)
+            check_partner(cc, pcc, settings.formation.tca_tolerance_s,
+                          "--partner" if partner else "formation.partner_cdm")
             pc = pcc.conjunction
         planning = True
         result, s, extra = plan(cc.conjunction, settings, dv_grid, ep_grid, d, tp, partner=pc,
                                 partner_name=settings.formation.partner or (
                                     pcc.objects[0] if pc is not None else None))
         planning = False
-        if pc is not None and pcc.designators[1] != cc.designators[1]:
-            result["flags"].append(f"partner CDM's secondary {pcc.designators[1]} is not "
-                                   f"{cc.designators[1]}")
         result["flags"] += cc.warnings
         result["file"], result["tca"] = cc.file, cc.tca
         result["objects"], result["hbr_source"] = cc.objects, cc.hbr_source
@@ -239,10 +275,8 @@ def maneuver(
         if planning:  # e.g. a propagation error deep in the sizing: say which CDM
             line = f"{file}: maneuver planning: {line}"
         fail(line)
-    except OSError as exc:
-        why = "not a directory" if out is not None and out.exists() and not out.is_dir() \
-            else exc.strerror
-        fail(f"{out}: cannot write: {why}")
+    except OSError as exc:  # the folder was checked: a write failing now (disk full, removed)
+        fail(f"{exc.filename or out}: cannot write the grid: {exc.strerror or exc}")
     if json_out:
         typer.echo(json.dumps(result, separators=(",", ":"), allow_nan=False))
     else:

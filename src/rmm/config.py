@@ -174,6 +174,9 @@ class FormationSettings(Section):
     partner: str = Field("", description="name of the formation partner (e.g. TanDEM-X); '' = none")
     partner_cdm: str = Field(
         "", description="the partner's CDM with the same secondary ('' = none; --partner overrides)")
+    tca_tolerance_s: float = Field(
+        60.0, gt=0.0,
+        description="the partner CDM's TCA must be within this of the planned CDM's TCA [s]")
 
 
 class BatchSettings(Section):
