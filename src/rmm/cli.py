@@ -47,9 +47,9 @@ class _RmmGroup(TyperGroup):
             else:
                 typer.echo(_usage_line(exc), err=True)
             code = exc.exit_code
-        except _ClickException as exc:
+        except _ClickException as exc:  # Click says 1; in rmm 1 is an alert and nothing else
             typer.echo(f"rmm: {' '.join(exc.format_message().split())}", err=True)
-            code = exc.exit_code
+            code = 2
         except RmmError as exc:
             typer.echo(f"rmm: {exc.one_line()}", err=True)
             code = exc.exit_code
