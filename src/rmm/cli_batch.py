@@ -117,8 +117,10 @@ def batch(
 ) -> None:
     """Assess every CDM in INBOX not processed before; write reports for alerts.
 
-    Exit code 0: all good; 1: at least one alert; 2: at least one file could not be assessed;
-    3: a summary could not be delivered; 4: another run holds the lock.
+    Exit code 0: all good; 1: at least one alert; 2: at least one file could not be assessed,
+    or a path, the state file or the config cannot be used (one line saying which and why);
+    3: a summary could not be delivered; 4: another run holds the lock. The output and state
+    folders are never scanned, even inside INBOX; only regular files are read.
     """
     from rmm.config import load_config
     from rmm.pipeline import run_batch
