@@ -14,9 +14,9 @@ from typing import Annotated
 import typer
 
 from rmm.assess import Assessment, assess_file
-from rmm.cli import app, fail
+from rmm.cli import app, check_hbr, fail
 from rmm.config import Settings, load_config
-from rmm.errors import ConfigError
+from rmm.errors import ConfigError, RmmError
 
 EXIT_OK, EXIT_ALERT, EXIT_UNASSESSED = 0, 1, 2
 
@@ -49,7 +49,7 @@ def assess(
     files: Annotated[list[Path], typer.Argument(
         help="CDM files (KVN or XML, CDM 1.0 or 2.0).")],
     hbr: Annotated[float | None, typer.Option(
-        "--hbr", min=0.0, help="Hard-body radius of the pair [m]; overrides the CDM and config.")
+        "--hbr", help="Hard-body radius of the pair [m], >= 0; overrides the CDM and config.")
     ] = None,
     json_out: Annotated[bool, typer.Option(
         "--json", help="One JSON object per file (JSON Lines) instead of the table.")] = False,
@@ -73,6 +73,7 @@ def assess(
 ) -> None:
     """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max, nc3d), validity of
     the 2-D assumptions, recommended Pc, risk level."""
+    check_hbr(hbr, zero_ok=True)
     try:
         settings = load_config(config)
     except ConfigError as exc:
@@ -91,12 +92,19 @@ def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool,
         if report or send:
             fail("--report and --send need --out DIR")
         return None
+    from rmm.fsutil import usable_dir
     from rmm.report.run import ReportRun
 
     try:
-        return ReportRun(out, settings, force=report, send=send, lenient=lenient, parallel=True)
-    except ConfigError as exc:
+        usable_dir(out, "report folder")  # before the first assessment, not after it
+        run = ReportRun(out, settings, force=report, send=send, lenient=lenient, parallel=True)
+        if run.send:  # a wrong mail setup is said before the first file, not after its report
+            from rmm.report.smtp import check_delivery
+
+            check_delivery(settings.smtp)
+    except RmmError as exc:
         fail(exc.one_line())
+    return run
 
 
 def with_montecarlo(settings: Settings, run: bool, samples: int | None) -> Settings:
