@@ -172,6 +172,8 @@ def nc3d(r1, v1, cov1, r2, v2, cov2, hbr, *, window=None, limits=None, n_eph: in
 def _nc3d(r1, v1, cov1, r2, v2, cov2, hbr, window, limits, n_eph, params) -> Nc3dResult:
     (r1, v1, r2, v2), (cov1, cov2), h = _checked(r1, v1, cov1, r2, v2, cov2, hbr)
     n_eph = params.n_eph if n_eph is None else int(n_eph)
+    if n_eph < 3:
+        raise ValueError(f"nc3d: n_eph must be at least 3, got {n_eph}")
     if math.isinf(h):
         return Nc3dResult(pc=1.0, nc=math.inf, converged=True, reason="infinite HBR: Pc = 1")
     tau0, tau1 = window_mod.coppola_bounds(r1, v1, cov1, r2, v2, cov2, h, params.gamma)

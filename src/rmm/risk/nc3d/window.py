@@ -51,7 +51,10 @@ def coppola_bounds(r1, v1, cov1, r2, v2, cov2, hbr: float, gamma: float = 1e-16)
     r_e = rot @ r
     eta2 = a_e[0, 0]
     w = a_e[1:, 0]
-    b = np.linalg.solve(a_e[1:, 1:], w)
+    try:
+        b = np.linalg.solve(a_e[1:, 1:], w)
+    except np.linalg.LinAlgError:                     # singular P⊥ (e.g. a zero covariance)
+        b = np.linalg.pinv(a_e[1:, 1:]) @ w
     sigma = math.sqrt(max(0.0, 2.0 * (eta2 - b @ w)))
     q0 = b @ r_e[1:]
     d_min = -hbr * math.sqrt(b @ b)
