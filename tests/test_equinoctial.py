@@ -138,3 +138,15 @@ def test_gaussian_from_cartesian_inverts():
     back = jac @ q @ np.swapaxes(jac, -1, -2)
     assert np.max(np.abs(back - cov) / np.sqrt(np.einsum("nii,njj->nij", cov, cov))) < 1e-8
     np.testing.assert_allclose(el, eq.from_cartesian(r, v))
+
+
+@pytest.mark.parametrize("fr, retro", [(1.0, False), (-1.0, True)])
+def test_jacobian_from_the_state_itself(fr, retro):
+    """from_cartesian_with_jacobian (in-plane coordinates of the state, no Kepler solve) against
+    jacobian(from_cartesian(...)) (Kepler solve from λ)."""
+    r, v = random_states(200, seed=8, retrograde=retro)
+    el, jac = eq.from_cartesian_with_jacobian(r, v, fr=fr)
+    np.testing.assert_array_equal(el, eq.from_cartesian(r, v, fr=fr))
+    ref = eq.jacobian(el, fr=fr)
+    scale = np.max(np.abs(ref), axis=-2, keepdims=True)
+    assert np.max(np.abs(jac - ref) / scale) < 1e-9

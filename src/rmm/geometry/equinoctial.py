@@ -28,8 +28,9 @@ import numpy as np
 
 from rmm.constants import MU_EARTH
 
-__all__ = ["from_cartesian", "to_cartesian", "to_cartesian_with_jacobian", "jacobian",
-           "solve_kepler", "gaussian_from_cartesian", "near_retrograde", "REORIENT", "TWO_PI"]
+__all__ = ["from_cartesian", "from_cartesian_with_jacobian", "to_cartesian",
+           "to_cartesian_with_jacobian", "jacobian", "solve_kepler", "gaussian_from_cartesian",
+           "near_retrograde", "REORIENT", "TWO_PI"]
 
 TWO_PI = 2.0 * np.pi
 A_MIN = 1e-2  # m: CARA refuses a <= 1e-5 km
@@ -60,9 +61,9 @@ def near_retrograde(r, v) -> np.ndarray:
         return 1.0 + h[..., 2] / np.linalg.norm(h, axis=-1) < 1e-6
 
 
-def from_cartesian(r, v, mu: float = MU_EARTH, fr: float = 1.0) -> np.ndarray:
-    """Equinoctial elements (..., 6) of inertial states r, v (..., 3) [m, m/s]; NaN where the
-    elements are undefined (CARA note §1.3, convert_cartesian_to_equinoctial)."""
+def _from_cartesian(r, v, mu: float, fr: float):
+    """Elements (NaN where undefined) and the in-plane quantities a, B, X, Y, Ẋ, Ẏ and the basis
+    f̂, ĝ, ŵ of the state itself (CARA note §1.3)."""
     r = np.asarray(r, dtype=float)
     v = np.asarray(v, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
@@ -77,7 +78,7 @@ def from_cartesian(r, v, mu: float = MU_EARTH, fr: float = 1.0) -> np.ndarray:
         den = 1.0 + fr * w[..., 2]
         chi = w[..., 0] / den
         psi = -w[..., 1] / den
-        f, g, _ = _basis(chi, psi, fr)
+        f, g, w_hat = _basis(chi, psi, fr)
         af, ag = _dot(f, e), _dot(g, e)
         x, y = _dot(f, r), _dot(g, r)
         big_b = np.sqrt(1.0 - af * af - ag * ag)
@@ -89,7 +90,24 @@ def from_cartesian(r, v, mu: float = MU_EARTH, fr: float = 1.0) -> np.ndarray:
         ok = ((a > A_MIN) & np.isfinite(a) & (_dot(e, e) < 1.0) & (den > 1e-10)
               & (af * af + ag * ag < 1.0) & np.isfinite(lam))
     out = np.stack([n, af, ag, chi, psi, lam], axis=-1)
-    return np.where(ok[..., None], out, np.nan)
+    out = np.where(ok[..., None], out, np.nan)
+    return out, (a, big_b, x, y, _dot(f, v), _dot(g, v), (f, g, w_hat))
+
+
+def from_cartesian(r, v, mu: float = MU_EARTH, fr: float = 1.0) -> np.ndarray:
+    """Equinoctial elements (..., 6) of inertial states r, v (..., 3) [m, m/s]; NaN where the
+    elements are undefined (CARA note §1.3, convert_cartesian_to_equinoctial)."""
+    return _from_cartesian(r, v, mu, fr)[0]
+
+
+def from_cartesian_with_jacobian(r, v, mu: float = MU_EARTH, fr: float = 1.0):
+    """The elements E of r, v and J = ∂(r, v)/∂E (..., 6, 6) at that same epoch, from the state's
+    own in-plane coordinates (no Kepler solve): what jacobian(from_cartesian(r, v)) gives, for a
+    caller that has the state (rmm.risk.nc3d's peak-overlap iteration)."""
+    el, (a, big_b, x, y, xd, yd, basis) = _from_cartesian(r, v, mu, fr)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        jac = _jacobian_at(el, a, big_b, x, y, xd, yd, fr, basis)
+    return el, jac
 
 
 def solve_kepler(lam, af, ag, tol: float = 1e-14, max_iter: int = 60) -> np.ndarray:

@@ -229,13 +229,14 @@ def peak_overlap(pdf: PairPdf, t, hbr: float, params: Params = DEFAULTS) -> Pop:
                 two_cycle[a] = cyc
                 done = done | cyc | (relaxed & (dm2 <= cut))
         # the centre's elements, λ back to TCA with its own n (these run once more on exit)
-        e_t = eq.from_cartesian(r_s, v_s, mu)
+        # J(t; E_s) = J_eq→cart(E_s(t), X_s(t)) Φ(t) (§2.1), from the centre state itself
+        e_t, j_t = eq.from_cartesian_with_jacobian(r_s, v_s, mu)
         bad_el = ~np.all(np.isfinite(e_t), axis=(0, 2))
         e_new = e_t.copy()
         e_new[..., 5] = np.mod(e_t[..., 5] - e_t[..., 0] * t[a], eq.TWO_PI)
-        safe = np.where(bad_el[None, :, None], es[:, a], e_new)
-        _, _, j_new = eq.to_cartesian_with_jacobian(safe, t[a], mu)
-        es[:, a], js[:, a] = safe, j_new
+        j_t[..., :, 0] += t[a][None, :, None] * j_t[..., :, 5]          # Φ(t) = I + t e_λ e_nᵀ
+        es[:, a] = np.where(bad_el[None, :, None], es[:, a], e_new)
+        js[:, a] = np.where(bad_el[None, :, None, None], js[:, a], j_t)
         failed = bad_energy | bad_el
         # CARA tests the energy first and stops there: an unbound centre is FAIL_ENERGY
         failure[a] = np.where(bad_energy, FAIL_ENERGY, np.where(bad_el, FAIL_ELEMENTS, 0))
