@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,19 +38,20 @@ __all__ = ["Rate", "collision_rate", "lebedev", "LEBEDEV_ORDER"]
 
 LEBEDEV_ORDER = 131          # 5810 points (CARA's deg_Lebedev = 5810)
 _CHUNK = 24 * 5810            # time points × sphere points per evaluation block (cache-sized)
+_LOCAL = threading.local()   # per-thread work arrays of _sphere_sum
 
 
 @functools.lru_cache(maxsize=4)
 def lebedev(order: int = LEBEDEV_ORDER):
     """(r̂ (K, 3), w (K,)) of scipy's Lebedev rule; weights sum to 4π; and the monomial basis
-    (10, K): x², y², z², 2xy, 2xz, 2yz, x, y, z, 1 for the quadratic forms."""
+    (K, 10): x², y², z², 2xy, 2xz, 2yz, x, y, z, 1 for the quadratic forms."""
     from scipy.integrate import lebedev_rule
 
     x, w = lebedev_rule(order)
     x = np.ascontiguousarray(x.T)
     px, py, pz = x.T
     basis = np.stack([px * px, py * py, pz * pz, 2 * px * py, 2 * px * pz, 2 * py * pz,
-                      px, py, pz, np.ones_like(px)])
+                      px, py, pz, np.ones_like(px)], axis=-1)
     return x, w, basis
 
 
@@ -99,6 +101,22 @@ def collision_rate(rel: RelativeGaussian, hbr: float, params: Params = DEFAULTS)
     return Rate(rel.t, ncdot, small, md2, ms2, leb)
 
 
+def _buffers(k: int, m: int):
+    """Work arrays for a block of m time points, kept per thread: allocating them afresh for every
+    block made glibc map and unmap megabytes each time, and the page faults doubled the cost of
+    the sum (bench/nc3d.py: 88 ms → 39 ms for one event's 146 time points)."""
+    cache = getattr(_LOCAL, "cache", None)
+    if cache is None:
+        cache = _LOCAL.cache = {}
+    buf = cache.get((k, m))
+    if buf is None:
+        if len(cache) >= 4:
+            cache.clear()
+        buf = cache[(k, m)] = (np.empty((k, 3 * m)), np.empty((k, m)), np.empty((k, m)),
+                               np.empty((k, m)), np.empty((k, m), bool))
+    return buf
+
+
 def _sphere_sum(rel, ix, a_inv, ainv_r, md2, n0, h, pts, w, basis, params):
     """Ṅc and LebNumb of the time points ix; arrays are (sphere points K, time points m)."""
     b = np.einsum("nij,njk->nik", rel.b_s[ix], a_inv)                    # b_s = B_s A_s⁻¹
@@ -114,27 +132,30 @@ def _sphere_sum(rel, ix, a_inv, ainv_r, md2, n0, h, pts, w, basis, params):
     coef[:6, 1] = (h * _quad_coeffs(b)).T
     coef[6:9, 1] = (v_u - np.einsum("nij,nj->ni", b, r_u)).T
     coef[:6, 2] = _quad_coeffs(c_cond).T                                 # s² = r̂ᵀC'r̂
-    forms = basis.T @ coef.reshape(10, 3 * m)                             # (K, 3m)
+    forms, nu, tmp, tmp2, mask = _buffers(w.size, m)
+    np.matmul(basis, coef.reshape(10, 3 * m), out=forms)                 # (K, 3m)
     m2, mean, var = forms[:, :m], forms[:, m:2 * m], forms[:, 2 * m:]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
         # ν: where |z| >= 8 it is max(0, −m) to 1e-28 relative (erfc(±8) ~ 1e-29); erfcx only
         # in the band |z| < 8 around the sphere's grazing circle
-        nu = np.negative(mean)
+        np.negative(mean, out=nu)
         np.maximum(nu, 0.0, out=nu)
-        band = np.square(mean) < 128.0 * var                             # |z| < 8
+        np.square(mean, out=tmp)
+        np.multiply(var, 128.0, out=tmp2)
+        band = np.less(tmp, tmp2, out=mask)                               # |z| < 8
         if band.any():
             sb = np.sqrt(var[band])
             zb = mean[band] / (math.sqrt(2.0) * sb)
             nu[band] = (sb / math.sqrt(2.0 * math.pi)) * np.exp(-zb * zb) * (
                 1.0 - math.sqrt(math.pi) * zb * erfcx(zb))
-        if not np.all(var > 0.0):                                        # deterministic limit
+        if not var.min() > 0.0:                                          # deterministic limit
             det = ~(var > 0.0)
             flux = np.maximum(0.0, -(pts @ v_u.T))                       # unconditional v_u
             nu[det] = flux[det]
-        dens = np.multiply(m2, -0.5, out=m2)
-        np.exp(dens, out=dens)
+        np.multiply(m2, -0.5, out=m2)
+        dens = np.exp(m2, out=m2)
     f = np.multiply(dens, nu, out=nu)
     rate = (h * h) * (w @ f) * n0
     fmax = f.max(axis=0)
-    leb = np.count_nonzero(f > params.leb_rel * fmax, axis=0)
+    leb = np.count_nonzero(np.greater(f, params.leb_rel * fmax, out=mask), axis=0)
     return rate, leb
