@@ -3,8 +3,10 @@
 single-CDM functions are these with one CDM, so there is one code path).
 
 Frame: both states at TCA in one inertial frame (EME2000/GCRF as given; ITRF turned into a
-pseudo-inertial frame aligned with ITRF at TCA, v_in = v + ω⊕×r). Each object's RTN covariance is
-rotated into that frame with the RTN basis of the object's *inertial* state (as CARA and Orekit do).
+pseudo-inertial frame aligned with ITRF at TCA, v_in = v + ω⊕×r). In CARA's order (research note
+§5.2): each object's RTN covariance is rotated into that frame with the RTN basis of the CDM's own
+inertial state of the object (as CARA and Orekit do), then the states alone are moved linearly to
+the refined TCA for the 2-D Pc (covariances unchanged); the 3-D checks get the CDM's own states.
 Units: SI (m, m/s, m², s). Assumptions of the 2-D Pc (Aida §2.1): straight-line relative motion,
 static, uncorrelated Gaussian position errors; whether they hold is judged elsewhere
 (`short_term_valid`, `violations`, `indicators` are left for the 3-D checks, and `pc.recommended` is
@@ -52,8 +54,8 @@ class PcResult:
     nc3d: float | None = None  # min(Nc, 1): curvilinear 3-D (rmm.risk.nc3d, rmm.assess3d)
     nc3d_nc: float | None = None  # Nc, the expected number of collisions over the window
     nc3d_poisson: float | None = None  # 1 - exp(-Nc) (Hall's Poisson note)
-    nc3d_window_s: list[float] | None = None  # nc3d window [t_start, t_stop], s from refined TCA
-    nc3d_rate_peak_s: float | None = None  # time of the peak collision rate, s from refined TCA
+    nc3d_window_s: list[float] | None = None  # nc3d window [t_start, t_stop], s from the CDM TCA
+    nc3d_rate_peak_s: float | None = None  # time of the peak collision rate, s from the CDM TCA
     montecarlo: float | None = None
     montecarlo_ci95: list[float] | None = None
     montecarlo_samples: int | None = None
@@ -334,14 +336,18 @@ def _str(x: Any) -> str | None:
 class _Events:
     """The CDMs of a chunk that passed the per-CDM checks, stacked: row i is assessment a[i].
 
-    r1, v1, r2, v2 (n, 3) inertial [m, m/s]; cov1, cov2 (n, 6, 6) RTN (zeros when absent, has1 /
-    has2 False); cin1, cin2 the same in the inertial frame (filled by the steps); hbr (n,) [m].
-    `alive` is cleared for an event that a step refuses (its `error` is then set)."""
+    r1, v1, r2, v2 (n, 3) inertial [m, m/s], the CDM's own states at the CDM's TCA (never moved);
+    r1t, v1t, r2t, v2t the same moved linearly to the refined TCA (`_refine_tca`; the 2-D step
+    uses these); cov1, cov2 (n, 6, 6) RTN (zeros when absent, has1 / has2 False); cin1, cin2 the
+    same in the inertial frame, rotated with the CDM's own states (`_inertial_covariances`);
+    hbr (n,) [m]. `alive` is cleared for an event that a step refuses (its `error` is then set)."""
 
     def __init__(self, rows: list[tuple]):
         a, tca, r1, v1, r2, v2, c1, c2, hbr = zip(*rows, strict=True)
         self.a, self.tca = list(a), list(tca)
         self.r1, self.v1, self.r2, self.v2 = (np.array(x, dtype=float) for x in (r1, v1, r2, v2))
+        self.r1t, self.v1t, self.r2t, self.v2t = (x.copy() for x in (self.r1, self.v1, self.r2,
+                                                                     self.v2))
         self.has1 = np.array([c is not None for c in c1])
         self.has2 = np.array([c is not None for c in c2])
         zero = np.zeros((6, 6))
@@ -349,10 +355,14 @@ class _Events:
         self.cov2 = np.array([zero if c is None else c for c in c2], dtype=float)
         self.cin1 = np.zeros_like(self.cov1)
         self.cin2 = np.zeros_like(self.cov2)
+        self.pos_ld = np.zeros((len(a), 3, 3), dtype=np.longdouble)  # C1 + C2 position, inertial
+        self.dt = np.zeros(len(a))  # the TCA refinement [s]
         self.hbr = np.array(hbr, dtype=float)
         n = len(self.a)
         self.miss_xy = np.zeros((n, 2))
         self.cov_xy = np.zeros((n, 2, 2))
+        self.miss_p = np.zeros((n, 2))  # the miss in the principal axes of cov_xy (the Pc's input)
+        self.var_p = np.zeros((n, 2))  # the eigenvalues of cov_xy (clipped: repaired)
         self.alive = np.ones(n, dtype=bool)
 
     def refuse(self, i: int, exc: Exception) -> None:
@@ -405,9 +415,12 @@ def _assess_chunk(cdms: list[Any], out: list[Assessment], settings: Settings,
     for a, s in zip(ev.a, speed.tolist(), strict=True):
         a.relative_speed_mps = s
     slow = speed < settings.assess.min_relative_speed_mps
-    _no_encounter_plane(ev, np.flatnonzero(slow), settings)
-    ix = np.flatnonzero(~slow)
-    for step in (_refine_tca, _relative_rtn, _inertial_covariances, _encounter_plane, _pc_2d):
+    # CARA's order (research note §5.2 steps 1, 5): each RTN covariance rotated with the CDM's
+    # own state of its object, then the states (not the covariances) moved to the refined TCA
+    _inertial_covariances(ev, np.arange(len(ev.a)), settings)
+    _no_encounter_plane(ev, np.flatnonzero(slow & ev.alive), settings)
+    ix = np.flatnonzero(~slow & ev.alive)
+    for step in (_refine_tca, _relative_rtn, _encounter_plane, _pc_2d):
         ix = step(ev, ix, settings)
     _checks_3d(ev, np.flatnonzero(ev.alive), settings, slow)
     for i in ix[ev.alive[ix]].tolist():
@@ -430,15 +443,17 @@ def _no_encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> None
 
 
 def _refine_tca(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
-    """Shift both states linearly to the closest approach (the CDM TCA is rounded)."""
+    """Shift both states linearly to the closest approach (the CDM TCA is rounded) into r1t, v1t,
+    r2t, v2t; the CDM's own states and the inertial covariances stay as they are."""
     from rmm.encounter import MIN_RELATIVE_SPEED, refine_tca
 
     cfg = settings.assess
     speed = np.linalg.norm(ev.v2[ix] - ev.v1[ix], axis=-1)
     ix = ev.refuse_where(ix, ~(speed > MIN_RELATIVE_SPEED), lambda i: refine_tca(
         ev.r1[i], ev.v1[i], ev.r2[i], ev.v2[i]))
-    dt, ev.r1[ix], ev.v1[ix], ev.r2[ix], ev.v2[ix] = refine_tca(ev.r1[ix], ev.v1[ix], ev.r2[ix],
-                                                                  ev.v2[ix])
+    dt, ev.r1t[ix], ev.v1t[ix], ev.r2t[ix], ev.v2t[ix] = refine_tca(ev.r1[ix], ev.v1[ix],
+                                                                      ev.r2[ix], ev.v2[ix])
+    ev.dt[ix] = dt
     for i, shift in zip(ix.tolist(), dt.tolist(), strict=True):
         a = ev.a[i]
         a.tca_shift_s = shift
@@ -461,12 +476,13 @@ def _rtn_refusals(ev: _Events, ix: np.ndarray, r: np.ndarray, v: np.ndarray) -> 
 
 
 def _relative_rtn(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
-    """Object 2 relative to object 1, in object 1's RTN frame, and the miss distance."""
+    """Object 2 relative to object 1 at the refined TCA, in object 1's RTN frame there, and the
+    miss distance."""
     from rmm.frames import rtn_basis
 
-    ix = _rtn_refusals(ev, ix, ev.r1, ev.v1)
-    basis1 = rtn_basis(ev.r1[ix], ev.v1[ix])
-    dr, dv = ev.r2[ix] - ev.r1[ix], ev.v2[ix] - ev.v1[ix]
+    ix = _rtn_refusals(ev, ix, ev.r1t, ev.v1t)
+    basis1 = rtn_basis(ev.r1t[ix], ev.v1t[ix])
+    dr, dv = ev.r2t[ix] - ev.r1t[ix], ev.v2t[ix] - ev.v1t[ix]
     rtn_r = (basis1 @ dr[..., None])[..., 0].tolist()
     rtn_v = (basis1 @ dv[..., None])[..., 0].tolist()
     miss = np.linalg.norm(dr, axis=-1).tolist()
@@ -477,31 +493,44 @@ def _relative_rtn(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray
 
 
 def _inertial_covariances(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
-    """Each object's RTN covariance in the inertial frame (rmm.frames.cov_rtn_to_inertial)."""
+    """Each object's RTN covariance in the inertial frame (rmm.frames.cov_rtn_to_inertial), rotated
+    with the CDM's own state of that object: a CDM's RTN frame is the one of its state at its TCA
+    (CARA rotates with that state, then refines the TCA; rotating with the refined state instead
+    moves Pc by up to 1.5 % on thin CARA covariances)."""
     from rmm.frames import cov_rtn_to_inertial
 
+    ld = np.longdouble
     for r, v, has, cov, cin in ((ev.r1, ev.v1, ev.has1, ev.cov1, ev.cin1),
                                 (ev.r2, ev.v2, ev.has2, ev.cov2, ev.cin2)):
         ix = np.concatenate([_rtn_refusals(ev, ix[has[ix]], r, v), ix[~has[ix]]])
         ix.sort()
         j = ix[has[ix]]
-        cin[j] = cov_rtn_to_inertial(cov[j], r[j], v[j])
+        # in long double for the 2-D path (rmm.encounter.precise_plane says why)
+        full = cov_rtn_to_inertial(cov[j].astype(ld), r[j].astype(ld), v[j].astype(ld))
+        cin[j] = full.astype(float)
+        ev.pos_ld[j] += full[:, :3, :3]
     return ix
 
 
 def _encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
-    """Encounter-plane miss and combined covariance (Aida §2.4), repaired when not PD."""
-    from rmm.encounter import encounter_geometry
+    """Encounter-plane miss and combined covariance (Aida §2.4) at the refined TCA, repaired
+    when not PD (eigenvalues clipped at (1e-4 HBR)², rmm.risk.maxpc.repair_cov2), and their
+    principal-axes form in extended precision, which the Pc is computed from
+    (rmm.encounter.precise_plane)."""
+    from rmm.encounter import precise_plane
     from rmm.risk.maxpc import repair_cov2
 
-    enc = encounter_geometry(ev.r1[ix], ev.v1[ix], ev.cin1[ix, :3, :3],
-                             ev.r2[ix], ev.v2[ix], ev.cin2[ix, :3, :3])
-    cov_raw = np.asarray(enc.cov_xy, dtype=float)
-    cov_xy, repaired = repair_cov2(cov_raw, ev.hbr[ix])
+    enc = precise_plane(ev.r1[ix], ev.v1[ix], ev.r2[ix], ev.v2[ix], ev.dt[ix], ev.pos_ld[ix])
+    cov_raw = enc.cov_xy
+    cov_xy, _ = repair_cov2(cov_raw, ev.hbr[ix])
+    floor = (1e-4 * ev.hbr[ix]) ** 2
+    repaired = np.isfinite(enc.var_principal).all(-1) & (enc.var_principal[:, 1] < floor)
     ev.miss_xy[ix] = enc.miss_xy
     ev.cov_xy[ix] = cov_xy
+    ev.miss_p[ix] = enc.miss_principal
+    ev.var_p[ix] = np.maximum(enc.var_principal, floor[:, None])
     rep = np.flatnonzero(repaired)
-    for i, e in zip(ix[rep].tolist(), np.linalg.eigvalsh(cov_raw[rep]).tolist(), strict=True):
+    for i, e in zip(ix[rep].tolist(), enc.var_principal[rep, ::-1].tolist(), strict=True):
         a = ev.a[i]
         a.covariance_repaired = True
         a.covariance_notes.append(
@@ -518,7 +547,11 @@ def _pc_2d(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     from rmm.risk.maxpc import alfano_max, frisbee_max
     from rmm.risk.pc2d import chan, foster
 
-    miss, cov, hbr = ev.miss_xy[ix], ev.cov_xy[ix], ev.hbr[ix]
+    # the principal-axes form: Pc is invariant under the rotation of the plane, and the thin
+    # covariances keep their small eigenvalue (rmm.encounter.precise_plane)
+    miss, hbr = ev.miss_p[ix], ev.hbr[ix]
+    cov = np.zeros((ix.size, 2, 2))
+    cov[:, 0, 0], cov[:, 1, 1] = ev.var_p[ix, 0], ev.var_p[ix, 1]
     p_foster, p_chan = foster(miss, cov, hbr), chan(miss, cov, hbr)
     one = ~(ev.has1[ix] & ev.has2[ix])  # one object without covariance: Frisbee
     p_max = np.full(ix.size, np.nan)
@@ -571,17 +604,11 @@ def _fill_pc(a: Assessment, frisbee: bool, pf: float, pch: float, pm: float, k2:
 def _checks_3d(ev: _Events, ix: np.ndarray, settings: Settings, slow: np.ndarray) -> None:
     """nc3d, usage-violation indicators, Monte Carlo and the recommendation (rmm.assess3d).
 
-    The events without an encounter plane (`slow`) get their inertial covariances here, from
-    the CDM's states (they were not moved to a refined TCA)."""
+    Given the CDM's own states (not moved to the refined TCA: CARA passes the states that are
+    NOT TCA-corrected to its 2D-Nc/3D-Nc, research note §5.2 step 5) and the inertial
+    covariances; the nc3d and Monte Carlo times are therefore seconds from the CDM's TCA."""
     from rmm.assess3d import apply_3d_many
-    from rmm.frames import cov_rtn_to_inertial
 
-    first = ix[slow[ix]]
-    for r, v, has, cov, cin in ((ev.r1, ev.v1, ev.has1, ev.cov1, ev.cin1),
-                                (ev.r2, ev.v2, ev.has2, ev.cov2, ev.cin2)):
-        first = np.concatenate([_rtn_refusals(ev, first[has[first]], r, v), first[~has[first]]])
-        j = first[has[first]]
-        cin[j] = cov_rtn_to_inertial(cov[j], r[j], v[j])
     ix = ix[ev.alive[ix]]
     apply_3d_many([ev.a[i] for i in ix.tolist()], ev.r1[ix], ev.v1[ix], ev.cin1[ix],
                   ev.r2[ix], ev.v2[ix], ev.cin2[ix], settings)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rmm.errors import GeometryError
-from rmm.frames import rtn_basis
+from rmm.frames import real_array, rtn_basis
 
 MIN_RELATIVE_SPEED = 1e-9  # m/s; below this there is no closest approach to speak of
 
@@ -57,8 +57,9 @@ def refine_tca(r1, v1, r2, v2):
 
 
 def encounter_basis(r1, v1, r2, v2) -> np.ndarray:
-    """(..., 3, 3) rows x̂, ŷ, ẑ of the encounter frame (see the module docstring)."""
-    r1, v1, r2, v2 = (np.asarray(x, dtype=float) for x in (r1, v1, r2, v2))
+    """(..., 3, 3) rows x̂, ŷ, ẑ of the encounter frame (see the module docstring); in
+    np.longdouble when the inputs are."""
+    r1, v1, r2, v2 = (real_array(x) for x in (r1, v1, r2, v2))
     dv = v2 - v1
     z = dv / _relative_speed_checked(dv)[..., None]
     rtn = rtn_basis(r1, v1)
@@ -155,3 +156,50 @@ def encounter_geometry(r1, v1, cov1_pos, r2, v2, cov2_pos) -> Encounter:
         relative_position_rtn=np.einsum("...ij,...j->...i", rtn, dr),
         relative_velocity_rtn=np.einsum("...ij,...j->...i", rtn, dv),
     )
+
+
+@dataclass(frozen=True)
+class PrecisePlane:
+    """The encounter plane at the refined TCA from `precise_plane`, rounded to floats at the end."""
+
+    miss_xy: np.ndarray  # (n, 2) m, as Encounter.miss_xy
+    cov_xy: np.ndarray  # (n, 2, 2) m², as Encounter.cov_xy
+    miss_principal: np.ndarray  # (n, 2) m, the miss in the principal axes of cov_xy
+    var_principal: np.ndarray  # (n, 2) m², the eigenvalues of cov_xy, larger first
+
+
+def precise_plane(r1, v1, r2, v2, dt, cov_pos) -> PrecisePlane:
+    """Encounter plane of the states r, v moved linearly by dt (refine_tca) and of the combined
+    inertial position covariance cov_pos (n, 3, 3), all in extended precision (np.longdouble).
+
+    Why: a thin covariance (sigma ratio ~800) written in rotated axes fixes its small eigenvalue
+    only to ~eps·λ_max in doubles, and a far miss (Pc ~1e-90) multiplies that error by l²/2 ~ 200:
+    done in doubles, Pc was good to ~6e-8 there. Here the relative vector comes from the given
+    states' differences (Δr + Δv·dt, no rounding at |r| ~ 7000 km), the plane, the projection and
+    the principal axes in long double; the Pc is then computed from the principal-axes form
+    (miss_principal, diag(var_principal)), each number exact to an ulp. Pc, Chan, the maximum Pc
+    and the HBR shapes are invariant under that rotation of the plane."""
+    ld = np.longdouble
+    r1, v1, r2, v2 = (np.asarray(x, dtype=ld) for x in (r1, v1, r2, v2))
+    k = np.asarray(dt, dtype=ld)[..., None]
+    dr = (r2 - r1) + (v2 - v1) * k
+    r1t = r1 + v1 * k
+    basis = encounter_basis(r1t, v1, r1t + dr, v2)
+    plane = basis[..., :2, :]
+    miss = np.einsum("...ij,...j->...i", plane, dr)
+    cov = plane @ np.asarray(cov_pos, dtype=ld) @ np.swapaxes(plane, -1, -2)
+    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    c11, c22, c12 = cov[..., 0, 0], cov[..., 1, 1], cov[..., 0, 1]
+    hd = 0.5 * (c11 - c22)
+    rad = np.sqrt(hd * hd + c12 * c12)
+    lam1 = 0.5 * (c11 + c22) + rad
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam2 = np.where(lam1 > 0, (c11 * c22 - c12 * c12) / lam1, 0.0)
+        t = np.maximum(rad + np.abs(hd), ld(1e-300))
+        inv = 1.0 / np.sqrt(t * t + c12 * c12)
+    ux = np.where(hd >= 0, t, c12) * inv  # unit eigenvector of lam1, cancellation-free
+    uy = np.where(hd >= 0, c12, t) * inv
+    m0, m1 = miss[..., 0], miss[..., 1]
+    principal = np.stack([ux * m0 + uy * m1, ux * m1 - uy * m0], axis=-1)
+    return PrecisePlane(miss.astype(float), cov.astype(float), principal.astype(float),
+                        np.stack([lam1, lam2], axis=-1).astype(float))

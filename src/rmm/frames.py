@@ -28,6 +28,13 @@ ITRF_FRAMES = ("ITRF", "ITRF93", "ITRF-93", "ITRF97", "ITRF-97", "ITRF2000", "IT
                "ITRF2008", "ITRF2014", "ITRF2020")
 
 
+def real_array(x) -> np.ndarray:
+    """x as a float array, keeping np.longdouble when given (the 2-D path of rmm.assess rotates
+    thin covariances in extended precision)."""
+    x = np.asarray(x)
+    return x if x.dtype == np.longdouble else x.astype(float, copy=False)
+
+
 def _unit(x: np.ndarray, what: str) -> np.ndarray:
     norm = np.linalg.norm(x, axis=-1, keepdims=True)
     if np.any(~(norm > 0.0)):
@@ -36,9 +43,10 @@ def _unit(x: np.ndarray, what: str) -> np.ndarray:
 
 
 def rtn_basis(r, v) -> np.ndarray:
-    """(..., 3, 3) matrix whose rows are R̂, T̂, N̂ in the inertial frame (x_rtn = M @ x_in)."""
-    r = np.asarray(r, dtype=float)
-    v = np.asarray(v, dtype=float)
+    """(..., 3, 3) matrix whose rows are R̂, T̂, N̂ in the inertial frame (x_rtn = M @ x_in);
+    in np.longdouble when r and v are."""
+    r = real_array(r)
+    v = real_array(v)
     r_hat = _unit(r, "position")
     n_hat = _unit(np.cross(r, v), "angular momentum r × v (radial or zero velocity)")
     t_hat = np.cross(n_hat, r_hat)
@@ -53,7 +61,7 @@ def _block_rotation(cov: np.ndarray, m: np.ndarray) -> np.ndarray:
     if size == 3:
         return m
     shape = m.shape[:-2] + (6, 6)
-    big = np.zeros(shape)
+    big = np.zeros(shape, dtype=m.dtype)
     big[..., :3, :3] = m
     big[..., 3:, 3:] = m
     return big
@@ -63,9 +71,10 @@ def cov_rtn_to_inertial(cov_rtn, r, v) -> np.ndarray:
     """Covariance given in the object's RTN frame, expressed in the inertial frame of r, v.
 
     C_in = Bᵀ C_rtn B with B = diag(M, M), M = rtn_basis(r, v) (block-diagonal rotation; the
-    RTN rotation-rate term is neglected, as CARA and Orekit do).
+    RTN rotation-rate term is neglected, as CARA and Orekit do). In np.longdouble when the
+    inputs are.
     """
-    cov = np.asarray(cov_rtn, dtype=float)
+    cov = real_array(cov_rtn)
     b = _block_rotation(cov, rtn_basis(r, v))
     return np.swapaxes(b, -1, -2) @ cov @ b
 

@@ -1,7 +1,8 @@
 """A Conjunction (inertial states, combined covariance, HBR at TCA) from a CDM, through rmm.assess.
 
 The CDM → inertial conversion is rmm.assess's (frames, ITRF → pseudo-inertial, RTN covariance
-rotation, covariance checks, HBR precedence); nothing of it is re-implemented here.
+rotation with the CDM's own states before the TCA refinement, covariance checks, HBR precedence);
+nothing of it is re-implemented here.
 """
 
 from __future__ import annotations
@@ -58,11 +59,13 @@ def conjunction_from_cdm(path: Path | str, settings: Settings,
     if speed < settings.assess.min_relative_speed_mps:
         raise GeometryError(f"{path}: relative speed {speed:.3g} m/s is below "
                             f"assess.min_relative_speed_mps: no encounter plane, no sweep")
-    dt, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
+    # CARA's order, as rmm.assess: each RTN covariance rotated with the CDM's own state of its
+    # object, then the states (not the covariances) moved to the refined TCA
     pos = np.zeros((3, 3))
     for cov, r, v in ((covs[0], r1, v1), (covs[1], r2, v2)):
         if cov is not None:
             pos = pos + np.asarray(cov_rtn_to_inertial(cov, r, v))[:3, :3]
+    dt, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
     pos, note = _repaired_position_cov(pos, hbr)
     tca = cdm.relative.tca
     names = [s.name or s.designator or s.label for s in a.objects]
