@@ -487,15 +487,24 @@ def test_assess_path_keeps_heavy_modules_off():
     assert json.loads(p.stdout.splitlines()[0])["error"] is None
 
 
-def test_cli_lenient_is_passed_to_the_reader(tmp_path):
+def test_cli_reads_leniently_by_default_and_strict_refuses(tmp_path):
     if not SAMPLE_FILES:
         pytest.skip(f"CARA samples not found at {SAMPLES}")
-    # the SingleCov samples carry an unterminated unit bracket: refused strictly, read leniently
+    # the SingleCov samples carry an unterminated unit bracket: read by default, with a warning
+    # in the result; refused with --strict; --lenient (the former spelling) changes nothing
     path = SAMPLES / "SingleCovTestCase1-12.cdm"
-    strict = json.loads(_rmm("--json", path).stdout)
-    lenient = json.loads(_rmm("--json", "--lenient", path).stdout)
-    assert strict["error"] is not None
-    assert lenient["error"] is None and lenient["warnings"]
+    default = json.loads(_rmm("--json", path).stdout)
+    assert default["error"] is None
+    assert any("unterminated unit bracket" in w for w in default["warnings"])
+    strict = _rmm("--json", "--strict", path)
+    assert strict.returncode == 2 and "unterminated unit bracket" in json.loads(strict.stdout)[
+        "error"]
+    assert json.loads(_rmm("--json", "--lenient", path).stdout) == default
+    both = _rmm("--strict", "--lenient", path)
+    assert both.returncode == 2 and both.stderr.strip().splitlines() == [
+        "rmm: --strict and --lenient contradict each other: give one"]
+    text = _rmm(path).stdout
+    assert "Warning" in text and "unterminated unit bracket" in text
 
 
 BAD_FILES = sorted(p for p in (FIXTURES / "bad").glob("*") if p.name != "expected.json")

@@ -25,9 +25,20 @@ def test_validate_ok_and_bad():
     assert r.exit_code == 2
     errs = [ln for ln in r.stderr.splitlines()]
     assert errs == [
-        f"{BAD / 'missing_tca.kvn'}:7: TCA: mandatory keyword missing from relative metadata/data",
+        f"{BAD / 'missing_tca.kvn'}:7: TCA: mandatory keyword missing from relative metadata/data"
+        " (rmm assess refuses it too)",
         f"{BAD / 'xml_billion_laughs.xml'}:2: DOCTYPE: DOCTYPE declarations are not allowed in a "
-        "CDM (refused: entity expansion and external DTDs/entities are unsafe)"]
+        "CDM (refused: entity expansion and external DTDs/entities are unsafe) (rmm assess "
+        "refuses it too)"]
+
+
+def test_validate_stays_strict_and_says_whether_assess_reads_the_file():
+    f = BAD / "wrong_unit_velocity_in_m.kvn"
+    r = run("validate", f)
+    assert r.exit_code == 2
+    assert r.stderr.splitlines() == [
+        f"{f}:14: RELATIVE_VELOCITY_T: unit [m] is not a speed (standard m/s) (rmm assess reads "
+        "this file, with a warning)"]
 
 
 def test_validate_warnings_exit_0_with_lenient():

@@ -230,8 +230,10 @@ def test_events_grouped_by_pair_and_tca_without_conjunction_id(tmp_path: Path):
     assert [r["event_key"] for r in second.results] == [keys["EVENT-A"]]
 
 
-def test_batch_lenient_reads_sender_quirks(tmp_path: Path):
-    """Real senders put [m] on relative velocities: strict batch records an error, --lenient reads it."""
+def test_batch_reads_sender_quirks_by_default_and_strict_refuses(tmp_path: Path):
+    """Real senders put [m] on relative velocities: batch reads it by default with a warning (JSON
+    `warnings`, the log), --strict / batch.strict (or the former batch.lenient = false) records an
+    error; --lenient is accepted as the default spelled out."""
     inbox = tmp_path / "inbox"
     inbox.mkdir()
     text = (FIXTURES / "leo_head_on.kvn").read_text()
@@ -240,13 +242,25 @@ def test_batch_lenient_reads_sender_quirks(tmp_path: Path):
         for line in text.splitlines(keepends=True))
     assert quirky != text
     (inbox / "quirky.kvn").write_text(quirky)
-    strict = rmm("batch", inbox, "--out", tmp_path / "strict")
+    strict = rmm("batch", inbox, "--out", tmp_path / "strict", "--strict")
     assert strict.returncode == 2 and "RELATIVE_VELOCITY_R" in strict.stderr
-    lenient = rmm("batch", inbox, "--out", tmp_path / "lenient", "--lenient", "--json")
-    assert lenient.returncode == 1, lenient.stderr  # read, assessed, and an alert (Pc 4e-4)
-    result = json.loads(lenient.stdout)
-    assert result["error"] is None
-    assert any("RELATIVE_VELOCITY_R" in w for w in result["warnings"])
+    for name, body in (("strict.toml", "[batch]\nstrict = true\n"),
+                       ("old.toml", "[batch]\nlenient = false\n")):
+        (tmp_path / name).write_text(body)
+        proc = rmm("batch", inbox, "--out", tmp_path / f"out-{name}", "--config", tmp_path / name)
+        assert proc.returncode == 2 and "RELATIVE_VELOCITY_R" in proc.stderr, name
+    for flag in ([], ["--lenient"]):
+        out = tmp_path / f"lenient{len(flag)}"
+        lenient = rmm("batch", inbox, "--out", out, "--json", *flag)
+        assert lenient.returncode == 1, lenient.stderr  # read, assessed, an alert (Pc 4e-4)
+        result = json.loads(lenient.stdout)
+        assert result["error"] is None
+        assert any("RELATIVE_VELOCITY_R: unit [m] is not a speed" in w
+                   for w in result["warnings"])
+    log = rmm("batch", inbox, "--out", tmp_path / "log")
+    assert log.returncode == 1, log.stderr
+    assert any(ln.startswith("warning  ") and "RELATIVE_VELOCITY_R" in ln
+               for ln in log.stderr.splitlines()), log.stderr
 
 
 def test_batch_writes_reports_for_alerts_with_event_history(tmp_path: Path):

@@ -47,6 +47,20 @@ def fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+STRICT_HELP = ("Refuse CDMs that bend the standard (a unit contradicting its keyword, unknown "
+               "keywords, values outside an enumeration, CDM 2.0 keywords in a 1.0 message); "
+               "without it they are read and each deviation is reported as a warning.")
+LENIENT_ALIAS_HELP = "Kept for compatibility: reading is lenient by default (see --strict)."
+
+
+def lenient_reading(strict: bool, lenient: bool) -> bool:
+    """Whether `rmm assess`, `maneuver` and `batch` read leniently: yes unless --strict.
+    `--lenient` is the former spelling of the default and is accepted as a no-op."""
+    if strict and lenient:
+        fail("--strict and --lenient contradict each other: give one")
+    return not strict
+
+
 # Each command group lives in its own module and registers itself on `app`.
 from rmm import cli_commands  # noqa: E402,F401
 

@@ -14,7 +14,7 @@ from typing import Annotated
 import typer
 
 from rmm.assess import Assessment, assess_file
-from rmm.cli import app, fail
+from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, fail, lenient_reading
 from rmm.config import Settings, load_config
 from rmm.errors import ConfigError
 
@@ -55,8 +55,9 @@ def assess(
         "--json", help="One JSON object per file (JSON Lines) instead of the table.")] = False,
     config: Annotated[Path | None, typer.Option(
         "--config", help="TOML file overlaid on the built-in defaults.")] = None,
-    lenient: Annotated[bool, typer.Option(
-        "--lenient", help="Accept recoverable CDM deviations (reported as warnings).")] = False,
+    strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
+    lenient: Annotated[bool, typer.Option("--lenient", help=LENIENT_ALIAS_HELP, hidden=True)
+                       ] = False,
     mc: Annotated[bool, typer.Option(
         "--mc", help="Also run the two-body Monte Carlo (seed and samples from [montecarlo]).")
     ] = False,
@@ -73,6 +74,7 @@ def assess(
 ) -> None:
     """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max, nc3d), validity of
     the 2-D assumptions, recommended Pc, risk level."""
+    lenient = lenient_reading(strict, lenient)
     try:
         settings = load_config(config)
     except ConfigError as exc:

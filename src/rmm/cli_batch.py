@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 
-from rmm.cli import app, fail
+from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, fail, lenient_reading
 
 
 class _ProgressBar:
@@ -36,6 +36,9 @@ class _ProgressBar:
             self.progress.console.print(f"ALERT  {result['file']}  {result.get('message_id')}  "
                                         f"Pc={pc_text}", markup=False, highlight=False,
                                         soft_wrap=True)
+        for w in result.get("warnings") or ():
+            self.progress.console.print(f"warning  {w}", style="yellow", markup=False,
+                                        highlight=False, soft_wrap=True)
         self.progress.advance(self.task)
 
     def stop(self) -> None:
@@ -61,6 +64,8 @@ def _log_printer():
             pc_text = "n/a" if pc is None else f"{pc:.3e}"
             tag = "ALERT" if result.get("alert") else "ok   "
             print(f"{tag}  {result['file']}  {result.get('message_id')}  Pc={pc_text}", flush=True)
+        for w in result.get("warnings") or ():  # read deviations and assessment warnings
+            print(f"warning  {w}", file=sys.stderr, flush=True)
 
     return log
 
@@ -101,10 +106,8 @@ def batch(
     as_json: bool = typer.Option(False, "--json", help="one JSON line per processed file"),
     no_reports: bool = typer.Option(
         False, "--no-reports", help="assess only: no report folders (or mails) for alerts"),
-    lenient: bool = typer.Option(
-        False, "--lenient",
-        help="accept recoverable CDM deviations (unknown keys, a wrong unit such as [m] on a "
-             "velocity, as real senders emit) as warnings in the result; also batch.lenient"),
+    strict: bool = typer.Option(False, "--strict", help=STRICT_HELP + " Also batch.strict."),
+    lenient: bool = typer.Option(False, "--lenient", help=LENIENT_ALIAS_HELP, hidden=True),
 ) -> None:
     """Assess every CDM in INBOX not processed before; write reports for alerts.
 
@@ -115,7 +118,8 @@ def batch(
     from rmm.pipeline import run_batch
 
     settings = load_config(config)  # fail early, with one line, on a bad config
-    lenient = lenient or settings.batch.lenient
+    # a flag wins over the config; --lenient is the default spelled out
+    lenient = lenient_reading(strict, lenient) and (lenient or not settings.batch.strict_reading)
     failed_deliveries: list[str] = []
     bar = _ProgressBar() if sys.stdout.isatty() and not as_json else None
     try:

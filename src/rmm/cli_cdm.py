@@ -37,18 +37,35 @@ def validate(
     files: list[Path] = typer.Argument(..., help="CDM files (KVN or XML)"),  # noqa: B008
     lenient: bool = typer.Option(False, "--lenient", help=LENIENT_HELP),
 ) -> None:
-    """Check CDM files: exit 0 when all are valid, else one line per bad file on stderr, exit 2."""
+    """Check CDM files against the standard: exit 0 when all are valid, else one line per bad
+    file on stderr (saying whether `rmm assess`, which reads leniently, would read it), exit 2."""
     bad = 0
     for path in files:
         try:
             _read(path, lenient)
         except RmmError as exc:
             bad += 1
-            _err(exc.one_line())
+            # a file that cannot be read at all (missing, empty, binary, ...) needs no note
+            note = lenient or getattr(exc, "key", None) == "FILE"
+            _err(exc.one_line() + ("" if note else _assess_reads(path)))
             continue
         typer.echo(f"{path}: OK")
     if bad:
         raise typer.Exit(2)
+
+
+def _assess_reads(path: Path) -> str:
+    """Whether the lenient reading of `rmm assess` (and maneuver, batch) takes a file that the
+    strict reading refused, as a note for the refusal's line."""
+    from rmm.cdm import read_cdm
+    from rmm.config import CdmSettings
+
+    try:
+        res = read_cdm(path, lenient=True, max_bytes=CdmSettings().max_file_bytes)
+    except RmmError:
+        return " (rmm assess refuses it too)"
+    n = len(res.warnings)
+    return f" (rmm assess reads this file, with {'a warning' if n == 1 else f'{n} warnings'})"
 
 
 def _fmt_m(v: float | None, unit: str = "m") -> str:

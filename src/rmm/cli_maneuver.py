@@ -13,7 +13,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from rmm.cli import app, fail
+from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, fail, lenient_reading
 from rmm.errors import ConfigError, RmmError
 
 _UNITS = {"": 1.0, "s": 1.0, "min": 60.0, "h": 3600.0}
@@ -188,14 +188,16 @@ def maneuver(
         "--config", help="TOML file overlaid on the built-in defaults.")] = None,
     partner: Annotated[Path | None, typer.Option(
         "--partner", help="Formation partner's CDM with the same secondary (Aida §4.2).")] = None,
-    lenient: Annotated[bool, typer.Option(
-        "--lenient", help="Accept recoverable CDM deviations (reported as flags).")] = False,
+    strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
+    lenient: Annotated[bool, typer.Option("--lenient", help=LENIENT_ALIAS_HELP, hidden=True)
+                       ] = False,
 ) -> None:
     """Plan an avoidance maneuver: Δv × epoch sweep (Aida §3), sizing (Chan), recommendations."""
     from rmm.config import load_config
     from rmm.maneuver.from_cdm import conjunction_from_cdm
     from rmm.maneuver.plan import plan
 
+    lenient = lenient_reading(strict, lenient)
     planning = False
     try:
         settings = load_config(config)
@@ -231,6 +233,7 @@ def maneuver(
             result["flags"].append(f"partner CDM's secondary {pcc.designators[1]} is not "
                                    f"{cc.designators[1]}")
         result["flags"] += cc.warnings
+        result["warnings"] = list(cc.warnings)
         result["file"], result["tca"] = cc.file, cc.tca
         result["objects"], result["hbr_source"] = cc.objects, cc.hbr_source
         if out is not None:

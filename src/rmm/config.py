@@ -136,9 +136,17 @@ class BatchSettings(Section):
     event_tca_tolerance_s: float = Field(
         300.0, gt=0.0, description="CDMs of the same pair with TCAs this close are one event"
     )
-    lenient: bool = Field(False, description="read CDMs leniently (as --lenient) in rmm batch")
+    strict: bool = Field(False, description="refuse CDMs that bend the standard (as --strict)")
+    lenient: bool | None = Field(
+        None, description="deprecated: reading is lenient unless strict; an explicit false "
+                          "(the former default) keeps the former strict reading")
     chunk_size: int = Field(
         128, ge=1, description="CDMs a batch worker assesses together (one array call per step)")
+
+    @property
+    def strict_reading(self) -> bool:
+        """batch.strict, or the deprecated batch.lenient = false."""
+        return self.strict or self.lenient is False
 
 
 class ValiditySettings(Section):
