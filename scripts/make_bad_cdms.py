@@ -2,6 +2,12 @@
 fixtures/cdm/bad/expected.json: the error each must produce, written down here from what each case
 breaks (file, line, keyword, reason), not from the reader's output.
 
+Each entry also says what the lenient reading (the default of rmm assess, maneuver and batch) does:
+"lenient": "reads" for a recoverable deviation (read with a warning whose text is the strict
+error's), {"line", "key", "reason"} where it stops at a later error, and nothing when it refuses
+the file with the same error. Orekit's seven broken-file classes (its CDM parser tests) are named in
+OREKIT_CLASSES below and are refused by both readings.
+
     python scripts/make_bad_cdms.py
 
 The >10 MB file is not committed: tests/test_against_bad_corpus.py makes it in tmp_path.
@@ -33,11 +39,27 @@ def idx(lines: list[str], key: str, nth: int = 1) -> int:
     raise KeyError(key)
 
 
+# Orekit's broken-file classes -> the corpus files of each (refused strictly and leniently)
+OREKIT_CLASSES = {
+    "missing TCA": ["missing_tca.kvn", "xml_missing_tca.xml"],
+    "missing covariance block": ["missing_covariance.kvn"],
+    "missing state vector": ["missing_state_vector.kvn"],
+    # a keyword that is not the standard's in place of a mandatory one, or a standard keyword in
+    # the wrong section; an unknown *extra* keyword (unknown_key.kvn) is a recoverable deviation
+    "wrong keyword": ["wrong_keyword.kvn", "relative_key_in_segment.kvn"],
+    "bad entry format": ["bad_number.kvn", "not_kvn_line.kvn", "xml_bad_number.xml"],
+    "invalid TCA": ["impossible_date.kvn", "invalid_tca_format.kvn", "xml_impossible_date.xml"],
+    "empty mandatory value": ["empty_mandatory_value.kvn"],
+}
+
+
 def add(name: str, text: str | bytes, line: int, key: str, reason: str,
-        exact: bool = True) -> None:
+        exact: bool = True, lenient: str | dict | None = None) -> None:
     data = text.encode() if isinstance(text, str) else text
     (OUT / name).write_bytes(data)
     cases[name] = {"line": line, "key": key, "reason": reason, "exact": exact}
+    if lenient is not None:
+        cases[name]["lenient"] = lenient
 
 
 def kvn_lines() -> list[str]:
@@ -108,21 +130,21 @@ def main() -> None:
     i = idx(x, "MISS_DISTANCE")
     x[i] = "MISS_DISTANCE                       = 111.803                 [kg]"
     add("incompatible_unit.kvn", join(x), i + 1, "MISS_DISTANCE",
-        "unit [kg] is not a length (standard m)")
+        "unit [kg] is not a length (standard m)", lenient="reads")
 
     # 9 wrong unit as real CARA senders write it: [m] on a velocity (reads with --lenient)
     x = kvn_lines()
     i = idx(x, "RELATIVE_VELOCITY_T")
     x[i] = "RELATIVE_VELOCITY_T                 = -10500.0                [m]"
     add("wrong_unit_velocity_in_m.kvn", join(x), i + 1, "RELATIVE_VELOCITY_T",
-        "unit [m] is not a speed (standard m/s)")
+        "unit [m] is not a speed (standard m/s)", lenient="reads")
 
     # 10 unit on a keyword without unit
     x = kvn_lines()
     i = idx(x, "COLLISION_PROBABILITY")
     x[i] = "COLLISION_PROBABILITY               = 1.234e-05               [m]"
     add("unit_on_dimensionless.kvn", join(x), i + 1, "COLLISION_PROBABILITY",
-        "unit [m] is not a dimensionless value (no unit)")
+        "unit [m] is not a dimensionless value (no unit)", lenient="reads")
 
     # 11 duplicate key
     x = kvn_lines()
@@ -173,7 +195,8 @@ def main() -> None:
     x = kvn_lines()
     i = idx(x, "RELATIVE_SPEED")
     x.insert(i, "RELATIVE_ACCELERATION               = 1.0")
-    add("unknown_key.kvn", join(x), i + 1, "RELATIVE_ACCELERATION", "unknown keyword")
+    add("unknown_key.kvn", join(x), i + 1, "RELATIVE_ACCELERATION", "unknown keyword",
+        lenient="reads")
 
     # 22 a line that is not KVN
     x = kvn_lines()
@@ -192,7 +215,8 @@ def main() -> None:
     x = kvn_lines()
     i = idx(x, "MANEUVERABLE", 1)
     x[i] = "MANEUVERABLE                        = MAYBE"
-    add("bad_enum.kvn", join(x), i + 1, "MANEUVERABLE", "'MAYBE' is not one of N/A, NO, YES")
+    add("bad_enum.kvn", join(x), i + 1, "MANEUVERABLE", "'MAYBE' is not one of N/A, NO, YES",
+        lenient="reads")
 
     # 25 missing mandatory metadata key
     x = kvn_lines()
@@ -220,7 +244,7 @@ def main() -> None:
     i = idx(x, "MASS", 1)
     x.insert(i + 1, "HBR                                 = 5.0                     [m]")
     add("v2_key_in_v1.kvn", join(x), i + 2, "HBR",
-        "CDM 2.0 keyword in a CCSDS_CDM_VERS = 1.0 message")
+        "CDM 2.0 keyword in a CCSDS_CDM_VERS = 1.0 message", lenient="reads")
 
     # 29 incomplete relative position vector
     x = kvn_lines()
@@ -239,11 +263,39 @@ def main() -> None:
     x = x + x[obj2:]
     add("third_segment.kvn", join(x), len(kvn_lines()) + 1, "OBJECT", "second OBJECT2 segment")
 
+    # 32 the whole RTN covariance of OBJECT2 missing (mandatory in CDM 1.0)
+    x = kvn_lines()
+    i = idx(x, "CR_R", 2)
+    del x[i:i + 21]
+    add("missing_covariance.kvn", join(x), obj2 + 1, "CR_R",
+        "covariance keyword missing from OBJECT2 data")
+
+    # 33 a mandatory keyword misspelled: unknown strictly; leniently ignored, then missing
+    x = kvn_lines()
+    i = idx(x, "MISS_DISTANCE")
+    x[i] = x[i].replace("MISS_DISTANCE", "MISS_DISTANSE")
+    add("wrong_keyword.kvn", join(x), i + 1, "MISS_DISTANSE", "unknown keyword",
+        lenient={"line": rel_first + 1, "key": "MISS_DISTANCE",
+                 "reason": "mandatory keyword missing from relative metadata/data"})
+
+    # 34 TCA in a format that is not a CCSDS time
+    x = kvn_lines()
+    i = idx(x, "TCA")
+    x[i] = "TCA                                 = 16/12/2026 03:04:05"
+    add("invalid_tca_format.kvn", join(x), i + 1, "TCA", "not a CDM time '16/12/2026 03:04:05'",
+        exact=False)
+
+    # 35 an empty mandatory value (an empty optional one is read as absent, with a warning)
+    x = kvn_lines()
+    i = idx(x, "MESSAGE_ID")
+    x[i] = "MESSAGE_ID                          ="
+    add("empty_mandatory_value.kvn", join(x), i + 1, "MESSAGE_ID", "empty value")
+
     # ---- XML ----
     X = XML.splitlines()
 
-    def xml_case(name, lines, line, key, reason, exact=True):
-        add(name, join(lines), line, key, reason, exact)
+    def xml_case(name, lines, line, key, reason, exact=True, lenient=None):
+        add(name, join(lines), line, key, reason, exact, lenient)
 
     doctype = "DOCTYPE declarations are not allowed in a CDM (refused: entity expansion and " \
               "external DTDs/entities are unsafe)"
@@ -275,7 +327,7 @@ def main() -> None:
     i = idx(x, "MISS_DISTANCE")
     x[i] = '      <MISS_DISTANCE units="kg">0.111803</MISS_DISTANCE>'
     xml_case("xml_incompatible_unit.xml", x, i + 1, "MISS_DISTANCE",
-             "unit [kg] is not a length (standard m)")
+             "unit [kg] is not a length (standard m)", lenient="reads")
     x = list(X)
     i = idx(x, "TCA")
     x.insert(i + 1, x[i])

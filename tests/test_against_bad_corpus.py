@@ -39,13 +39,53 @@ def test_bad_cdm_gives_its_error(name):
     assert "\n" not in err.one_line()
 
 
-@pytest.mark.parametrize("name", ["wrong_unit_velocity_in_m.kvn", "unknown_key.kvn",
-                                  "bad_enum.kvn", "v2_key_in_v1.kvn", "unit_on_dimensionless.kvn"])
+LENIENT_READS = sorted(n for n, e in EXPECTED.items() if e.get("lenient") == "reads")
+
+
+def _orekit_classes() -> dict[str, list[str]]:
+    """OREKIT_CLASSES of scripts/make_bad_cdms.py (the script that wrote the corpus)."""
+    import importlib.util
+
+    path = BAD.parents[2] / "scripts" / "make_bad_cdms.py"
+    spec = importlib.util.spec_from_file_location("make_bad_cdms", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.OREKIT_CLASSES
+
+
+@pytest.mark.parametrize("name", LENIENT_READS)
 def test_lenient_reads_what_strict_refuses(name):
     e = EXPECTED[name]
     res = read_cdm(BAD / name, lenient=True)
     assert any(w.startswith(f"{BAD / name}:{e['line']}: {e['key']}: {e['reason']}")
                for w in res.warnings)
+
+
+def test_the_recoverable_deviations_are_these():
+    assert LENIENT_READS == [
+        "bad_enum.kvn", "incompatible_unit.kvn", "unit_on_dimensionless.kvn", "unknown_key.kvn",
+        "v2_key_in_v1.kvn", "wrong_unit_velocity_in_m.kvn", "xml_incompatible_unit.xml"]
+
+
+@pytest.mark.parametrize("name", sorted(n for n in EXPECTED if n not in LENIENT_READS))
+def test_lenient_reading_refuses_the_rest(name):
+    e = EXPECTED[name]
+    e = {**e, **e["lenient"]} if isinstance(e.get("lenient"), dict) else e
+    with pytest.raises(CdmError) as info:
+        read_cdm(BAD / name, lenient=True)
+    assert str(info.value).startswith(f"{BAD / name}:{e['line']}: {e['key']}: {e['reason']}")
+
+
+def test_orekits_seven_broken_file_classes_are_refused_by_both_readings():
+    classes = _orekit_classes()
+    assert len(classes) == 7
+    for cls, names in classes.items():
+        assert names, cls
+        for name in names:
+            assert name in EXPECTED and name not in LENIENT_READS, (cls, name)
+            for lenient in (False, True):
+                with pytest.raises(CdmError):
+                    read_cdm(BAD / name, lenient=lenient)
 
 
 def test_wrong_unit_value_taken_in_standard_unit():

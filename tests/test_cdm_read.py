@@ -54,11 +54,13 @@ def test_xml_v2_values(skeleton_xml):
     cdm = res.cdm
     assert cdm.header.version == "2.0"
     assert cdm.header.creation_date == datetime(2026, 12, 14, 12, 0, 0, 500000, tzinfo=UTC)
-    assert cdm.header.message_for is None  # empty optional element
+    assert cdm.header.message_for is None  # empty optional element: absent, with a warning
+    assert res.warnings[0] == "s.xml:8: MESSAGE_FOR: empty value of an optional keyword: taken " \
+                              "as absent"
     r = cdm.relative
     assert r.miss_distance == pytest.approx(111.803, rel=1e-15)  # 0.111803 km, never 0.11 m
     assert any("MISS_DISTANCE: unit [km] converted to m" in w for w in res.warnings)
-    assert res.warnings[0].startswith("s.xml:17: MISS_DISTANCE:")
+    assert res.warnings[1].startswith("s.xml:17: MISS_DISTANCE:")
     assert r.tca.microsecond == 123457  # 7 digits rounded to the microsecond
     assert r.conjunction_id == "EVT-2026-0042" and r.collision_max_probability == 3.1e-4
     assert r.approach_angle == 123.4

@@ -26,6 +26,8 @@ def value_for(draw, spec):
         return repr(draw(NUMBER))
     if spec.type == "int":
         return str(draw(st.integers(-10**6, 10**9)))
+    if spec.type == "intlist":
+        return " ".join(map(str, draw(st.lists(st.integers(0, 100), min_size=1, max_size=4))))
     if spec.type == "time":
         t = draw(TIME)
         if draw(st.booleans()):

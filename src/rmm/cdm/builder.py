@@ -3,6 +3,9 @@
 Every rule and every message lives here, so KVN and XML inputs are judged alike. Errors are CdmError
 `FILE:LINE: KEYWORD: what is wrong`; with lenient=True unknown keywords, non-standard enumeration
 values, CDM 2.0 keywords in a 1.0 message and incompatible units become warnings (same format).
+Read in both modes, as Orekit reads them: an empty value of an optional keyword (absent, with a
+warning, and written back empty; an empty mandatory value is an error) and CDM 2.0's
+COLLISION_PERCENTILE as a list of integers.
 
 Comments: in KVN a COMMENT belongs to the section of the next keyword, except before `OBJECT = ...`
 (and at the end of the file), where it belongs to the section before (CARA puts `COMMENT HBR = ...`
@@ -96,14 +99,14 @@ def _fast_entry(spec):
 
 # the inline tables: for a 1.0 message the CDM 2.0 keywords take the reference path (a warning
 # or an error); before the version is known, every keyword does
-FAST = {kw: _fast_entry(spec) for kw, spec in SPECS.items()}
+FAST = {kw: _fast_entry(spec) for kw, spec in SPECS.items() if spec.type != "intlist"}
 FAST_V1 = {kw: e for kw, e in FAST.items() if not SPECS[kw].v2}
 
 
 class _Part:
     """Values of one section while it is being read."""
 
-    __slots__ = ("code", "label", "vals", "arr", "raw", "nan", "seen", "comment", "line")
+    __slots__ = ("code", "label", "vals", "arr", "raw", "nan", "empty", "seen", "comment", "line")
 
     def __init__(self, code: str, label: str, line: int):
         self.code = code
@@ -112,6 +115,7 @@ class _Part:
         self.arr: dict = {}
         self.raw: dict = {}
         self.nan: set = set()
+        self.empty: set = set()  # optional keywords given with an empty value
         self.seen: dict = {}
         self.comment: list = []
         self.line = line
@@ -326,6 +330,9 @@ class Builder:
         if not value:
             if spec.mandatory or spec.index >= 0 or spec.group in ("cov", "cov9", "xyz"):
                 self.error(line, kw, "empty value")
+            # an optional keyword: absent, as Orekit reads it (its issue 1319); written back empty
+            part.empty.add(kw)
+            self.warn(line, kw, "empty value of an optional keyword: taken as absent")
             return
         typ = spec.type
         if typ == "float":
@@ -345,6 +352,13 @@ class Builder:
                 part.vals[spec.attr] = parse_time(value)
             except ValueError as exc:
                 self.error(line, kw, str(exc))
+        elif typ == "intlist":  # CDM 2.0 COLLISION_PERCENTILE = 50 51 52 (Orekit issue 940)
+            try:
+                if "_" in value:
+                    raise ValueError
+                part.vals[spec.attr] = [int(x) for x in value.split()]
+            except ValueError:
+                self.error(line, kw, f"{value!r} is not an integer or a list of integers")
         elif typ == "int":
             if value.lower() == "nan":
                 part.nan.add(kw)
@@ -465,12 +479,13 @@ class Builder:
         vel = self.vector(rel, RELSV_KEYS[3:])
         rvals["relative_position_rtn"] = pos
         rvals["relative_velocity_rtn"] = vel
-        relative = Relative.fast(rvals, rel.raw, frozenset(rel.nan))
+        relative = Relative.fast(rvals, rel.raw, frozenset(rel.nan), frozenset(rel.empty))
         hvals = header.vals
         hvals["version"] = self.version
         hvals["comment"] = header.comment
         segs = [self.segment(i, m, d, rel.comment) for i, (m, d) in enumerate(self.segments)]
-        return Cdm.fast({"header": Header.fast(hvals, header.raw, frozenset(header.nan)),
+        return Cdm.fast({"header": Header.fast(hvals, header.raw, frozenset(header.nan),
+                                               frozenset(header.empty)),
                          "relative": relative, "object1": segs[0], "object2": segs[1]})
 
     def check_mandatory(self, part: _Part, code: str) -> None:
@@ -537,8 +552,8 @@ class Builder:
         mvals = meta.vals
         mvals["comment"] = meta.comment
         return ObjectSegment.fast({
-            "metadata": Metadata.fast(mvals, meta.raw, frozenset(meta.nan)),
-            "data": Data.fast(dvals, data.raw, frozenset(data.nan)),
+            "metadata": Metadata.fast(mvals, meta.raw, frozenset(meta.nan), frozenset(meta.empty)),
+            "data": Data.fast(dvals, data.raw, frozenset(data.nan), frozenset(data.empty)),
         })
 
 

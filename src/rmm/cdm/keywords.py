@@ -3,7 +3,8 @@
 Columns: KEYWORD  PART  GROUP  TYPE  UNIT  FLAGS
   PART   H header, R relative metadata/data, M object metadata, D object data
   GROUP  the XML container it is written in (and the array it feeds: relsv, state, cov, cov9, xyz)
-  TYPE   str, float, int, time, or an enumeration name (see ENUMS)
+  TYPE   str, float, int, intlist (integers separated by blanks), time, or an enumeration
+         name (see ENUMS)
   UNIT   the standard unit ('-' none)
   FLAGS  m = mandatory, 2 = CDM 2.0 keyword, '-' none
 Values are SI in the model (factor from units.UNITS), except degrees and percentages which stay as
@@ -46,7 +47,7 @@ SCREEN_VOLUME_Z          R rel  float   m  -
 SCREEN_ENTRY_TIME        R rel  time    -  -
 SCREEN_EXIT_TIME         R rel  time    -  -
 SCREEN_PC_THRESHOLD      R rel  float   -  2
-COLLISION_PERCENTILE     R rel  int     -  2
+COLLISION_PERCENTILE     R rel  intlist -  2
 COLLISION_PROBABILITY    R rel  float   -  -
 COLLISION_PROBABILITY_METHOD R rel str  -  -
 COLLISION_MAX_PROBABILITY R rel float   -  2

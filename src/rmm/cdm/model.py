@@ -19,6 +19,8 @@ Array keywords also have read-only attributes in SI: relative.relative_position_
 data.x_dot [m/s], data.cr_r, data.cdrg_drg, data.cx_x, ... (None when absent).
 Optional keywords absent from the message are None. An optional numeric keyword sent as `NaN`
 (CARA does) is None too; the writers send it back as NaN (the model remembers which keys were NaN).
+An optional keyword sent with an empty value is None as well and is written back empty.
+relative.collision_percentile is a list of integers (CDM 2.0: `COLLISION_PERCENTILE = 50 51 52`).
 RECOMMENDED_OD_SPAN / ACTUAL_OD_SPAN are in seconds (the CDM gives days), APOAPSIS_ALTITUDE /
 PERIAPSIS_ALTITUDE in m (CDM: km), LEAD_TIME_REQD_BEFORE_TCA in s (CDM: hours).
 """
@@ -38,7 +40,7 @@ _setattr = object.__setattr__
 _set_fields_set = BaseModel.__dict__["__pydantic_fields_set__"].__set__
 _set_extra = BaseModel.__dict__["__pydantic_extra__"].__set__
 _set_private = BaseModel.__dict__["__pydantic_private__"].__set__
-_PY_TYPE = {"str": str, "float": float, "int": int, "time": datetime}
+_PY_TYPE = {"str": str, "float": float, "int": int, "intlist": list[int], "time": datetime}
 
 
 class _Section(BaseModel):
@@ -47,6 +49,7 @@ class _Section(BaseModel):
     model_config = ConfigDict(arbitrary_types_allowed=True)
     _raw: dict = PrivateAttr(default_factory=dict)    # keyword -> value text in the standard unit
     _nan: frozenset = PrivateAttr(default=frozenset())  # keywords sent as NaN
+    _empty: frozenset = PrivateAttr(default=frozenset())  # optional keywords sent empty
 
     def __eq__(self, other: object) -> bool:
         if type(self) is not type(other):
@@ -58,13 +61,13 @@ class _Section(BaseModel):
                     return False
             elif a != b:
                 return False
-        return self._nan == other._nan
+        return self._nan == other._nan and self._empty == other._empty
 
     __hash__ = None  # type: ignore[assignment]
 
     @classmethod
     def fast(cls, values: dict[str, Any], raw: dict | None = None,
-             nan: frozenset = frozenset()):
+             nan: frozenset = frozenset(), empty: frozenset = frozenset()):
         """Build without re-validation (the builder has validated every value already)."""
         obj = _new(cls)
         d = cls._defaults.copy()  # type: ignore[attr-defined]
@@ -73,7 +76,7 @@ class _Section(BaseModel):
         # the slots pydantic keeps beside __dict__, set through their descriptors (no __setattr__)
         _set_fields_set(obj, set(values))
         _set_extra(obj, None)
-        _set_private(obj, {"_raw": raw or {}, "_nan": nan})
+        _set_private(obj, {"_raw": raw or {}, "_nan": nan, "_empty": empty})
         return obj
 
 

@@ -3,8 +3,9 @@ JSON).
 
 Values are written in the standard's units (SI in the model converted back; the original text is
 reused where the model still holds the value read, so km values round-trip exactly). Keys sent as
-NaN are written as NaN. Comments are written at the start of their section (KVN: after `OBJECT =
-...` for object metadata), which the reader maps back to the same section.
+NaN are written as NaN, optional keys sent empty are written empty. Comments are written at the
+start of their section (KVN: after `OBJECT = ...` for object metadata), which the reader maps back
+to the same section.
 """
 
 from __future__ import annotations
@@ -76,10 +77,12 @@ def _array_value(section, spec: Spec, data_rows: tuple[str, ...]):
 def section_entries(section, part: str) -> list[tuple[str, str, object, str | None]]:
     """[(group, keyword, value in standard unit, unit)] of one section in the standard's order.
 
-    value: str, int, float (math.nan for a key sent as NaN) or datetime."""
+    value: str ("" for an optional key sent empty), int, list of int (COLLISION_PERCENTILE),
+    float (math.nan for a key sent as NaN) or datetime."""
     out = []
     d = section.__dict__
     nan = section._nan
+    empty = section._empty
     rows = d.get("covariance_extra_rows", ())
     for spec in _ORDER[part]:
         kw = spec.keyword
@@ -94,6 +97,8 @@ def section_entries(section, part: str) -> list[tuple[str, str, object, str | No
             if v is None:
                 if kw in nan:
                     out.append((spec.group, kw, float("nan"), spec.unit))
+                elif kw in empty:  # sent empty: written back empty, without a unit
+                    out.append((spec.group, kw, "", None))
                 continue
             if spec.type == "float":
                 v = _std(section, spec, v)
@@ -124,6 +129,8 @@ def value_text(v) -> str:
         return format_time(v)
     if isinstance(v, np.generic):
         return repr(v.item())
+    if isinstance(v, list):
+        return " ".join(str(x) for x in v)
     return str(v)
 
 
@@ -138,7 +145,7 @@ def to_kvn(cdm) -> str:
         lines.extend(f"COMMENT {c}".rstrip() for c in comments)
         for _g, kw, v, unit in entries:
             text = value_text(v)
-            lines.append(f"{kw:<35}= {text} [{unit}]" if unit else f"{kw:<35}= {text}")
+            lines.append(f"{kw:<35}= {text} [{unit}]" if unit else f"{kw:<35}= {text}".rstrip())
     return "\n".join(lines) + "\n"
 
 
