@@ -113,6 +113,7 @@ class Assessment:
     encounter: Encounter2D | None = None
     hbr_m: float | None = None
     hbr_source: str | None = None  # "cli", "cdm_hbr", "cdm_comment", "config"
+    hbr_shape: str | None = None  # "circle", "square", "square-equal-area" (risk.hbr_shape)
     pc: PcResult = field(default_factory=PcResult)
     pc_reported: float | None = None  # the CDM's own COLLISION_PROBABILITY
     pc_reported_method: str | None = None
@@ -363,6 +364,7 @@ class _Events:
         self.cov_xy = np.zeros((n, 2, 2))
         self.miss_p = np.zeros((n, 2))  # the miss in the principal axes of cov_xy (the Pc's input)
         self.var_p = np.zeros((n, 2))  # the eigenvalues of cov_xy (clipped: repaired)
+        self.foster_circle = np.full(n, np.nan)  # foster of the HBR disk (for a square shape)
         self.alive = np.ones(n, dtype=bool)
 
     def refuse(self, i: int, exc: Exception) -> None:
@@ -538,33 +540,38 @@ def _encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndar
             f"{e[0]:.4g}, {e[1]:.4g} m²): repaired by eigenvalue clipping")
     for i, e in zip(ix.tolist(), _encounter2d_many(ev.miss_xy[ix], ev.cov_xy[ix]), strict=True):
         ev.a[i].encounter = e
+        ev.a[i].hbr_shape = settings.risk.hbr_shape
     return ix
 
 
 def _pc_2d(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     """Foster (Aida eq. 1), Chan (Chan eqs. 1-3), and the maximum Pc: Alfano's (Aida eqs. 2-3)
-    when both objects have a covariance, Frisbee's when one has none."""
+    when both objects have a covariance, Frisbee's when one has none; for the hard body of
+    risk.hbr_shape (rmm.risk.hbr_shapes: Chan for the disk of equal area)."""
+    from rmm.risk.hbr_shapes import pc_chan, pc_foster
     from rmm.risk.maxpc import alfano_max, frisbee_max
-    from rmm.risk.pc2d import chan, foster
+    from rmm.risk.pc2d import foster
 
+    shape = settings.risk.hbr_shape
     # the principal-axes form: Pc is invariant under the rotation of the plane, and the thin
     # covariances keep their small eigenvalue (rmm.encounter.precise_plane)
     miss, hbr = ev.miss_p[ix], ev.hbr[ix]
     cov = np.zeros((ix.size, 2, 2))
     cov[:, 0, 0], cov[:, 1, 1] = ev.var_p[ix, 0], ev.var_p[ix, 1]
-    p_foster, p_chan = foster(miss, cov, hbr), chan(miss, cov, hbr)
+    p_foster, p_chan = pc_foster(miss, cov, hbr, shape), pc_chan(miss, cov, hbr, shape)
+    ev.foster_circle[ix] = p_foster if shape == "circle" else foster(miss, cov, hbr)
     one = ~(ev.has1[ix] & ev.has2[ix])  # one object without covariance: Frisbee
     p_max = np.full(ix.size, np.nan)
     k2 = np.full(ix.size, np.nan)
     dil = np.zeros(ix.size, dtype=bool)
-    p_max[one] = frisbee_max(miss[one], cov[one], hbr[one])
-    m = alfano_max(miss[~one], cov[~one], hbr[~one])
+    p_max[one] = frisbee_max(miss[one], cov[one], hbr[one], shape)
+    m = alfano_max(miss[~one], cov[~one], hbr[~one], shape)
     p_max[~one], k2[~one], dil[~one] = m.pc, m.k2, m.dilution_side
 
     def alone(k: int) -> None:  # the single-event calls, which raise for an invalid case
-        foster(miss[k], cov[k], hbr[k])
-        chan(miss[k], cov[k], hbr[k])
-        (frisbee_max if one[k] else alfano_max)(miss[k], cov[k], hbr[k])
+        pc_foster(miss[k], cov[k], hbr[k], shape)
+        pc_chan(miss[k], cov[k], hbr[k], shape)
+        (frisbee_max if one[k] else alfano_max)(miss[k], cov[k], hbr[k], shape)
 
     invalid = np.isnan(p_foster) | np.isnan(p_max)
     for k in np.flatnonzero(invalid).tolist():
@@ -610,8 +617,28 @@ def _checks_3d(ev: _Events, ix: np.ndarray, settings: Settings, slow: np.ndarray
     from rmm.assess3d import apply_3d_many
 
     ix = ix[ev.alive[ix]]
+    shape = settings.risk.hbr_shape
+    # nc3d integrates a sphere of radius HBR: for a square hard body the 3-D step compares it
+    # with the disk's Foster, and the square's comes back afterwards
+    square = [] if shape == "circle" else [i for i in ix.tolist()
+                                           if ev.a[i].pc.foster is not None]
+    own = {i: ev.a[i].pc.foster for i in square}
+    for i in square:
+        pc = ev.a[i].pc
+        pc.foster = float(ev.foster_circle[i])
+        if pc.recommended_method == "foster":
+            pc.recommended = pc.foster
     apply_3d_many([ev.a[i] for i in ix.tolist()], ev.r1[ix], ev.v1[ix], ev.cin1[ix],
                   ev.r2[ix], ev.v2[ix], ev.cin2[ix], settings)
+    for i in square:
+        a = ev.a[i]
+        a.pc.foster = own[i]
+        method = a.pc.recommended_method
+        if method in ("foster", "foster_unvalidated"):
+            a.pc.recommended = own[i]
+        elif method in ("nc3d", "montecarlo"):
+            a.warnings.append(f"the recommended {method} Pc is for a sphere of radius HBR; the "
+                              f"2-D Pc of the {shape} hard body is pc.foster = {own[i]:.3e}")
     for i in ix[slow[ix]].tolist():
         a = ev.a[i]
         if a.pc.unavailable_reason and a.pc.recommended is not None:

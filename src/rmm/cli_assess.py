@@ -7,6 +7,7 @@ else 1 when at least one event is at or above risk.alert_pc, else 0.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
@@ -51,6 +52,10 @@ def assess(
     hbr: Annotated[float | None, typer.Option(
         "--hbr", min=0.0, help="Hard-body radius of the pair [m]; overrides the CDM and config.")
     ] = None,
+    hbr_shape: Annotated[str | None, typer.Option(
+        "--hbr-shape", help="Hard body of the 2-D Pc: circle (radius HBR), square (side 2 HBR) "
+        "or square-equal-area (side sqrt(pi) HBR); squares are aligned with the miss vector. "
+        "Overrides risk.hbr_shape.")] = None,
     json_out: Annotated[bool, typer.Option(
         "--json", help="One JSON object per file (JSON Lines) instead of the table.")] = False,
     config: Annotated[Path | None, typer.Option(
@@ -80,6 +85,13 @@ def assess(
     except ConfigError as exc:
         fail(exc.one_line())
     settings = with_montecarlo(settings, mc, mc_samples)
+    if hbr_shape is not None:
+        from rmm.risk.hbr_shapes import SHAPES
+
+        if hbr_shape not in SHAPES:
+            fail(f"--hbr-shape: must be one of {', '.join(SHAPES)}, got {hbr_shape!r}")
+        settings = settings.model_copy(update={"risk": settings.risk.model_copy(
+            update={"hbr_shape": hbr_shape})})
     emit = emit_json if json_out else emit_text
     reporter = _reporter(out, settings, report=report, send=send, lenient=lenient)
     code = run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit,
@@ -186,7 +198,11 @@ def format_text(a: Assessment) -> str:
     speed = a.relative_speed_mps
     rows.append(("Relative speed", _m(speed, "m/s", ".1f" if speed is None or speed >= 100 else
                                       ".4g")))
-    rows.append(("HBR", f"{_m(a.hbr_m, 'm', 'g')}   (from {a.hbr_source})"))
+    hbr = f"{_m(a.hbr_m, 'm', 'g')}   (from {a.hbr_source})"
+    if a.hbr_shape not in (None, "circle") and a.hbr_m is not None:
+        side = 2.0 if a.hbr_shape == "square" else math.sqrt(math.pi)
+        hbr += f", {a.hbr_shape} of side {side * a.hbr_m:.4g} m along the miss vector"
+    rows.append(("HBR", hbr))
     if a.encounter is not None:
         e = a.encounter
         rows.append(("Encounter plane", f"sigma major {_length(e.sigma_major_m)}, minor "
@@ -195,7 +211,8 @@ def format_text(a: Assessment) -> str:
     p = a.pc
     rec = f"   <- recommended ({p.recommended_method})" if p.recommended_method else ""
     rows.append(("Pc foster", _pc(p.foster) + (rec if p.recommended_method == "foster" else "")))
-    rows.append(("Pc chan", _pc(p.chan)))
+    rows.append(("Pc chan", _pc(p.chan) + ("" if a.hbr_shape in (None, "circle") else
+                                           "   (for the disk of the same area)")))
     if p.max_method == "alfano":
         side = "dilution side" if p.dilution_side else "not on the dilution side"
         k2 = "-" if p.alfano_k2 is None else f"{p.alfano_k2:.3g}"

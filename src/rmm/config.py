@@ -42,6 +42,10 @@ class RiskSettings(Section):
     )
     primary_radius_m: float = Field(5.0, ge=0.0, description="default radius of object 1")
     secondary_radius_m: float = Field(5.0, ge=0.0, description="default radius of object 2")
+    hbr_shape: str = Field(
+        "circle", pattern="^(circle|square|square-equal-area)$",
+        description="hard body of the 2-D Pc: circle of radius HBR, square of side 2 HBR, or "
+                    "square of side sqrt(pi) HBR (CARA's circle, square, squareEquArea)")
 
     @field_validator("levels")
     @classmethod

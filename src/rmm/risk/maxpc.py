@@ -54,7 +54,6 @@ from rmm.risk.pc2d import (
     _foster_stack,
     _prepare,
     _principal,
-    foster,
     negative_variance,
 )
 
@@ -169,19 +168,49 @@ def _grid_values(fun, xg, log_bound):
     return fg
 
 
-def _scaled_pc(stack, rows, x):
+def _circle_pc(st):
+    """foster of principal-axes cases st (n, 5: s1, s2, |mx|, |my|, R), all valid."""
+    code = np.zeros(len(st), dtype=np.int8)
+    return _foster_stack(st, code, _classify(st[:, 0], st[:, 1], st[:, 2], st[:, 3], st[:, 4],
+                                             code))
+
+
+class _Shape(NamedTuple):
+    """How a hard-body shape enters the maximisations: pc(stack) of principal-axes cases whose
+    column 4 is `size` (the HBR of a circle, the half side of a square); `outer` the size factor
+    to the farthest point (√2 for a square's corner), `area` the one to the radius of the disk of
+    equal area (2/√π for a square), used by the seeds and model thresholds only."""
+
+    pc: object
+    outer: float
+    area: float
+
+
+_CIRCLE = _Shape(_circle_pc, 1.0, 1.0)
+
+
+def _shape(shape: str) -> tuple[_Shape, float]:
+    """(_Shape, factor from HBR to its size column) of an HBR shape name."""
+    from rmm.risk.hbr_shapes import check_shape, square_half_side, square_stack
+
+    if check_shape(shape) == "circle":
+        return _CIRCLE, 1.0
+    return _Shape(square_stack, math.sqrt(2.0), 2.0 / math.sqrt(math.pi)), float(
+        square_half_side(1.0, shape))
+
+
+def _scaled_pc(stack, rows, x, shape=_CIRCLE):
     """foster(miss, k^2 cov, hbr), k = exp(x), of the cases `rows` of `stack` (flat arrays).
 
     stack (n, 5): principal-axes columns s1, s2, |mx|, |my|, R (rmm.risk.pc2d._prepare_stack).
     Scaling the covariance by k^2 scales both sigmas by k and keeps the axes, so this is foster
-    with exactly k s1, k s2 (k = 1: foster of the given covariance, bit for bit)."""
+    with exactly k s1, k s2 (k = 1: foster of the given covariance, bit for bit). A square keeps
+    its orientation along the miss, which the scaling does not turn."""
     st = stack[rows]
     k = np.exp(x)
     st[:, 0] *= k
     st[:, 1] *= k
-    code = np.zeros(len(rows), dtype=np.int8)
-    cls = _classify(st[:, 0], st[:, 1], st[:, 2], st[:, 3], st[:, 4], code)
-    return _foster_stack(st, code, cls)
+    return shape.pc(st)
 
 
 def _vertex(a, b, c, fa, fb, fc):
@@ -366,8 +395,9 @@ def _eq2_eq3(s1, s2, mx, my, r):
     return pca, 0.5 * l2v  # Aida eq. 3
 
 
-def _alfano_work(stack):
-    """(pc, k2) of alfano_max for cases with the miss outside a disk of finite radius R > 0.
+def _alfano_work(stack, shape=_CIRCLE):
+    """(pc, k2) of alfano_max for cases with the miss outside a disk of finite radius R > 0
+    (or a square of half side R, `shape`).
 
     stack (n, 5): principal-axes s1, s2, |mx|, |my|, R (`_prepare`)."""
     s1, s2, mx, my, r = stack.T
@@ -375,7 +405,8 @@ def _alfano_work(stack):
     gap = np.maximum(dist - r, 1e-9 * dist)  # miss on the edge: sup -> 1/2
     # the optimum Gaussian size lies between the gap to the disk and the far side of the disk
     lo = np.log(1e-3 * gap / s1)
-    hi = np.log(10.0 * (dist + r) / s2)
+    hi = np.log(10.0 * (dist + shape.outer * r) / s2)
+    r = shape.area * r  # the disk of equal area, for the seed and the model's threshold
     # seed: Chan's Pc at covariance k^2 C, exp(-l^2/(2k^2)) (1 - exp(-a/(2k^2))), a = R^2/(s1 s2)
     # (Chan eqs. 1-3), is largest at 1/k^2 = (2/a) log(1 + a/l^2); k^2 -> l^2/2 as a -> 0 (Aida
     # eq. 3, the maximum of Aida eq. 4)
@@ -385,7 +416,7 @@ def _alfano_work(stack):
     x0 = np.where(np.isnan(x0), 0.0, x0)
 
     def logf(x, rows, raw=False):
-        p = _scaled_pc(stack, rows, x)
+        p = _scaled_pc(stack, rows, x, shape)
         if raw:
             return p
         with np.errstate(divide="ignore"):
@@ -398,20 +429,20 @@ def _alfano_work(stack):
     f = np.exp(f)  # p1: foster of the given covariance (k = 1, bit for bit)
     rest = np.flatnonzero(~done)
     if rest.size:
-        x[rest], f[rest] = _alfano_grid(stack[rest], lo[rest], hi[rest])
+        x[rest], f[rest] = _alfano_grid(stack[rest], lo[rest], hi[rest], shape)
     return np.maximum(f, p1), np.where(f >= p1, np.exp(2.0 * x), 1.0)
 
 
-def _alfano_grid(stack, lo, hi):
+def _alfano_grid(stack, lo, hi, shape=_CIRCLE):
     """The fallback: `_maximise` (grid + zoom) of foster at covariance k^2 C over log k."""
     s1, _, mx, my, r = stack.T
-    g = np.hypot(mx, my) - r
+    g = np.hypot(mx, my) - r  # the nearest point of the disk (of the square: its side's middle)
 
     def fun(x, rows=None):
         if rows is None:
             return _scaled_pc(stack, np.repeat(np.arange(len(x)), x.shape[1]),
-                              x.ravel()).reshape(x.shape)
-        return _scaled_pc(stack, rows, x)
+                              x.ravel(), shape).reshape(x.shape)
+        return _scaled_pc(stack, rows, x, shape)
 
     def log_bound(x):
         # every disk point is at least dist - R from the mean, and for X ~ N(0, k^2 C) in
@@ -421,22 +452,27 @@ def _alfano_grid(stack, lo, hi):
     return _maximise(fun, lo, hi, log_bound)
 
 
-def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
+def alfano_max(miss_xy, cov_xy, hbr, shape: str = "circle") -> MaxPc:
     """Maximum Pc over covariance scaling C -> k^2 C (Aida eqs. 2-3), exact and eq. 2.
 
     miss (..., 2) [m], cov (..., 2, 2) [m^2] positive definite, hbr (...) [m], B-plane (module
-    docstring). The exact maximum maximises `foster` over log k numerically (module docstring:
-    seed from Chan's Pc / Aida eq. 3, certified model steps, grid fallback); eq. 2/3 are the
+    docstring). `shape`: the hard body, "circle" (radius hbr), "square" or "square-equal-area"
+    (rmm.risk.hbr_shapes: the covariance is scaled and the square integrated; eq. 2/3, the
+    small-HBR forms, are given for the disk of the same area). The exact maximum maximises
+    `foster` over log k numerically (module docstring: seed from Chan's Pc / Aida eq. 3,
+    certified model steps, grid fallback); eq. 2/3 are the
     small-HBR closed forms, off by large factors either way when HBR is not small against the
     scaled sigmas at the optimum (see `MaxPc`). Miss inside the disk: pc = 1 (k -> 0), k2 = 0.
     A singular covariance gives NaN (scaling cannot fix a missing dimension: use `frisbee_max`).
     """
+    body, size = _shape(shape)
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_xy, hbr)
+    pca, k2a = _eq2_eq3(s1, s2, mx, my, r * (size * body.area))
+    r = r * size  # the disk's radius, or the square's half side
     n = r.size
     pc = np.full(n, np.nan)
     k2 = np.full(n, np.nan)
     ok = (code == 0) & (s2 > 0)
-    pca, k2a = _eq2_eq3(s1, s2, mx, my, r)
     dist = np.hypot(mx, my)
     inside = ok & (dist < r)
     pc[inside] = 1.0
@@ -450,7 +486,7 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     work = np.flatnonzero(ok & ~inside & ~zero & ~infr)
     if work.size:
         stack = np.stack([s1[work], s2[work], mx[work], my[work], r[work]], axis=1)
-        pc[work], k2[work] = _alfano_work(stack)
+        pc[work], k2[work] = _alfano_work(stack, body)
     if shape == () and not ok[0]:
         raise CovarianceError("alfano_max needs a positive definite covariance")
     dil = np.where(np.isnan(k2), False, k2 < 1.0)
@@ -460,7 +496,7 @@ def alfano_max(miss_xy, cov_xy, hbr) -> MaxPc:
     )
 
 
-def frisbee_max(miss_xy, cov_known_xy, hbr):
+def frisbee_max(miss_xy, cov_known_xy, hbr, shape: str = "circle"):
     """Maximum Pc when one object has no covariance (Frisbee's method).
 
     The missing covariance is replaced by the worst-case rank-one covariance s^2 m m^T along the
@@ -469,7 +505,13 @@ def frisbee_max(miss_xy, cov_known_xy, hbr):
     may be singular, even zero), hbr (...) [m]; B-plane. Returns the maximum Pc (...).
     Zero miss: no direction to spread along, and adding covariance to a centred Gaussian only
     lowers the Pc of the centred disk (Anderson's inequality), so the result is foster(cov_known).
+    `shape`: the hard body, as in `alfano_max` (a square stays aligned with the miss vector,
+    along which the worst-case covariance lies).
     """
+    from rmm.risk.hbr_shapes import pc_foster
+
+    body, size = _shape(shape)
+    name = shape
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_known_xy, hbr)
     miss, cov, rr, _ = _as_inputs(miss_xy, cov_known_xy, hbr)
     n = r.size
@@ -478,18 +520,18 @@ def frisbee_max(miss_xy, cov_known_xy, hbr):
     dist = np.hypot(miss[:, 0], miss[:, 1])
     simple = np.flatnonzero(ok & ((dist == 0) | (r == 0) | np.isposinf(r)))
     if simple.size:
-        pc[simple] = foster(miss[simple], cov[simple], r[simple])
+        pc[simple] = pc_foster(miss[simple], cov[simple], r[simple], name)
     work = np.flatnonzero(ok & (dist > 0) & (r > 0) & np.isfinite(r))
     if work.size:
         m = miss[work]
         cv = cov[work]
-        rw = r[work]
+        rw = r[work] * size  # the disk's radius, or the square's half side
         dw = dist[work]
         gap = np.maximum(np.abs(dw - rw), 1e-6 * rw)
         lo = np.log(1e-3 * gap)
-        hi = np.log(10.0 * (dw + rw) + 10.0 * s1[work])
+        hi = np.log(10.0 * (dw + body.outer * rw) + 10.0 * s1[work])
         stack0 = np.stack([s1[work], s2[work], mx[work], my[work], rw], axis=1)
-        pc[work] = _frisbee_work(m, cv, rw, lo, hi, stack0)
+        pc[work] = _frisbee_work(m, cv, rw, lo, hi, stack0, body)
     return pc.reshape(shape)
 
 
@@ -522,7 +564,7 @@ def _frisbee_stack(m, cv, r, s2):
     return st
 
 
-def _frisbee_work(m, cv, r, lo, hi, stack0):
+def _frisbee_work(m, cv, r, lo, hi, stack0, shape=_CIRCLE):
     """Maximum over s of foster(m, cv + s^2 u u^T, r), u = m/|m| (flat arrays): over x = log s
     in [lo, hi] by `_climb` from an analytic seed, else the grid search (Pc from
     `_frisbee_stack`), and s = 0 (x = -inf: foster of cv itself, from its principal axes
@@ -538,8 +580,7 @@ def _frisbee_work(m, cv, r, lo, hi, stack0):
         st = _frisbee_stack(m[rows], cv[rows], r[rows], np.exp(2.0 * x))
         zero = np.isneginf(x)
         st[zero] = stack0[rows[zero]]
-        code = np.zeros(len(rows), dtype=np.int8)
-        return _foster_stack(st, code, _classify(*st.T, code))
+        return shape.pc(st)
 
     def logf(x, rows, raw=False):
         p = pcs(x, rows)
@@ -558,7 +599,7 @@ def _frisbee_work(m, cv, r, lo, hi, stack0):
         a = adj / det  # u^T C^-1 u
     # the t-model where C is regular and HBR < its sigma across the miss direction (u_perp^T C
     # u_perp = u^T adj(C) u: the minor sigma of C + s^2 u u^T for large s)
-    use = (det > 0) & (adj > 0) & (r * r < adj)
+    use = (det > 0) & (adj > 0) & ((shape.area * r) ** 2 < adj)
     tm = _TModel(lambda x, rows: 1.0 / (1.0 + a[rows] * np.exp(2.0 * x)),
                 lambda t, rows: 0.5 * np.log((1.0 / t - 1.0) / a[rows]), 0.5,
                 np.where(use, -np.inf, np.inf))
