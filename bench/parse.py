@@ -2,11 +2,17 @@
 
     python bench/parse.py [--runs N]
 
+    python bench/parse.py [--runs N] [--assess-runs M]
+
 Inputs: the hand-written valid CDMs (tests/data/cdm), the generated fixtures (fixtures/cdm), NASA
 CARA's samples (tests/data/cara, read with lenient=True), and the XML conversion of each KVN
 input. Baselines measured in the same run: a plain `dict` split-parse of the same KVN text (no
 validation, no model) and `lxml.etree.fromstring` alone on the same XML. The machine is shared:
 numbers are noisy; the median over many runs is reported.
+
+Also in the same run: the wall time of a fresh-process `rmm assess` of one fixture CDM
+(subprocess, median of M runs, default 7), and reading one KVN / XML file as a percentage of it
+(the issue 14 target: under 10 %).
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -68,9 +75,27 @@ def lxml_only(p: Path, _lenient: bool):
         return etree.fromstring(f.read())
 
 
+ASSESS_FIXTURE = ROOT / "fixtures" / "cdm" / "leo_head_on.kvn"
+
+
+def fresh_assess_us(runs: int) -> list[float]:
+    """Wall µs of each of `runs` fresh-process `rmm assess FIXTURE` (this tree's src/)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    cmd = [sys.executable, "-m", "rmm", "assess", str(ASSESS_FIXTURE)]
+    out = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, env=env)
+        out.append((time.perf_counter() - t0) * 1e6)
+        if proc.returncode not in (0, 1):  # 1: the fixture is an alert
+            sys.exit(f"rmm assess failed: {proc.stderr.decode().strip()}")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--assess-runs", type=int, default=7)
     args = ap.parse_args()
     kvn, xml = inputs()
     tmp = ROOT / "bench" / ".xml_cache"
@@ -104,6 +129,13 @@ def main() -> None:
           f"XML {med[2][0] / med[3][0]:.2f}x lxml alone")
     print(f"model / baseline (wall median): KVN {med[0][1] / med[1][1]:.2f}x dict split, "
           f"XML {med[2][1] / med[3][1]:.2f}x lxml alone")
+    fresh = fresh_assess_us(args.assess_runs)
+    assess_us = statistics.median(fresh)
+    print(f"{'rmm assess ' + ASSESS_FIXTURE.name + ' (fresh process)':<40}{1:>6}"
+          f"{'':>12}{min(fresh):>10.0f}{assess_us:>13.0f}   (us, min and median of "
+          f"{len(fresh)} runs)")
+    print(f"reading one file / fresh rmm assess (wall medians): KVN "
+          f"{100 * med[0][1] / assess_us:.2f} %, XML {100 * med[2][1] / assess_us:.2f} %")
     print(f"({args.runs} interleaved runs; shared machine, noisy; load average "
           f"{os.getloadavg()[0]:.1f})")
     print(f"RESULT parse_kvn_wall_us_per_file {med[0][1]:.1f} us")
@@ -112,6 +144,10 @@ def main() -> None:
     print(f"RESULT parse_xml_over_lxml_alone {med[2][0] / med[3][0]:.2f} x")
     print(f"RESULT parse_kvn_us_per_file {med[0][0]:.1f} us")
     print(f"RESULT parse_xml_us_per_file {med[2][0]:.1f} us")
+    print(f"RESULT fresh_assess_wall_ms {assess_us / 1e3:.0f} ms")
+    print(f"RESULT parse_kvn_share_of_fresh_assess {100 * med[0][1] / assess_us:.2f} %")
+    print(f"RESULT parse_xml_share_of_fresh_assess {100 * med[2][1] / assess_us:.2f} %")
+
 
 if __name__ == "__main__":
     main()

@@ -23,11 +23,16 @@ Tolerances are just above the agreement measured on this machine (Orekit 13.1.9,
     scipy.special.gammainc): <= 5.3e-8 of the value (Orekit truncates the series) -> 1e-7 (3e-7 on
     leo_itrf, the frame model again).
   * Alfriend1999Max vs rmm's Aida eq. 2 (MaxPc.pc_approx): <= 7e-15 -> 1e-12 (3e-7 leo_itrf).
-  * TCA refinement: rmm.assess's foster (refined TCA) vs Laas2015 on Orekit's orbits moved to the
-    same refined epoch: linearly (r + v dt, as rmm.encounter.refine_tca does) <= 4e-11 -> 1e-10;
-    along Keplerian orbits <= 4e-10 -> 1e-9, but 1.5e-7 on geo_slow -> 3e-7 (the linear model's
-    own error over 7 ms at 3.5 cm/s); leo_itrf 9.6e-9 -> 3e-8. Against Laas2015 at the stated
-    TCA the refinement changes Pc by up to 4e-5 relative on the fixtures -> 1e-4.
+  * TCA refinement in CARA's order (each RTN covariance attached to its orbit at the CDM's TCA,
+    turned inertial there and carried unchanged): rmm.assess's foster (refined TCA) vs Laas2015
+    on Orekit's orbits moved to the same refined epoch: linearly (r + v dt, as
+    rmm.encounter.refine_tca does) <= 4.1e-11 -> 1e-10; along Keplerian orbits <= 3.8e-10 ->
+    1e-9, but 1.5e-7 on geo_slow -> 3e-7 (the linear model's own error over 7 ms at 3.5 cm/s);
+    leo_itrf 9.6e-9 -> 3e-8. Against Laas2015 at the stated TCA: <= 5.8e-14 -> 1e-12 (leo_itrf
+    9.4e-9): with the covariances unchanged, moving the states along the straight relative line
+    does not change the encounter-plane miss or covariance, so the linear refinement leaves the
+    2-D Pc as it is (in the former order, covariances rotated with the moved states, it moved Pc
+    by up to 4e-5 here).
 
 Orekit rejects every CARA sample as written (see README, design section); the tests feed it a copy
 with the four quirks mended (`_mend_cara`), while rmm reads the original (lenient).
@@ -108,7 +113,7 @@ def start_orekit() -> SimpleNamespace:
     from org.orekit.data import DataSource
     from org.orekit.files.ccsds.ndm import ParserBuilder
     from org.orekit.frames import FramesFactory, LOFType
-    from org.orekit.orbits import CartesianOrbit
+    from org.orekit.orbits import CartesianOrbit, OrbitType, PositionAngleType
     from org.orekit.propagation import StateCovariance
     from org.orekit.ssa.collision.shorttermencounter.probability import twod
     from org.orekit.time import AbsoluteDate, TimeScalesFactory
@@ -117,7 +122,8 @@ def start_orekit() -> SimpleNamespace:
     return SimpleNamespace(
         jpype=jpype, DataSource=DataSource, ParserBuilder=ParserBuilder, MatrixUtils=MatrixUtils,
         FramesFactory=FramesFactory, LOFType=LOFType, CartesianOrbit=CartesianOrbit,
-        StateCovariance=StateCovariance, PVCoordinates=PVCoordinates, AbsoluteDate=AbsoluteDate,
+        OrbitType=OrbitType, PositionAngleType=PositionAngleType, StateCovariance=StateCovariance,
+        PVCoordinates=PVCoordinates, AbsoluteDate=AbsoluteDate,
         utc=TimeScalesFactory.getUTC(), twod=twod,
     )
 
@@ -158,7 +164,9 @@ def _ok_pc(ok, method: str, ocdm, hbr: float) -> float:
 def _ok_orbits(ok, ocdm, shift: float = 0.0, linear: bool = False):
     """(orbit1, cov1, orbit2, cov2) at TCA + shift [s]: states moved to GCRF (Orekit's EOP-based
     transform for ITRF), shifted along Keplerian orbits (or linearly, r + v dt with v kept, as
-    rmm.encounter.refine_tca does), RTN covariances attached to each orbit's QSW frame."""
+    rmm.encounter.refine_tca does); in CARA's order, each RTN covariance is attached to the QSW
+    frame of its object's orbit at the CDM's TCA, turned into GCRF there, and carried unchanged
+    to the shifted orbit."""
     from rmm.constants import MU_EARTH
 
     tca = ocdm.getRelativeMetadata().getTca()
@@ -172,15 +180,20 @@ def _ok_orbits(ok, ocdm, shift: float = 0.0, linear: bool = False):
         # drop the acceleration the ITRF -> GCRF transform adds (Coriolis, centrifugal): kept, it
         # would make CartesianOrbit.shiftedBy follow a non-Keplerian path (5e-7 in Pc on leo_itrf)
         pv = ok.PVCoordinates(pv.getPosition(), pv.getVelocity())
+        at_tca = ok.CartesianOrbit(pv, gcrf, tca, MU_EARTH)
         if linear:
             moved = ok.PVCoordinates(pv.getPosition().add(float(shift), pv.getVelocity()),
                                      pv.getVelocity())
             orbit = ok.CartesianOrbit(moved, gcrf, tca.shiftedBy(float(shift)), MU_EARTH)
         else:
-            orbit = ok.CartesianOrbit(pv, gcrf, tca, MU_EARTH)
-            orbit = orbit.shiftedBy(float(shift)) if shift else orbit
+            orbit = at_tca.shiftedBy(float(shift)) if shift else at_tca
         cov = ok.MatrixUtils.createRealMatrix(_ok_cov_rtn(data).tolist())
-        out += [orbit, ok.StateCovariance(cov, orbit.getDate(), ok.LOFType.QSW_INERTIAL)]
+        cov = ok.StateCovariance(cov, tca, ok.LOFType.QSW_INERTIAL)
+        if shift:
+            inertial = cov.changeCovarianceFrame(at_tca, gcrf).getMatrix()
+            cov = ok.StateCovariance(inertial, orbit.getDate(), gcrf, ok.OrbitType.CARTESIAN,
+                                     ok.PositionAngleType.MEAN)
+        out += [orbit, cov]
     return out
 
 
@@ -410,9 +423,10 @@ def test_assess_refined_tca_against_orekit(orekit, stem):
     kepler = _ok_laas(orekit, _ok_definition(orekit, ocdm, a.hbr_m, a.tca_shift_s))
     rtol = 3e-7 if stem == "geo_slow" else (ITRF_TOL if itrf else 1e-9)
     assert _close(a.pc.foster, kepler, rtol), (stem, a.tca_shift_s, a.pc.foster, kepler)
-    # what the refinement changes against Orekit's unrefined compute(cdm, R): <= 4e-5 measured
+    # against Orekit's unrefined compute(cdm, R): in CARA's order the linear refinement leaves
+    # the encounter-plane miss and covariance, so the Pc, as they are (<= 5.8e-14 measured)
     stated = _ok_pc(orekit, "Laas2015", ocdm, a.hbr_m)
-    assert _close(a.pc.foster, stated, 1e-4), (stem, a.pc.foster, stated)
+    assert _close(a.pc.foster, stated, ITRF_TOL if itrf else 1e-12), (stem, a.pc.foster, stated)
 
 
 # --------------------------------------------------------------------------------------------
