@@ -1,7 +1,8 @@
 """Benchmark: `rmm batch` over 10,000 CDMs (assess only), fresh processes, 1 and 2 workers.
 
 The CDMs are made from the fixture scenarios (KVN) with object 2's position perturbed by up to a
-few hundred metres and a unique MESSAGE_ID, so every file is new to the state store.
+few hundred metres across the relative velocity (so the written TCA stays the closest approach, as
+in a real CDM) and a unique MESSAGE_ID, so every file is new to the state store.
 
     python bench/batch.py [--n 10000] [--config FILE]
 
@@ -30,6 +31,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
 STATE_LINE = re.compile(r"^(\s*[XYZ]\s*=\s*)([-+0-9.eE]+)(.*)$")
+VELOCITY_LINE = re.compile(r"^\s*([XYZ])_DOT\s*=\s*([-+0-9.eE]+)")
 # `python -m rmm` that also reports its own CPU time (not its workers') on stderr at exit
 PARENT_CPU = ("import atexit, resource, runpy, sys\n"
               "def report():\n"
@@ -40,16 +42,31 @@ PARENT_CPU = ("import atexit, resource, runpy, sys\n"
 
 
 def perturbed(text: str, rng: random.Random, message_id: str) -> str:
-    """`text` with a new MESSAGE_ID and object 2's X/Y/Z moved by up to ±0.3 km."""
-    out, in_object2 = [], False
-    for line in text.splitlines():
+    """`text` with a new MESSAGE_ID and object 2's X/Y/Z moved by up to ±0.3 km, less the part of
+    the move along the relative velocity: the written TCA stays the closest approach (moved along
+    it, a slow pair's closest approach would be hours away: 0.3 km at 3.5 cm/s is 2.4 h)."""
+    lines = text.splitlines()
+    vel: list[list[float]] = [[], []]
+    k = -1
+    for line in lines:
+        if line.split("=", 1)[0].strip() == "OBJECT":
+            k += 1
+        elif (m := VELOCITY_LINE.match(line)) and k >= 0:
+            vel[k].append(float(m.group(2)))
+    dv = [b - a for a, b in zip(vel[0], vel[1], strict=True)]
+    move = [rng.uniform(-0.3, 0.3) for _ in range(3)]
+    along = sum(x * y for x, y in zip(move, dv, strict=True)) / sum(y * y for y in dv)
+    move = [x - along * y for x, y in zip(move, dv, strict=True)]
+    out, in_object2, axis = [], False, 0
+    for line in lines:
         key = line.split("=", 1)[0].strip()
         if key == "MESSAGE_ID":
             line = f"MESSAGE_ID = {message_id}"
         elif key == "OBJECT":
             in_object2 = "OBJECT2" in line
         elif in_object2 and (m := STATE_LINE.match(line)):
-            line = f"{m.group(1)}{float(m.group(2)) + rng.uniform(-0.3, 0.3):.6f}{m.group(3)}"
+            line = f"{m.group(1)}{float(m.group(2)) + move[axis]:.6f}{m.group(3)}"
+            axis += 1
         out.append(line)
     return "\n".join(out) + "\n"
 
