@@ -25,9 +25,9 @@ def test_validate_ok_and_bad():
     assert r.exit_code == 2
     errs = [ln for ln in r.stderr.splitlines()]
     assert errs == [
-        f"{BAD / 'missing_tca.kvn'}:7: TCA: mandatory keyword missing from relative metadata/data"
+        f"rmm: {BAD / 'missing_tca.kvn'}:7: TCA: mandatory keyword missing from relative metadata/data"
         " (rmm assess refuses it too)",
-        f"{BAD / 'xml_billion_laughs.xml'}:2: DOCTYPE: DOCTYPE declarations are not allowed in a "
+        f"rmm: {BAD / 'xml_billion_laughs.xml'}:2: DOCTYPE: DOCTYPE declarations are not allowed in a "
         "CDM (refused: entity expansion and external DTDs/entities are unsafe) (rmm assess "
         "refuses it too)"]
 
@@ -37,7 +37,7 @@ def test_validate_stays_strict_and_says_whether_assess_reads_the_file():
     r = run("validate", f)
     assert r.exit_code == 2
     assert r.stderr.splitlines() == [
-        f"{f}:14: RELATIVE_VELOCITY_T: unit [m] is not a speed (standard m/s) (rmm assess reads "
+        f"rmm: {f}:14: RELATIVE_VELOCITY_T: unit [m] is not a speed (standard m/s) (rmm assess reads "
         "this file, with a warning)"]
 
 
@@ -57,7 +57,7 @@ def test_validate_converted_unit_warns_exit_0():
 
 def test_missing_file_one_line():
     r = run("validate", "/nonexistent/x.kvn")
-    assert r.exit_code == 2 and r.stderr == "/nonexistent/x.kvn: FILE: no such file\n"
+    assert r.exit_code == 2 and r.stderr == "rmm: /nonexistent/x.kvn: FILE: no such file\n"
 
 
 def test_show_human():

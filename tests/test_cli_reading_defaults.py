@@ -55,8 +55,8 @@ def test_validate_stays_strict_and_names_what_assess_does():
     assert proc.returncode == 2
     assert proc.stdout.splitlines() == [f"{ok}: OK"]
     assert proc.stderr.splitlines() == [
-        f"{bad}:11: RELATIVE_VELOCITY_R: unit [m] is not a speed (standard m/s) (rmm assess reads "
-        "this file, with 3 warnings)"]
+        f"rmm: {bad}:11: RELATIVE_VELOCITY_R: unit [m] is not a speed (standard m/s) (rmm assess "
+        "reads this file, with 3 warnings)"]
 
 
 def test_maneuver_reads_by_default_and_strict_refuses():
