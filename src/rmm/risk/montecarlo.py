@@ -1,44 +1,51 @@
-"""Two-body Monte Carlo collision probability.
+r"""Two-body Monte Carlo probability of collision, sampled in equinoctial elements at TCA.
 
-Both objects' 6-D Gaussian states at TCA are sampled, every sample pair is propagated with the
-vectorised Kepler propagator (rmm.kepler) over the encounter window, each pair's minimum distance
-within the window is found, and pairs closer than the hard-body radius count as hits. The estimate
-is hits / samples with a Clopper-Pearson 95 % interval.
+Method (CARA's two-body Monte Carlos, CARA note §6, /work/shared/research/curvilinear-nc.md;
+Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
 
-Minimum-distance search (per pair, d(t) = |dr(t)|, dr = r2 - r1, g(t) = dr.dv = (d^2)'/2):
+1. Sampling (rmm.risk.mc.sampling). Each object's CDM Gaussian N(X̄, P) at TCA (inertial frame,
+   m and m/s) is mapped to a Gaussian in equinoctial elements E = (n, a_f, a_g, χ, ψ, λ): Ē =
+   E(X̄), Q = K P Kᵀ, K = ∂E/∂X by central differences; Q's negative eigenvalues are set to 0 and
+   E = Ē + V diag(√λ) z. A long in-track uncertainty then lies along the curved orbit, not on its
+   tangent line, which leaves the orbit by s²/2r (0.7 km at s = 100 km): sampling the Cartesian
+   Gaussian instead (`sampling="cartesian"`, kept for comparison) puts such samples kilometres
+   off their orbits and misses the hits (Hall et al. 2018 warn against it;
+   tests/test_montecarlo_equinoctial.py shows it). Retrograde factor f_r = −1 when the inclination
+   lies in (0.95π, 1.05π). Samples whose elements are not an ellipse are left out (`invalid`).
+2. Motion: exact two-body, by the mean longitude only, λ(t) = λ₀ + n t, and the equinoctial
+   Kepler equation (rmm.risk.mc.orbits; cheaper than rmm.kepler's universal variables for the
+   same exact motion: tests check one against the other). Each sample pair moves independently.
+3. Hits (rmm.risk.mc.search). A pair counts once if its first contact, |r2 − r1| < HBR, lies
+   inside the window [t_a, t_b]: its minimum distance over the window is below the HBR and it is
+   not in contact at t_a. Pairs already in contact at t_a are counted apart (CARA's Pc_0,
+   `contact_at_start`), not as hits. The minimum over the window is certified: one minimum
+   (convexity proven from the TCA states) found by safeguarded Newton, or a time grid with a
+   Lipschitz check for slow encounters.
+4. The window. Explicit (`window`; the caller passes the 3-D Nc's conjunction interval widened as
+   SDMC does, `sdmc_window`), or by default the Coppola bounds clipped to ±P_min/4
+   (`default_window`). Whatever the window, it is never narrower than the spread of the samples'
+   own closest approaches: each pair's own closest approach (Newton on dr·dv = 0 with exact
+   two-body moves, continued past the window edges) is found; for a fast encounter (every pair
+   of the first block certified to have one closest approach) a first pass over that block
+   widens the window to cover the own closest-approach times of its 1 % nearest pairs; then, if
+   any pair that comes within the HBR at its own closest approach has that time outside the
+   window, or is in contact at t_a, the window is widened to cover it (plus 10 %) and the run is
+   repeated (at most 4 times, never beyond `limits`, by default CARA's encounter segment
+   [T_A, T_B], `encounter_segment`: beyond it the next minimum of the distance is another
+   encounter). `window_requested`,
+   `window`, `window_widened` and `window_covers` report what happened; `tca_spread` is the
+   range of all samples' own closest-approach times.
+5. Count. `n_samples`, or sized for ~400 hits from `pc_hint` (`required_samples`, as CARA's
+   EstimateRequiredSamples(Pc, 0.1, 0.95)) up to `max_samples` (CARA: 3.7e7). Estimate = hits /
+   trials, 95 % Clopper–Pearson interval. `hits_near_edges`: hits whose first contact lies in the
+   first or last 5 % of the window (CARA's SDMC "Extended" indicator counts those).
+6. Reproducible: the sample stream is cut into blocks of 32768 pairs, block j drawn from
+   SeedSequence(seed, spawn_key=(j,)); blocks are independent of the worker count, and every
+   operation on a sample is element by element, so a seed gives the same hits with any number
+   of workers (threads: numpy releases the GIL inside its array loops) or batch size.
 
-* Convexity certificate (cheap, from the TCA states). Let rho = 0.95 x the lower perigee radius
-  of the two mean orbits (pairs whose perigee is lower take the grid path) and R an upper bound of
-  |dr| over the window. The gravity-gradient norm bound 2 mu / r^3 gives |da| <= L |dr| with
-  L = 2 mu / (rho sqrt(3)/2)^3 (valid while R <= rho). Comparing with
-  u'' = L (|dr0| + |dv0| |t| + u) bounds the departure from straight-line motion,
-  u(t) = |dr0| (cosh kt - 1) + |dv0|/k (sinh kt - kt), k = sqrt(L); so
-  R = |dr0| + |dv0| tau + u(tau) and |dv| >= V = |dv0| - L R tau over |t| <= tau. If
-  V^2 > L R^2 then g' = |dv|^2 + dr.da > 0 on the whole window: d^2 is strictly convex there and
-  has exactly one minimum (possibly at an edge). Fast encounters (LEO, km/s, windows of seconds
-  to minutes) pass it. rho, L and the grid step are fixed per run, so results do not depend on
-  the batch size.
-* Certified pairs: safeguarded Newton on g(t) = 0 inside the window, started from the quadratic
-  estimate of the TCA states, each step a Kepler propagation of both objects, with a bracket kept
-  from the signs of g (bisection when Newton leaves it; the window edges are evaluated when the
-  root lies beyond them, which gives the edge minimum). It stops when the next step is short enough
-  that the 2nd-order Taylor step from the propagated states is exact to < 1e-6 HBR; usually after
-  one propagation.
-* Other pairs (slow encounters: GEO at cm/s, formations, long windows): a time grid over the window
-  with step <= T/64 of the shorter orbit and at least 8 steps (two-body relative motion has a few
-  stationary points of d^2 per orbit, so a step of 1/64 orbit separates them); every grid point is
-  a candidate (edges included), and each grid interval where g changes sign from - to + (a local
-  minimum) is refined by the same safeguarded Newton inside that interval. The minimum over all
-  candidates is the pair's minimum distance, so several local minima are all examined. Then a
-  Lipschitz check makes sure no encounter is missed between grid points: on an interval of
-  length h, |dv| <= V (the relative speed at an end plus the acceleration bound L |dr|), so
-  d(t) >= (d_a + d_b - V h) / 2; intervals whose bound is below the HBR (for pairs not already
-  hits) are bisected with Kepler propagations until cleared or a point closer than the HBR is
-  found. Hit/miss is thereby decided rigorously (up to 40 halvings for exactly grazing pairs).
-
-Covariances not positive semi-definite are repaired by clipping the negative eigenvalues of the
-correlation matrix (scale-free between m^2 and m^2/s^2) to zero, and reported; a zero covariance
-samples a point.
+Assumptions: two-body motion about a point Earth (μ = 3.986004418e14 m³/s²) over the window;
+both objects' Gaussians at the same TCA, uncorrelated; HBR is the combined radius.
 """
 
 from __future__ import annotations
@@ -46,29 +53,46 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from rmm.constants import MU_EARTH
-from rmm.errors import CovarianceError, GeometryError
-from rmm.kepler import orbit_period, propagate
+from rmm.errors import GeometryError
+from rmm.geometry.equinoctial import from_cartesian
+from rmm.risk.mc.orbits import Orbits
+from rmm.risk.mc.sampling import CartesianSampler, EquinoctialSampler, sampling_factor
+from rmm.risk.mc.search import (
+    distance,
+    first_contact,
+    newton_min,
+    search_setup,
+    window_min,
+)
+from rmm.risk.mc.window import (
+    CARA_MAX_SAMPLES,
+    coppola_bounds,
+    default_window,
+    encounter_segment,
+    required_samples,
+    sdmc_window,
+)
 
-__all__ = ["MonteCarloResult", "clopper_pearson", "min_distance", "montecarlo_pc",
-           "sampling_factor"]
+__all__ = ["MonteCarloResult", "clopper_pearson", "coppola_bounds", "default_window",
+           "min_distance", "montecarlo_pc", "required_samples", "sampling_factor", "sdmc_window"]
 
-_NEWTON_STEPS = 30
-_BLOCK = 1 << 15               # samples per independently seeded block of the stream
-_GRID_PER_ORBIT = 64
-_GRID_MIN_STEPS = 8
-_BISECT_LEVELS = 40            # interval halvings of the slow-path Lipschitz check
-_GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: ~60 MB peak
-_EIG_RTOL = 1e-12              # negative eigenvalues of the correlation above -this are rounding
+BLOCK = 1 << 15                # sample pairs per independently seeded block of the stream
+_PILOT_NEAREST = 0.01          # the pilot widens the window over the nearest 1 % of pairs
+_WIDEN_PASSES = 4
+_EDGE_FRACTION = 0.05          # CARA SDMC: hits in the first or last 5 % of the span
 
 
 @dataclass(frozen=True)
 class MonteCarloResult:
-    """Monte Carlo Pc: estimate = hits / samples, ci95 = Clopper-Pearson 95 % interval."""
+    """Monte Carlo Pc: estimate = hits / trials, ci95 = Clopper-Pearson 95 % interval.
+
+    hits: pairs whose first contact lies inside `window`; contact_at_start: pairs in contact at
+    the window start (not hits); trials = samples − invalid_samples. Times in s from TCA."""
 
     estimate: float
     ci95: tuple[float, float]
@@ -79,295 +103,180 @@ class MonteCarloResult:
     window: tuple[float, float]
     cov_repaired: tuple[bool, bool]        # object 1, object 2: negative eigenvalues clipped
     cov_min_eig: tuple[float, float]       # smallest eigenvalue of each correlation matrix
-    slow_path_pairs: int                   # pairs that needed the grid search
+    slow_path_pairs: int                   # pairs that needed the grid search (last pass)
     elapsed_s: float
-    min_distance_min: float                # smallest sampled miss distance [m]
+    min_distance_min: float                # smallest sampled miss distance in the window [m]
+    sampling: str = "equinoctial"
+    trials: int = 0
+    contact_at_start: int = 0
+    invalid_samples: int = 0
+    window_requested: tuple[float, float] = (math.nan, math.nan)
+    window_widened: bool = False
+    window_covers: bool = True             # every within-HBR pair's own closest approach inside
+    limits: tuple[float, float] = (-math.inf, math.inf)
+    tca_spread: tuple[float, float] = (math.nan, math.nan)        # all samples' own CA times
+    tca_spread_hits: tuple[float, float] = (math.nan, math.nan)   # pairs within HBR at own CA
+    hits_near_edges: int = 0
+    passes: int = 1
+    workers: int = 1
+    notes: tuple[str, ...] = field(default_factory=tuple)
 
     @property
     def pairs_per_s(self) -> float:
         return self.samples / self.elapsed_s if self.elapsed_s > 0 else math.inf
+
+    @property
+    def estimate_with_start(self) -> float:
+        """(hits + contact_at_start) / trials: every pair in contact at some time of the window."""
+        return (self.hits + self.contact_at_start) / self.trials if self.trials else math.nan
 
 
 def clopper_pearson(hits: int, n: int, level: float = 0.95) -> tuple[float, float]:
     """Exact binomial (Clopper-Pearson) confidence interval for hits out of n."""
     from scipy.special import betaincinv  # beta distribution quantile; lighter than stats
 
+    if n <= 0:
+        return 0.0, 1.0
     a = 0.5 * (1.0 - level)
     lo = 0.0 if hits == 0 else float(betaincinv(hits, n - hits + 1, a))
     hi = 1.0 if hits == n else float(betaincinv(hits + 1, n - hits, 1.0 - a))
     return lo, hi
 
 
-def sampling_factor(cov, name: str) -> tuple[np.ndarray, bool, float]:
-    """A (6,6) factor F with F F^T = the covariance (eigen-clipped to PSD in correlation form).
-
-    Returns (F, repaired, min_eig) where min_eig is the smallest eigenvalue of the correlation
-    matrix before clipping."""
-    try:
-        c = np.array(cov, dtype=float)
-    except (TypeError, ValueError):
-        raise CovarianceError(f"{name}: covariance is not numeric") from None
-    if c.shape != (6, 6):
-        raise CovarianceError(f"{name}: covariance must be 6x6, got shape {c.shape}")
-    if not np.all(np.isfinite(c)):
-        raise CovarianceError(f"{name}: covariance has non-finite entries")
-    scale = max(float(np.max(np.abs(c))), 1e-300)
-    if np.max(np.abs(c - c.T)) > 1e-8 * scale:
-        raise CovarianceError(f"{name}: covariance is not symmetric")
-    diag = np.diag(c).copy()
-    if np.any(diag < 0):
-        raise CovarianceError(f"{name}: covariance has negative variances")
-    if np.all(diag == 0):
-        return np.zeros((6, 6)), False, 0.0
-    sd = np.sqrt(diag)
-    inv = np.where(sd > 0, 1.0 / np.where(sd > 0, sd, 1.0), 0.0)
-    corr = 0.5 * (c + c.T) * inv[:, None] * inv[None, :]
-    w, q = np.linalg.eigh(corr)
-    min_eig = float(w[0])
-    repaired = min_eig < -_EIG_RTOL * max(float(w[-1]), 1.0)
-    w = np.clip(w, 0.0, None)
-    f = sd[:, None] * (q * np.sqrt(w)[None, :])
-    return f, bool(repaired), min_eig
+# ------------------------------------------------------------------------------------------------
+# one block of the sample stream
 
 
-def _accel(r, mu):
-    rn = np.sqrt(np.einsum("...i,...i->...", r, r))
-    return r * (-mu / (rn * rn * rn))[..., None]
+@dataclass
+class _Tally:
+    trials: int = 0
+    invalid: int = 0
+    hits: int = 0
+    start: int = 0
+    slow: int = 0
+    near_edge: int = 0
+    dmin: float = math.inf
+    spread: tuple[float, float] = (math.inf, -math.inf)
+    spread_hits: tuple[float, float] = (math.inf, -math.inf)
+    uncovered: tuple[float, float] = (math.inf, -math.inf)   # own CA times outside the window
+    start_uncovered: bool = False
+
+    def add(self, o: _Tally) -> None:
+        for k in ("trials", "invalid", "hits", "start", "slow", "near_edge"):
+            setattr(self, k, getattr(self, k) + getattr(o, k))
+        self.dmin = min(self.dmin, o.dmin)
+        for k in ("spread", "spread_hits", "uncovered"):
+            a, b = getattr(self, k), getattr(o, k)
+            setattr(self, k, (min(a[0], b[0]), max(a[1], b[1])))
+        self.start_uncovered |= o.start_uncovered
 
 
-def _dot(a, b):
-    return np.einsum("...i,...i->...", a, b)
+def _span(t) -> tuple[float, float]:
+    t = t[np.isfinite(t)]
+    return (float(t.min()), float(t.max())) if t.size else (math.inf, -math.inf)
 
 
-def _relative(r1, v1, r2, v2, t, mu):
-    """dr, dv, da at offsets t (per pair) by Kepler propagation of both objects."""
-    ra, va = propagate(r1, v1, t, mu)
-    rb, vb = propagate(r2, v2, t, mu)
-    return rb - ra, vb - va, _accel(rb, mu) - _accel(ra, mu)
+def _draw(ctx, j, nb):
+    """Orbits of block j's valid pairs at TCA and the number of invalid pairs."""
+    seed, s1, s2 = ctx["seed"], ctx["s1"], ctx["s2"]
+    ss = np.random.SeedSequence(seed, spawn_key=(j,))
+    g1, g2 = (np.random.default_rng(c) for c in ss.spawn(2))
+    e1 = s1.elements(g1, nb)
+    e2 = s2.elements(g2, nb)
+    ok = Orbits.valid(e1) & Orbits.valid(e2)
+    bad = int(nb - np.count_nonzero(ok))
+    if bad:
+        e1, e2 = e1[:, ok], e2[:, ok]
+    return s1.orbits(e1), s2.orbits(e2), bad
 
 
-def _perigee(r, v, mu):
-    r2 = _dot(r, r)
-    v2 = _dot(v, v)
-    rv = _dot(r, v)
-    p = (r2 * v2 - rv * rv) / mu              # |r x v|^2 / mu (Lagrange identity)
-    alpha = 2.0 / np.sqrt(r2) - v2 / mu
-    e = np.sqrt(np.clip(1.0 - p * alpha, 0.0, None))
-    return p / (1.0 + e)
+def _own_closest(o1, o2, dist, tmin, window, limits, hbr, lip):
+    """Each pair's own closest approach: the window minimum when inside, else Newton continued
+    past the window edge (within limits). Returns (own_d, own_t)."""
+    ta, tb = window
+    own_d, own_t = dist.copy(), tmin.copy()
+    edge = np.flatnonzero((tmin <= ta) | (tmin >= tb))
+    if edge.size:
+        a, b = o1.take(edge), o2.take(edge)
+        a.advance(tmin[edge])
+        b.advance(tmin[edge])
+        own_d[edge], own_t[edge] = newton_min(a, b, limits[0], limits[1], hbr, lip)
+    return own_d, own_t
 
 
-def _lipschitz(rho: float) -> float:
-    """L = 2 mu / (rho sqrt(3)/2)^3 (mu = 1 here; scaled by the caller): bounds the gravity-gradient
-    norm 2 mu / r^3 on any chord of length <= rho between points at radius >= rho."""
-    return 2.0 / (rho * (0.5 * math.sqrt(3.0))) ** 3
+def _run_chunk(o1, o2, ctx, window) -> tuple[_Tally, np.ndarray, np.ndarray]:
+    hbr, setup, limits = ctx["hbr"], ctx["setup"], ctx["limits"]
+    ta, tb = window
+    out = _Tally(trials=o1.n.shape[0])
+    if out.trials == 0:
+        return out, np.empty(0), np.empty(0)
+    dist, tmin, slow = window_min(o1, o2, window, hbr, setup)
+    out.slow = int(np.count_nonzero(slow))
+    out.dmin = float(dist.min())
+    cand = np.flatnonzero(dist < hbr)
+    if cand.size:
+        d_start = distance(o1.take(cand), o2.take(cand), np.full(cand.size, ta))
+        at_start = d_start < hbr
+        out.start = int(np.count_nonzero(at_start))
+        out.start_uncovered = bool(out.start)
+        ih = cand[~at_start]
+        out.hits = int(ih.size)
+        if ih.size:
+            t_first = first_contact(o1.take(ih), o2.take(ih), ta, tmin[ih], hbr, setup[2])
+            edge = _EDGE_FRACTION * (tb - ta)
+            out.near_edge = int(np.count_nonzero((t_first - ta < edge) | (tb - t_first < edge)))
+    own_d, own_t = _own_closest(o1, o2, dist, tmin, window, limits, hbr, setup[1])
+    out.spread = _span(own_t)
+    within = own_d < hbr
+    out.spread_hits = _span(own_t[within])
+    out.uncovered = _span(own_t[within & ((own_t < ta) | (own_t > tb))])
+    return out, own_d, own_t
 
 
-def _convex_certified(r1, v1, r2, v2, rho, lip, tau, mu):
-    """True where d^2 is provably strictly convex over |t| <= tau (see module docstring); both
-    perigees must be >= rho for the bound L to hold."""
-    dr0 = r2 - r1
-    dv0 = v2 - v1
-    a = np.sqrt(_dot(dr0, dr0))
-    b = np.sqrt(_dot(dv0, dv0))
-    k = math.sqrt(lip)
-    kt = k * tau
-    r_max = a * math.cosh(kt) + b * (tau + (math.sinh(kt) - kt) / k)   # |dr0| + |dv0| tau + u
-    v_min = b - lip * tau * r_max
-    return ((r_max <= rho) & (v_min > 0) & (v_min * v_min > lip * r_max * r_max)
-            & (_perigee(r1, v1, mu) >= rho) & (_perigee(r2, v2, mu) >= rho))
+def _run_block(j, nb, ctx, window) -> _Tally:
+    o1, o2, bad = _draw(ctx, j, nb)
+    tally = _Tally(invalid=bad)
+    batch = ctx["batch"]
+    n = o1.n.shape[0]
+    if n <= batch:
+        tally.add(_run_chunk(o1, o2, ctx, window)[0])
+        return tally
+    for s in range(0, n, batch):
+        idx = np.arange(s, min(n, s + batch))
+        part, _, _ = _run_chunk(o1.take(idx), o2.take(idx), ctx, window)
+        tally.add(part)
+    return tally
 
 
-def _newton_min(r1, v1, r2, v2, t, lo, hi, lo_known, hi_known, lip, hbr, mu):
-    """Minimum of |dr(t)| with g = dr.dv having at most one - to + root in [lo, hi], many
-    independent problems at once (states at TCA, per-problem brackets). Returns the distance."""
-    n = t.shape[0]
-    dist = np.full(n, np.inf)
-    idx = np.arange(n)
-    tol_d = 1e-6 * hbr
-    sl = math.sqrt(lip)
-    for _ in range(_NEWTON_STEPS):
-        dr, dv, da = _relative(r1, v1, r2, v2, t, mu)
-        g = _dot(dr, dv)
-        vv = _dot(dv, dv)
-        gp = vv + _dot(dr, da)
-        neg = g < 0
-        lo = np.where(neg, t, lo)
-        lo_known |= neg
-        hi = np.where(neg, hi, t)
-        hi_known |= ~neg
-        with np.errstate(divide="ignore", invalid="ignore"):
-            p = t - g / gp
-        tn = np.where((p >= hi) & ~hi_known, hi, np.where((p <= lo) & ~lo_known, lo,
-                                                          0.5 * (lo + hi)))
-        np.copyto(tn, p, where=(gp > 0) & (p >= lo) & (p <= hi))
-        s = tn - t
-        # accept when the 2nd-order Taylor step s is exact to tol_d (|jerk| s^3 / 6 with the
-        # gravity-gradient bound |jerk| <= L (|dv| + sqrt(L) |dr|)) and the Newton root error
-        # |g''| s^2 / (2 g') with |g''| <= 3 |dv| L |dr| + |dr| |jerk| moves d by <= tol_d
-        vn = np.sqrt(vv)
-        rn = np.sqrt(_dot(dr, dr))
-        jerk = lip * (vn + sl * rn)
-        s2 = s * s
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            root_err = (3.0 * lip * vn + jerk) * rn * s2 / (2.0 * gp)
-        done = ((jerk * s2 * np.abs(s) <= 6.0 * tol_d) & (gp > 0) & (root_err * vn <= tol_d)) | (
-            (hi - lo) * vn <= tol_d)                           # or bracket collapsed (edge)
-        if done.all():
-            sd = s[:, None]
-            x = dr + sd * (dv + (0.5 * sd) * da)
-            dist[idx] = np.sqrt(_dot(x, x))
-            return dist
-        if done.any():
-            sd = s[done][:, None]
-            x = dr[done] + sd * (dv[done] + (0.5 * sd) * da[done])
-            dist[idx[done]] = np.sqrt(_dot(x, x))
-        keep = ~done
-        idx = idx[keep]
-        r1, v1, r2, v2 = r1[keep], v1[keep], r2[keep], v2[keep]
-        t, lo, hi = tn[keep], lo[keep], hi[keep]
-        lo_known, hi_known = lo_known[keep], hi_known[keep]
-    # not converged after many safeguarded steps: evaluate where we are (never seen in tests)
-    dr, _, _ = _relative(r1, v1, r2, v2, t, mu)
-    dist[idx] = np.sqrt(_dot(dr, dr))
-    return dist
+def _pilot(ctx, window, nb) -> tuple[float, float]:
+    """Own closest-approach times of the nearest 1 % (>= 100) pairs of block 0, when all its
+    pairs are certified fast encounters (one closest approach each; slow encounters have
+    several and are left to the verification of the hits)."""
+    o1, o2, _ = _draw(ctx, 0, nb)
+    if o1.n.shape[0] == 0:
+        return math.inf, -math.inf
+    tally, own_d, own_t = _run_chunk(o1, o2, ctx, window)
+    if tally.slow:
+        return math.inf, -math.inf
+    k = min(own_d.size, max(100, int(_PILOT_NEAREST * own_d.size)))
+    near = np.argpartition(own_d, k - 1)[:k]
+    return _span(own_t[near])
 
 
-def _fast_pairs(r1, v1, r2, v2, lip, window, hbr, mu):
-    """Certified-convex pairs: one minimum in the window, Newton from the TCA quadratic guess."""
-    t0, t1 = window
-    dr = r2 - r1
-    dv = v2 - v1
-    da = _accel(r2, mu) - _accel(r1, mu)
-    g = _dot(dr, dv)
-    gp = _dot(dv, dv) + _dot(dr, da)
-    t = np.clip(-g / gp, t0, t1)
-    n = t.shape[0]
-    return _newton_min(r1, v1, r2, v2, t, np.full(n, t0), np.full(n, t1), np.zeros(n, bool),
-                       np.zeros(n, bool), lip, hbr, mu)
+def _widen(window, lo, hi, limits, extra_start=False):
+    """Hull of the window and [lo, hi] plus 10 % of its width each side, within limits."""
+    ta, tb = window
+    a, b = min(ta, lo), max(tb, hi)
+    pad = 0.1 * (b - a)
+    new_a = a - pad if a < ta else ta
+    new_b = b + pad if b > tb else tb
+    if extra_start:
+        new_a = min(new_a, ta - 0.5 * (tb - ta))
+    return max(new_a, limits[0]), min(new_b, limits[1])
 
 
-def _slow_pairs(r1, v1, r2, v2, lip, window, hbr, mu, step):
-    """Grid search + refinement of every local minimum of d^2 in the window."""
-    t0, t1 = window
-    k = max(_GRID_MIN_STEPS, math.ceil((t1 - t0) / step))
-    grid = np.linspace(t0, t1, k + 1)
-    m = r1.shape[0]
-    out = np.empty(m)
-    per = max(1, _GRID_CELLS // (k + 1))
-    for s in range(0, m, per):
-        sl = slice(s, s + per)
-        a1, b1, a2, b2 = r1[sl], v1[sl], r2[sl], v2[sl]
-        # the universal anomaly of one sample at each grid time starts the iteration of all
-        chi1 = propagate(a1[0], b1[0], grid, mu, return_chi=True)[2][:, None]
-        chi2 = propagate(a2[0], b2[0], grid, mu, return_chi=True)[2][:, None]
-        ra, va = propagate(a1, b1, grid[:, None], mu, chi0=chi1)          # (k+1, mb, 3)
-        rb, vb = propagate(a2, b2, grid[:, None], mu, chi0=chi2)
-        dr = rb - ra
-        dv = vb - va
-        dg = np.sqrt(_dot(dr, dr))                            # (k+1, mb)
-        dmin = dg.min(axis=0)                                 # every grid point is a candidate
-        g = _dot(dr, dv)
-        kk, jj = np.nonzero((g[:-1] < 0) & (g[1:] >= 0))     # local-minimum brackets
-        if kk.size:
-            ga, gb = g[kk, jj], g[kk + 1, jj]
-            lo, hi = grid[kk], grid[kk + 1]
-            tg = lo - ga * (hi - lo) / (gb - ga)
-            known = np.ones(kk.size, bool)
-            d = _newton_min(a1[jj], b1[jj], a2[jj], b2[jj], tg, lo, hi, known, known.copy(),
-                            lip, hbr, mu)
-            np.minimum.at(dmin, jj, d)
-        # per-pair bound: these pairs may have a perigee below the run's rho
-        rho = np.maximum(np.minimum(_perigee(a1, b1, mu), _perigee(a2, b2, mu)), 1.0)
-        _lipschitz_check(a1, b1, a2, b2, grid, dg, np.sqrt(_dot(dv, dv)), dmin,
-                         mu * _lipschitz(rho), hbr, mu)
-        out[sl] = dmin
-    return out
-
-
-def _vmax(v_a, v_b, d_a, d_b, lip, h):
-    """Bound of |dv| on an interval of length h from both ends (inf where L h^2 > 1/2)."""
-    lh = lip * h
-    den = 1.0 - lh * h
-    with np.errstate(divide="ignore"):
-        return np.where(den > 0.5, np.minimum(v_a + lh * d_a, v_b + lh * d_b) / den, np.inf)
-
-
-def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, lip, hbr, mu):
-    """Make sure no grid interval hides a distance below hbr (updates dmin in place).
-
-    On [a, b] (h = b - a), |dv| <= V = (|dv_a| + L h d_a) / (1 - L h^2) (the relative
-    acceleration is <= L |dr|), so d(t) >= (d_a + d_b - V h) / 2. Intervals of pairs not yet hits
-    whose bound is below hbr are bisected (Kepler propagation at the midpoint) until every piece
-    is cleared or a point closer than hbr is found. lip: (m,) per-pair bound L (valid for chords
-    <= rho between points above the lower perigee rho of the pair)."""
-    h = grid[1] - grid[0]
-    va = _vmax(vg[:-1], vg[1:], dg[:-1], dg[1:], lip[None, :], h)
-    sus = (dg[:-1] + dg[1:] - va * h < 2.0 * hbr) & (dmin >= hbr)[None, :]
-    ii, jj = np.nonzero(sus)
-    lo, hi = grid[ii], grid[ii + 1]
-    d_lo, d_hi = dg[ii, jj], dg[ii + 1, jj]
-    v_lo, v_hi = vg[ii, jj], vg[ii + 1, jj]
-    for _ in range(_BISECT_LEVELS):
-        if jj.size == 0:
-            return
-        mid = 0.5 * (lo + hi)
-        dr, dv, _ = _relative(r1[jj], v1[jj], r2[jj], v2[jj], mid, mu)
-        d_m = np.sqrt(_dot(dr, dr))
-        v_m = np.sqrt(_dot(dv, dv))
-        np.minimum.at(dmin, jj, d_m)
-        hh = 0.5 * (hi - lo)
-        # the two halves [lo, mid] and [mid, hi]
-        jj2 = np.concatenate([jj, jj])
-        lo2 = np.concatenate([lo, mid])
-        hi2 = np.concatenate([mid, hi])
-        da2 = np.concatenate([d_lo, d_m])
-        db2 = np.concatenate([d_m, d_hi])
-        va2 = np.concatenate([v_lo, v_m])
-        vb2 = np.concatenate([v_m, v_hi])
-        h2 = np.concatenate([hh, hh])
-        vmax = _vmax(va2, vb2, da2, db2, lip[jj2], h2)
-        keep = (da2 + db2 - vmax * h2 < 2.0 * hbr) & (dmin[jj2] >= hbr)
-        jj, lo, hi = jj2[keep], lo2[keep], hi2[keep]
-        d_lo, d_hi, v_lo, v_hi = da2[keep], db2[keep], va2[keep], vb2[keep]
-
-
-def _search_setup(r, v, mu, rho_factor):
-    """(rho, L, slow grid step) for a run, from representative states (n,3): rho = rho_factor x
-    their lowest perigee, step = 1/64 of their shortest period. One set per run, so the results
-    do not depend on the batch size."""
-    rho = rho_factor * float(np.min(_perigee(r, v, mu)))
-    step = float(np.min(orbit_period(r, v, mu))) / _GRID_PER_ORBIT
-    return rho, mu * _lipschitz(rho), step
-
-
-def _min_distances(r1, v1, r2, v2, window, hbr, mu, setup):
-    """Minimum distance over the window for each pair; returns (dist, number of slow pairs)."""
-    rho, lip, slow_step = setup
-    tau = max(abs(window[0]), abs(window[1]))
-    fast = _convex_certified(r1, v1, r2, v2, rho, lip, tau, mu)
-    if fast.all():
-        return _fast_pairs(r1, v1, r2, v2, lip, window, hbr, mu), 0
-    dist = np.empty(r1.shape[0])
-    if fast.any():
-        i = np.flatnonzero(fast)
-        dist[i] = _fast_pairs(r1[i], v1[i], r2[i], v2[i], lip, window, hbr, mu)
-    slow = ~fast
-    if slow.any():
-        i = np.flatnonzero(slow)
-        dist[i] = _slow_pairs(r1[i], v1[i], r2[i], v2[i], lip, window, hbr, mu, slow_step)
-    return dist, int(np.count_nonzero(slow))
-
-
-def min_distance(r1, v1, r2, v2, window: tuple[float, float], hbr: float = 1.0,
-                 mu: float = MU_EARTH) -> np.ndarray:
-    """Minimum two-body distance [m] over the window (t_start, t_stop) [s] of each pair of states
-    (n,3) given at t = 0; accurate to ~1e-6 hbr (the search tolerance scales with hbr)."""
-    r1, v1, r2, v2 = (np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 3))
-                      for x in (r1, v1, r2, v2))
-    setup = _search_setup(np.concatenate([r1, r2]), np.concatenate([v1, v2]), mu, 1.0)
-    d, _ = _min_distances(r1, v1, r2, v2, (float(window[0]), float(window[1])), float(hbr), mu,
-                          setup)
-    return d
+# ------------------------------------------------------------------------------------------------
+# public API
 
 
 def _check_state(r, v, name):
@@ -381,87 +290,146 @@ def _check_state(r, v, name):
     return r, v
 
 
-def _run_block(j, nb, ctx):
-    """Block j of the sample stream (nb pairs): its own seeded streams, so the samples depend only
-    on (seed, j) — not on batch size, thread count or scheduling. Returns (hits, slow, min d)."""
-    seed, m1, m2, f1t, f2t, batch, window, hbr, mu, setup = ctx
-    ss = np.random.SeedSequence(seed, spawn_key=(j,))
-    g1, g2 = (np.random.default_rng(c) for c in ss.spawn(2))
-    # einsum, not @: a BLAS call here leaves OpenBLAS threads spinning, which slows everything
-    # after it by ~3x on a 2-core machine
-    x1 = np.einsum("kj,ji->ki", g1.standard_normal((nb, 6)), f1t)
-    x1 += m1
-    x2 = np.einsum("kj,ji->ki", g2.standard_normal((nb, 6)), f2t)
-    x2 += m2
-    hits = slow = 0
-    dmin = math.inf
-    for s in range(0, nb, batch):
-        a, b = x1[s:s + batch], x2[s:s + batch]
-        try:
-            d, n_slow = _min_distances(a[:, :3], a[:, 3:], b[:, :3], b[:, 3:], window, hbr, mu,
-                                       setup)
-        except GeometryError as exc:
-            raise GeometryError(f"Monte Carlo samples (covariance too large?): {exc}") from None
-        hits += int(np.count_nonzero(d < hbr))
-        slow += n_slow
-        dmin = min(dmin, float(d.min()))
-    return hits, slow, dmin
+def _check_window(window, what):
+    try:
+        t0, t1 = (float(x) for x in window)
+    except (TypeError, ValueError):
+        raise GeometryError(f"{what} must be (t_start, t_stop) in seconds") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
+        raise GeometryError(f"{what} must have finite t_start < t_stop, got ({t0}, {t1})")
+    return t0, t1
 
 
-def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float, window: tuple[float, float],
-                  n_samples: int = 1_000_000, seed: int | None = None, batch: int = 1 << 15,
-                  mu: float = MU_EARTH, workers: int | None = None) -> MonteCarloResult:
-    """Two-body Monte Carlo probability of collision.
+def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
+                  window: tuple[float, float] | None = None, n_samples: int | None = None,
+                  seed: int | None = None, batch: int = BLOCK, mu: float = MU_EARTH,
+                  workers: int | None = None, *, sampling: str = "equinoctial",
+                  pc_hint: float | None = None, max_samples: int = CARA_MAX_SAMPLES,
+                  limits: tuple[float, float] | None = None,
+                  cover_closest_approaches: bool = True) -> MonteCarloResult:
+    """Two-body Monte Carlo probability of collision (module docstring).
 
-    r1, v1, r2, v2: (3,) mean states at TCA [m, m/s] in an inertial frame; cov1, cov2: (6,6)
-    inertial state covariances [m^2, m^2/s, m^2/s^2] (position first); hbr: combined hard-body
-    radius [m]; window: (t_start, t_stop) [s] relative to TCA; n_samples pairs, processed `batch`
-    at a time (memory ~ 1 kB x min(batch, 32768) per worker); seed: integer for reproducibility (a
-    fresh one is drawn and reported when None); workers: threads (numpy releases the GIL; None or
-    0 = min(cpu count, 4)). The samples and the result depend only on the seed and n_samples, not on
-    batch or workers."""
+    r1, v1, r2, v2: (3,) mean states at TCA [m, m/s], inertial frame; cov1, cov2: (6,6) inertial
+    state covariances [m², m²/s, m²/s²] (position first); hbr: combined hard-body radius [m].
+    window: (t_a, t_b) [s from TCA]; None = default_window (Coppola bounds within ±P_min/4).
+    n_samples: sample pairs; None = required_samples(pc_hint) (~400 hits) capped at max_samples.
+    seed: integer for reproducibility (a fresh one is drawn and reported when None).
+    sampling: "equinoctial" (default) or "cartesian". limits: the window is never widened beyond
+    (default: encounter_segment, CARA's [T_A, T_B]; pass nc3d's segment when there is one).
+    cover_closest_approaches: widen the window to the samples' own closest approaches (step 4);
+    False keeps the window as given (reported in window_covers). workers: threads (None or 0 =
+    min(cpu count, 4)); batch: pairs processed at once within a block (memory ~ 2 kB x batch per
+    worker). The result depends only on the seed, the inputs and n_samples."""
     r1, v1 = _check_state(r1, v1, "object 1")
     r2, v2 = _check_state(r2, v2, "object 2")
     hbr = float(hbr)
     if not (math.isfinite(hbr) and hbr > 0):
         raise GeometryError(f"hard-body radius must be positive, got {hbr}")
-    try:
-        t0, t1 = (float(x) for x in window)
-    except (TypeError, ValueError):
-        raise GeometryError("window must be (t_start, t_stop) in seconds") from None
-    if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
-        raise GeometryError(f"window must have finite t_start < t_stop, got ({t0}, {t1})")
+    if sampling not in ("equinoctial", "cartesian"):
+        raise GeometryError(f"sampling must be 'equinoctial' or 'cartesian', got {sampling!r}")
+    sampler = EquinoctialSampler if sampling == "equinoctial" else CartesianSampler
+    s1 = sampler(r1, v1, cov1, "object 1", mu)
+    s2 = sampler(r2, v2, cov2, "object 2", mu)
+    # refuses non-elliptic means; samples with a perigee below 0.95 x the means' take the grid path
+    setup = search_setup(np.stack([r1, r2]), np.stack([v1, v2]), mu, 0.95)
+    limits = (encounter_segment(r1, v1, r2, v2, mu=mu) if limits is None
+              else _check_window(limits, "limits"))
+    if window is None:
+        window = default_window(r1, v1, cov1, r2, v2, cov2, hbr, mu)
+    requested = _check_window(window, "window")
+    if n_samples is None:
+        n_samples = required_samples(pc_hint, maximum=int(max_samples))
     n_samples = int(n_samples)
     batch = int(batch)
     if n_samples < 1 or batch < 1:
         raise GeometryError("n_samples and batch must be positive")
     workers = min(os.cpu_count() or 1, 4) if not workers else max(1, int(workers))
-    f1, rep1, e1 = sampling_factor(cov1, "object 1")
-    f2, rep2, e2 = sampling_factor(cov2, "object 2")
-    # refuses non-elliptic means; samples with a perigee below 0.95 x the means' take the grid path
-    setup = _search_setup(np.stack([r1, r2]), np.stack([v1, v2]), mu, 0.95)
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (1 << 63))
     seed = int(seed)
     if seed < 0:
         raise GeometryError(f"seed must be a non-negative integer, got {seed}")
-    ctx = (seed, np.concatenate([r1, v1]), np.concatenate([r2, v2]),
-           np.ascontiguousarray(f1.T), np.ascontiguousarray(f2.T),
-           batch, (t0, t1), hbr, mu, setup)
-    blocks = [(j, min(_BLOCK, n_samples - j * _BLOCK))
-              for j in range(-(-n_samples // _BLOCK))]
+    ctx = dict(seed=seed, s1=s1, s2=s2, hbr=hbr, setup=setup, limits=limits,
+               batch=min(batch, BLOCK))
+    blocks = [(j, min(BLOCK, n_samples - j * BLOCK)) for j in range(-(-n_samples // BLOCK))]
+
     start = time.perf_counter()
+    win = requested
+    limits = (min(limits[0], win[0]), max(limits[1], win[1]))
+    notes = []
+    if cover_closest_approaches:
+        lo, hi = _pilot(ctx, win, blocks[0][1])
+        if math.isfinite(lo) and (lo < win[0] or hi > win[1]):
+            win = _widen(win, lo, hi, limits)
+    passes = 0
+    while True:
+        passes += 1
+        tally = _run_all(blocks, ctx, win, workers)
+        unc = tally.uncovered
+        need = math.isfinite(unc[0]) or tally.start_uncovered
+        if not (cover_closest_approaches and need) or passes >= _WIDEN_PASSES:
+            break
+        new = _widen(win, unc[0] if math.isfinite(unc[0]) else win[0],
+                     unc[1] if math.isfinite(unc[1]) else win[1], limits,
+                     extra_start=tally.start_uncovered)
+        if new == win:
+            break
+        win = new
+    elapsed = time.perf_counter() - start
+    covers = not (math.isfinite(tally.uncovered[0]) or tally.start)
+    if not covers:
+        notes.append("some samples' encounters are not inside the window"
+                     + (" (widening stopped at the limits)" if cover_closest_approaches else ""))
+    trials = tally.trials
+    return MonteCarloResult(
+        estimate=tally.hits / trials if trials else math.nan,
+        ci95=clopper_pearson(tally.hits, trials), samples=n_samples, hits=tally.hits, seed=seed,
+        hbr=hbr, window=win, cov_repaired=(s1.repaired, s2.repaired),
+        cov_min_eig=(s1.min_eig, s2.min_eig), slow_path_pairs=tally.slow, elapsed_s=elapsed,
+        min_distance_min=tally.dmin, sampling=sampling, trials=trials,
+        contact_at_start=tally.start, invalid_samples=tally.invalid, window_requested=requested,
+        window_widened=win != requested, window_covers=covers, limits=limits,
+        tca_spread=_nan_span(tally.spread), tca_spread_hits=_nan_span(tally.spread_hits),
+        hits_near_edges=tally.near_edge, passes=passes, workers=workers, notes=tuple(notes))
+
+
+def _nan_span(s):
+    return s if math.isfinite(s[0]) else (math.nan, math.nan)
+
+
+def _run_all(blocks, ctx, window, workers) -> _Tally:
     if workers == 1 or len(blocks) == 1:
-        parts = [_run_block(j, nb, ctx) for j, nb in blocks]
+        parts = [_run_block(j, nb, ctx, window) for j, nb in blocks]
     else:
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            parts = list(pool.map(lambda jb: _run_block(jb[0], jb[1], ctx), blocks))
-    elapsed = time.perf_counter() - start
-    hits = sum(p[0] for p in parts)
-    return MonteCarloResult(
-        estimate=hits / n_samples, ci95=clopper_pearson(hits, n_samples), samples=n_samples,
-        hits=hits, seed=seed, hbr=hbr, window=(t0, t1), cov_repaired=(rep1, rep2),
-        cov_min_eig=(e1, e2), slow_path_pairs=sum(p[1] for p in parts), elapsed_s=elapsed,
-        min_distance_min=min(p[2] for p in parts))
+            parts = list(pool.map(lambda jb: _run_block(jb[0], jb[1], ctx, window), blocks))
+    total = _Tally()
+    for p in parts:
+        total.add(p)
+    return total
+
+
+def min_distance(r1, v1, r2, v2, window: tuple[float, float], hbr: float = 1.0,
+                 mu: float = MU_EARTH) -> np.ndarray:
+    """Minimum two-body distance [m] over the window (t_start, t_stop) [s] of each pair of states
+    (n,3) given at t = 0; accurate to ~1e-6 hbr (the search tolerance scales with hbr)."""
+    r1, v1, r2, v2 = (np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 3))
+                      for x in (r1, v1, r2, v2))
+    setup = search_setup(np.concatenate([r1, r2]), np.concatenate([v1, v2]), mu, 1.0)
+    o1 = _orbits_of(r1, v1, mu)
+    o2 = _orbits_of(r2, v2, mu)
+    d, _, _ = window_min(o1, o2, (float(window[0]), float(window[1])), float(hbr), setup,
+                         far_exit=False)
+    return d
+
+
+def _orbits_of(r, v, mu):
+    from rmm.risk.mc.sampling import retrograde_factor
+
+    fr = retrograde_factor(r[0], v[0])
+    el = from_cartesian(r, v, mu, fr).T
+    if not np.all(np.isfinite(el)):
+        raise GeometryError("min_distance: states without equinoctial elements")
+    return Orbits.from_elements(np.ascontiguousarray(el), fr, mu)

@@ -1,0 +1,428 @@
+"""Closest approach and first contact of many sample pairs under two-body motion.
+
+For a pair, dr(t) = r2 − r1, d(t) = |dr|, g(t) = dr·dv = (d²)'/2, g' = |dv|² + dr·da.
+
+* Convexity certificate (from the TCA states). Let rho = 0.95 x the lower perigee radius of the two
+  mean orbits (pairs whose perigee is lower take the grid path) and R an upper bound of |dr| over
+  the window. The gravity-gradient norm bound 2 mu / r^3 gives |da| <= L |dr| with
+  L = 2 mu / (rho sqrt(3)/2)^3 (valid while R <= rho). Comparing with u'' = L (|dr0| + |dv0| |t| + u)
+  bounds the departure from straight-line motion, u(t) = |dr0| (cosh kt - 1) + |dv0|/k (sinh kt - kt),
+  k = sqrt(L); so R = |dr0| + |dv0| tau + u(tau) and |dv| >= V = |dv0| - L R tau over |t| <= tau.
+  If V^2 > L R^2 then g' > 0 on the whole window: d^2 is strictly convex there and has exactly one
+  minimum (possibly at an edge). Fast encounters (LEO at km/s, windows up to a few minutes) pass.
+* Certified pairs (`newton_min`): safeguarded Newton on g(t) = 0 inside the window, each step a
+  two-body move of both samples (rmm.risk.mc.orbits), with a bracket kept from the signs of g
+  (bisection when Newton leaves it; a window edge is evaluated when the root lies beyond it, which
+  gives the edge minimum). A pair stops when the 2nd-order Taylor step from its propagated states
+  is exact to < 1e-6 HBR, or — "far" pairs — when the same error bounds prove its minimum is
+  above the HBR (then its distance is only approximate; it cannot be a hit). Most pairs stop after
+  one propagation.
+* Other pairs (`grid_min`; slow encounters: GEO at cm/s, formations, long windows): a time grid
+  over the window with step <= T/64 of the shorter orbit and at least 8 steps (two-body relative
+  motion has a few stationary points of d^2 per orbit, so a step of 1/64 orbit separates them);
+  every grid point is a candidate (edges included), and each grid interval where g changes sign
+  from - to + (a local minimum) is refined by the same safeguarded Newton (on Cartesian states,
+  rmm.kepler). Then a Lipschitz check makes sure no encounter is missed between grid points: on an
+  interval of length h, |dv| <= V (the relative speed at an end plus the acceleration bound L|dr|),
+  so d(t) >= (d_a + d_b - V h) / 2; intervals whose bound is below the HBR (for pairs not already
+  hits) are bisected with Kepler propagations until cleared or a point closer than the HBR is
+  found. Hit/miss is thereby decided rigorously (up to 40 halvings for exactly grazing pairs).
+* First contact (`first_contact`): for a pair whose minimum over [t_a, t_b] is below the HBR and
+  which is not already in contact at t_a, the first time d = HBR by bisection on a grid of the
+  same step (only hits; used for the diagnostics, the hit itself is decided above).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rmm.constants import MU_EARTH
+from rmm.errors import GeometryError
+from rmm.kepler import orbit_period, propagate
+
+_NEWTON_STEPS = 30
+_GRID_PER_ORBIT = 64
+_GRID_MIN_STEPS = 8
+_BISECT_LEVELS = 40            # interval halvings of the slow-path Lipschitz check
+_GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: ~60 MB peak
+_FAR_MARGIN = 0.25             # a far pair stops when its error bound is < this x (d - HBR)
+
+
+# ------------------------------------------------------------------------------------------------
+# certificate and bounds
+
+
+def perigee(r, v, mu):
+    """Perigee radius of Cartesian states (..., 3)."""
+    r2 = _dot(r, r)
+    v2 = _dot(v, v)
+    rv = _dot(r, v)
+    p = (r2 * v2 - rv * rv) / mu              # |r x v|^2 / mu (Lagrange identity)
+    alpha = 2.0 / np.sqrt(r2) - v2 / mu
+    e = np.sqrt(np.clip(1.0 - p * alpha, 0.0, None))
+    return p / (1.0 + e)
+
+
+def lipschitz(rho):
+    """L = 2 / (rho sqrt(3)/2)^3 (times mu by the caller): bounds the gravity-gradient norm
+    2 mu / r^3 on any chord of length <= rho between points at radius >= rho."""
+    return 2.0 / (rho * (0.5 * math.sqrt(3.0))) ** 3
+
+
+def search_setup(r, v, mu, rho_factor):
+    """(rho, L, slow grid step) for a run, from representative Cartesian states (n, 3): rho =
+    rho_factor x their lowest perigee, step = 1/64 of their shortest period. One set per run, so
+    the results do not depend on the batch. Raises GeometryError for non-elliptic states."""
+    rho = rho_factor * float(np.min(perigee(r, v, mu)))
+    step = float(np.min(orbit_period(r, v, mu))) / _GRID_PER_ORBIT
+    return rho, mu * lipschitz(rho), step
+
+
+def convex_certified(st1, st2, rp1, rp2, rho, lip, tau):
+    """True where d^2 is provably strictly convex over |t| <= tau (module docstring); st1, st2:
+    the (x, y, z of r, then of v) arrays of the two samples at TCA, rp1, rp2 their perigee
+    radii."""
+    dr = [st2[k] - st1[k] for k in range(3)]
+    dv = [st2[k + 3] - st1[k + 3] for k in range(3)]
+    a = np.sqrt(dr[0] * dr[0] + dr[1] * dr[1] + dr[2] * dr[2])
+    b = np.sqrt(dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2])
+    k = math.sqrt(lip)
+    kt = k * tau
+    r_max = a * math.cosh(kt) + b * (tau + (math.sinh(kt) - kt) / k)   # |dr0| + |dv0| tau + u
+    v_min = b - lip * tau * r_max
+    return ((r_max <= rho) & (v_min > 0) & (v_min * v_min > lip * r_max * r_max)
+            & (rp1 >= rho) & (rp2 >= rho))
+
+
+# ------------------------------------------------------------------------------------------------
+# certified pairs: Newton on the orbits of rmm.risk.mc.orbits
+
+
+def relative(o1, o2):
+    """dr, dv, da (three arrays each) of the pairs at their current times."""
+    s1 = o1.state()
+    s2 = o2.state()
+    return [s2[k] - s1[k] for k in range(9)]
+
+
+def distance(o1, o2, t) -> np.ndarray:
+    """|r2 − r1| of each pair at its time t (moves the orbits to t)."""
+    o1.advance(t)
+    o2.advance(t)
+    s1 = o1.state()
+    s2 = o2.state()
+    x, y, z = s2[0] - s1[0], s2[1] - s1[1], s2[2] - s1[2]
+    return np.sqrt(x * x + y * y + z * z)
+
+
+def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None):
+    """Minimum of d(t) over [lo, hi] for pairs whose g has at most one − to + root there (the
+    certified ones). o1, o2: Orbits of the pairs at their start times (taken as the first Newton
+    iterate; rel0: their relative dr, dv, da there if already known); lo, hi: (n,) or scalars.
+    Returns (dist, t_min): dist accurate to 1e-6 hbr, except
+    for pairs proven to stay above hbr when far_exit (dist then approximate, > hbr)."""
+    n = o1.n.shape[0]
+    lo = np.broadcast_to(np.asarray(lo, float), (n,)).copy()
+    hi = np.broadcast_to(np.asarray(hi, float), (n,)).copy()
+    dist = np.full(n, np.inf)
+    tmin = np.empty(n)
+    idx = np.arange(n)
+    t = o1.t.copy()
+    lo_known = np.zeros(n, bool)
+    hi_known = np.zeros(n, bool)
+    tol_d = 1e-6 * hbr
+    sl = math.sqrt(lip)
+    for it in range(_NEWTON_STEPS + 1):
+        if it:
+            o1.advance(t)
+            o2.advance(t)
+        if it or rel0 is None:
+            rel0 = relative(o1, o2)
+        drx, dry, drz, dvx, dvy, dvz, dax, day, daz = rel0
+        g = drx * dvx + dry * dvy + drz * dvz
+        vv = dvx * dvx + dvy * dvy + dvz * dvz
+        gp = vv + (drx * dax + dry * day + drz * daz)
+        neg = g < 0
+        if it == 0:                    # the start may lie outside [lo, hi]: no bracket from it
+            inb = (t >= lo) & (t <= hi)
+            pos = ~neg & inb
+            neg &= inb
+        else:
+            pos = ~neg
+        lo = np.where(neg, t, lo)
+        lo_known |= neg
+        hi = np.where(pos, t, hi)
+        hi_known |= pos
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = t - g / gp
+        inside = (gp > 0) & (p >= lo) & (p <= hi)
+        tn = np.where((p >= hi) & ~hi_known, hi,
+                      np.where((p <= lo) & ~lo_known, lo, 0.5 * (lo + hi)))
+        np.copyto(tn, p, where=inside)
+        s = tn - t
+        # the 2nd-order Taylor step s is exact to |jerk| s^3 / 6 (gravity-gradient bound
+        # |jerk| <= L (|dv| + sqrt(L) |dr|)); the Newton root error |g''| s^2 / (2 g'), with
+        # |g''| <= 3 |dv| L |dr| + |dr| |jerk|, moves d by at most |dv| times it
+        vn = np.sqrt(vv)
+        rn = np.sqrt(drx * drx + dry * dry + drz * drz)
+        jerk = lip * (vn + sl * rn)
+        s2 = s * s
+        taylor = jerk * s2 * np.abs(s) / 6.0
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            root = (3.0 * lip * vn + jerk) * rn * s2 / (2.0 * gp) * vn
+        h = 0.5 * s
+        xx = drx + s * (dvx + h * dax)
+        xy = dry + s * (dvy + h * day)
+        xz = drz + s * (dvz + h * daz)
+        dx = np.sqrt(xx * xx + xy * xy + xz * xz)
+        done = ((taylor <= tol_d) & (gp > 0) & (root <= tol_d)) | ((hi - lo) * vn <= tol_d)
+        if far_exit:
+            err = taylor + root
+            done |= inside & (err <= _FAR_MARGIN * (dx - hbr))
+        if it == _NEWTON_STEPS:                 # not converged after many safeguarded steps
+            done[:] = True                      # (never seen in tests): take where we are
+        if done.all():
+            dist[idx] = dx
+            tmin[idx] = tn
+            return dist, tmin
+        if done.any():
+            dist[idx[done]] = dx[done]
+            tmin[idx[done]] = tn[done]
+            keep = np.flatnonzero(~done)
+            idx = idx[keep]
+            o1, o2 = o1.take(keep), o2.take(keep)
+            t, lo, hi = tn[keep], lo[keep], hi[keep]
+            lo_known, hi_known = lo_known[keep], hi_known[keep]
+        else:
+            t = tn
+    raise AssertionError("unreachable")
+
+
+# ------------------------------------------------------------------------------------------------
+# grid path (Cartesian states at TCA, rmm.kepler)
+
+
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _accel(r, mu):
+    rn = np.sqrt(_dot(r, r))
+    return r * (-mu / (rn * rn * rn))[..., None]
+
+
+def _relative_cart(r1, v1, r2, v2, t, mu):
+    ra, va = propagate(r1, v1, t, mu)
+    rb, vb = propagate(r2, v2, t, mu)
+    return rb - ra, vb - va, _accel(rb, mu) - _accel(ra, mu)
+
+
+def _newton_cart(r1, v1, r2, v2, t, lo, hi, lip, hbr, mu):
+    """newton_min for Cartesian states at TCA inside known brackets [lo, hi] (both ends
+    evaluated, g(lo) < 0 <= g(hi)). Returns (dist, t_min)."""
+    n = t.shape[0]
+    dist = np.full(n, np.inf)
+    tmin = np.empty(n)
+    idx = np.arange(n)
+    tol_d = 1e-6 * hbr
+    sl = math.sqrt(lip)
+    for it in range(_NEWTON_STEPS + 1):
+        dr, dv, da = _relative_cart(r1, v1, r2, v2, t, mu)
+        g = _dot(dr, dv)
+        vv = _dot(dv, dv)
+        gp = vv + _dot(dr, da)
+        neg = g < 0
+        lo = np.where(neg, t, lo)
+        hi = np.where(neg, hi, t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = t - g / gp
+        tn = np.where((gp > 0) & (p >= lo) & (p <= hi), p, 0.5 * (lo + hi))
+        s = tn - t
+        vn = np.sqrt(vv)
+        rn = np.sqrt(_dot(dr, dr))
+        jerk = lip * (vn + sl * rn)
+        s2 = s * s
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            root_err = (3.0 * lip * vn + jerk) * rn * s2 / (2.0 * gp)
+        done = ((jerk * s2 * np.abs(s) <= 6.0 * tol_d) & (gp > 0) & (root_err * vn <= tol_d)) | (
+            (hi - lo) * vn <= tol_d) | (it == _NEWTON_STEPS)
+        sd = s[:, None]
+        x = dr + sd * (dv + (0.5 * sd) * da)
+        dx = np.sqrt(_dot(x, x))
+        dist[idx[done]] = dx[done]
+        tmin[idx[done]] = tn[done]
+        if done.all():
+            return dist, tmin
+        keep = ~done
+        idx = idx[keep]
+        r1, v1, r2, v2 = r1[keep], v1[keep], r2[keep], v2[keep]
+        t, lo, hi = tn[keep], lo[keep], hi[keep]
+    return dist, tmin
+
+
+def grid_min(r1, v1, r2, v2, window, hbr, lip_run, step, mu=MU_EARTH):
+    """Minimum distance over the window by a time grid, refinement of every local minimum and a
+    Lipschitz check between grid points (module docstring). States (m, 3) at TCA. Returns
+    (dist, t_min)."""
+    t0, t1 = window
+    k = max(_GRID_MIN_STEPS, math.ceil((t1 - t0) / step))
+    grid = np.linspace(t0, t1, k + 1)
+    m = r1.shape[0]
+    out_d = np.empty(m)
+    out_t = np.empty(m)
+    per = max(1, _GRID_CELLS // (k + 1))
+    for s in range(0, m, per):
+        sl = slice(s, s + per)
+        a1, b1, a2, b2 = r1[sl], v1[sl], r2[sl], v2[sl]
+        # the universal anomaly of one sample at each grid time starts the iteration of all
+        chi1 = propagate(a1[0], b1[0], grid, mu, return_chi=True)[2][:, None]
+        chi2 = propagate(a2[0], b2[0], grid, mu, return_chi=True)[2][:, None]
+        ra, va = propagate(a1, b1, grid[:, None], mu, chi0=chi1)          # (k+1, mb, 3)
+        rb, vb = propagate(a2, b2, grid[:, None], mu, chi0=chi2)
+        dr = rb - ra
+        dv = vb - va
+        dg = np.sqrt(_dot(dr, dr))                            # (k+1, mb)
+        jmin = dg.argmin(axis=0)
+        cols = np.arange(dg.shape[1])
+        dmin = dg[jmin, cols]                                 # every grid point is a candidate
+        tmn = grid[jmin]
+        g = _dot(dr, dv)
+        kk, jj = np.nonzero((g[:-1] < 0) & (g[1:] >= 0))     # local-minimum brackets
+        if kk.size:
+            ga, gb = g[kk, jj], g[kk + 1, jj]
+            lo, hi = grid[kk], grid[kk + 1]
+            tg = lo - ga * (hi - lo) / (gb - ga)
+            d, td = _newton_cart(a1[jj], b1[jj], a2[jj], b2[jj], tg, lo, hi, lip_run, hbr, mu)
+            _update_min(dmin, tmn, jj, d, td)
+        # per-pair bound: these pairs may have a perigee below the run's rho
+        rho = np.maximum(np.minimum(perigee(a1, b1, mu), perigee(a2, b2, mu)), 1.0)
+        _lipschitz_check(a1, b1, a2, b2, grid, dg, np.sqrt(_dot(dv, dv)), dmin, tmn,
+                         mu * lipschitz(rho), hbr, mu)
+        out_d[sl] = dmin
+        out_t[sl] = tmn
+    return out_d, out_t
+
+
+def _update_min(dmin, tmin, jj, d, td):
+    """dmin[jj] = min(dmin[jj], d) with the time of the minimum (jj may repeat)."""
+    order = np.lexsort((d, jj))              # per pair, the smallest d first
+    jj, d, td = jj[order], d[order], td[order]
+    first = np.ones(jj.size, bool)
+    first[1:] = jj[1:] != jj[:-1]
+    jj, d, td = jj[first], d[first], td[first]
+    better = d < dmin[jj]
+    dmin[jj[better]] = d[better]
+    tmin[jj[better]] = td[better]
+
+
+def _vmax(v_a, v_b, d_a, d_b, lip, h):
+    """Bound of |dv| on an interval of length h from both ends (inf where L h^2 > 1/2)."""
+    lh = lip * h
+    den = 1.0 - lh * h
+    with np.errstate(divide="ignore"):
+        return np.where(den > 0.5, np.minimum(v_a + lh * d_a, v_b + lh * d_b) / den, np.inf)
+
+
+def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, tmin, lip, hbr, mu):
+    """Make sure no grid interval hides a distance below hbr (updates dmin, tmin in place).
+
+    On [a, b] (h = b - a), |dv| <= V = (|dv_a| + L h d_a) / (1 - L h^2) (the relative
+    acceleration is <= L |dr|), so d(t) >= (d_a + d_b - V h) / 2. Intervals of pairs not yet hits
+    whose bound is below hbr are bisected (Kepler propagation at the midpoint) until every piece
+    is cleared or a point closer than hbr is found. lip: (m,) per-pair bound L (valid for chords
+    <= rho between points above the lower perigee rho of the pair)."""
+    h = grid[1] - grid[0]
+    va = _vmax(vg[:-1], vg[1:], dg[:-1], dg[1:], lip[None, :], h)
+    sus = (dg[:-1] + dg[1:] - va * h < 2.0 * hbr) & (dmin >= hbr)[None, :]
+    ii, jj = np.nonzero(sus)
+    lo, hi = grid[ii], grid[ii + 1]
+    d_lo, d_hi = dg[ii, jj], dg[ii + 1, jj]
+    v_lo, v_hi = vg[ii, jj], vg[ii + 1, jj]
+    for _ in range(_BISECT_LEVELS):
+        if jj.size == 0:
+            return
+        mid = 0.5 * (lo + hi)
+        dr, dv, _ = _relative_cart(r1[jj], v1[jj], r2[jj], v2[jj], mid, mu)
+        d_m = np.sqrt(_dot(dr, dr))
+        v_m = np.sqrt(_dot(dv, dv))
+        _update_min(dmin, tmin, jj, d_m, mid)
+        hh = 0.5 * (hi - lo)
+        # the two halves [lo, mid] and [mid, hi]
+        jj2 = np.concatenate([jj, jj])
+        lo2 = np.concatenate([lo, mid])
+        hi2 = np.concatenate([mid, hi])
+        da2 = np.concatenate([d_lo, d_m])
+        db2 = np.concatenate([d_m, d_hi])
+        va2 = np.concatenate([v_lo, v_m])
+        vb2 = np.concatenate([v_m, v_hi])
+        h2 = np.concatenate([hh, hh])
+        vmax = _vmax(va2, vb2, da2, db2, lip[jj2], h2)
+        keep = (da2 + db2 - vmax * h2 < 2.0 * hbr) & (dmin[jj2] >= hbr)
+        jj, lo, hi = jj2[keep], lo2[keep], hi2[keep]
+        d_lo, d_hi, v_lo, v_hi = da2[keep], db2[keep], va2[keep], vb2[keep]
+
+
+# ------------------------------------------------------------------------------------------------
+# the two paths together
+
+
+def window_min(o1, o2, window, hbr, setup, far_exit=True):
+    """Minimum distance over the window of each pair (Orbits at TCA). Returns (dist, t_min,
+    slow mask). The orbits are moved (pass copies if they are needed at TCA again)."""
+    rho, lip, step = setup
+    mu = o1.mu
+    st1, st2 = o1.state(), o2.state()
+    tau = max(abs(window[0]), abs(window[1]))
+    fast = convex_certified(st1, st2, o1.rp, o2.rp, rho, lip, tau)
+    n = fast.shape[0]
+    if fast.all():
+        rel = [b - a for a, b in zip(st1, st2, strict=True)]
+        return (*newton_min(o1, o2, window[0], window[1], hbr, lip, far_exit, rel), ~fast)
+    dist = np.empty(n)
+    tmin = np.empty(n)
+    i = np.flatnonzero(fast)
+    if i.size:
+        rel = [b[i] - a[i] for a, b in zip(st1, st2, strict=True)]
+        dist[i], tmin[i] = newton_min(o1.take(i), o2.take(i), window[0], window[1], hbr, lip,
+                                      far_exit, rel)
+    j = np.flatnonzero(~fast)
+    r1, v1 = (np.stack([x[j] for x in st1[k:k + 3]], axis=-1) for k in (0, 3))
+    r2, v2 = (np.stack([x[j] for x in st2[k:k + 3]], axis=-1) for k in (0, 3))
+    try:
+        dist[j], tmin[j] = grid_min(r1, v1, r2, v2, window, hbr, lip, step, mu)
+    except GeometryError as exc:
+        raise GeometryError(f"Monte Carlo samples: {exc}") from None
+    return dist, tmin, ~fast
+
+
+def first_contact(o1, o2, t_lo, t_hi, hbr, step):
+    """The first time in [t_lo, t_hi] at which d <= hbr, for pairs with d(t_lo) > hbr and d <=
+    hbr somewhere before t_hi (per-pair arrays t_hi). A grid of the step (<= 64 points) finds the
+    first sub-HBR grid point, bisection (30 halvings) the crossing before it; a dip below the HBR
+    between grid points is found only if its width exceeds the grid step (diagnostic use)."""
+    n = o1.n.shape[0]
+    if n == 0:
+        return np.empty(0)
+    span = np.maximum(t_hi - t_lo, 0.0)
+    k = int(min(64, max(1, math.ceil(float(span.max()) / step))))
+    frac = np.linspace(0.0, 1.0, k + 1)[1:]
+    found = np.full(n, np.nan)
+    prev = np.full(n, float(t_lo))
+    for f in frac:
+        t = t_lo + f * span
+        d = distance(o1, o2, t)
+        new = np.isnan(found) & (d <= hbr)
+        found[new] = t[new]
+        prev = np.where(np.isnan(found), t, prev)
+        if not np.isnan(found).any():
+            break
+    hi = np.where(np.isnan(found), t_hi, found)
+    lo = np.minimum(prev, hi)
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        inside = distance(o1, o2, mid) <= hbr
+        hi = np.where(inside, mid, hi)
+        lo = np.where(inside, lo, mid)
+    return hi
