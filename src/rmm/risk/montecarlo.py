@@ -40,7 +40,8 @@ Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
    trials, 95 % Clopper–Pearson interval. `hits_near_edges`: hits whose first contact lies in the
    first or last 5 % of the window (CARA's SDMC "Extended" indicator counts those).
 6. Reproducible: the sample stream is cut into blocks of 32768 pairs, block j drawn from
-   SeedSequence(seed, spawn_key=(j,)); blocks are independent of the worker count, and every
+   SeedSequence(seed, spawn_key=(j,)) (SFC64 streams, one per object; 20 % faster normals than
+   PCG64); blocks are independent of the worker count, and every
    operation on a sample is element by element, so a seed gives the same hits with any number
    of workers (threads: numpy releases the GIL inside its array loops) or batch size.
 
@@ -60,6 +61,7 @@ import numpy as np
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
 from rmm.geometry.equinoctial import from_cartesian
+from rmm.risk.mc.memory import keep_heap
 from rmm.risk.mc.orbits import Orbits
 from rmm.risk.mc.sampling import CartesianSampler, EquinoctialSampler, sampling_factor
 from rmm.risk.mc.search import (
@@ -180,7 +182,7 @@ def _draw(ctx, j, nb):
     """Orbits of block j's valid pairs at TCA and the number of invalid pairs."""
     seed, s1, s2 = ctx["seed"], ctx["s1"], ctx["s2"]
     ss = np.random.SeedSequence(seed, spawn_key=(j,))
-    g1, g2 = (np.random.default_rng(c) for c in ss.spawn(2))
+    g1, g2 = (np.random.Generator(np.random.SFC64(c)) for c in ss.spawn(2))
     e1 = s1.elements(g1, nb)
     e2 = s2.elements(g2, nb)
     ok = Orbits.valid(e1) & Orbits.valid(e2)
@@ -222,7 +224,8 @@ def _run_chunk(o1, o2, ctx, window) -> tuple[_Tally, np.ndarray, np.ndarray]:
         ih = cand[~at_start]
         out.hits = int(ih.size)
         if ih.size:
-            t_first = first_contact(o1.take(ih), o2.take(ih), ta, tmin[ih], hbr, setup[2])
+            t_first = first_contact(o1.take(ih), o2.take(ih), ta, tmin[ih], hbr, setup[2],
+                                    ~slow[ih])
             edge = _EDGE_FRACTION * (tb - ta)
             out.near_edge = int(np.count_nonzero((t_first - ta < edge) | (tb - t_first < edge)))
     own_d, own_t = _own_closest(o1, o2, dist, tmin, window, limits, hbr, setup[1])
@@ -353,6 +356,7 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
                batch=min(batch, BLOCK))
     blocks = [(j, min(BLOCK, n_samples - j * BLOCK)) for j in range(-(-n_samples // BLOCK))]
 
+    keep_heap()
     start = time.perf_counter()
     win = requested
     limits = (min(limits[0], win[0]), max(limits[1], win[1]))

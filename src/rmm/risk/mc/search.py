@@ -397,20 +397,58 @@ def window_min(o1, o2, window, hbr, setup, far_exit=True):
     return dist, tmin, ~fast
 
 
-def first_contact(o1, o2, t_lo, t_hi, hbr, step):
-    """The first time in [t_lo, t_hi] at which d <= hbr, for pairs with d(t_lo) > hbr and d <=
-    hbr somewhere before t_hi (per-pair arrays t_hi). A grid of the step (<= 64 points) finds the
-    first sub-HBR grid point, bisection (30 halvings) the crossing before it; a dip below the HBR
-    between grid points is found only if its width exceeds the grid step (diagnostic use)."""
+def first_contact(o1, o2, t_lo, t_hi, hbr, step, fast):
+    """The first time in [t_lo, t_hi] at which d <= hbr, for pairs with d(t_lo) > hbr and
+    d(t_hi) <= hbr (t_hi: per-pair array, the time of the minimum).
+
+    fast pairs (certified convex: d decreases on [t_lo, t_hi]): Newton on d² − hbr² inside the
+    bracket, from the straight-line entry time (8 steps: the crossing to ~1e-9 s). Other pairs:
+    a grid of the step (<= 64 points) finds the first sub-HBR grid point and bisection (30
+    halvings) the crossing before it; a dip below the HBR between grid points is found only if
+    its width exceeds the grid step. Used for diagnostics; the hits are decided before."""
     n = o1.n.shape[0]
-    if n == 0:
-        return np.empty(0)
+    out = np.empty(n)
+    i = np.flatnonzero(fast)
+    if i.size:
+        out[i] = _entry_newton(o1.take(i), o2.take(i), t_lo, t_hi[i], hbr)
+    j = np.flatnonzero(~fast)
+    if j.size:
+        out[j] = _entry_grid(o1.take(j), o2.take(j), t_lo, t_hi[j], hbr, step)
+    return out
+
+
+def _entry_newton(o1, o2, t_lo, t_hi, hbr):
+    lo = np.full(t_hi.shape, float(t_lo))
+    hi = t_hi.copy()
+    o1.advance(hi)
+    o2.advance(hi)
+    drx, dry, drz, dvx, dvy, dvz = relative(o1, o2)[:6]
+    d2 = drx * drx + dry * dry + drz * drz
+    vv = dvx * dvx + dvy * dvy + dvz * dvz
+    t = np.clip(hi - np.sqrt(np.clip(hbr * hbr - d2, 0.0, None) / vv), lo, hi)
+    for _ in range(8):
+        o1.advance(t)
+        o2.advance(t)
+        drx, dry, drz, dvx, dvy, dvz = relative(o1, o2)[:6]
+        h = drx * drx + dry * dry + drz * drz - hbr * hbr
+        dh = 2.0 * (drx * dvx + dry * dvy + drz * dvz)
+        inside = h <= 0
+        hi = np.where(inside, t, hi)
+        lo = np.where(inside, lo, t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = t - h / dh
+        t = np.where((p > lo) & (p < hi), p, 0.5 * (lo + hi))
+    return t
+
+
+def _entry_grid(o1, o2, t_lo, t_hi, hbr, step):
+    n = o1.n.shape[0]
     span = np.maximum(t_hi - t_lo, 0.0)
     k = int(min(64, max(1, math.ceil(float(span.max()) / step))))
-    frac = np.linspace(0.0, 1.0, k + 1)[1:]
     found = np.full(n, np.nan)
     prev = np.full(n, float(t_lo))
-    for f in frac:
+    t = t_hi
+    for f in np.linspace(0.0, 1.0, k + 1)[1:]:
         t = t_lo + f * span
         d = distance(o1, o2, t)
         new = np.isnan(found) & (d <= hbr)
