@@ -65,6 +65,7 @@ from rmm.risk.mc.memory import keep_heap
 from rmm.risk.mc.orbits import Orbits
 from rmm.risk.mc.sampling import CartesianSampler, EquinoctialSampler, sampling_factor
 from rmm.risk.mc.search import (
+    convex_certified,
     distance,
     first_contact,
     newton_min,
@@ -258,9 +259,11 @@ def _pilot(ctx, window, nb) -> tuple[float, float]:
     o1, o2, _ = _draw(ctx, 0, nb)
     if o1.n.shape[0] == 0:
         return math.inf, -math.inf
-    tally, own_d, own_t = _run_chunk(o1, o2, ctx, window)
-    if tally.slow:
+    rho, lip, _ = ctx["setup"]
+    tau = max(abs(window[0]), abs(window[1]))
+    if not convex_certified(o1.state(), o2.state(), o1.rp, o2.rp, rho, lip, tau).all():
         return math.inf, -math.inf
+    _, own_d, own_t = _run_chunk(o1, o2, ctx, window)
     k = min(own_d.size, max(100, int(_PILOT_NEAREST * own_d.size)))
     near = np.argpartition(own_d, k - 1)[:k]
     return _span(own_t[near])

@@ -43,7 +43,8 @@ _SMALL_MAX = 1e-3       # |δ| up to which two terms of each series are exact (�
 _KEPLER_TOL = 1e-15     # rad: remaining Newton error κ δ² at which a sample stops
 _KEPLER_FULL = 2        # Newton steps every sample takes (whole arrays), then stragglers only
 _KEPLER_MAX = 60
-_BIG_STEP = 0.5         # rad of mean longitude beyond which a move starts from a fresh solve
+_BIG_STEP = 0.5         # rad of mean longitude beyond which a move starts afresh
+_KAPPA_STARTER = 0.3 / (2 * 0.7)   # κ at e = 0.3: above, a long move starts from solve_kepler
 
 # sin δ = δ Σ (−u)^k / (2k+1)!, cos δ − 1 = Σ_{k≥1} (−u)^k / (2k)!, u = δ²
 _S = [(-1.0) ** k / math.factorial(2 * k + 1) for k in range(1, 7)]
@@ -194,9 +195,13 @@ class Orbits:
         dl = self.n * (t - self.t)                   # change of mean longitude
         target = self.lam + self.n * t
         big = np.abs(dl) > _BIG_STEP
-        if big.any():                  # long moves: a bracketed solve, then Newton polishes
+        if big.any():                  # long moves: a fresh start, then Newton polishes
             i = np.flatnonzero(big)
-            fi = solve_kepler(target[i], self.af[i], self.ag[i])
+            lam, af, ag = target[i], self.af[i], self.ag[i]
+            fi = lam + af * np.sin(lam) - ag * np.cos(lam)       # first order in e
+            ecc = np.flatnonzero(self.kappa[i] > _KAPPA_STARTER)
+            if ecc.size:               # e > 0.3: the bracketed solve
+                fi[ecc] = solve_kepler(lam[ecc], af[ecc], ag[ecc])
             self.f[i], self.s[i], self.c[i] = fi, np.sin(fi), np.cos(fi)
             self._newton(target)
         else:                          # the current F solves Kepler for λ(t_now): residual −dl

@@ -21,15 +21,14 @@ For a pair, dr(t) = r2 − r1, d(t) = |dr|, g(t) = dr·dv = (d²)'/2, g' = |dv|�
   over the window with step <= T/64 of the shorter orbit and at least 8 steps (two-body relative
   motion has a few stationary points of d^2 per orbit, so a step of 1/64 orbit separates them);
   every grid point is a candidate (edges included), and each grid interval where g changes sign
-  from - to + (a local minimum) is refined by the same safeguarded Newton (on Cartesian states,
-  rmm.kepler). Then a Lipschitz check makes sure no encounter is missed between grid points: on an
-  interval of length h, |dv| <= V (the relative speed at an end plus the acceleration bound L|dr|),
-  so d(t) >= (d_a + d_b - V h) / 2; intervals whose bound is below the HBR (for pairs not already
-  hits) are bisected with Kepler propagations until cleared or a point closer than the HBR is
-  found. Hit/miss is thereby decided rigorously (up to 40 halvings for exactly grazing pairs).
-* First contact (`first_contact`): for a pair whose minimum over [t_a, t_b] is below the HBR and
-  which is not already in contact at t_a, the first time d = HBR by bisection on a grid of the
-  same step (only hits; used for the diagnostics, the hit itself is decided above).
+  from - to + (a local minimum) is refined by the same safeguarded Newton. Then a Lipschitz
+  check makes sure no encounter is missed between grid points: on an interval of length h,
+  |dv| <= V (the relative speed at an end plus the acceleration bound L|dr|), so
+  d(t) >= (d_a + d_b - V h) / 2; intervals whose bound is below the HBR (for pairs not already
+  hits) are bisected with two-body moves until cleared or a point closer than the HBR is found.
+  Hit/miss is thereby decided rigorously (up to 40 halvings for exactly grazing pairs).
+* First contact (`first_contact`, hits only, for the diagnostics): certified pairs by bracketed
+  Newton on d² − HBR²; others on a grid of the same step, then bisection.
 """
 
 from __future__ import annotations
@@ -38,9 +37,7 @@ import math
 
 import numpy as np
 
-from rmm.constants import MU_EARTH
-from rmm.errors import GeometryError
-from rmm.kepler import orbit_period, propagate
+from rmm.kepler import orbit_period
 
 _NEWTON_STEPS = 30
 _GRID_PER_ORBIT = 64
@@ -56,9 +53,9 @@ _FAR_MARGIN = 0.25             # a far pair stops when its error bound is < this
 
 def perigee(r, v, mu):
     """Perigee radius of Cartesian states (..., 3)."""
-    r2 = _dot(r, r)
-    v2 = _dot(v, v)
-    rv = _dot(r, v)
+    r2 = np.einsum("...i,...i->...", r, r)
+    v2 = np.einsum("...i,...i->...", v, v)
+    rv = np.einsum("...i,...i->...", r, v)
     p = (r2 * v2 - rv * rv) / mu              # |r x v|^2 / mu (Lagrange identity)
     alpha = 2.0 / np.sqrt(r2) - v2 / mu
     e = np.sqrt(np.clip(1.0 - p * alpha, 0.0, None))
@@ -117,10 +114,11 @@ def distance(o1, o2, t) -> np.ndarray:
     return np.sqrt(x * x + y * y + z * z)
 
 
-def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None):
+def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None, known=False):
     """Minimum of d(t) over [lo, hi] for pairs whose g has at most one − to + root there (the
     certified ones). o1, o2: Orbits of the pairs at their start times (taken as the first Newton
-    iterate; rel0: their relative dr, dv, da there if already known); lo, hi: (n,) or scalars.
+    iterate; rel0: their relative dr, dv, da there if already known); lo, hi: (n,) or scalars
+    (known: both evaluated, g(lo) < 0 <= g(hi)).
     Returns (dist, t_min): dist accurate to 1e-6 hbr, except
     for pairs proven to stay above hbr when far_exit (dist then approximate, > hbr)."""
     n = o1.n.shape[0]
@@ -130,8 +128,8 @@ def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None):
     tmin = np.empty(n)
     idx = np.arange(n)
     t = o1.t.copy()
-    lo_known = np.zeros(n, bool)
-    hi_known = np.zeros(n, bool)
+    lo_known = np.full(n, known)
+    hi_known = np.full(n, known)
     tol_d = 1e-6 * hbr
     sl = math.sqrt(lip)
     for it in range(_NEWTON_STEPS + 1):
@@ -201,107 +199,62 @@ def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None):
 
 
 # ------------------------------------------------------------------------------------------------
-# grid path (Cartesian states at TCA, rmm.kepler)
+# grid path
 
 
-def _dot(a, b):
-    return np.einsum("...i,...i->...", a, b)
+def _speed_distance(o1, o2, t):
+    """|dr| and |dv| of each pair at its time t (moves the orbits)."""
+    o1.advance(t)
+    o2.advance(t)
+    drx, dry, drz, dvx, dvy, dvz = relative(o1, o2)[:6]
+    return (np.sqrt(drx * drx + dry * dry + drz * drz),
+            np.sqrt(dvx * dvx + dvy * dvy + dvz * dvz))
 
 
-def _accel(r, mu):
-    rn = np.sqrt(_dot(r, r))
-    return r * (-mu / (rn * rn * rn))[..., None]
-
-
-def _relative_cart(r1, v1, r2, v2, t, mu):
-    ra, va = propagate(r1, v1, t, mu)
-    rb, vb = propagate(r2, v2, t, mu)
-    return rb - ra, vb - va, _accel(rb, mu) - _accel(ra, mu)
-
-
-def _newton_cart(r1, v1, r2, v2, t, lo, hi, lip, hbr, mu):
-    """newton_min for Cartesian states at TCA inside known brackets [lo, hi] (both ends
-    evaluated, g(lo) < 0 <= g(hi)). Returns (dist, t_min)."""
-    n = t.shape[0]
-    dist = np.full(n, np.inf)
-    tmin = np.empty(n)
-    idx = np.arange(n)
-    tol_d = 1e-6 * hbr
-    sl = math.sqrt(lip)
-    for it in range(_NEWTON_STEPS + 1):
-        dr, dv, da = _relative_cart(r1, v1, r2, v2, t, mu)
-        g = _dot(dr, dv)
-        vv = _dot(dv, dv)
-        gp = vv + _dot(dr, da)
-        neg = g < 0
-        lo = np.where(neg, t, lo)
-        hi = np.where(neg, hi, t)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            p = t - g / gp
-        tn = np.where((gp > 0) & (p >= lo) & (p <= hi), p, 0.5 * (lo + hi))
-        s = tn - t
-        vn = np.sqrt(vv)
-        rn = np.sqrt(_dot(dr, dr))
-        jerk = lip * (vn + sl * rn)
-        s2 = s * s
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            root_err = (3.0 * lip * vn + jerk) * rn * s2 / (2.0 * gp)
-        done = ((jerk * s2 * np.abs(s) <= 6.0 * tol_d) & (gp > 0) & (root_err * vn <= tol_d)) | (
-            (hi - lo) * vn <= tol_d) | (it == _NEWTON_STEPS)
-        sd = s[:, None]
-        x = dr + sd * (dv + (0.5 * sd) * da)
-        dx = np.sqrt(_dot(x, x))
-        dist[idx[done]] = dx[done]
-        tmin[idx[done]] = tn[done]
-        if done.all():
-            return dist, tmin
-        keep = ~done
-        idx = idx[keep]
-        r1, v1, r2, v2 = r1[keep], v1[keep], r2[keep], v2[keep]
-        t, lo, hi = tn[keep], lo[keep], hi[keep]
-    return dist, tmin
-
-
-def grid_min(r1, v1, r2, v2, window, hbr, lip_run, step, mu=MU_EARTH):
+def grid_min(o1, o2, window, hbr, lip_run, step):
     """Minimum distance over the window by a time grid, refinement of every local minimum and a
-    Lipschitz check between grid points (module docstring). States (m, 3) at TCA. Returns
-    (dist, t_min)."""
+    Lipschitz check between grid points (module docstring). Orbits of the pairs at any time.
+    Returns (dist, t_min)."""
     t0, t1 = window
     k = max(_GRID_MIN_STEPS, math.ceil((t1 - t0) / step))
     grid = np.linspace(t0, t1, k + 1)
-    m = r1.shape[0]
+    m = o1.n.shape[0]
     out_d = np.empty(m)
     out_t = np.empty(m)
     per = max(1, _GRID_CELLS // (k + 1))
     for s in range(0, m, per):
-        sl = slice(s, s + per)
-        a1, b1, a2, b2 = r1[sl], v1[sl], r2[sl], v2[sl]
-        # the universal anomaly of one sample at each grid time starts the iteration of all
-        chi1 = propagate(a1[0], b1[0], grid, mu, return_chi=True)[2][:, None]
-        chi2 = propagate(a2[0], b2[0], grid, mu, return_chi=True)[2][:, None]
-        ra, va = propagate(a1, b1, grid[:, None], mu, chi0=chi1)          # (k+1, mb, 3)
-        rb, vb = propagate(a2, b2, grid[:, None], mu, chi0=chi2)
-        dr = rb - ra
-        dv = vb - va
-        dg = np.sqrt(_dot(dr, dr))                            # (k+1, mb)
+        sel = np.arange(s, min(m, s + per))
+        a, b = o1.take(sel), o2.take(sel)
+        mb = sel.size
+        dg = np.empty((k + 1, mb))
+        vg = np.empty((k + 1, mb))
+        g = np.empty((k + 1, mb))
+        for i, t in enumerate(grid):
+            a.advance(t)
+            b.advance(t)
+            drx, dry, drz, dvx, dvy, dvz = relative(a, b)[:6]
+            dg[i] = np.sqrt(drx * drx + dry * dry + drz * drz)
+            vg[i] = np.sqrt(dvx * dvx + dvy * dvy + dvz * dvz)
+            g[i] = drx * dvx + dry * dvy + drz * dvz
         jmin = dg.argmin(axis=0)
-        cols = np.arange(dg.shape[1])
+        cols = np.arange(mb)
         dmin = dg[jmin, cols]                                 # every grid point is a candidate
         tmn = grid[jmin]
-        g = _dot(dr, dv)
         kk, jj = np.nonzero((g[:-1] < 0) & (g[1:] >= 0))     # local-minimum brackets
         if kk.size:
             ga, gb = g[kk, jj], g[kk + 1, jj]
             lo, hi = grid[kk], grid[kk + 1]
+            ra, rb = a.take(jj), b.take(jj)
             tg = lo - ga * (hi - lo) / (gb - ga)
-            d, td = _newton_cart(a1[jj], b1[jj], a2[jj], b2[jj], tg, lo, hi, lip_run, hbr, mu)
+            ra.advance(tg)
+            rb.advance(tg)
+            d, td = newton_min(ra, rb, lo, hi, hbr, lip_run, far_exit=False, known=True)
             _update_min(dmin, tmn, jj, d, td)
         # per-pair bound: these pairs may have a perigee below the run's rho
-        rho = np.maximum(np.minimum(perigee(a1, b1, mu), perigee(a2, b2, mu)), 1.0)
-        _lipschitz_check(a1, b1, a2, b2, grid, dg, np.sqrt(_dot(dv, dv)), dmin, tmn,
-                         mu * lipschitz(rho), hbr, mu)
-        out_d[sl] = dmin
-        out_t[sl] = tmn
+        rho = np.maximum(np.minimum(a.rp, b.rp), 1.0)
+        _lipschitz_check(a, b, grid, dg, vg, dmin, tmn, a.mu * lipschitz(rho), hbr)
+        out_d[sel] = dmin
+        out_t[sel] = tmn
     return out_d, out_t
 
 
@@ -325,13 +278,13 @@ def _vmax(v_a, v_b, d_a, d_b, lip, h):
         return np.where(den > 0.5, np.minimum(v_a + lh * d_a, v_b + lh * d_b) / den, np.inf)
 
 
-def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, tmin, lip, hbr, mu):
+def _lipschitz_check(o1, o2, grid, dg, vg, dmin, tmin, lip, hbr):
     """Make sure no grid interval hides a distance below hbr (updates dmin, tmin in place).
 
     On [a, b] (h = b - a), |dv| <= V = (|dv_a| + L h d_a) / (1 - L h^2) (the relative
     acceleration is <= L |dr|), so d(t) >= (d_a + d_b - V h) / 2. Intervals of pairs not yet hits
-    whose bound is below hbr are bisected (Kepler propagation at the midpoint) until every piece
-    is cleared or a point closer than hbr is found. lip: (m,) per-pair bound L (valid for chords
+    whose bound is below hbr are bisected (two-body moves to the midpoint) until every piece is
+    cleared or a point closer than hbr is found. lip: (m,) per-pair bound L (valid for chords
     <= rho between points above the lower perigee rho of the pair)."""
     h = grid[1] - grid[0]
     va = _vmax(vg[:-1], vg[1:], dg[:-1], dg[1:], lip[None, :], h)
@@ -344,9 +297,7 @@ def _lipschitz_check(r1, v1, r2, v2, grid, dg, vg, dmin, tmin, lip, hbr, mu):
         if jj.size == 0:
             return
         mid = 0.5 * (lo + hi)
-        dr, dv, _ = _relative_cart(r1[jj], v1[jj], r2[jj], v2[jj], mid, mu)
-        d_m = np.sqrt(_dot(dr, dr))
-        v_m = np.sqrt(_dot(dv, dv))
+        d_m, v_m = _speed_distance(o1.take(jj), o2.take(jj), mid)
         _update_min(dmin, tmin, jj, d_m, mid)
         hh = 0.5 * (hi - lo)
         # the two halves [lo, mid] and [mid, hi]
@@ -372,7 +323,6 @@ def window_min(o1, o2, window, hbr, setup, far_exit=True):
     """Minimum distance over the window of each pair (Orbits at TCA). Returns (dist, t_min,
     slow mask). The orbits are moved (pass copies if they are needed at TCA again)."""
     rho, lip, step = setup
-    mu = o1.mu
     st1, st2 = o1.state(), o2.state()
     tau = max(abs(window[0]), abs(window[1]))
     fast = convex_certified(st1, st2, o1.rp, o2.rp, rho, lip, tau)
@@ -388,12 +338,7 @@ def window_min(o1, o2, window, hbr, setup, far_exit=True):
         dist[i], tmin[i] = newton_min(o1.take(i), o2.take(i), window[0], window[1], hbr, lip,
                                       far_exit, rel)
     j = np.flatnonzero(~fast)
-    r1, v1 = (np.stack([x[j] for x in st1[k:k + 3]], axis=-1) for k in (0, 3))
-    r2, v2 = (np.stack([x[j] for x in st2[k:k + 3]], axis=-1) for k in (0, 3))
-    try:
-        dist[j], tmin[j] = grid_min(r1, v1, r2, v2, window, hbr, lip, step, mu)
-    except GeometryError as exc:
-        raise GeometryError(f"Monte Carlo samples: {exc}") from None
+    dist[j], tmin[j] = grid_min(o1.take(j), o2.take(j), window, hbr, lip, step)
     return dist, tmin, ~fast
 
 
