@@ -1,17 +1,26 @@
 """Benchmark: two-body Monte Carlo Pc (rmm.risk.montecarlo) in sample pairs per second, including
-sampling, Kepler propagation and the minimum-distance search.
+sampling, two-body motion, the closest-approach search and the first-contact bookkeeping.
 
-Cases: a fast LEO crossing (60 deg, 7.5 km/s relative, window +-2 s), a slow LEO shallow-angle
-encounter (~10 m/s, window +-200 s) and a GEO drift encounter (cm/s, window +-2 h). Baseline
-measured in the same run: a straightforward per-pair loop (Kepler propagation of one pair at a
-time, bounded Brent minimisation of the distance over the window with scipy) on a subset.
-The machine is shared: timings are noisy; wall and CPU (process) time are both shown.
+Sampling in equinoctial elements (the default) and Cartesian (`sampling="cartesian"`) in the
+same run, on:
+  * a fast LEO crossing (60 deg, 7.5 km/s relative, window +-2 s; the issue's speed target),
+  * a debris-like crossing (15 km/s, in-track sigma 100 km, radial/cross-track 1 km: the hits
+    are ~250 km down-track, the window is widened to them),
+  * a slow LEO shallow-angle encounter (~10 m/s, +-200 s) and a GEO drift encounter (cm/s,
+    +-2 h): the grid path.
+Per core = pairs / CPU second of one worker (process time: what one core delivers even when the
+shared machine gives the process less than a full core); wall = pairs / elapsed second.
+Scaling: the same run with 1 and 2 worker threads, and with two processes of one thread each
+(multiprocessing, spawn) on half the pairs each, so threads can be compared with processes.
+Baseline in the same run: a straightforward per-pair loop (rmm.kepler propagation of one pair at a
+time, bounded Brent minimisation of the distance with scipy) on a subset.
 
     python bench/montecarlo.py [N_FAST]
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import sys
 import time
@@ -36,6 +45,25 @@ def leo_fast():
     c[:3, :3] = np.diag([50.0, 200.0, 40.0]) ** 2
     c[3:, 3:] = np.eye(3) * 1e-4
     return (r1, v1, c, r2, v2, c.copy()), 10.0, (-2.0, 2.0)
+
+
+def debris():
+    """As tests/mc_reference.debris_case(k_w=2.5, hbr=200, sig_r=sig_n=1000)."""
+    from rmm.geometry import equinoctial as eq
+
+    radius, th = 7000e3, np.radians(170.0)
+    v = np.sqrt(MU / radius)
+    r1, v1 = np.array([radius, 0.0, 0.0]), np.array([0.0, v, 0.0])
+    w_hat = np.array([0.0, np.cos(th / 2), np.sin(th / 2)])
+    r2 = r1 + 2.5 * np.hypot(100e3 * np.cos(th / 2), 1e3 * np.sin(th / 2)) * w_hat
+    v2 = np.sqrt(MU / np.linalg.norm(r2)) * np.array([0.0, np.cos(th), np.sin(th)])
+    el = eq.from_cartesian(r2, v2)
+    q = np.diag([(0.75e3 * el[0] / radius) ** 2, 0.5 * (1e3 / radius) ** 2,
+                 0.5 * (1e3 / radius) ** 2, (0.5e3 / radius) ** 2, (0.5e3 / radius) ** 2,
+                 (100e3 / radius) ** 2])
+    jac = eq.jacobian(el)
+    c2 = jac @ q @ jac.T
+    return (r1, v1, np.zeros((6, 6)), r2, v2, 0.5 * (c2 + c2.T)), 200.0, None
 
 
 def leo_slow():
@@ -63,6 +91,9 @@ def geo_slow():
     return (r1, v1, c, r2, v2, c.copy()), 20.0, (-7200.0, 7200.0)
 
 
+CASES = {"leo_fast": leo_fast, "debris": debris, "leo_slow": leo_slow, "geo_slow": geo_slow}
+
+
 def loop_baseline(case, hbr, window, n, seed=0):
     """Per pair: bounded Brent minimisation (scipy) of the Kepler distance, from a 9-point scan."""
     from scipy.optimize import minimize_scalar
@@ -71,7 +102,6 @@ def loop_baseline(case, hbr, window, n, seed=0):
     rng = np.random.default_rng(seed)
     f1, _, _ = sampling_factor(c1, "1")
     f2, _, _ = sampling_factor(c2, "2")
-    hits = 0
     t0 = time.perf_counter()
     for _ in range(n):
         x1 = np.concatenate([r1, v1]) + f1 @ rng.standard_normal(6)
@@ -84,36 +114,91 @@ def loop_baseline(case, hbr, window, n, seed=0):
         grid = np.linspace(window[0], window[1], 9)
         k = int(np.argmin([dist(t) for t in grid]))
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, 8)]
-        res = minimize_scalar(dist, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6})
-        hits += res.fun < hbr
+        minimize_scalar(dist, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6})
     return n / (time.perf_counter() - t0)
 
 
-def run(name, make, n, n_loop, workers=None):
-    case, hbr, window = make()
-    montecarlo_pc(*case, hbr=hbr, window=window, n_samples=min(n, 20_000), seed=0)   # warm-up
-    c0 = time.process_time()
-    res = montecarlo_pc(*case, hbr=hbr, window=window, n_samples=n, seed=1, workers=workers)
-    cpu = time.process_time() - c0
-    loop = loop_baseline(case, hbr, window, n_loop)
-    print(f"{name:34s} {n:9d} {res.hits:7d} {res.estimate:10.3e} "
-          f"[{res.ci95[0]:.2e},{res.ci95[1]:.2e}] {res.pairs_per_s:11.4g} {n / cpu:11.4g} "
-          f"{loop:9.3g} {res.pairs_per_s / loop:8.0f}x  slow-path {res.slow_path_pairs}")
-    return res.pairs_per_s
+def timed(name, n, sampling="equinoctial", workers=1, seed=1, reps=1):
+    """(best wall pairs/s, best CPU pairs/s, result) over reps runs."""
+    case, hbr, window = CASES[name]()
+    best_wall = best_cpu = 0.0
+    res = None
+    for _ in range(reps):
+        c0 = time.process_time()
+        res = montecarlo_pc(*case, hbr=hbr, window=window, n_samples=n, seed=seed,
+                            workers=workers, sampling=sampling)
+        cpu = time.process_time() - c0
+        best_wall = max(best_wall, n / res.elapsed_s)
+        best_cpu = max(best_cpu, n / cpu)
+    return best_wall, best_cpu, res
 
 
-def main(n_fast=1_000_000):
-    print(f"{'case':34s} {'samples':>9s} {'hits':>7s} {'Pc':>10s} {'95% CI':>19s} "
-          f"{'pairs/s':>11s} {'pairs/cpu-s':>11s} {'loop/s':>9s} {'speed-up':>9s}")
-    fast = run("fast LEO crossing, 7.5 km/s, +-2 s", leo_fast, n_fast, 300)
-    run("  same, one thread", leo_fast, n_fast, 100, workers=1)
-    run("slow LEO, ~10 m/s, +-200 s", leo_slow, max(n_fast // 5, 1000), 100)
-    run("GEO drift, cm/s, +-2 h", geo_slow, max(n_fast // 10, 1000), 50)
-    print(f"(threads: default min(CPU count, 4) = {min(os.cpu_count() or 1, 4)}; shared machine: "
-          "timings are noisy; pairs/s is wall clock incl. sampling, propagation and "
-          "minimum-distance search; pairs/cpu-s counts the CPU time of all threads)")
-    print(f"RESULT montecarlo_pairs_per_s {fast:.4g} 1/s")
+def _child(args):
+    name, n, seed = args
+    case, hbr, window = CASES[name]()
+    res = montecarlo_pc(*case, hbr=hbr, window=window, n_samples=n, seed=seed, workers=1)
+    return res.hits
+
+
+def two_processes(name, n):
+    """Wall pairs/s of two processes (one thread each) doing n/2 pairs each, started before the
+    clock (spawn: each imports rmm), so only the Monte Carlo is timed."""
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        pool.map(_child, [(name, 20_000, 0)] * 2)              # warm-up: imports, first calls
+        t0 = time.perf_counter()
+        pool.map(_child, [(name, n // 2, 1), (name, n // 2, 2)])
+        return n / (time.perf_counter() - t0)
+
+
+def row(label, n, wall, cpu, res, extra=""):
+    print(f"{label:44s} {n:9d} {res.hits:6d} {res.estimate:10.3e} "
+          f"[{res.ci95[0]:.2e},{res.ci95[1]:.2e}] {wall:10.4g} {cpu:10.4g}  {extra}")
+
+
+def main(n_fast=2_000_000):
+    load = os.getloadavg()[0]
+    print(f"machine: {os.cpu_count()} cores, load average {load:.2f} (shared: timings are noisy)")
+    print(f"{'case':44s} {'samples':>9s} {'hits':>6s} {'Pc':>10s} {'95% CI':>19s} "
+          f"{'pairs/s':>10s} {'pairs/cpu-s':>10s}")
+    for name in CASES:                                              # warm-up
+        timed(name, 20_000)
+    eq_wall, eq_cpu, res = timed("leo_fast", n_fast, reps=3)
+    row("fast LEO 7.5 km/s, equinoctial, 1 thread", n_fast, eq_wall, eq_cpu, res)
+    ca_wall, ca_cpu, res = timed("leo_fast", n_fast, "cartesian", reps=3)
+    row("fast LEO 7.5 km/s, cartesian, 1 thread", n_fast, ca_wall, ca_cpu, res)
+    nd = n_fast // 2
+    de_wall, de_cpu, res = timed("debris", nd, reps=2)
+    row("debris 15 km/s, equinoctial, 1 thread", nd, de_wall, de_cpu, res,
+        f"window {res.window[0]:.1f}..{res.window[1]:.1f} s")
+    dc_wall, dc_cpu, res = timed("debris", nd, "cartesian", reps=2)
+    row("debris 15 km/s, cartesian, 1 thread", nd, dc_wall, dc_cpu, res)
+    ns = max(n_fast // 20, 1000)
+    wall, cpu, res = timed("leo_slow", ns)
+    row("slow LEO ~10 m/s +-200 s, equinoctial", ns, wall, cpu, res,
+        f"grid path {res.slow_path_pairs}")
+    ng = max(n_fast // 40, 1000)
+    wall, cpu, res = timed("geo_slow", ng)
+    row("GEO drift cm/s +-2 h, equinoctial", ng, wall, cpu, res, f"grid path {res.slow_path_pairs}")
+
+    w1, _, r1 = timed("leo_fast", n_fast, workers=1, reps=2)
+    w2, c2, r2 = timed("leo_fast", n_fast, workers=2, reps=2)
+    assert r1.hits == r2.hits
+    p2 = two_processes("leo_fast", n_fast)
+    print(f"scaling, fast LEO equinoctial, wall pairs/s: 1 thread {w1:.4g}, 2 threads {w2:.4g} "
+          f"({w2 / w1:.2f}x), 2 processes {p2:.4g} ({p2 / w1:.2f}x); same hits with 1 and 2 "
+          f"threads: {r1.hits}")
+    loop = loop_baseline(*leo_fast(), 200)
+    print(f"baseline per-pair loop (kepler + Brent): {loop:.3g} pairs/s; equinoctial MC per core "
+          f"{eq_cpu / loop:.0f}x")
+    print(f"RESULT mc_equinoctial_pairs_per_s_per_core {eq_cpu:.4g} 1/s")
+    print(f"RESULT mc_cartesian_pairs_per_s_per_core {ca_cpu:.4g} 1/s")
+    print(f"RESULT mc_equinoctial_debris_pairs_per_s_per_core {de_cpu:.4g} 1/s")
+    print(f"RESULT mc_equinoctial_speedup_2_threads {w2 / w1:.3g} x")
+    print(f"RESULT mc_equinoctial_speedup_2_processes {p2 / w1:.3g} x")
+    print(f"RESULT mc_equinoctial_vs_loop {eq_cpu / loop:.4g} x")
+    print(f"RESULT montecarlo_pairs_per_s {eq_wall:.4g} 1/s")
 
 
 if __name__ == "__main__":
-    main(int(float(sys.argv[1])) if len(sys.argv) > 1 else 1_000_000)
+    main(int(float(sys.argv[1])) if len(sys.argv) > 1 else 2_000_000)

@@ -193,18 +193,16 @@ def _draw(ctx, j, nb):
     return s1.orbits(e1), s2.orbits(e2), bad
 
 
-def _own_closest(o1, o2, dist, tmin, window, limits, hbr, lip):
-    """Each pair's own closest approach: the window minimum when inside, else Newton continued
-    past the window edge (within limits). Returns (own_d, own_t)."""
+def _own_closest(o1, o2, tmin, t_own, d_own, window, limits, hbr, lip):
+    """Each pair's own closest approach: refines, past the window edge (within limits), the
+    pairs whose estimate beyond an edge may come within the HBR. Updates t_own, d_own."""
     ta, tb = window
-    own_d, own_t = dist.copy(), tmin.copy()
-    edge = np.flatnonzero((tmin <= ta) | (tmin >= tb))
+    edge = np.flatnonzero((d_own < hbr) & ((tmin <= ta) | (tmin >= tb)))
     if edge.size:
         a, b = o1.take(edge), o2.take(edge)
         a.advance(tmin[edge])
         b.advance(tmin[edge])
-        own_d[edge], own_t[edge] = newton_min(a, b, limits[0], limits[1], hbr, lip)
-    return own_d, own_t
+        d_own[edge], t_own[edge] = newton_min(a, b, limits[0], limits[1], hbr, lip)
 
 
 def _run_chunk(o1, o2, ctx, window) -> tuple[_Tally, np.ndarray, np.ndarray]:
@@ -213,7 +211,7 @@ def _run_chunk(o1, o2, ctx, window) -> tuple[_Tally, np.ndarray, np.ndarray]:
     out = _Tally(trials=o1.n.shape[0])
     if out.trials == 0:
         return out, np.empty(0), np.empty(0)
-    dist, tmin, slow = window_min(o1, o2, window, hbr, setup)
+    dist, tmin, slow, own_t, own_d = window_min(o1, o2, window, hbr, setup)
     out.slow = int(np.count_nonzero(slow))
     out.dmin = float(dist.min())
     cand = np.flatnonzero(dist < hbr)
@@ -229,7 +227,8 @@ def _run_chunk(o1, o2, ctx, window) -> tuple[_Tally, np.ndarray, np.ndarray]:
                                     ~slow[ih])
             edge = _EDGE_FRACTION * (tb - ta)
             out.near_edge = int(np.count_nonzero((t_first - ta < edge) | (tb - t_first < edge)))
-    own_d, own_t = _own_closest(o1, o2, dist, tmin, window, limits, hbr, setup[1])
+    _own_closest(o1, o2, tmin, own_t, own_d, window, limits, hbr, setup[1])
+    own_t = np.clip(own_t, limits[0], limits[1])
     out.spread = _span(own_t)
     within = own_d < hbr
     out.spread_hits = _span(own_t[within])
@@ -312,7 +311,8 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
                   workers: int | None = None, *, sampling: str = "equinoctial",
                   pc_hint: float | None = None, max_samples: int = CARA_MAX_SAMPLES,
                   limits: tuple[float, float] | None = None,
-                  cover_closest_approaches: bool = True) -> MonteCarloResult:
+                  cover_closest_approaches: bool = True,
+                  parallel: str = "threads") -> MonteCarloResult:
     """Two-body Monte Carlo probability of collision (module docstring).
 
     r1, v1, r2, v2: (3,) mean states at TCA [m, m/s], inertial frame; cov1, cov2: (6,6) inertial
@@ -320,17 +320,21 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
     window: (t_a, t_b) [s from TCA]; None = default_window (Coppola bounds within ±P_min/4).
     n_samples: sample pairs; None = required_samples(pc_hint) (~400 hits) capped at max_samples.
     seed: integer for reproducibility (a fresh one is drawn and reported when None).
-    sampling: "equinoctial" (default) or "cartesian". limits: the window is never widened beyond
-    (default: encounter_segment, CARA's [T_A, T_B]; pass nc3d's segment when there is one).
+    sampling: "equinoctial" (default) or "cartesian".
+    limits: the window is never widened beyond them (default: encounter_segment, CARA's
+    [T_A, T_B]; pass nc3d's segment when there is one).
     cover_closest_approaches: widen the window to the samples' own closest approaches (step 4);
-    False keeps the window as given (reported in window_covers). workers: threads (None or 0 =
-    min(cpu count, 4)); batch: pairs processed at once within a block (memory ~ 2 kB x batch per
-    worker). The result depends only on the seed, the inputs and n_samples."""
+    False keeps the window as given (reported in window_covers).
+    workers: threads or processes (parallel = "threads" | "processes"; None or 0 = min(cpu
+    count, 4)); batch: pairs processed at once within a block (memory ~2 kB x batch per worker).
+    The result depends only on the seed, the inputs and n_samples."""
     r1, v1 = _check_state(r1, v1, "object 1")
     r2, v2 = _check_state(r2, v2, "object 2")
     hbr = float(hbr)
     if not (math.isfinite(hbr) and hbr > 0):
         raise GeometryError(f"hard-body radius must be positive, got {hbr}")
+    if parallel not in ("threads", "processes"):
+        raise GeometryError(f"parallel must be 'threads' or 'processes', got {parallel!r}")
     if sampling not in ("equinoctial", "cartesian"):
         raise GeometryError(f"sampling must be 'equinoctial' or 'cartesian', got {sampling!r}")
     sampler = EquinoctialSampler if sampling == "equinoctial" else CartesianSampler
@@ -371,7 +375,7 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
     passes = 0
     while True:
         passes += 1
-        tally = _run_all(blocks, ctx, win, workers)
+        tally = _run_all(blocks, ctx, win, workers, parallel)
         unc = tally.uncovered
         need = math.isfinite(unc[0]) or tally.start_uncovered
         if not (cover_closest_approaches and need) or passes >= _WIDEN_PASSES:
@@ -404,9 +408,13 @@ def _nan_span(s):
     return s if math.isfinite(s[0]) else (math.nan, math.nan)
 
 
-def _run_all(blocks, ctx, window, workers) -> _Tally:
+def _run_all(blocks, ctx, window, workers, parallel) -> _Tally:
     if workers == 1 or len(blocks) == 1:
         parts = [_run_block(j, nb, ctx, window) for j, nb in blocks]
+    elif parallel == "processes":
+        pool = _process_pool(workers)
+        tasks = [(j, nb, ctx, window) for j, nb in blocks]
+        parts = list(pool.map(_run_task, tasks, chunksize=max(1, len(tasks) // (4 * workers))))
     else:
         from concurrent.futures import ThreadPoolExecutor
 
@@ -418,6 +426,28 @@ def _run_all(blocks, ctx, window, workers) -> _Tally:
     return total
 
 
+def _run_task(task) -> _Tally:
+    keep_heap()
+    return _run_block(*task)
+
+
+_POOL: dict = {}
+
+
+def _process_pool(workers: int):
+    """A pool of `workers` processes (fork), kept for the next runs."""
+    pool = _POOL.get(workers)
+    if pool is None:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        for old in _POOL.values():
+            old.shutdown(wait=False, cancel_futures=True)
+        _POOL.clear()
+        pool = _POOL[workers] = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
+    return pool
+
+
 def min_distance(r1, v1, r2, v2, window: tuple[float, float], hbr: float = 1.0,
                  mu: float = MU_EARTH) -> np.ndarray:
     """Minimum two-body distance [m] over the window (t_start, t_stop) [s] of each pair of states
@@ -427,9 +457,8 @@ def min_distance(r1, v1, r2, v2, window: tuple[float, float], hbr: float = 1.0,
     setup = search_setup(np.concatenate([r1, r2]), np.concatenate([v1, v2]), mu, 1.0)
     o1 = _orbits_of(r1, v1, mu)
     o2 = _orbits_of(r2, v2, mu)
-    d, _, _ = window_min(o1, o2, (float(window[0]), float(window[1])), float(hbr), setup,
-                         far_exit=False)
-    return d
+    return window_min(o1, o2, (float(window[0]), float(window[1])), float(hbr), setup,
+                      far_exit=False)[0]
 
 
 def _orbits_of(r, v, mu):

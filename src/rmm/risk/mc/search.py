@@ -114,18 +114,26 @@ def distance(o1, o2, t) -> np.ndarray:
     return np.sqrt(x * x + y * y + z * z)
 
 
-def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None, known=False):
+def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None, known=False, own=False):
     """Minimum of d(t) over [lo, hi] for pairs whose g has at most one − to + root there (the
     certified ones). o1, o2: Orbits of the pairs at their start times (taken as the first Newton
     iterate; rel0: their relative dr, dv, da there if already known); lo, hi: (n,) or scalars
     (known: both evaluated, g(lo) < 0 <= g(hi)).
-    Returns (dist, t_min): dist accurate to 1e-6 hbr, except
-    for pairs proven to stay above hbr when far_exit (dist then approximate, > hbr)."""
+
+    Returns (dist, t_min): dist accurate to 1e-6 hbr, except for pairs proven to stay above hbr
+    when far_exit (dist then approximate, > hbr). own=True adds (t_own, d_own): each pair's own
+    closest approach, the minimum itself when inside [lo, hi]; for a minimum at an edge the
+    Newton estimate past the edge from the edge state, with d_own the model distance there
+    minus twice its error bound (a lower bound to refine when it is below hbr; −inf when the
+    model does not apply)."""
     n = o1.n.shape[0]
     lo = np.broadcast_to(np.asarray(lo, float), (n,)).copy()
     hi = np.broadcast_to(np.asarray(hi, float), (n,)).copy()
+    lo0, hi0 = lo.copy(), hi.copy()
     dist = np.full(n, np.inf)
     tmin = np.empty(n)
+    t_own = np.empty(n) if own else None
+    d_own = np.empty(n) if own else None
     idx = np.arange(n)
     t = o1.t.copy()
     lo_known = np.full(n, known)
@@ -184,10 +192,17 @@ def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None, known=False):
         if done.all():
             dist[idx] = dx
             tmin[idx] = tn
+            if own:
+                _own_estimate(t_own, d_own, idx, slice(None), tn, dx, p, t, rel0, vn, rn, jerk,
+                              gp, lip, lo0, hi0)
+                return dist, tmin, t_own, d_own
             return dist, tmin
         if done.any():
             dist[idx[done]] = dx[done]
             tmin[idx[done]] = tn[done]
+            if own:
+                _own_estimate(t_own, d_own, idx[done], done, tn, dx, p, t, rel0, vn, rn, jerk,
+                              gp, lip, lo0, hi0)
             keep = np.flatnonzero(~done)
             idx = idx[keep]
             o1, o2 = o1.take(keep), o2.take(keep)
@@ -196,6 +211,32 @@ def newton_min(o1, o2, lo, hi, hbr, lip, far_exit=True, rel0=None, known=False):
         else:
             t = tn
     raise AssertionError("unreachable")
+
+
+def _own_estimate(t_own, d_own, j, sel, tn, dx, p, t, rel, vn, rn, jerk, gp, lip, lo0, hi0):
+    """newton_min's own-closest-approach output for the pairs j (positions sel of the current
+    arrays) that are done."""
+    tn, dx, p, t, vn, rn, jerk, gp = (x[sel] for x in (tn, dx, p, t, vn, rn, jerk, gp))
+    t_own[j] = tn
+    d_own[j] = dx
+    edge = (tn <= lo0[j]) | (tn >= hi0[j])
+    if not edge.any():
+        return
+    e = np.flatnonzero(edge)
+    sp = p[e] - t[e]
+    drx, dry, drz, dvx, dvy, dvz, dax, day, daz = (x[sel][e] for x in rel)
+    h = 0.5 * sp
+    xx = drx + sp * (dvx + h * dax)
+    xy = dry + sp * (dvy + h * day)
+    xz = drz + sp * (dvz + h * daz)
+    s2 = sp * sp
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        err = (jerk[e] * s2 * np.abs(sp) / 6.0
+               + (3.0 * lip * vn[e] + jerk[e]) * rn[e] * s2 / (2.0 * gp[e]) * vn[e])
+        lower = np.sqrt(xx * xx + xy * xy + xz * xz) - 2.0 * err
+    lower = np.where((gp[e] > 0) & np.isfinite(lower), lower, -np.inf)
+    t_own[j[e]] = np.where(np.isfinite(p[e]), p[e], tn[e])
+    d_own[j[e]] = lower
 
 
 # ------------------------------------------------------------------------------------------------
@@ -321,7 +362,8 @@ def _lipschitz_check(o1, o2, grid, dg, vg, dmin, tmin, lip, hbr):
 
 def window_min(o1, o2, window, hbr, setup, far_exit=True):
     """Minimum distance over the window of each pair (Orbits at TCA). Returns (dist, t_min,
-    slow mask). The orbits are moved (pass copies if they are needed at TCA again)."""
+    slow mask, t_own, d_own) with newton_min's own-closest-approach estimates (grid pairs: the
+    window minimum, d_own = −inf when it lies at an edge). The orbits are moved."""
     rho, lip, step = setup
     st1, st2 = o1.state(), o2.state()
     tau = max(abs(window[0]), abs(window[1]))
@@ -329,17 +371,20 @@ def window_min(o1, o2, window, hbr, setup, far_exit=True):
     n = fast.shape[0]
     if fast.all():
         rel = [b - a for a, b in zip(st1, st2, strict=True)]
-        return (*newton_min(o1, o2, window[0], window[1], hbr, lip, far_exit, rel), ~fast)
-    dist = np.empty(n)
-    tmin = np.empty(n)
+        dist, tmin, t_own, d_own = newton_min(o1, o2, window[0], window[1], hbr, lip, far_exit,
+                                              rel, own=True)
+        return dist, tmin, ~fast, t_own, d_own
+    dist, tmin, t_own, d_own = (np.empty(n) for _ in range(4))
     i = np.flatnonzero(fast)
     if i.size:
         rel = [b[i] - a[i] for a, b in zip(st1, st2, strict=True)]
-        dist[i], tmin[i] = newton_min(o1.take(i), o2.take(i), window[0], window[1], hbr, lip,
-                                      far_exit, rel)
+        dist[i], tmin[i], t_own[i], d_own[i] = newton_min(
+            o1.take(i), o2.take(i), window[0], window[1], hbr, lip, far_exit, rel, own=True)
     j = np.flatnonzero(~fast)
-    dist[j], tmin[j] = grid_min(o1.take(j), o2.take(j), window, hbr, lip, step)
-    return dist, tmin, ~fast
+    dj, tj = grid_min(o1.take(j), o2.take(j), window, hbr, lip, step)
+    dist[j], tmin[j], t_own[j] = dj, tj, tj
+    d_own[j] = np.where((tj <= window[0]) | (tj >= window[1]), -np.inf, dj)
+    return dist, tmin, ~fast, t_own, d_own
 
 
 def first_contact(o1, o2, t_lo, t_hi, hbr, step, fast):
