@@ -56,11 +56,16 @@ def _pc2d_dblquad(r1, v1, c1, r2, v2, c2, hbr):
     return val
 
 
-def test_fast_encounter_interval_contains_dblquad_pc():
+@pytest.mark.parametrize("sampling", ["equinoctial", "cartesian"])
+def test_fast_encounter_interval_contains_dblquad_pc(sampling):
+    # compact covariances (50-300 m): the curvature of the in-track spread is negligible and both
+    # samplings give the straight-line 2-D Pc
     case = _fast_leo()
     ref = _pc2d_dblquad(*case, hbr=10.0)
     assert 1e-3 < ref < 1e-2
-    res = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=400_000, seed=11)
+    res = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=400_000, seed=11,
+                        sampling=sampling)
+    assert res.sampling == sampling
     assert res.samples == 400_000 and res.hits == round(res.estimate * res.samples)
     assert res.ci95 == clopper_pearson(res.hits, res.samples)
     # checked with the 99.9 % interval: a fixed seed makes the 95 % one fail 1 run in 20 even
@@ -71,19 +76,22 @@ def test_fast_encounter_interval_contains_dblquad_pc():
     assert res.cov_repaired == (False, False)
 
 
-def test_reproducible_with_seed_and_batch_size_invariant():
+@pytest.mark.parametrize("sampling", ["equinoctial", "cartesian"])
+def test_reproducible_with_seed_and_batch_size_invariant(sampling):
     case = _fast_leo(miss=(5.0, 5.0))
-    a = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=5)
-    b = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=5, batch=777,
-                      workers=1)
-    c = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=6)
-    w = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, seed=5, workers=3)
+    kw = dict(hbr=10.0, window=(-2.0, 2.0), n_samples=60_000, sampling=sampling)
+    a = montecarlo_pc(*case, seed=5, **kw)
+    b = montecarlo_pc(*case, seed=5, batch=777, workers=1, **kw)
+    c = montecarlo_pc(*case, seed=6, **kw)
+    w = montecarlo_pc(*case, seed=5, workers=3, **kw)
     assert a.hits == b.hits == w.hits and a.min_distance_min == b.min_distance_min
     assert w.min_distance_min == a.min_distance_min
     assert a.seed == 5 and a.hits > 50
     assert c.hits != a.hits or c.min_distance_min != a.min_distance_min
-    d = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=1000, seed=None)
-    e = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=1000, seed=d.seed)
+    d = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=1000, seed=None,
+                      sampling=sampling)
+    e = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=1000, seed=d.seed,
+                      sampling=sampling)
     assert d.hits == e.hits and d.min_distance_min == e.min_distance_min
 
 
@@ -214,20 +222,20 @@ def test_grid_path_agrees_with_certified_path():
     assert b.min_distance_min == pytest.approx(a.min_distance_min, abs=1e-4)
 
 
-def test_zero_covariance_is_a_point_and_npd_is_repaired():
+@pytest.mark.parametrize("sampling", ["equinoctial", "cartesian"])
+def test_zero_covariance_is_a_point_and_npd_is_repaired(sampling):
     r1, v1, c1, r2, v2, c2 = _fast_leo(miss=(3.0, 4.0))
     z = np.zeros((6, 6))
-    hit = montecarlo_pc(r1, v1, z, r2, v2, z, hbr=10.0, window=(-1.0, 1.0), n_samples=500,
-                        seed=1)
+    kw = dict(n_samples=500, seed=1, sampling=sampling)
+    hit = montecarlo_pc(r1, v1, z, r2, v2, z, hbr=10.0, window=(-1.0, 1.0), **kw)
     assert hit.hits == 500 and hit.ci95[1] == 1.0
     assert hit.min_distance_min == pytest.approx(5.0, abs=1e-3)
-    miss = montecarlo_pc(r1, v1, z, r2, v2, z, hbr=4.0, window=(-1.0, 1.0), n_samples=500,
-                         seed=1)
+    miss = montecarlo_pc(r1, v1, z, r2, v2, z, hbr=4.0, window=(-1.0, 1.0), **kw)
     assert miss.hits == 0 and miss.ci95[0] == 0.0
     bad = c1.copy()
     bad[0, 1] = bad[1, 0] = 1.5 * np.sqrt(bad[0, 0] * bad[1, 1])     # correlation 1.5
     res = montecarlo_pc(r1, v1, bad, r2, v2, c2, hbr=10.0, window=(-2.0, 2.0), n_samples=2000,
-                        seed=1)
+                        seed=1, sampling=sampling)
     assert res.cov_repaired == (True, False) and res.cov_min_eig[0] < 0
     f, rep, _ = sampling_factor(bad, "x")
     assert rep and np.all(np.linalg.eigvalsh(f @ f.T) > -1e-9 * np.max(bad))
