@@ -37,7 +37,7 @@ from rmm.kepler import orbit_period
 from rmm.risk.montecarlo import clopper_pearson, coppola_bounds, montecarlo_pc
 
 KEP2BODY = [  # (file, HBR, window, expected, samples)
-    ("AlfanoTestCase05.cdm", 10.0, (-1420.0, 1420.0), 0.044498913, 60_000),
+    ("AlfanoTestCase05.cdm", 10.0, (-1420.0, 1420.0), 0.044498913, 120_000),
     ("AlfanoTestCase06.cdm", 10.0, (-1420.0, 1420.0), 0.0043005, 300_000),
 ]
 OMITRON = [  # (file, HBR, expected, samples, raw Coppola window)
@@ -52,7 +52,7 @@ A09_SAMPLES = {1: 50_000, 2: 50_000, 3: 50_000, 4: 50_000, 5: 100_000, 6: 100_00
                8: 100_000, 9: 30_000, 10: 20_000, 11: 100_000, 12: 100_000}
 
 
-def _alfano2009():
+def alfano2009_cases():
     return json.loads((CARA / "cara-alfano2009.json").read_text())["cases"]
 
 
@@ -80,7 +80,7 @@ def test_pc_mc_omitron_cdm(name, hbr, expected, n, raw):
 
 @pytest.mark.parametrize("case", range(1, 13))
 def test_alfano2009_cara_mc_inside_our_interval(case):
-    c = _alfano2009()[case - 1]
+    c = alfano2009_cases()[case - 1]
     assert c["case"] == case
     e = c["expected"]
     args = [np.array(c[k], float) for k in ("r1_m", "v1_mps", "C1_eci_m2", "r2_m", "v2_mps",
