@@ -174,6 +174,60 @@ def test_first_contacts_split_by_window_and_contact_at_start():
     # the distances themselves are checked in tests/test_montecarlo.py (dense grids)
 
 
+def _entry_bruteforce(r1, v1, r2, v2, t_lo, t_hi, hbr, n_grid=4001):
+    """First time in [t_lo, t_hi] with |dr| <= hbr by a dense grid of rmm.kepler propagations and
+    bisection (per pair, plain loops)."""
+    out = []
+    for j in range(r1.shape[0]):
+        def d(t, j=j):
+            return np.linalg.norm(propagate(r2[j], v2[j], t)[0] - propagate(r1[j], v1[j], t)[0])
+        tg = np.linspace(t_lo, t_hi[j], n_grid)
+        dg = np.linalg.norm(propagate(r2[j], v2[j], tg[:, None])[0]
+                            - propagate(r1[j], v1[j], tg[:, None])[0], axis=-1)
+        k = int(np.argmax(dg <= hbr))
+        lo, hi = tg[max(k - 1, 0)], tg[k]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if d(mid) <= hbr else (mid, hi)
+        out.append(hi)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("kind", ["fast", "geo_slow"])
+def test_first_contact_times_against_bruteforce(kind):
+    from rmm.risk.mc.search import first_contact, search_setup, window_min
+
+    if kind == "fast":
+        r1, v1, c1, r2, v2, c2 = _leo(miss=(3.0, 2.0), sig=(10.0, 80.0, 10.0))
+        window, hbr = (-2.0, 2.0), 10.0
+    else:
+        r = 42164e3
+        sp = math.sqrt(MU / r)
+        r1, v1 = np.array([r, 0.0, 0.0]), np.array([0.0, sp, 0.0])
+        r2, v2 = r1 + np.array([0.0, 30.0, 20.0]), v1 + np.array([0.01, -0.02, 0.005])
+        c1 = np.diag([40.0, 150.0, 40.0, 0.005, 0.003, 0.005]) ** 2
+        c2 = c1.copy()
+        window, hbr = (-7200.0, 7200.0), 20.0
+    rng = np.random.default_rng(8)
+    x1 = np.concatenate([r1, v1]) + rng.standard_normal((4000, 6)) @ np.linalg.cholesky(c1).T
+    x2 = np.concatenate([r2, v2]) + rng.standard_normal((4000, 6)) @ np.linalg.cholesky(c2).T
+    el1, el2 = eq.from_cartesian(x1[:, :3], x1[:, 3:]), eq.from_cartesian(x2[:, :3], x2[:, 3:])
+    o1, o2 = Orbits.from_elements(el1.T.copy(), 1.0), Orbits.from_elements(el2.T.copy(), 1.0)
+    setup = search_setup(np.stack([r1, r2]), np.stack([v1, v2]), MU, 0.95)
+    dist, tmin, slow, _, _ = window_min(o1, o2, window, hbr, setup)
+    o1, o2 = Orbits.from_elements(el1.T.copy(), 1.0), Orbits.from_elements(el2.T.copy(), 1.0)
+    start = np.linalg.norm(propagate(x2[:, :3], x2[:, 3:], window[0])[0]
+                           - propagate(x1[:, :3], x1[:, 3:], window[0])[0], axis=-1)
+    hits = np.flatnonzero((dist < hbr) & (start > hbr))[:25]
+    assert hits.size >= 10 and (slow[hits].all() if kind == "geo_slow" else not slow.any())
+    got = first_contact(o1.take(hits), o2.take(hits), window[0], tmin[hits], hbr, setup[2],
+                        ~slow[hits])
+    ref = _entry_bruteforce(x1[hits, :3], x1[hits, 3:], x2[hits, :3], x2[hits, 3:], window[0],
+                            tmin[hits], hbr)
+    tol = 1e-6 if kind == "fast" else 1e-3
+    assert np.max(np.abs(got - ref)) < tol, np.max(np.abs(got - ref))
+
+
 def test_narrow_window_is_widened_to_the_own_closest_approaches():
     """Debris-like case: the encounter is ~13-19 s after TCA. A window of (-1, 1) s is widened
     until it holds every within-HBR pair's own closest approach; the hits equal those of a wide

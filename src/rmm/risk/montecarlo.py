@@ -92,10 +92,24 @@ _EDGE_FRACTION = 0.05          # CARA SDMC: hits in the first or last 5 % of the
 
 @dataclass(frozen=True)
 class MonteCarloResult:
-    """Monte Carlo Pc: estimate = hits / trials, ci95 = Clopper-Pearson 95 % interval.
+    """Monte Carlo Pc: estimate = hits / trials, ci95 = Clopper-Pearson 95 % interval of it.
 
-    hits: pairs whose first contact lies inside `window`; contact_at_start: pairs in contact at
-    the window start (not hits); trials = samples − invalid_samples. Times in s from TCA."""
+    Counts: samples (pairs drawn), invalid_samples (elements not an ellipse: left out), trials =
+    samples − invalid_samples, hits (pairs whose first contact lies inside `window`: CARA's
+    Pc_att), contact_at_start (pairs already in contact at the window start: not hits, CARA's
+    Pc_0; `estimate_with_start` adds them), hits_near_edges (hits whose first contact lies in the
+    first or last 5 % of the window: CARA's SDMC "Extended" indicator).
+    Window [s from TCA]: window_requested (as given or default_window), window (used),
+    window_widened, window_covers (every pair that comes within the HBR at its own closest
+    approach has it inside the window and none is in contact at its start; False = the count may
+    miss such pairs: the widening stopped at `limits` or was switched off), limits (never widened
+    beyond), passes (runs over the samples, > 1 after a widening), tca_spread (range of all valid
+    samples' own closest-approach times), tca_spread_hits (of the pairs within the HBR there).
+    Sampling: sampling ("equinoctial" | "cartesian"), cov_repaired (negative eigenvalues of Q, or
+    of the Cartesian correlation matrix, set to 0), cov_min_eig (smallest eigenvalue of the
+    correlation matrix of Q, resp. of the Cartesian covariance, before the clip).
+    Run: seed, workers, slow_path_pairs (grid-path pairs, last pass), min_distance_min (smallest
+    window-minimum distance sampled [m]; approximate above the HBR), elapsed_s, notes."""
 
     estimate: float
     ci95: tuple[float, float]

@@ -392,7 +392,7 @@ def first_contact(o1, o2, t_lo, t_hi, hbr, step, fast):
     d(t_hi) <= hbr (t_hi: per-pair array, the time of the minimum).
 
     fast pairs (certified convex: d decreases on [t_lo, t_hi]): Newton on d² − hbr² inside the
-    bracket, from the straight-line entry time (8 steps: the crossing to ~1e-9 s). Other pairs:
+    bracket, from the straight-line entry time, until the steps are below 1e-9 s (at most 8). Other pairs:
     a grid of the step (<= 64 points) finds the first sub-HBR grid point and bisection (30
     halvings) the crossing before it; a dip below the HBR between grid points is found only if
     its width exceeds the grid step. Used for diagnostics; the hits are decided before."""
@@ -427,7 +427,10 @@ def _entry_newton(o1, o2, t_lo, t_hi, hbr):
         lo = np.where(inside, lo, t)
         with np.errstate(divide="ignore", invalid="ignore"):
             p = t - h / dh
-        t = np.where((p > lo) & (p < hi), p, 0.5 * (lo + hi))
+        new = np.where((p > lo) & (p < hi), p, 0.5 * (lo + hi))
+        if np.all(np.abs(new - t) <= 1e-9 * np.maximum(1.0, np.abs(t))):
+            return new
+        t = new
     return t
 
 
