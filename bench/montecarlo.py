@@ -11,7 +11,9 @@ same run, on:
 Per core = pairs / CPU second of one worker (process time: what one core delivers even when the
 shared machine gives the process less than a full core); wall = pairs / elapsed second.
 Scaling: the same run with 1 and 2 worker threads, and with two processes of one thread each
-(multiprocessing, spawn) on half the pairs each, so threads can be compared with processes.
+(multiprocessing, spawn) on half the pairs each, so threads can be compared with processes; on a
+shared machine with autogroup scheduling a session gets its share whatever its thread count, so
+the per-block fixed (GIL-held) share is measured too, which bounds the threads' speed-up.
 Baseline in the same run: a straightforward per-pair loop (rmm.kepler propagation of one pair at a
 time, bounded Brent minimisation of the distance with scipy) on a subset.
 
@@ -151,6 +153,32 @@ def two_processes(name, n):
         return n / (time.perf_counter() - t0)
 
 
+def fixed_share(name):
+    """CPU time of a 256-pair block over that of a 32768-pair block: the per-block cost that
+    does not scale with the pairs, i.e. ~ the Python interpreter's share, during which the GIL is
+    held (numpy releases it only inside its array loops). Amdahl: 2 threads <= 1/(f + (1-f)/2)."""
+    from rmm.risk import montecarlo as mc
+    from rmm.risk.mc.memory import keep_heap
+    from rmm.risk.mc.search import search_setup
+
+    keep_heap()
+    case, hbr, window = CASES[name]()
+    r1, v1, c1, r2, v2, c2 = case
+    s1, s2 = mc.EquinoctialSampler(r1, v1, c1, "1"), mc.EquinoctialSampler(r2, v2, c2, "2")
+    setup = search_setup(np.stack([r1, r2]), np.stack([v1, v2]), MU, 0.95)
+    ctx = dict(seed=1, s1=s1, s2=s2, hbr=hbr, setup=setup, limits=(-1e3, 1e3), batch=mc.BLOCK)
+
+    def best(nb, reps):
+        out = np.inf
+        for _ in range(reps):
+            c0 = time.process_time()
+            mc._run_block(0, nb, ctx, window)
+            out = min(out, time.process_time() - c0)
+        return out
+
+    return best(256, 40) / best(mc.BLOCK, 6)
+
+
 def row(label, n, wall, cpu, res, extra=""):
     print(f"{label:44s} {n:9d} {res.hits:6d} {res.estimate:10.3e} "
           f"[{res.ci95[0]:.2e},{res.ci95[1]:.2e}] {wall:10.4g} {cpu:10.4g}  {extra}")
@@ -188,6 +216,9 @@ def main(n_fast=2_000_000):
     print(f"scaling, fast LEO equinoctial, wall pairs/s: 1 thread {w1:.4g}, 2 threads {w2:.4g} "
           f"({w2 / w1:.2f}x), 2 processes {p2:.4g} ({p2 / w1:.2f}x); same hits with 1 and 2 "
           f"threads: {r1.hits}")
+    f = fixed_share("leo_fast")
+    print(f"per-block fixed (GIL-held) share, fast LEO: {100 * f:.1f} % -> 2 threads at most "
+          f"{1 / (f + (1 - f) / 2):.2f}x on an idle machine (Amdahl)")
     loop = loop_baseline(*leo_fast(), 200)
     print(f"baseline per-pair loop (kepler + Brent): {loop:.3g} pairs/s; equinoctial MC per core "
           f"{eq_cpu / loop:.0f}x")
@@ -197,6 +228,7 @@ def main(n_fast=2_000_000):
     print(f"RESULT mc_equinoctial_speedup_2_threads {w2 / w1:.3g} x")
     print(f"RESULT mc_equinoctial_speedup_2_processes {p2 / w1:.3g} x")
     print(f"RESULT mc_equinoctial_vs_loop {eq_cpu / loop:.4g} x")
+    print(f"RESULT mc_equinoctial_fixed_share {100 * f:.3g} %")
     print(f"RESULT montecarlo_pairs_per_s {eq_wall:.4g} 1/s")
 
 

@@ -154,6 +154,10 @@ def test_reproducible_for_a_seed_whatever_the_worker_count():
             a.hits, a.contact_at_start, a.min_distance_min, a.tca_spread, a.window)
     c = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=100_000, seed=10)
     assert c.hits != a.hits or c.min_distance_min != a.min_distance_min
+    p = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=100_000, seed=9,
+                      workers=2, parallel="processes")
+    assert (p.hits, p.contact_at_start, p.min_distance_min, p.tca_spread) == (
+        a.hits, a.contact_at_start, a.min_distance_min, a.tca_spread)
 
 
 def test_first_contacts_split_by_window_and_contact_at_start():
