@@ -21,29 +21,33 @@ Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
    `contact_at_start`), not as hits. The minimum over the window is certified: one minimum
    (convexity proven from the TCA states) found by safeguarded Newton, or a time grid with a
    Lipschitz check for slow encounters.
-4. The window. Explicit (`window`; the caller passes the 3-D Nc's conjunction interval widened as
-   SDMC does, `sdmc_window`), or by default the Coppola bounds clipped to ±P_min/4
-   (`default_window`). Whatever the window, it is never narrower than the spread of the samples'
-   own closest approaches: each pair's own closest approach (Newton on dr·dv = 0 with exact
-   two-body moves, continued past the window edges) is found; for a fast encounter (every pair
-   of the first block certified to have one closest approach) a first pass over that block
-   widens the window to cover the own closest-approach times of its 1 % nearest pairs; then, if
+4. The window [s from TCA]. Explicit (`window`; the caller passes the 3-D Nc's conjunction
+   interval widened as SDMC does, `sdmc_window`), or by default the Coppola bounds clipped to
+   ±P_min/4 (`default_window`). Whatever the window, it is never narrower than the spread of
+   the samples' own closest approaches. Each pair's own closest approach is found (Newton on
+   dr·dv = 0 with exact two-body moves, continued past the window edges). For a fast encounter
+   (every pair of the first block certified to have one closest approach) a first pass over that
+   block widens the window to the own closest-approach times of its 1 % nearest pairs. Then, if
    any pair that comes within the HBR at its own closest approach has that time outside the
-   window, or is in contact at t_a, the window is widened to cover it (plus 10 %) and the run is
-   repeated (at most 4 times, never beyond `limits`, by default CARA's encounter segment
-   [T_A, T_B], `encounter_segment`: beyond it the next minimum of the distance is another
-   encounter). `window_requested`,
-   `window`, `window_widened` and `window_covers` report what happened; `tca_spread` is the
-   range of all samples' own closest-approach times.
+   window, or is in contact at t_a, the window is widened to cover it (plus 10 %) and the run
+   is repeated (at most 4 runs, never beyond `limits`: by default CARA's encounter segment
+   [T_A, T_B], `encounter_segment`; beyond it the next minimum of the distance is another
+   encounter). `window_requested`, `window`, `window_widened` and `window_covers` report what
+   happened; `tca_spread` is the range of all samples' own closest-approach times.
 5. Count. `n_samples`, or sized for ~400 hits from `pc_hint` (`required_samples`, as CARA's
    EstimateRequiredSamples(Pc, 0.1, 0.95)) up to `max_samples` (CARA: 3.7e7). Estimate = hits /
    trials, 95 % Clopper–Pearson interval. `hits_near_edges`: hits whose first contact lies in the
    first or last 5 % of the window (CARA's SDMC "Extended" indicator counts those).
 6. Reproducible: the sample stream is cut into blocks of 32768 pairs, block j drawn from
-   SeedSequence(seed, spawn_key=(j,)) (SFC64 streams, one per object; 20 % faster normals than
-   PCG64); blocks are independent of the worker count, and every
-   operation on a sample is element by element, so a seed gives the same hits with any number
-   of workers (threads: numpy releases the GIL inside its array loops) or batch size.
+   SeedSequence(seed, spawn_key=(j,)) (SFC64 streams, one per object: 20 % faster normals than
+   PCG64). Blocks do not depend on the worker count and the hit decision for a pair depends on
+   that pair only, so a seed gives the same hits with any number of threads or processes
+   (`parallel`) and any batch size (tests/test_montecarlo*.py check it).
+
+Speed (bench/montecarlo.py, one worker, CPU time): ~1.5e6 sample pairs per second on a fast LEO
+crossing, ~1.3e6 on the debris-like case, ~1e5 on slow (grid-path) encounters; the Cartesian
+sampling ~8e5 (each sample converted to elements). The heap is kept between blocks
+(rmm.risk.mc.memory: glibc's trimming doubled the time).
 
 Assumptions: two-body motion about a point Earth (μ = 3.986004418e14 m³/s²) over the window;
 both objects' Gaussians at the same TCA, uncorrelated; HBR is the combined radius.
@@ -82,7 +86,8 @@ from rmm.risk.mc.window import (
 )
 
 __all__ = ["MonteCarloResult", "clopper_pearson", "coppola_bounds", "default_window",
-           "min_distance", "montecarlo_pc", "required_samples", "sampling_factor", "sdmc_window"]
+           "encounter_segment", "min_distance", "montecarlo_pc", "required_samples",
+           "sampling_factor", "sdmc_window"]
 
 BLOCK = 1 << 15                # sample pairs per independently seeded block of the stream
 _PILOT_NEAREST = 0.01          # the pilot widens the window over the nearest 1 % of pairs
@@ -265,21 +270,24 @@ def _run_block(j, nb, ctx, window) -> _Tally:
     return tally
 
 
-def _pilot(ctx, window, nb) -> tuple[float, float]:
+def _pilot(ctx, window, nb):
     """Own closest-approach times of the nearest 1 % (>= 100) pairs of block 0, when all its
     pairs are certified fast encounters (one closest approach each; slow encounters have
-    several and are left to the verification of the hits)."""
-    o1, o2, _ = _draw(ctx, 0, nb)
+    several and are left to the verification of the hits). Returns (lo, hi, block 0's tally for
+    this window or None)."""
+    o1, o2, bad = _draw(ctx, 0, nb)
     if o1.n.shape[0] == 0:
-        return math.inf, -math.inf
+        return math.inf, -math.inf, None
     rho, lip, _ = ctx["setup"]
     tau = max(abs(window[0]), abs(window[1]))
     if not convex_certified(o1.state(), o2.state(), o1.rp, o2.rp, rho, lip, tau).all():
-        return math.inf, -math.inf
-    _, own_d, own_t = _run_chunk(o1, o2, ctx, window)
+        return math.inf, -math.inf, None
+    tally, own_d, own_t = _run_chunk(o1, o2, ctx, window)
+    tally.invalid = bad
     k = min(own_d.size, max(100, int(_PILOT_NEAREST * own_d.size)))
     near = np.argpartition(own_d, k - 1)[:k]
-    return _span(own_t[near])
+    lo, hi = _span(own_t[near])
+    return lo, hi, tally
 
 
 def _widen(window, lo, hi, limits, extra_start=False):
@@ -382,14 +390,21 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
     win = requested
     limits = (min(limits[0], win[0]), max(limits[1], win[1]))
     notes = []
+    first = None                 # block 0's tally when the pilot ran it with the final window
     if cover_closest_approaches:
-        lo, hi = _pilot(ctx, win, blocks[0][1])
+        lo, hi, first = _pilot(ctx, win, blocks[0][1])
         if math.isfinite(lo) and (lo < win[0] or hi > win[1]):
             win = _widen(win, lo, hi, limits)
+            first = None
     passes = 0
     while True:
         passes += 1
-        tally = _run_all(blocks, ctx, win, workers, parallel)
+        if first is not None and ctx["batch"] >= BLOCK:     # the pilot was block 0 of this run
+            tally = _run_all(blocks[1:], ctx, win, workers, parallel)
+            tally.add(first)
+        else:
+            tally = _run_all(blocks, ctx, win, workers, parallel)
+        first = None
         unc = tally.uncovered
         need = math.isfinite(unc[0]) or tally.start_uncovered
         if not (cover_closest_approaches and need) or passes >= _WIDEN_PASSES:
@@ -423,7 +438,7 @@ def _nan_span(s):
 
 
 def _run_all(blocks, ctx, window, workers, parallel) -> _Tally:
-    if workers == 1 or len(blocks) == 1:
+    if workers == 1 or len(blocks) <= 1:
         parts = [_run_block(j, nb, ctx, window) for j, nb in blocks]
     elif parallel == "processes":
         pool = _process_pool(workers)
