@@ -13,7 +13,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from rmm.cli import app, check_hbr, fail
+from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
 from rmm.errors import ConfigError, RmmError
 from rmm.fsutil import usable_dir
 
@@ -223,14 +223,16 @@ def maneuver(
         "--config", help="TOML file overlaid on the built-in defaults.")] = None,
     partner: Annotated[Path | None, typer.Option(
         "--partner", help="Formation partner's CDM with the same secondary (Aida §4.2).")] = None,
-    lenient: Annotated[bool, typer.Option(
-        "--lenient", help="Accept recoverable CDM deviations (reported as flags).")] = False,
+    strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
+    lenient: Annotated[bool, typer.Option("--lenient", help=LENIENT_ALIAS_HELP, hidden=True)
+                       ] = False,
 ) -> None:
     """Plan an avoidance maneuver: Δv × epoch sweep (Aida §3), sizing (Chan), recommendations."""
     from rmm.config import load_config
     from rmm.maneuver.from_cdm import conjunction_from_cdm
     from rmm.maneuver.plan import plan
 
+    lenient = lenient_reading(strict, lenient)
     check_hbr(hbr, zero_ok=False)
     planning = False
     try:
@@ -266,6 +268,7 @@ def maneuver(
                                     pcc.objects[0] if pc is not None else None))
         planning = False
         result["flags"] += cc.warnings
+        result["warnings"] = list(cc.warnings)
         result["file"], result["tca"] = cc.file, cc.tca
         result["objects"], result["hbr_source"] = cc.objects, cc.hbr_source
         if out is not None:
