@@ -181,6 +181,41 @@ def cov_rtn(sig_pos, n_rate, mix=1.0, vel_factor=(1.0, 1.0, 1.0)):
     return cov
 
 
+def cov_rtn_equinoctial(r, v, sigma, rho_n_lambda=-0.9, digits=10, mu=MU_EARTH):
+    """6×6 RTN covariance [m², m²/s, m²/s²] of a Gaussian in equinoctial elements at (r, v).
+
+    The Gaussian is built in E = (n, a_f, a_g, χ, ψ, λ) (rmm.geometry.equinoctial) from the
+    sigmas wanted at TCA (σT, σR, σN) [m]: σλ = σT/a (in-track along the orbit), σn from half
+    the radial sigma through a = (μ/n²)^(1/3) (δr = (2/3)(a/n)δn), σ(a_f) = σ(a_g) = 0.8 σR/a,
+    σχ = σψ = σN/(2a); n and λ correlated by `rho_n_lambda` (a drag error grown over the
+    prediction), the rest uncorrelated. Q is mapped to inertial Cartesian with the analytic
+    Jacobian, P = J Q Jᵀ, and rotated to the RTN frame of (r, v), diag(R, R) (as CARA and
+    rmm.frames do). Written with `digits` + 1 significant digits: the curvature of a long
+    in-track uncertainty makes T and Ṙ nearly ±1 correlated, and 7 digits would make P NPD."""
+    from rmm.frames import rtn_basis
+    from rmm.geometry import equinoctial as eq
+
+    el = eq.from_cartesian(r, v, mu)
+    n = el[0]
+    a = (mu / n**2) ** (1.0 / 3.0)
+    s_t, s_r, s_n = sigma
+    sd = np.array([0.75 * s_r * n / a, 0.8 * s_r / a, 0.8 * s_r / a, s_n / (2 * a),
+                   s_n / (2 * a), s_t / a])
+    corr = np.eye(6)
+    corr[0, 5] = corr[5, 0] = rho_n_lambda
+    q = corr * np.outer(sd, sd)
+    jac = eq.jacobian(el, mu)
+    p = jac @ q @ jac.T
+    rot = np.zeros((6, 6))
+    rot[:3, :3] = rot[3:, 3:] = rtn_basis(r, v)
+    cov = rot @ p @ rot.T
+    cov = np.array([[float(f"{x:.{digits}e}") for x in row] for row in cov])
+    cov = np.tril(cov) + np.tril(cov, -1).T
+    sig = np.sqrt(np.diag(cov))
+    assert np.linalg.eigvalsh(cov / np.outer(sig, sig))[0] > 0, "covariance not PD"
+    return cov
+
+
 # --------------------------------------------------------------------------------------------
 # sender's Pc (independent 2-D integration)
 
@@ -237,6 +272,10 @@ class Obj:
     mass: float | None = None
     area: float = 1.0
     ephemeris: str = "NONE"
+    # a Gaussian in equinoctial elements (σ in-track, σ radial, σ cross-track [m]) instead of
+    # the RTN sigmas; its covariance is written with more digits (correlations near ±1)
+    eq_sigma: tuple | None = None
+    cov_digits: int = 6
 
 
 @dataclass
@@ -404,7 +443,49 @@ def scenarios() -> list[Scenario]:
             miss_angle_deg=float(np.degrees(np.arctan2(my, mx))), miss_m=float(np.hypot(mx, my)),
             previous_message_id=prev, **{**event, "created_days_before": days, "tca": tca}))
         prev = mid
+    s += debris_scenarios()
     return s
+
+
+def _debris(designator, name, intl, eq_sigma):
+    return Obj(designator, name, intl, "DEBRIS", "NO", (0.0, 0.0, 0.0), eq_sigma=eq_sigma,
+               cov_digits=10)
+
+
+def debris_scenarios() -> list[Scenario]:
+    """Catalog debris with a long in-track uncertainty, ~14.7 km/s, crossing at ~158°: the
+    secondary's covariance is a Gaussian in equinoctial elements (cov_rtn_equinoctial), so its
+    in-track uncertainty lies along the curved orbit. The in-track sigma projects onto the
+    encounter plane across the track (sin 11° ≈ 0.19), hence misses of kilometres, mostly
+    cross-track (1.5 radial sigmas off that axis), with a Pc that matters; the hits come from
+    samples tens to hundreds of km along the orbit, where it has curved away from its tangent by
+    s²/2r (0.7 km at 100 km)."""
+    common = dict(originator="CSPOC", orbit2=("inc", 60.0, False), a2_km=7080.0, fpa2_deg=0.05,
+                  frame="EME2000", version="2.0")
+    rows = [  # stem, (σT, σR, σN) m, HBR m, miss m, TCA, offset s, days, latitude
+        ("leo_debris_10km", (10e3, 1000.0, 300.0), 20.0, 1500.0, "2027-06-02T04:17:33.214",
+         0.19e-3, 2.4, 10.0),
+        ("leo_debris_100km", (100e3, 300.0, 150.0), 20.0, 6000.0, "2027-06-05T17:52:08.650",
+         -0.27e-3, 3.2, 12.0),
+        ("leo_debris_400km", (400e3, 50.0, 50.0), 20.0, 30000.0, "2027-06-09T09:03:41.077",
+         0.33e-3, 4.1, 8.0),
+        ("leo_debris_100km_low", (100e3, 1000.0, 200.0), 10.0, 20000.0,
+         "2027-06-12T22:40:19.902", -0.12e-3, 2.9, 14.0),
+    ]
+    out = []
+    for k, (stem, sig, hbr, miss, tca, off, days, lat) in enumerate(rows):
+        des = str(48901 + k)
+        # along the projected in-track axis (ŷ), 1.5 radial sigmas off it
+        angle = round(90.0 - float(np.degrees(np.arcsin(1.5 * sig[1] / miss))), 3)
+        out.append(Scenario(
+            stem, f"debris, Gaussian in equinoctial elements: in-track σ {sig[0] / KM:g} km, "
+                  f"radial σ {sig[1]:g} m; HBR {hbr:g} m",
+            tca, off, days, message_id=f"RMM-EO-1_conj_{des}_{tca[:10].replace('-', '')}",
+            elements1=sso(140.0, lat, True), obj1=_primary(),
+            obj2=_debris(des, f"DEB {des}", f"1999-025{'ABCD'[k]}Q", sig),
+            miss_angle_deg=angle, miss_m=miss, hbr=hbr, hbr_comment=True,
+            conjunction_id=f"CONJ-58213-{des}", **common))
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -449,9 +530,12 @@ def build(sc: Scenario) -> dict:
                                      sc.fpa2_deg)
     n1 = np.sqrt(MU_EARTH / (a1 * KM) ** 3)
     covs = []
-    for obj in (sc.obj1, sc.obj2):
-        covs.append(np.zeros((6, 6)) if obj.no_cov else cov_rtn(obj.sig_pos, n1, obj.mix,
-                                                                 obj.vel_factor))
+    for obj, v in ((sc.obj1, v1), (sc.obj2, v2)):
+        if obj.eq_sigma is not None:           # at the crossing point first, then at r2 below
+            covs.append(cov_rtn_equinoctial(r1, v, obj.eq_sigma, digits=obj.cov_digits))
+        else:
+            covs.append(np.zeros((6, 6)) if obj.no_cov else cov_rtn(obj.sig_pos, n1, obj.mix,
+                                                                     obj.vel_factor))
     cov1_in = cov_rtn_to_inertial(covs[0], r1, v1)
     cov2_in = cov_rtn_to_inertial(covs[1], r1, v2) if not sc.obj2.no_cov else np.zeros((6, 6))
     basis = encounter_basis(r1, v1, r1, v2)
@@ -459,6 +543,8 @@ def build(sc: Scenario) -> dict:
                                                               basis)
     u = np.cos(sc.miss_angle_deg * DEG) * basis[0] + np.sin(sc.miss_angle_deg * DEG) * basis[1]
     r2 = r1 + miss * u
+    if sc.obj2.eq_sigma is not None:           # the Gaussian of object 2's own mean state
+        covs[1] = cov_rtn_equinoctial(r2, v2, sc.obj2.eq_sigma, digits=sc.obj2.cov_digits)
     # from the true TCA to the written one
     w1 = taylor_shift(r1, v1, -sc.tca_offset_s)
     w2 = taylor_shift(r2, v2, -sc.tca_offset_s)
@@ -604,7 +690,7 @@ def object_sections(sc, k, obj, txt, cov, state, created):
     for i in range(6):
         for j in range(i + 1):
             unit = "m**2" if i < 3 else ("m**2/s" if j < 3 else "m**2/s**2")
-            cov_items.append((f"C{axes[i]}_{axes[j]}", f"{cov[i, j]:.6e}", unit))
+            cov_items.append((f"C{axes[i]}_{axes[j]}", f"{cov[i, j]:.{obj.cov_digits}e}", unit))
     cov_comments = ["no covariance available for this object: all terms zero"] if obj.no_cov else []
     return dict(meta=meta, od=od, add_comments=add_comments, add=add, state=sv,
                 cov_comments=cov_comments, cov=cov_items)
@@ -691,6 +777,12 @@ Notes
 - `leo_event_1..3`: one event (same objects, CONJUNCTION_ID, TCA within 0.25 s) reported three
   times (CREATION_DATE TCA−3 d, −2 d, −1.1 d) with covariances shrinking (×1, ×0.72, ×0.5 in
   sigma) and the miss moving; 2 and 3 carry PREVIOUS_MESSAGE_ID.
+- `leo_debris_*`: catalog-debris secondaries whose covariance is a Gaussian in equinoctial
+  elements (in-track sigma 10, 100, 400 km; radial 50 m to 1 km), mapped to Cartesian RTN with the
+  analytic Jacobian and written with 11 significant digits (their T/Rdot correlations are near
+  ±1); ~14.7 km/s at ~158°, misses of 1.5-30 km across the track. The hits come from samples far
+  along the curved orbit: a Monte Carlo that samples the Cartesian Gaussian misses them
+  (tests/test_debris_fixtures.py).
 """
 
 

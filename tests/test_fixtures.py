@@ -234,7 +234,9 @@ def test_covariances_physical(fixture):
         for key in (k for k in obj if k.startswith("C") and "_" in k and k[1:].split("_")[0]
                     in AXES):
             digits = len(obj[key].lower().split("e")[0].replace("-", "").replace(".", ""))
-            assert digits <= 7, (stem, key)
+            # the equinoctial debris Gaussians carry 11 digits (their T/Rdot correlations are
+            # near ±1: 7 digits would make them NPD, scripts/make_fixtures.py)
+            assert digits <= (11 if stem.startswith("leo_debris") and k == 1 else 7), (stem, key)
 
 
 def test_scenarios_are_what_their_names_say():
