@@ -8,9 +8,11 @@ pseudo-inertial frame aligned with ITRF at TCA, v_in = v + ω⊕×r). In CARA's 
 inertial state of the object (as CARA and Orekit do), then the states alone are moved linearly to
 the refined TCA for the 2-D Pc (covariances unchanged); the 3-D checks get the CDM's own states.
 Units: SI (m, m/s, m², s). Assumptions of the 2-D Pc (Aida §2.1): straight-line relative motion,
-static, uncorrelated Gaussian position errors; whether they hold is judged elsewhere
-(`short_term_valid`, `violations`, `indicators` are left for the 3-D checks, and `pc.recommended` is
-the only number the risk level reads).
+static, uncorrelated Gaussian position errors. Whether they hold, and which Pc is recommended, is
+NASA CARA's PcMultiStep decision (rmm.risk.multistep documents it, rmm.assess3d computes it):
+data-quality gates, the 2-D Pc, CARA's usage-violation indicators, the curvilinear 3-D Nc where
+they fire, the Monte Carlo where 2-D and 3-D disagree. `pc.recommended` is the only number the
+risk level reads; `pc.recommended_reason` says why it is that one.
 
 HBR precedence (the first that applies):
   1. `hbr_override` (the CLI's `--hbr`), source "cli";
@@ -32,6 +34,7 @@ import numpy as np
 
 from rmm.config import RiskSettings, Settings
 from rmm.errors import ConfigError, CovarianceError, GeometryError, RmmError
+from rmm.risk.multistep import MAX_POSITION_VARIANCE, huge_position_variance
 
 DIAGONAL_KEYS = ("CR_R", "CT_T", "CN_N", "CRDOT_RDOT", "CTDOT_TDOT", "CNDOT_NDOT")
 
@@ -51,18 +54,16 @@ class PcResult:
     alfano_k2: float | None = None  # scale factor k² of the maximum (Aida eq. 3)
     dilution_side: bool | None = None  # the actual covariance is larger than the worst-case one
     frisbee_max: float | None = None  # one object without covariance
-    nc3d: float | None = None  # min(Nc, 1): curvilinear 3-D (rmm.risk.nc3d, rmm.assess3d)
-    nc3d_nc: float | None = None  # Nc, the expected number of collisions over the window
-    nc3d_poisson: float | None = None  # 1 - exp(-Nc) (Hall's Poisson note)
-    nc3d_window_s: list[float] | None = None  # nc3d window [t_start, t_stop], s from the CDM TCA
-    nc3d_rate_peak_s: float | None = None  # time of the peak collision rate, s from the CDM TCA
-    montecarlo: float | None = None
+    nc3d: float | None = None  # min(Nc, 1) of the curvilinear 3-D Nc when converged (rmm.risk.nc3d)
+    nc3d_nc: float | None = None  # Nc, the expected number of collisions (also when not converged)
+    nc3d_cartesian: float | None = None  # rmm 0.1's Cartesian 3-D Pc (validity.nc3d_cartesian)
+    montecarlo: float | None = None  # equinoctial two-body Monte Carlo (Assessment.montecarlo)
     montecarlo_ci95: list[float] | None = None
     montecarlo_samples: int | None = None
     montecarlo_hits: int | None = None
-    montecarlo_window_s: list[float] | None = None
     recommended: float | None = None  # the number the risk level and the alert use
-    recommended_method: str | None = None
+    recommended_method: str | None = None  # foster, foster_unvalidated, frisbee_max, nc3d, montecarlo
+    recommended_reason: str | None = None  # why (rmm.risk.multistep)
     unavailable_reason: str | None = None  # why no 2-D Pc was computed
 
 
@@ -93,6 +94,59 @@ class Encounter2D:
 
 
 @dataclass
+class Nc3dSummary:
+    """What an analyst checks of the curvilinear 3-D Nc (rmm.risk.nc3d.Nc3dResult); times in s
+    from the CDM's TCA."""
+
+    window: str  # initial window: "coppola" (CARA method 3.0) or "segment" (method 3.5)
+    converged: bool
+    reason: str | None = None  # why not converged
+    pc: float | None = None
+    nc: float | None = None
+    peak_s: float | None = None  # peak collision rate (TpeakConj)
+    conjunction_s: list[float | None] | None = None  # [TaConj, TbConj]
+    segment_s: list[float | None] | None = None  # encounter segment [T_A, T_B]
+    segment_found: bool | None = None  # False: CARA's -+P/2 fallback
+    coppola_s: list[float | None] | None = None  # Coppola's linear bounds [tau0, tau1]
+    grid_s: list[float | None] | None = None  # final grid span
+    pop_iterations_max: int | None = None
+    pop_iterations_mean: float | None = None
+    pop_failures: int | None = None
+    pop_unconverged: int | None = None
+    avg_leb_numb: float | None = None
+    rate_evaluations: int | None = None
+    refinements: int | None = None
+    indicators: dict[str, float | None] = field(default_factory=dict)  # CARA's 3-D indicators
+    indicator_cutoffs: dict[str, float] = field(default_factory=dict)
+    violations: list[str] = field(default_factory=list)
+
+
+@dataclass
+class McSummary:
+    """The equinoctial (or Cartesian) two-body Monte Carlo run by rmm assess (rmm.risk.montecarlo);
+    times in s from the CDM's TCA."""
+
+    why: str  # what asked for it: the decision's question, --mc or montecarlo.auto
+    sampling: str
+    estimate: float | None = None
+    ci95: list[float | None] | None = None
+    hits: int | None = None
+    trials: int | None = None
+    samples: int | None = None
+    capped: bool = False  # the sized sample count was cut at montecarlo.max_samples
+    seed: int | None = None
+    window_s: list[float] | None = None  # the window used
+    window_requested_s: list[float] | None = None  # from nc3d (CARA's SDMC rule) or the default
+    window_widened: bool | None = None
+    window_covers: bool | None = None  # every sampled encounter inside the window
+    limits_s: list[float] | None = None
+    hits_near_edges: int | None = None  # CARA's SDMC 'extended': hits in the first/last 5 %
+    contact_at_start: int | None = None
+    invalid_samples: int | None = None
+    elapsed_s: float | None = None
+
+
+@dataclass
 class Assessment:
     file: str | None = None
     message_id: str | None = None
@@ -120,12 +174,16 @@ class Assessment:
     pc_relative_difference: float | None = None  # (foster - reported) / reported
     covariance_repaired: bool = False
     covariance_notes: list[str] = field(default_factory=list)
-    short_term_valid: bool | None = None  # filled by the 3-D checks (branch nc3d)
-    violations: list[str] = field(default_factory=list)
-    indicators: dict[str, Any] = field(default_factory=dict)
+    # CARA's usage-violation indicators of the 2-D Pc (rmm.risk.usage), filled by rmm.assess3d:
+    short_term_valid: bool | None = None  # none fired and all converged; None = not computed
+    violations: list[str] = field(default_factory=list)  # the indicators that fired
+    indicators: dict[str, Any] = field(default_factory=dict)  # npd_* (bool), extended, offset, inaccurate
     indicator_cutoffs: dict[str, float] = field(default_factory=dict)
-    encounter_duration_s: float | None = None  # 2 k sigma_z / |v_rel| (rmm.risk.validity)
+    indicators_converged: bool | None = None
+    usage: dict[str, Any] | None = None  # the indicators' diagnostics (times, sigmas, 2D-Nc limits)
     orbital_period_s: float | None = None  # the shorter of the two periods
+    nc3d: Nc3dSummary | None = None  # the curvilinear 3-D Nc, where the indicators fired
+    montecarlo: McSummary | None = None  # the Monte Carlo, where it ran
     risk: str | None = None  # level name from risk.levels, by pc.recommended
     alert: bool | None = None  # pc.recommended >= risk.alert_pc
     alert_pc: float | None = None
@@ -151,6 +209,9 @@ class Assessment:
         fields["pc"] = PcResult(**_known(PcResult, data.get("pc") or {}))
         enc = data.get("encounter")
         fields["encounter"] = None if enc is None else Encounter2D(**_known(Encounter2D, enc))
+        for name, kind in (("nc3d", Nc3dSummary), ("montecarlo", McSummary)):
+            part = data.get(name)
+            fields[name] = None if part is None else kind(**_known(kind, part))
         return cls(**fields)
 
 
@@ -698,6 +759,10 @@ def _checked_covariance(obj: Any, summary: ObjectSummary, a: Assessment) -> np.n
     bad = [f"{k} = {d:.4g}" for k, d in zip(DIAGONAL_KEYS, diag, strict=True) if d < 0]
     if bad:
         raise CovarianceError(f"{label}: negative variance {', '.join(bad)}: covariance unusable")
+    if huge_position_variance(cov):  # CARA note §4: PcMultiStep's first data-quality gate
+        raise CovarianceError(f"{label}: a position variance is at or above (0.99 x 10 Earth radii)"
+                              f"² = {MAX_POSITION_VARIANCE:.4g} m²: covariance unusable (CARA "
+                              f"computes no Pc from it)")
     if (summary.covariance_method or "").upper() == "DEFAULT":
         raise CovarianceError(f"{label}: COVARIANCE_METHOD = DEFAULT: a default covariance says "
                               f"nothing about this object's uncertainty; refusing to compute a Pc")

@@ -64,11 +64,15 @@ def assess(
     lenient: Annotated[bool, typer.Option("--lenient", help=LENIENT_ALIAS_HELP, hidden=True)
                        ] = False,
     mc: Annotated[bool, typer.Option(
-        "--mc", help="Also run the two-body Monte Carlo (seed and samples from [montecarlo]).")
-    ] = False,
+        "--mc", help="Run the two-body Monte Carlo for every event (it runs by itself where the "
+        "2-D and 3-D values disagree; seed and sizing from [montecarlo]).")] = False,
     mc_samples: Annotated[int | None, typer.Option(
-        "--mc-samples", min=1, help="Monte Carlo sample pairs (overrides montecarlo.samples).")
-    ] = None,
+        "--mc-samples", min=1, help="Monte Carlo sample pairs (default: sized for ~400 hits up "
+        "to montecarlo.max_samples).")] = None,
+    mc_sampling: Annotated[str | None, typer.Option(
+        "--mc-sampling", help="equinoctial (default: CARA's, along the curved orbit) or "
+        "cartesian (the Cartesian Gaussian, for comparison: wrong on long in-track "
+        "uncertainties).")] = None,
     out: Annotated[Path | None, typer.Option(
         "--out", help="Write a report folder under DIR for each event at or above the alert "
         "threshold (see --report).")] = None,
@@ -77,15 +81,18 @@ def assess(
     send: Annotated[bool, typer.Option(
         "--send", help="With --out: e-mail each written summary.eml via [smtp].")] = False,
 ) -> None:
-    """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max, nc3d), validity of
-    the 2-D assumptions, recommended Pc, risk level."""
+    """Assess the collision risk of each CDM: geometry, the 2-D Pc (Foster, Chan, max), CARA's
+    usage-violation indicators, the curvilinear 3-D Nc where they fire, the Monte Carlo where
+    2-D and 3-D disagree, the recommended Pc with its reason, and the risk level."""
     lenient = lenient_reading(strict, lenient)
     check_hbr(hbr, zero_ok=True)
     try:
         settings = load_config(config)
     except ConfigError as exc:
         fail(exc.one_line())
-    settings = with_montecarlo(settings, mc, mc_samples)
+    if mc_sampling not in (None, "equinoctial", "cartesian"):
+        fail(f"--mc-sampling: must be equinoctial or cartesian, got {mc_sampling!r}")
+    settings = with_montecarlo(settings, mc, mc_samples, mc_sampling)
     if hbr_shape is not None:
         from rmm.risk.hbr_shapes import SHAPES
 
@@ -121,13 +128,17 @@ def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool,
     return run
 
 
-def with_montecarlo(settings: Settings, run: bool, samples: int | None) -> Settings:
-    """`--mc` forces the Monte Carlo for every event; `--mc-samples` sets its sample count."""
-    upd = {}
+def with_montecarlo(settings: Settings, run: bool, samples: int | None,
+                    sampling: str | None = None) -> Settings:
+    """`--mc` forces the Monte Carlo for every event; `--mc-samples` sets its sample count,
+    `--mc-sampling` its sampling."""
+    upd: dict = {}
     if run:
         upd.update(auto=True, auto_min_pc=0.0)
     if samples is not None:
         upd["samples"] = samples
+    if sampling is not None:
+        upd["sampling"] = sampling
     if not upd:
         return settings
     return settings.model_copy(update={"montecarlo": settings.montecarlo.model_copy(update=upd)})
@@ -169,16 +180,45 @@ def _percent(fraction: float) -> str:
     return f"{pct:+.1f} %"
 
 
-def _indicators(a: Assessment) -> str:
-    """name value/cutoff, '!' on those that fired."""
+def _indicators(values: dict, cutoffs: dict, fired: list[str]) -> str:
+    """name value/cutoff, '!' on those that fired; NPD flags as yes/no."""
     parts = []
-    for name, val in a.indicators.items():
-        cut = a.indicator_cutoffs.get(name)
-        mark = "!" if name in a.violations else ""
+    for name, val in values.items():
+        mark = "!" if name in fired else ""
+        if isinstance(val, bool):
+            parts.append(f"{mark}{name} {'yes' if val else 'no'}")
+            continue
+        cut = cutoffs.get(name)
         v = "-" if val is None else f"{val:.3g}"
         c = "" if cut is None else f"/{cut:g}"
         parts.append(f"{mark}{name} {v}{c}")
     return ", ".join(parts)
+
+
+def _span(xs: list | None) -> str:
+    if not xs or any(x is None for x in xs):
+        return "-"
+    return f"{xs[0]:+.4g} .. {xs[1]:+.4g} s"
+
+
+def _nc3d_line(a: Assessment) -> str:
+    n = a.nc3d
+    if not n.converged:
+        nc = "-" if n.nc is None else f"{n.nc:.3e}"
+        return f"-   (curvilinear 3-D, NOT converged: {n.reason}; Nc {nc})"
+    peak = "-" if n.peak_s is None else f"{n.peak_s:+.4g} s"
+    return (f"{_pc(n.pc)}   (curvilinear 3-D, {n.window} window; peak rate {peak}, conjunction "
+            f"{_span(n.conjunction_s)}, segment {_span(n.segment_s)}, POP <= "
+            f"{n.pop_iterations_max} iterations)")
+
+
+def _mc_line(a: Assessment) -> str:
+    m = a.montecarlo
+    ci = m.ci95 or [None, None]
+    cap = ", capped" if m.capped else ""
+    widened = ", widened" if m.window_widened else ""
+    return (f"{_pc(m.estimate)}   ({m.sampling}, 95% {_pc(ci[0])} .. {_pc(ci[1])}, "
+            f"{m.hits}/{m.trials} hits{cap}, window {_span(m.window_s)}{widened}; {m.why})")
 
 
 def format_text(a: Assessment) -> str:
@@ -228,18 +268,18 @@ def format_text(a: Assessment) -> str:
     elif p.max_method == "frisbee":
         rows.append(("Pc max", f"{_pc(p.max)}   (Frisbee, one object without covariance)"
                      + (rec if p.recommended_method == "frisbee_max" else "")))
-    if p.nc3d is not None:
-        win = p.nc3d_window_s or [float("nan")] * 2
-        rows.append(("Pc nc3d", f"{_pc(p.nc3d)}   (curvilinear 3-D, Nc {p.nc3d_nc:.3e}, window "
-                     f"{win[0]:+.4g} .. {win[1]:+.4g} s, rate peak {p.nc3d_rate_peak_s:+.4g} s)"
-                     + (rec if p.recommended_method == "nc3d" else "")))
-    if p.montecarlo is not None:
-        ci = p.montecarlo_ci95 or [None, None]
-        rows.append(("Pc montecarlo", f"{_pc(p.montecarlo)}   (95% {_pc(ci[0])} .. {_pc(ci[1])}, "
-                     f"{p.montecarlo_hits}/{p.montecarlo_samples} hits)"
+    if a.nc3d is not None:
+        rows.append(("Pc nc3d", _nc3d_line(a) + (rec if p.recommended_method == "nc3d" else "")))
+    if p.nc3d_cartesian is not None:
+        rows.append(("Pc nc3d_cartesian", f"{_pc(p.nc3d_cartesian)}   (rmm 0.1's Cartesian 3-D, "
+                     f"for comparison only)"))
+    if a.montecarlo is not None:
+        rows.append(("Pc montecarlo", _mc_line(a)
                      + (rec if p.recommended_method == "montecarlo" else "")))
     if p.recommended_method == "foster_unvalidated":
         rows.append(("Pc recommended", f"{_pc(p.recommended)}   (2-D value, NOT validated)"))
+    if p.recommended_reason:
+        rows.append(("Why", f"{p.recommended_method}: {p.recommended_reason}"))
     if p.unavailable_reason:
         rows.append(("Pc", f"not computed: {p.unavailable_reason}"))
     if a.pc_reported is not None:
@@ -251,11 +291,16 @@ def format_text(a: Assessment) -> str:
         rows.append(("Pc reported", rep))
     if a.short_term_valid is None:
         if a.pc.foster is not None:
-            rows.append(("2-D valid", "not checked (short-term encounter assumed)"))
+            rows.append(("2-D valid", "not checked"))
     else:
         rows.append(("2-D valid", "yes" if a.short_term_valid else
-                     "NO: " + ", ".join(a.violations)))
-        rows.append(("Indicators", "value/cutoff, ! = fired: " + _indicators(a)))
+                     "NO: " + (", ".join(a.violations) or "indicators did not converge")))
+        if a.indicators:
+            rows.append(("Indicators", "CARA usage violations, value/cutoff, ! = fired: "
+                         + _indicators(a.indicators, a.indicator_cutoffs, a.violations)))
+    if a.nc3d is not None and a.nc3d.indicators:
+        rows.append(("3-D indicators", _indicators(a.nc3d.indicators, a.nc3d.indicator_cutoffs,
+                                                   a.nc3d.violations)))
     rows.append(("Covariance", "repaired" if a.covariance_repaired else "ok"))
     rows += [("", note) for note in a.covariance_notes]
     rows += [("Warning", w) for w in a.warnings]

@@ -200,32 +200,84 @@ class BatchSettings(Section):
         return self.strict or self.lenient is False
 
 
-class ValiditySettings(Section):
-    """Short-term (2-D) validity indicators and nc3d in `rmm assess` (rmm.risk.validity documents
-    each indicator and why its cutoff has its value); the Monte Carlo is in [montecarlo]."""
+# keys of rmm 0.1's own indicators (rmm.risk.validity, removed): each is refused, naming what
+# replaced it, rather than read with a meaning it no longer has
+_REMOVED_VALIDITY = {
+    "sigma_k": "the indicators are CARA's UsageViolationPc2D (gamma = 1e-16) and pc.nc3d finds "
+               "its own window: no k-sigma setting is left",
+    "npd_min_eig_ratio": "the NPD indicators are CARA's (a raw eigenvalue <= 0), without a setting",
+    "extended_cutoff": "use validity.usage_extended (CARA's Extended, default 0.02)",
+    "offset_cutoff": "use validity.usage_offset (CARA's Offset, default 0.01)",
+    "inaccurate_log10_cutoff": "use validity.usage_inaccurate (CARA's Inaccurate, default 0.02)",
+    "pc_floor": "use validity.disagreement_min_pc",
+    "nc3d_rtol": "pc.nc3d is CARA's curvilinear Nc with CARA's own tolerances; the Cartesian "
+                 "alternative (validity.nc3d_cartesian) keeps its defaults",
+    "mc_max_rel_halfwidth": "a Monte Carlo now decides by its 95 % interval (README, 'Which Pc "
+                            "is recommended')",
+}
 
-    sigma_k: float = Field(5.0, gt=0.0, description="sigmas for the encounter duration and nc3d window")
-    npd_min_eig_ratio: float = Field(
-        0.0, ge=0.0, lt=1.0, description="npd_* fire when lambda_min/lambda_max <= this")
-    extended_cutoff: float = Field(
-        1e-3, gt=0.0, description="'extended' fires when duration / orbital period > this")
-    offset_cutoff: float = Field(
-        1.0, gt=0.0, description="'offset' fires when |t_peak| / (duration/2) > this")
-    inaccurate_log10_cutoff: float = Field(
-        0.05, gt=0.0, description="'inaccurate' fires when |log10(nc3d/foster)| > this")
-    pc_floor: float = Field(1e-10, gt=0.0, lt=1.0, description="Pc floor of the 'inaccurate' ratio")
-    nc3d: bool = Field(True, description="compute nc3d and the indicators in rmm assess")
-    nc3d_rtol: float = Field(1e-5, gt=0.0, lt=1.0, description="nc3d time-integration tolerance")
-    mc_max_rel_halfwidth: float = Field(
-        0.2, gt=0.0, description="the MC estimate is preferred to nc3d when its 95% half-width "
-                                 "is at most this fraction of the estimate")
+
+class ValiditySettings(Section):
+    """The decision of `rmm assess` as NASA CARA's PcMultiStep (rmm.risk.multistep): CARA's
+    usage-violation indicators of the 2-D Pc (rmm.risk.usage), then the curvilinear 3-D Nc where
+    they fire (rmm.risk.nc3d) with its own indicators, then the Monte Carlo where the two disagree
+    ([montecarlo]). Cut-offs are CARA's PcMultiStep defaults."""
+
+    nc3d: bool = Field(True, description="compute the usage-violation indicators and, where they "
+                                         "fire, the 3-D Nc (false: the 2-D Pc alone)")
+    usage_extended: float = Field(
+        0.02, gt=0.0, description="2-D Pc 'extended' fires above this (conjunction duration / "
+                                  "shortest orbital period)")
+    usage_offset: float = Field(
+        0.01, gt=0.0, description="2-D Pc 'offset' fires above this (reach of the conjunction "
+                                  "from TCA / shortest orbital period)")
+    usage_inaccurate: float = Field(
+        0.02, gt=0.0, description="2-D Pc 'inaccurate' fires above this (1 - exp(-|ln of the "
+                                  "curvilinear / rectilinear Pc ratio|))")
+    nc3d_extended: float = Field(
+        0.5, gt=0.0, description="3-D Nc 'extended' fires above this ((TbConj - TaConj) / "
+                                 "(T_B - T_A))")
+    nc3d_offset: float = Field(
+        0.75, gt=0.0, description="3-D Nc 'offset' fires above this (max(TaConj/T_A, TbConj/T_B))")
+    nc3d_inaccurate: float = Field(
+        0.01, gt=0.0, description="3-D Nc 'inaccurate' fires above this (max(0, (58.1 - "
+                                  "AvgLebNumb) / 58.1))")
+    nc3d_inaccurate_min_nc: float = Field(
+        1e-15, ge=0.0, description="3-D 'inaccurate' is waived when Nc is below this")
+    disagreement_factor: float = Field(
+        100.0, gt=1.0, description="a Monte Carlo decides when the 3-D and 2-D values differ by "
+                                   "more than this factor")
+    disagreement_min_pc: float = Field(
+        1e-10, ge=0.0, lt=1.0, description="... unless both are below this (negligible)")
+    nc3d_cartesian: bool = Field(
+        False, description="also compute pc.nc3d_cartesian (rmm 0.1's Cartesian 3-D Pc; for "
+                           "comparison only, never recommended)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _removed_keys(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for key, why in _REMOVED_VALIDITY.items():
+                if key in data:
+                    raise ValueError(f"{key} was removed: {why}")
+        return data
 
 
 class MonteCarloSettings(Section):
-    samples: int = Field(1_000_000, ge=1, description="sample pairs per Monte Carlo run")
+    """The equinoctial two-body Monte Carlo (rmm.risk.montecarlo): run by `rmm assess` where the
+    decision needs it (rmm.risk.multistep), for every event with --mc, or above auto_min_pc."""
+
+    samples: int = Field(0, ge=0, description="sample pairs per run; 0 = sized for ~400 hits at "
+                                              "the Pc to resolve (CARA's rule), up to max_samples")
+    max_samples: int = Field(10_000_000, ge=1, description="cap of the sized sample count")
+    sampling: Literal["equinoctial", "cartesian"] = Field(
+        "equinoctial", description="sample in equinoctial elements (CARA) or Cartesian states "
+                                   "(for comparison: wrong on long in-track uncertainties)")
     seed: int = Field(1, ge=0, description="random seed (fixed, so a re-run reproduces)")
     batch: int = Field(32_768, ge=1, description="sample pairs per batch (bounds memory)")
     workers: int = Field(0, ge=0, description="threads; 0 = min(CPU count, 4)")
+    resolve: bool = Field(True, description="run it where the 2-D and 3-D values disagree "
+                                            "(false: the larger value and a warning)")
     auto: bool = Field(False, description="run the Monte Carlo without --mc when Pc >= auto_min_pc")
     auto_min_pc: float = Field(1e-4, ge=0.0, le=1.0, description="Pc above which auto runs it")
 

@@ -560,8 +560,11 @@ def _preload_worker_modules() -> None:
     import importlib
 
     for name in ("rmm.cdm", "rmm.encounter", "rmm.frames", "rmm.risk.maxpc", "rmm.risk.pc2d",
-                 "rmm.assess3d", "rmm.risk.nc3d_cartesian", "rmm.risk.validity"):
-        importlib.import_module(name)
+                 "rmm.assess3d", "rmm.risk.usage", "rmm.risk.nc3d", "rmm.risk.montecarlo"):
+        try:
+            importlib.import_module(name)
+        except ImportError:  # a module this branch does not have yet
+            continue
 
 
 class _Finisher:
