@@ -46,3 +46,18 @@ def test_large_arrays_take_the_scipy_path():
     t = np.linspace(-40, 10, _ndtr.SMALL + 1)
     np.testing.assert_array_equal(_ndtr.ndtr(t), special.ndtr(t))
     np.testing.assert_array_equal(_ndtr.log_ndtr(t), special.log_ndtr(t))
+
+
+def test_erfcinv_matches_scipy():
+    """The scalar erfcinv of the window tolerances (nc3d's γ = 1e-16 and γ_dur = 1e-6) and a
+    sweep over (0, 2): within 1e-13 absolute of scipy.special.erfcinv, 1e-14 relative where
+    |x| > 0.1."""
+    from rmm.risk._ndtr import erfcinv
+
+    ys = np.concatenate([np.logspace(-300, -1, 300), np.linspace(0.01, 1.99, 199),
+                         2.0 - np.logspace(-15, -1, 30), [1e-16, 1e-6, 1.0]])
+    for y in ys:
+        ref = float(special.erfcinv(y))
+        got = erfcinv(float(y))
+        assert abs(got - ref) <= max(1e-13, 1e-14 * abs(ref)), (y, got, ref)
+    assert erfcinv(0.0) == np.inf and erfcinv(2.0) == -np.inf and np.isnan(erfcinv(3.0))

@@ -64,3 +64,27 @@ def log_ndtr(t) -> np.ndarray:
 
         return special.log_ndtr(t)
     return _small_log_ndtr(t)
+
+
+def erfcinv(y: float) -> float:
+    """The x with erfc(x) = y, y in (0, 2), for one number (the window tolerances γ of nc3d and
+    the usage-violation indicators), without importing scipy: Newton on log erfc(x) − log y from
+    x = √(−ln y) (or 0), to within one ulp of math.erfc (tests/test_ndtr_against_scipy.py)."""
+    y = float(y)
+    if not 0.0 < y < 2.0:
+        if y == 0.0:
+            return math.inf
+        if y == 2.0:
+            return -math.inf
+        return math.nan
+    if y > 1.0:
+        return -erfcinv(2.0 - y)
+    x = math.sqrt(-math.log(y)) if y < 0.5 else 0.5 * (1.0 - y) * math.sqrt(math.pi)
+    target = math.log(y)
+    for _ in range(60):
+        fx = math.erfc(x)
+        step = (math.log(fx) - target) * fx / (-2.0 / math.sqrt(math.pi) * math.exp(-x * x))
+        x -= step
+        if abs(step) <= 1e-15 * max(1.0, abs(x)):
+            break
+    return x

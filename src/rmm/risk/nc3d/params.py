@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scipy.special import erfcinv
+from rmm.risk._ndtr import erfcinv  # scalar, without importing scipy (0.2-0.3 s)
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,6 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import erfcx
 
 from rmm.risk.nc3d.params import DEFAULTS, Params
 from rmm.risk.nc3d.pop import RelativeGaussian
@@ -144,6 +143,10 @@ def _sphere_sum(rel, ix, a_inv, ainv_r, md2, n0, h, pts, w, basis, params):
         np.multiply(var, 128.0, out=tmp2)
         band = np.less(tmp, tmp2, out=mask)                               # |z| < 8
         if band.any():
+            # scipy only here: `rmm assess` of an event that needs no 3-D Nc never imports it
+            # (rmm.risk.usage uses the POP machinery of this package, not the rate)
+            from scipy.special import erfcx
+
             sb = np.sqrt(var[band])
             zb = mean[band] / (math.sqrt(2.0) * sb)
             nu[band] = (sb / math.sqrt(2.0 * math.pi)) * np.exp(-zb * zb) * (

@@ -22,10 +22,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import erfcinv
 
 from rmm.constants import MU_EARTH
 from rmm.geometry import equinoctial as eq
+from rmm.risk._ndtr import erfcinv  # scalar, without importing scipy (0.2-0.3 s)
 
 __all__ = ["coppola_bounds", "period", "segment_limits"]
 
