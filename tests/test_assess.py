@@ -28,6 +28,10 @@ ROOT = Path(__file__).parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
 SAMPLES = Path(__file__).parent / "data" / "cara"  # NASA CARA samples (README there)
 SETTINGS = Settings()
+# the 2-D numbers only (the 3-D step, with its Monte Carlo of up to ~30 s on a slow encounter, is
+# tests/test_assess_decision.py's)
+_NO_3D = SETTINGS.model_copy(update={"validity": SETTINGS.validity.model_copy(
+    update={"nc3d": False})})
 
 JSON_KEYS = {"file", "message_id", "tca", "tca_shift_s", "miss_distance_m", "relative_speed_mps",
              "hbr_m", "hbr_source", "pc", "pc_reported", "covariance_repaired", "risk", "error",
@@ -253,7 +257,7 @@ def _read(path):
 @needs_fixtures
 @pytest.mark.parametrize("path", FIXTURE_FILES, ids=lambda p: p.name)
 def test_fixture_pc_against_independent_route(path):
-    a = assess_file(path, SETTINGS)
+    a = assess_file(path, _NO_3D)
     cdm = _read(path)
     if a.error is not None:
         pytest.skip(f"{path.name} is refused by design? {a.error}")
@@ -292,7 +296,7 @@ def _sender_hbr(cdm):
 def test_fixture_reported_pc_agrees_where_same_hbr():
     rows = []
     for path in FIXTURE_FILES:
-        a = assess_file(path, SETTINGS)
+        a = assess_file(path, _NO_3D)
         if a.error or a.pc_reported is None or a.pc.foster is None:
             continue
         sender = _sender_hbr(_read(path))
@@ -402,16 +406,13 @@ SAMPLE_FILES = sorted(SAMPLES.glob("*.cdm")) if SAMPLES.is_dir() else []
 # is reproduced by a hard-body radius of 69.9-70.2 m (found by solving foster = reported per file,
 # the spread being the rounding of the states to 0.1 m and 0.1 mm/s): CARA used 70 m.
 SINGLECOV_SENDER_HBR = 70.0
-# these comparisons are of 2-D numbers: skip the 3-D checks (time)
-_NO_3D = (SETTINGS.model_copy(update={"validity": SETTINGS.validity.model_copy(
-    update={"nc3d": False})}) if hasattr(SETTINGS, "validity") else SETTINGS)
 
 
 @pytest.mark.skipif(not SAMPLE_FILES, reason=f"CARA samples not found at {SAMPLES}")
 def test_cara_samples_never_crash_and_compare_with_reported_pc():
     rows = []
     # 2-D path only: the 3-D checks on these samples (up to ~6 s each for the slow GEO cases) are
-    # exercised by tests/test_validity_against_fixtures.py
+    # exercised by tests/test_assess_decision.py
     for path in SAMPLE_FILES:
         a = assess_file(path, _NO_3D, lenient=True)
         assert a.error is None or not a.error.startswith("internal error"), (path.name, a.error)

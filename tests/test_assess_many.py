@@ -24,7 +24,11 @@ from rmm.pipeline import run_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
-SETTINGS = Settings()
+# The decision's Monte Carlo capped at 20,000 pairs: this file checks that chunks and workers
+# change nothing, over ~300 events of which dozens are slow encounters (the MC's grid path, ~20 s
+# each at full size); tests/test_assess_decision.py checks the decision at full size
+SETTINGS = Settings().model_copy(update={"montecarlo": Settings().montecarlo.model_copy(
+    update={"max_samples": 20_000})})
 
 
 @pytest.fixture(scope="module")
@@ -39,48 +43,40 @@ def corpus(tmp_path_factory) -> list[Path]:
     return files
 
 
-NC3D_NUMBERS = ("pc.nc3d", "pc.nc3d_nc", "pc.nc3d_poisson", "pc.nc3d_window_s",
-                "pc.nc3d_rate_peak_s", "indicators.offset", "indicators.inaccurate")
-NC3D_RTOL = 1e-9
-
-
+# numbers of CARA's usage-violation indicators: rmm.risk.usage.usage_violations_many batches the
+# peak-overlap iterations of a chunk's events, so they may differ from one event alone in the last
+# bits (the decisions do not); everything else must be equal exactly
+BATCHED = ("indicators", "usage")
+BATCHED_RTOL = 1e-9
 def _json(r) -> dict:
     return r if isinstance(r, dict) else r.to_json()
 
 
-def _nc3d_free(data: dict) -> dict:
-    """`data` with the nc3d numbers (and pc.recommended when it is nc3d's) taken out."""
+def _unbatched(data: dict) -> dict:
+    """`data` with the batched numbers taken out."""
     out = json.loads(json.dumps(data))
-    for name in NC3D_NUMBERS:
-        section, key = name.split(".")
-        out[section].pop(key, None)
-    if out["pc"].get("recommended_method") == "nc3d":
-        out["pc"].pop("recommended")
+    for section in BATCHED:
+        if isinstance(out.get(section), dict):
+            out[section] = {k: v for k, v in out[section].items() if not isinstance(v, float)}
     return out
 
 
-def _nc3d_numbers(data: dict) -> list[tuple[str, np.ndarray]]:
-    names = list(NC3D_NUMBERS) + ["pc.recommended"] * (data["pc"].get("recommended_method") == "nc3d")
-    out = []
-    for name in names:
-        section, key = name.split(".")
-        v = data[section].get(key)
-        out.append((name, np.atleast_1d(np.array(np.nan if v is None else v, dtype=float))))
-    return out
+def _batched(data: dict) -> list[tuple[str, float]]:
+    return [(f"{section}.{k}", v) for section in BATCHED
+            for k, v in sorted((data.get(section) or {}).items()) if isinstance(v, float)]
 
 
 def assert_same(got, expected) -> None:
-    """Equal exactly, but for the nc3d numbers (equal to NC3D_RTOL; null where the other is)."""
+    """Equal exactly, but for the batched numbers (equal to BATCHED_RTOL)."""
     got, expected = [_json(r) for r in got], [_json(r) for r in expected]
     assert len(got) == len(expected)
     for g, e in zip(got, expected, strict=True):
         where = e.get("file") or e.get("message_id")
-        assert _nc3d_free(g) == _nc3d_free(e), where
-        for (name, a), (_, b) in zip(_nc3d_numbers(g), _nc3d_numbers(e), strict=True):
-            np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=f"{where} {name}")
-            # `inaccurate` is |log10(pc2d / nc3d)|: nc3d's relative change is an absolute one there
-            atol = NC3D_RTOL if name == "indicators.inaccurate" else 0.0
-            np.testing.assert_allclose(a, b, rtol=NC3D_RTOL, atol=atol, err_msg=f"{where} {name}")
+        assert _unbatched(g) == _unbatched(e), where
+        a, b = _batched(g), _batched(e)
+        assert [k for k, _ in a] == [k for k, _ in b], where
+        for (name, x), (_, y) in zip(a, b, strict=True):
+            assert x == pytest.approx(y, rel=BATCHED_RTOL, abs=1e-300), f"{where} {name}"
 
 
 def _text(results) -> list[str]:
@@ -103,7 +99,9 @@ def test_batch_with_two_workers_equals_rmm_assess_of_each_file(corpus, tmp_path)
     inbox.mkdir()
     for i, p in enumerate(corpus):
         (inbox / f"{i:04d}_{p.name}").write_bytes(p.read_bytes())
-    summary = run_batch(inbox, tmp_path / "out", workers=2, chunk_size=50)
+    config = tmp_path / "quick-mc.toml"
+    config.write_text("[montecarlo]\nmax_samples = 20000\n")       # as SETTINGS
+    summary = run_batch(inbox, tmp_path / "out", workers=2, chunk_size=50, config_path=config)
     assert summary.processed + summary.skipped == summary.found > 250  # (.bin is not a CDM name)
     own = [assess_file(Path(r["file"]), SETTINGS) for r in summary.results]
     assert_same([{k: v for k, v in r.items() if k not in ("sha256", "event_key")}
