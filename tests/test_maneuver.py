@@ -362,7 +362,7 @@ def test_cli_config_ground_track_and_miss_target(cdm_file, tmp_path):
     assert hits and all(e["miss_distance_m"] >= 1000.0 - 1e-6 for e in hits)
     text = runner.invoke(app, ["maneuver", str(cdm_file), "--epochs", "0:6h:30min", "--config",
                                str(cfg)])
-    assert "ground-track km" in text.stdout
+    assert "ground-track m" in text.stdout
 
 
 @pytest.mark.parametrize("name", ["leo_high_pc", "formation_pair"])

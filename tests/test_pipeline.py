@@ -436,7 +436,7 @@ def test_outputs_are_the_plain_encoding_of_the_results(inbox: Path, tmp_path: Pa
         if not want["error"]:
             tag = "ALERT" if want["alert"] else "ok   "
             pc = want["pc"]["recommended"]
-            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            pc_text = "n/a" if pc is None else ("0" if pc == 0 else f"{pc:.3e}")
             want_lines.append(f"{tag}  {want['file']}  {want['message_id']}  Pc={pc_text}")
     got = log.stdout.splitlines()
     assert got[:-1] == want_lines  # in plan order

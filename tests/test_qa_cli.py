@@ -130,6 +130,6 @@ def test_maneuver_table_columns_stay_aligned():
                                            (3599.96, "TCA-1:00:00.0"), (21600, "TCA-6:00:00.0"),
                                            (61.25, "TCA-0:01:01.2"), (5025.5, "TCA-1:23:45.5")])
 def test_maneuver_epoch_labels_never_show_60_seconds(sec, text):
-    from rmm.cli_maneuver import _hms
+    from rmm.fmt import epoch as _hms
 
     assert _hms(sec) == text

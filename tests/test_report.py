@@ -90,7 +90,7 @@ def test_eml_parses_and_carries_the_figures(full_report):
     msg = BytesParser(policy=policy.default).parse((path / "summary.eml").open("rb"))
     subj = msg["Subject"]
     assert "RED" in subj and "SAT-A" in subj and "FENGYUN 1C DEB" in subj
-    assert "2026-12-16 03:14:15" in subj and f"{a.pc.foster:.2e}" in subj
+    assert "2026-12-16T03:14:15.926000Z" in subj and f"{a.pc.foster:.3e}" in subj
     assert msg.get_content_type() == "multipart/mixed"
     types = [p.get_content_type() for p in msg.walk()]
     assert "multipart/alternative" in types and "multipart/related" in types
@@ -116,16 +116,16 @@ def test_summary_states_the_same_pc_as_result_json(full_report):
     html = (path / "summary.html").read_text()
     assert result["pc"]["foster"] == pytest.approx(a.pc.foster, rel=1e-12)
     assert result["pc_headline"] == pytest.approx(a.pc.foster, rel=1e-12)
-    shown = re.search(r"Pc foster: .*?\s(\d\.\d\de[-+]\d\d)\n", text).group(1)
+    shown = re.search(r"Pc foster: .*?\s(\d\.\d\d\de[-+]\d\d)\n", text).group(1)
     assert float(shown) == pytest.approx(result["pc"]["foster"], rel=5e-3)
     assert shown in result["subject"] and shown in html
-    assert f"{a.pc_reported:.2e}" in text
+    assert f"{a.pc_reported:.3e}" in text
     assert result["hbr_source"] == "config" and "source: config" in text
     assert set(result["files"]) == set(FIGURES + SUMMARIES)
     rows = result["maneuver"]["options"]
     assert [o["dv_mps"] for o in rows] == [-0.02, -0.01, 0.01, 0.02]
     for o in rows:  # each row's numbers appear in the text table
-        assert f"{o['dv_mps'] * 100:+.2f} cm/s" in text and f"{o['pc']:.2e}" in text
+        assert f"{o['dv_mps']:+.4g} m/s" in text and f"{o['pc']:.3e}" in text
 
 
 def test_options_table_matches_the_sweep(full_report):

@@ -13,6 +13,7 @@ from typing import Annotated
 
 import typer
 
+from rmm import fmt
 from rmm.assess import Assessment, assess_file
 from rmm.cli import app, fail
 from rmm.config import Settings, load_config
@@ -127,24 +128,7 @@ def emit_text(a: Assessment) -> None:
 
 
 def _pc(x: float | None) -> str:
-    return "-" if x is None else f"{x:.3e}"
-
-
-def _m(x: float | None, unit: str = "m", fmt: str = ".1f") -> str:
-    return "-" if x is None else f"{x:{fmt}} {unit}"
-
-
-def _length(metres: float) -> str:
-    """A length with 4 significant digits, never '0.0 m' for a 5 mm sigma."""
-    return f"{metres:.1f} m" if abs(metres) >= 100 else f"{metres:.4g} m"
-
-
-def _percent(fraction: float) -> str:
-    """A relative difference as a percentage, with small ones shown as such (not '-0.0 %')."""
-    pct = 100 * fraction
-    if abs(pct) < 0.05:
-        return "< 0.1 %" if pct == 0 or abs(pct) >= 1e-4 else f"{pct:+.1e} %"
-    return f"{pct:+.1f} %"
+    return fmt.pc(x, missing="-")
 
 
 def _indicators(a: Assessment) -> str:
@@ -172,23 +156,22 @@ def format_text(a: Assessment) -> str:
             "no covariance" if o.has_covariance is False else None,
             f"maneuverable {o.maneuverable}" if o.maneuverable else None) if x)
         rows.append((f"Object {o.label[-1]}", f"{ident}  [{extra}]"))
-    shift = "" if a.tca_shift_s is None else f"   (closest approach {a.tca_shift_s:+.4f} s)"
+    shift = "" if a.tca_shift_s is None else \
+        f"   (closest approach {fmt.seconds(a.tca_shift_s, sign=True)})"
     rows.append(("TCA", f"{a.tca}{shift}"))
-    miss = _m(a.miss_distance_m)
+    miss = fmt.length(a.miss_distance_m, missing="-")
     if a.miss_rtn_m is not None:
-        r, t, n = a.miss_rtn_m
-        miss += f"   R {r:.1f}  T {t:.1f}  N {n:.1f} m"
+        r, t, n = (fmt.number(x) for x in a.miss_rtn_m)
+        miss += f"   R {r}  T {t}  N {n} m"
     if a.miss_distance_reported_m is not None:
-        miss += f"   (CDM {a.miss_distance_reported_m:.1f} m)"
+        miss += f"   (CDM {fmt.length(a.miss_distance_reported_m)})"
     rows.append(("Miss distance", miss))
-    speed = a.relative_speed_mps
-    rows.append(("Relative speed", _m(speed, "m/s", ".1f" if speed is None or speed >= 100 else
-                                      ".4g")))
-    rows.append(("HBR", f"{_m(a.hbr_m, 'm', 'g')}   (from {a.hbr_source})"))
+    rows.append(("Relative speed", fmt.speed(a.relative_speed_mps, missing="-")))
+    rows.append(("HBR", f"{'-' if a.hbr_m is None else f'{a.hbr_m:g} m'}   (from {a.hbr_source})"))
     if a.encounter is not None:
         e = a.encounter
-        rows.append(("Encounter plane", f"sigma major {_length(e.sigma_major_m)}, minor "
-                     f"{_length(e.sigma_minor_m)}, angle {e.angle_deg:.1f} deg, "
+        rows.append(("Encounter plane", f"sigma major {fmt.length(e.sigma_major_m)}, minor "
+                     f"{fmt.length(e.sigma_minor_m)}, angle {e.angle_deg:.1f} deg, "
                      f"Mahalanobis {e.mahalanobis:.3f}"))
     p = a.pc
     rec = f"   <- recommended ({p.recommended_method})" if p.recommended_method else ""
@@ -220,7 +203,7 @@ def format_text(a: Assessment) -> str:
         if a.pc_reported_method:
             rep += f" ({a.pc_reported_method})"
         if a.pc_relative_difference is not None:
-            rep += f"   ours differs by {_percent(a.pc_relative_difference)}"
+            rep += f"   ours differs by {fmt.percent(a.pc_relative_difference)}"
         rows.append(("Pc reported", rep))
     if a.short_term_valid is None:
         if a.pc.foster is not None:

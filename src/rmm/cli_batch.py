@@ -9,17 +9,28 @@ from pathlib import Path
 
 import typer
 
+from rmm import fmt
 from rmm.cli import app, fail
 
 
 class _ProgressBar:
     """A rich progress bar on a terminal; errors and alerts still get their own lines above it."""
 
-    def __init__(self) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+    def __init__(self, console=None) -> None:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
-        self.progress = Progress("[progress.description]{task.description}", BarColumn(),
-                                 MofNCompleteColumn(), TimeRemainingColumn(), transient=True)
+        # a TextColumn, not a plain format string: a plain string is rendered with the markup
+        # setting of the last console.print, so after an alert line (markup=False, file names
+        # may hold brackets) the bar read "[progress.description]assessing"
+        self.progress = Progress(TextColumn("{task.description}", style="progress.description"),
+                                 BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                                 transient=True, console=console)
         self.task = None
 
     def start(self, total: int) -> None:
@@ -31,8 +42,7 @@ class _ProgressBar:
             self.progress.console.print(f"error  {result['error']}", style="red", markup=False,
                                         highlight=False, soft_wrap=True)
         elif result.get("alert"):
-            pc = (result.get("pc") or {}).get("recommended")
-            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            pc_text = fmt.pc((result.get("pc") or {}).get("recommended"))
             self.progress.console.print(f"ALERT  {result['file']}  {result.get('message_id')}  "
                                         f"Pc={pc_text}", markup=False, highlight=False,
                                         soft_wrap=True)
@@ -57,8 +67,7 @@ def _log_printer():
             text = err if err.startswith(str(result["file"])) else f"{result['file']}: {err}"
             print(f"error  {text}", file=sys.stderr, flush=True)
         else:
-            pc = (result.get("pc") or {}).get("recommended")
-            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            pc_text = fmt.pc((result.get("pc") or {}).get("recommended"))
             tag = "ALERT" if result.get("alert") else "ok   "
             print(f"{tag}  {result['file']}  {result.get('message_id')}  Pc={pc_text}", flush=True)
 

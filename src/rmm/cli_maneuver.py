@@ -13,6 +13,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from rmm import fmt
 from rmm.cli import app, fail
 from rmm.errors import ConfigError, RmmError
 
@@ -110,60 +111,66 @@ def write_grid(out_dir: Path, s, extra) -> list[Path]:
     return [csv, npz]
 
 
-def _hms(sec: float) -> str:
-    tenths = round(float(sec) * 10)  # round first: 119.98 s is 0:02:00.0, not 0:01:60.0
-    m, t = divmod(tenths, 600)
-    return f"TCA-{m // 60:d}:{m % 60:02d}:{t // 10:02d}.{t % 10:d}"
-
-
 def _pc(x) -> str:
-    return "-" if x is None else f"{x:.2e}"
+    return fmt.pc(x, missing="-")
+
+
+def _n(x, sign: bool = False) -> str:
+    return "-" if x is None else fmt.number(x, sign=sign)
 
 
 def format_text(r: dict, file: str, tca: str | None) -> str:
-    lines = [f"{file}   TCA {tca}   direction {r['direction']}   HBR {r['hbr_m']:g} m",
-             f"  no maneuver: Pc {_pc(r['pc_no_maneuver'])}, miss {r['miss_distance_no_maneuver_m']:.1f} m;"
-             f" target " + (f"Pc <= {r['target_pc']:g}" if r["target_pc"] is not None
-                            else f"miss >= {r['target_miss_m']:g} m"),
-             "", "  Recommended options (latest epoch meeting the target, else the best epoch):"]
-    gt = any("ground_track_error_m" in x for x in r["recommendations"])
-    head = f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>9} {'miss m':>9} {'dSMA m':>8} {'R-miss m':>9}"
-    lines.append(head + ("  ground-track km" if gt else "") + "  target")
-    for x in r["recommendations"]:
-        row = (f"    {_hms(x['epoch_offset_s']):>16} {x['dv_mps']:+8.4f} {_pc(x['pc']):>9} "
-               f"{x['miss_distance_m']:9.1f} {x['delta_sma_m']:+8.2f} {x['radial_separation_m']:+9.1f}")
-        if gt:
-            row += f"  {x['ground_track_error_m'] / 1000:15.2f}"
-        lines.append(row + ("  met" if x["meets_target"] else "  NOT met"))
+    target = (f"Pc <= {fmt.pc(r['target_pc'])}" if r["target_pc"] is not None
+              else f"miss >= {fmt.length(r['target_miss_m'])}")
+    lines = [f"{file}   TCA {fmt.utc(tca)}   direction {r['direction']}   HBR {r['hbr_m']:g} m",
+             f"  no maneuver: Pc {_pc(r['pc_no_maneuver'])}, miss "
+             f"{fmt.length(r['miss_distance_no_maneuver_m'])}; target {target}", ""]
+    if not r.get("maneuver_needed", True):
+        lines.append(f"  No maneuver needed: without one the event already meets the target "
+                     f"({target}).")
+    else:
+        lines.append("  Recommended options (latest epoch meeting the target, else the best "
+                     "epoch):")
+        gt = any("ground_track_error_m" in x for x in r["recommendations"])
+        head = (f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>10} {'miss m':>10} {'dSMA m':>9} "
+                f"{'R-miss m':>9}")
+        lines.append(head + ("  ground-track m" if gt else "") + "  target")
+        for x in r["recommendations"]:
+            row = (f"    {fmt.epoch(x['epoch_offset_s']):>16} {_n(x['dv_mps'], True):>8} "
+                   f"{_pc(x['pc']):>10} {_n(x['miss_distance_m']):>10} "
+                   f"{_n(x['delta_sma_m'], True):>9} {_n(x['radial_separation_m'], True):>9}")
+            if gt:
+                row += f"  {_n(x['ground_track_error_m']):>14}"
+            lines.append(row + ("  met" if x["meets_target"] else "  NOT met"))
     md = r["min_dv_for_target"]
     offs = np.asarray(r["epoch_offsets_s"])
     lines += ["", "  Smallest in-track |dv| reaching the target (and Chan eqs. 4-5, general direction):"]
-    lines.append(f"    {'epoch':>16} {'dv m/s':>9} {'Pc':>9} {'Chan m/s':>10} {'general m/s':>11}")
+    lines.append(f"    {'epoch':>16} {'dv m/s':>9} {'Pc':>10} {'Chan m/s':>10} {'general m/s':>11}")
     picks = sorted(set(np.linspace(0, offs.size - 1, min(offs.size, 7)).round().astype(int)))
     gen = r["general_direction"]["dv_norm_mps"]
     for k in picks:
         e = md[k]
-        dv = "none" if e is None else f"{e['dv_mps']:+9.5f}"
+        dv = "none" if e is None else _n(e["dv_mps"], True)
         pc = "-" if e is None else _pc(e["pc"])
-        ch = r["chan_intrack_dv_mps"][k]
-        g = gen[k]
-        lines.append(f"    {_hms(offs[k]):>16} {dv:>9} {pc:>9} "
-                     f"{'-' if ch is None else f'{ch:+10.5f}':>10} {'-' if g is None else f'{g:11.5f}':>11}")
+        lines.append(f"    {fmt.epoch(offs[k]):>16} {dv:>9} {pc:>10} "
+                     f"{_n(r['chan_intrack_dv_mps'][k], True):>10} {_n(gen[k]):>11}")
     ro = r["radial_option"]
     if ro["half_orbits"]:
-        lines += ["", f"  Radial separation from +{ro['dv_mps']:g} m/s in-track at odd half orbits "
-                  f"(Aida eq. 9: {ro['predicted_radial_m']:.1f} m): " + ", ".join(
-                      f"{h}x: {p:.1f} m" for h, p in zip(ro["half_orbits"], ro["propagated_radial_m"],
-                                                        strict=True))]
+        lines += ["", f"  Radial separation from {fmt.speed(ro['dv_mps'], sign=True)} in-track at "
+                  f"odd half orbits (Aida eq. 9: {fmt.length(ro['predicted_radial_m'])}): "
+                  + ", ".join(f"{h}x: {fmt.length(p)}" for h, p in
+                              zip(ro["half_orbits"], ro["propagated_radial_m"], strict=True))]
     if "formation" in r:
         f = r["formation"]
         lines += ["", f"  Formation partner {f['partner'] or ''}: Pc without maneuver "
                   f"{_pc(f['pc_no_maneuver'])}; replicating the options:"]
         for x in f["options"]:
-            lines.append(f"    {_hms(x['epoch_offset_s']):>16} {x['dv_mps']:+8.4f}  Pc {_pc(x['pc'])}"
-                         f"  miss {x['miss_distance_m']:.1f} m")
+            lines.append(f"    {fmt.epoch(x['epoch_offset_s']):>16} {_n(x['dv_mps'], True):>8}"
+                         f"  Pc {_pc(x['pc'])}  miss {fmt.length(x['miss_distance_m'])}")
     if r["flags"]:
         lines += [""] + [f"  FLAG: {f}" for f in r["flags"]]
+    if r.get("outputs"):
+        lines += [""] + [f"  wrote {p}" for p in r["outputs"]]
     return "\n".join(lines) + "\n"
 
 

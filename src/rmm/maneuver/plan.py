@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from rmm import fmt
 from rmm.config import Settings
 from rmm.maneuver.analytic import GroundTrackInputs, max_ground_track_error, trade_space
 from rmm.maneuver.gsoc import Conjunction, SweepResult, burn_states, direction_vectors, evaluate, sweep
@@ -105,17 +106,20 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
     rad = radial_option(c, min(opt_abs), float(np.max(s.epoch_offsets_s)))
     ts = trade_space(c.r1, c.v1, c.r2, c.v2, s.dv_mps, s.epoch_offsets_s)
 
-    if s.pc0 <= target_pc and target_miss is None:
-        flags.append(f"Pc without maneuver {s.pc0:.3e} is already at or below the target {target_pc:g}")
+    needed = bool(s.miss0_m < target_miss) if target_miss is not None else bool(s.pc0 > target_pc)
+    if not needed and target_miss is None:
+        flags.append(f"Pc without maneuver {fmt.pc(s.pc0)} is already at or below the target "
+                     f"{fmt.pc(target_pc)}: no maneuver needed")
     if s.pc0 >= settings.risk.alert_pc:
-        flags.append(f"Pc {s.pc0:.3e} >= risk.alert_pc {settings.risk.alert_pc:g}: maneuver products "
-                     f"warranted (Aida §4.1)")
+        flags.append(f"Pc {fmt.pc(s.pc0)} >= risk.alert_pc {settings.risk.alert_pc:g}: maneuver "
+                     f"products warranted (Aida §4.1)")
     nflag = int(np.count_nonzero(s.bplane_flag))
     if nflag:
         i, j = np.unravel_index(np.argmax(s.bplane_error_m), s.bplane_error_m.shape)
         flags.append(f"B-plane error above {m.bplane_tolerance_m:g} m at {nflag} of {s.pc.size} grid "
-                     f"points (largest {s.bplane_error_m[i, j]:.2f} m at Δv {s.dv_mps[j]:+.4f} m/s, "
-                     f"TCA-{s.epoch_offsets_s[i] / 3600:.2f} h; Aida §3.4)")
+                     f"points (largest {fmt.length(s.bplane_error_m[i, j])} at Δv "
+                     f"{fmt.speed(s.dv_mps[j], sign=True)}, "
+                     f"{fmt.epoch(s.epoch_offsets_s[i])}; Aida §3.4)")
     nfloor = int(np.count_nonzero(s.pc_below_floor))
     if nfloor:
         flags.append(f"{nfloor} of {s.pc.size} grid points have Pc < {m.pc_floor:g} (certified by an "
@@ -140,6 +144,7 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
         "hbr_m": c.hbr,
         "target_pc": tgt_pc,
         "target_miss_m": target_miss,
+        "maneuver_needed": needed,
         "pc_no_maneuver": _f(s.pc0),
         "miss_distance_no_maneuver_m": _f(s.miss0_m),
         "dv_mps": _list(s.dv_mps),

@@ -145,9 +145,31 @@ def bplane_from(a: Any, cdm: Any | None = None) -> BplaneInput | None:
                        pc=a.pc.recommended, **(extra or {}))
 
 
+def message_key(message_id: str | None, originator: str | None, creation_date: str | None,
+                file: str | None = None) -> tuple:
+    """What makes two CDMs the same message: the same MESSAGE_ID from the same ORIGINATOR with the
+    same CREATION_DATE (a KVN and an XML copy of one message, or the same file twice). Without a
+    MESSAGE_ID every file is its own message."""
+    if not message_id:
+        return ("file", file)
+    return (message_id, originator, creation_date)
+
+
+def distinct_messages(assessments: list[Any]) -> list[Any]:
+    """The assessments with copies of the same message (message_key) dropped, first kept."""
+    seen, out = set(), []
+    for a in assessments:
+        key = message_key(a.message_id, a.originator, a.creation_date, a.file)
+        if key not in seen:
+            seen.add(key)
+            out.append(a)
+    return out
+
+
 def history_from(assessments: list[Any]) -> HistoryInput | None:
-    """history.png input from several assessments of one event (None for fewer than two)."""
-    pts = [a for a in assessments if a.creation_date and a.encounter is not None]
+    """history.png input from several assessments of one event (None for fewer than two distinct
+    messages: KVN and XML copies of one message are one point)."""
+    pts = [a for a in distinct_messages(assessments) if a.creation_date and a.encounter is not None]
     if len(pts) < 2:
         return None
     latest = max(pts, key=lambda a: _dt(a.creation_date))
@@ -165,8 +187,9 @@ def history_from(assessments: list[Any]) -> HistoryInput | None:
 
 # The sweep behind the maneuver figures uses the [maneuver] config section (Δv options, epochs,
 # direction, target, B-plane tolerance); the trade space (McKinley Fig. 2) spans Δv from -2 to
-# +2 cm/s every 0.1 cm/s and phasing 0-24 h every 5 min, computed with the same two-body sweep.
-TRADE_DV_MPS = np.round(np.arange(-0.02, 0.02 + 1e-9, 0.001), 6)
+# +2 cm/s every 0.025 cm/s and phasing 0-24 h every 5 min, computed with the same two-body sweep
+# (fine enough in Δv for the log10 Pc contours: Pc changes by decades within 0.1 cm/s on GEO).
+TRADE_DV_MPS = np.round(np.linspace(-0.02, 0.02, 161), 7)
 TRADE_PHASING_S = np.arange(0.0, 24 * 3600.0 + 1, 300.0)
 
 
@@ -227,26 +250,46 @@ def options_from(p: ManeuverProducts) -> dict[str, Any]:
     if np.any(s.bplane_flag):
         flags.append(f"{int(np.sum(s.bplane_flag))} of {s.bplane_flag.size} sweep points exceed "
                      f"the B-plane error tolerance {s.bplane_tolerance_m:g} m (Aida §3.4)")
-    if p.target_pc is not None and s.pc0 <= p.target_pc:
-        flags.append(f"Pc without maneuver {s.pc0:.3e} is already at or below the target")
+    if p.target_miss_m is not None:
+        needed = not s.miss0_m >= p.target_miss_m
+    else:
+        needed = not (p.target_pc is not None and s.pc0 <= p.target_pc)
     t = np.asarray(s.epoch_offsets_s, dtype=float)
     return {"direction": s.direction, "target_pc": p.target_pc, "target_miss_m": p.target_miss_m,
+            "needed": needed,
             "options": p.recommendations,
+            "recommended": recommended_option(p.recommendations, needed),
             "rule": "per option: the latest epoch (closest to TCA) meeting the target, else the "
                     "epoch where it does best",
             "epoch_range_s": [float(t.min()), float(t.max())] if t.size else [],
             "pc_no_burn": s.pc0, "miss_no_burn_m": s.miss0_m, "flags": flags}
 
 
+def recommended_option(options: list[dict[str, Any]], needed: bool = True) -> int | None:
+    """The option to recommend among the table's rows: of those meeting the target, the smallest
+    |Δv| (the least fuel and the smallest change of orbit), then the latest burn epoch (closest
+    to TCA: the most tracking before committing); None when no row meets the target or no
+    maneuver is needed."""
+    ok = [k for k, o in enumerate(options) if o.get("meets_target")]
+    if not needed or not ok:
+        return None
+    return min(ok, key=lambda k: (abs(options[k]["dv_mps"]), options[k]["epoch_offset_s"]))
+
+
 def maneuver_input_from(a: Any, p: ManeuverProducts) -> ManeuverInput:
     s = p.sweep
+    rows = p.recommendations
+    table = options_from(p)
     return ManeuverInput(
         event_label(a), np.asarray(s.dv_mps), np.asarray(s.epoch_offsets_s), np.asarray(s.pc),
         p.xy0, np.asarray(s.miss_rtn_m), np.asarray(s.bplane_flag),
         np.asarray(a.encounter.miss_xy_m, dtype=float),
         np.asarray(a.encounter.cov_xy_m2, dtype=float), float(a.hbr_m),
         target_pc=p.target_pc, bplane_tolerance_m=float(s.bplane_tolerance_m),
-        direction=s.direction)
+        direction=s.direction,
+        table_epoch_s=np.array([r["epoch_offset_s"] for r in rows], dtype=float),
+        table_meets_target=np.array([bool(r["meets_target"]) for r in rows]),
+        recommended=table["recommended"])
 
 
 def tradespace_from(a: Any, p: ManeuverProducts) -> TradeSpaceInput | None:

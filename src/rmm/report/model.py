@@ -23,8 +23,9 @@ class EventLabel:
     tca: datetime
 
     def title(self, what: str) -> str:
-        tca = self.tca.strftime("%Y-%m-%d %H:%M:%S UTC")
-        return f"{what}\n{self.object1} vs {self.object2} — TCA {tca}"
+        from rmm import fmt
+
+        return f"{what}\n{self.object1} vs {self.object2} — TCA {fmt.utc(self.tca)}"
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,12 @@ class ManeuverInput:
     target_pc: float | None = 1e-6  # None when the sizing aims at a miss distance instead
     bplane_tolerance_m: float = 1.0
     direction: str = "intrack"
+    # the options table (rmm.maneuver.plan.recommendations): per Δv option (column), the burn
+    # epoch the table lists [s before TCA] and whether it meets the target; `recommended`: the
+    # column of the recommended option (rmm.report.adapt.recommended_option), None for none
+    table_epoch_s: np.ndarray | None = None  # (n,)
+    table_meets_target: np.ndarray | None = None  # (n,) bool
+    recommended: int | None = None
 
 
 @dataclass(frozen=True)

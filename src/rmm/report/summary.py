@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import html
 import json
-import math
 from datetime import UTC, datetime
 from email.message import EmailMessage
 from email.utils import format_datetime, make_msgid
 from typing import Any
 
+from rmm import fmt
+
+NA = fmt.NA
 HEADLINE_METHOD = "foster"
 METHOD_NAMES = {
     "foster": "Foster, exact 2-D integral (Aida eq. 1)",
@@ -32,22 +34,6 @@ METHOD_NAMES = {
     "nc3d": "curvilinear 3-D",
     "montecarlo": "Monte Carlo",
 }
-
-
-def fmt_pc(pc: float | None) -> str:
-    if pc is None or (isinstance(pc, float) and not math.isfinite(pc)):
-        return "n/a"
-    return "0" if pc == 0 else f"{pc:.2e}"
-
-
-def fmt_len(m: float | None) -> str:
-    if m is None:
-        return "n/a"
-    return f"{m / 1000:.3f} km" if abs(m) >= 10_000 else f"{m:.1f} m"
-
-
-def fmt_epoch(offset_s: float) -> str:
-    return f"TCA-{offset_s / 3600:.2f} h"
 
 
 def object_name(obj: dict[str, Any] | None) -> str:
@@ -80,20 +66,13 @@ def relative_difference(s: dict[str, Any]) -> float | None:
 
 
 def _tca(s: dict[str, Any]) -> str:
-    tca = s.get("tca")
-    if isinstance(tca, datetime):
-        tca = tca.isoformat()
-    try:
-        t = datetime.fromisoformat(str(tca)).astimezone(UTC)
-        return t.strftime("%Y-%m-%d %H:%M:%S.") + f"{t.microsecond // 1000:03d} UTC"
-    except ValueError:
-        return str(tca)
+    return fmt.utc(s.get("tca"))
 
 
 def subject(s: dict[str, Any]) -> str:
     """Severity, objects, TCA and Pc on one line."""
     return (f"[rmm {s.get('risk', '?')}] {object_name(s.get('object1'))} vs "
-            f"{object_name(s.get('object2'))} - TCA {_tca(s)} - Pc {fmt_pc(headline_pc(s))}")
+            f"{object_name(s.get('object2'))} - TCA {_tca(s)} - Pc {fmt.pc(headline_pc(s))}")
 
 
 def result_json(s: dict[str, Any], files: list[str]) -> str:
@@ -110,11 +89,10 @@ def result_json(s: dict[str, Any], files: list[str]) -> str:
 
 def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
     rtn = s.get("miss_rtn_m")
-    miss = fmt_len(s.get("miss_distance_m"))
+    miss = fmt.length(s.get("miss_distance_m"))
     if rtn:
-        miss += f"  (R {rtn[0]:+.1f}, T {rtn[1]:+.1f}, N {rtn[2]:+.1f} m)"
-    speed = s.get("relative_speed_mps")
-    shift = s.get("tca_shift_s")
+        r, t, n = (fmt.number(x, sign=True) for x in rtn)
+        miss += f"  (R {r}, T {t}, N {n} m)"
     event = [("message id", str(s.get("message_id") or "n/a")),
              ("conjunction id", str(s.get("conjunction_id") or "n/a")),
              ("CDM file", str(s.get("file") or "n/a")),
@@ -123,17 +101,19 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
              ("object 1 (primary)", object_name(s.get("object1"))),
              ("object 2 (secondary)", object_name(s.get("object2")))]
     geometry = [("TCA", _tca(s)),
-                ("TCA refinement", "n/a" if shift is None else f"{shift * 1000:+.3f} ms"),
+                ("TCA refinement", fmt.seconds(s.get("tca_shift_s"), sign=True)),
                 ("miss distance", miss),
-                ("relative speed", "n/a" if speed is None else f"{speed / 1000:.3f} km/s")]
+                ("relative speed", fmt.speed(s.get("relative_speed_mps")))]
     pcs = s.get("pc") or {}
-    prob = [(f"Pc {m}: {METHOD_NAMES.get(m, m)}", fmt_pc(v)) for m, v in pcs.items()]
+    prob = [(f"Pc {m}: {METHOD_NAMES.get(m, m)}", fmt.pc(v)) for m, v in pcs.items()]
     rd = relative_difference(s)
-    rep = fmt_pc(s.get("pc_reported"))
+    rep = fmt.pc(s.get("pc_reported"))
     if rd is not None:
-        rep += f"  (foster differs by {rd * 100:+.1f} %)"
+        rep += f"  (foster differs by {fmt.percent(rd)})"
     prob.append(("Pc reported in the CDM", rep))
-    prob.append(("hard-body radius", f"{fmt_len(s.get('hbr_m'))} (source: {s.get('hbr_source')})"))
+    hbr = s.get("hbr_m")
+    prob.append(("hard-body radius", f"{NA if hbr is None else f'{hbr:g} m'} "
+                                     f"(source: {s.get('hbr_source')})"))
     flags = list(s.get("flags") or [])
     validity = [("covariance repaired", "yes" if s.get("covariance_repaired") else "no"),
                 ("validity flags", "; ".join(flags) if flags else "none")]
@@ -146,31 +126,44 @@ _OPTION_COLS = ("burn epoch", "dv", "Pc", "miss distance", "delta SMA", "meets t
 
 def _target(man: dict[str, Any]) -> str:
     if man.get("target_miss_m") is not None:
-        return f"target miss distance {fmt_len(man['target_miss_m'])}"
-    return f"target Pc {fmt_pc(man.get('target_pc'))}"
+        return f"target miss distance {fmt.length(man['target_miss_m'])}"
+    return f"target Pc {fmt.pc(man.get('target_pc'))}"
 
 
 def _option_table(s: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """(column names, rows) of the options table; a ground-track column when it was computed."""
     opts = (s.get("maneuver") or {}).get("options") or []
+    best = (s.get("maneuver") or {}).get("recommended")
     gt = any(o.get("ground_track_error_m") is not None for o in opts)
-    cols = _OPTION_COLS + (("max ground-track error",) if gt else ())
+    cols = _OPTION_COLS + (("max ground-track error",) if gt else ()) + ("",)
     rows = []
-    for o in opts:
-        row = (fmt_epoch(o["epoch_offset_s"]), f"{o['dv_mps'] * 100:+.2f} cm/s",
-               fmt_pc(o.get("pc")), fmt_len(o.get("miss_distance_m")),
-               fmt_len(o.get("delta_sma_m")),
+    for k, o in enumerate(opts):
+        row = (fmt.epoch(o["epoch_offset_s"]), fmt.speed(o["dv_mps"], sign=True),
+               fmt.pc(o.get("pc")), fmt.length(o.get("miss_distance_m")),
+               fmt.length(o.get("delta_sma_m"), sign=True),
                {True: "yes", False: "no"}.get(o.get("meets_target"), "n/a"))
         if gt:
-            row += (fmt_len(o.get("ground_track_error_m")),)
-        rows.append(row)
+            row += (fmt.length(o.get("ground_track_error_m")),)
+        rows.append(row + ("<- recommended" if k == best else "",))
     return cols, rows
+
+
+def no_maneuver_needed(man: dict[str, Any]) -> str | None:
+    """The sentence that replaces the options table when the event needs no maneuver (the Pc
+    without a burn already meets the target, or the miss distance does), else None."""
+    if man.get("needed", True):
+        return None
+    if man.get("target_miss_m") is not None:
+        return (f"no maneuver needed: the miss distance without a maneuver, "
+                f"{fmt.length(man.get('miss_no_burn_m'))}, already meets the {_target(man)}")
+    return (f"no maneuver needed: Pc without a maneuver {fmt.pc(man.get('pc_no_burn'))} is already "
+            f"at or below the {_target(man)}")
 
 
 def _headline(s: dict[str, Any]) -> str:
     return (f"{s.get('risk', '?')} conjunction: {object_name(s.get('object1'))} vs "
-            f"{object_name(s.get('object2'))}, TCA {_tca(s)}, Pc {fmt_pc(headline_pc(s))} "
-            f"({headline_method(s)}); alert threshold {fmt_pc(s.get('alert_pc'))}")
+            f"{object_name(s.get('object2'))}, TCA {_tca(s)}, Pc {fmt.pc(headline_pc(s))} "
+            f"({headline_method(s)}); alert threshold {fmt.pc(s.get('alert_pc'))}")
 
 
 def summary_text(s: dict[str, Any], figures: list[str]) -> str:
@@ -181,7 +174,11 @@ def summary_text(s: dict[str, Any], figures: list[str]) -> str:
         lines += [f"  {k.ljust(width)}  {v}" for k, v in rows]
         lines.append("")
     man = s.get("maneuver")
-    if man:
+    if man and no_maneuver_needed(man):
+        lines += ["Maneuver", f"  {no_maneuver_needed(man)}"]
+        lines += [f"  note: {f}" for f in man.get("flags") or []]
+        lines.append("")
+    elif man:
         lines.append(f"Recommended maneuver options ({man.get('direction', 'intrack')} burn, "
                      f"{_target(man)})")
         if man.get("rule"):
@@ -219,7 +216,10 @@ def summary_html(s: dict[str, Any], figures: list[str], *, cids: dict[str, str] 
         parts += [f"<tr><th>{e(k)}</th><td>{e(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")
     man = s.get("maneuver")
-    if man:
+    if man and no_maneuver_needed(man):
+        parts.append(f"<h3>Maneuver</h3><p>{e(no_maneuver_needed(man))}</p>")
+        parts += [f"<p>Note: {e(f)}</p>" for f in man.get("flags") or []]
+    elif man:
         parts.append(f"<h3>Recommended maneuver options ({e(str(man.get('direction')))} burn, "
                      f"{e(_target(man))})</h3>")
         if man.get("rule"):

@@ -184,6 +184,7 @@ def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Set
 
     a = assessment
     man = maneuver_result
+    history = adapt.distinct_messages(history) if history else None
     inp = ReportInput(
         summary=adapt.summary_from(a, adapt.options_from(man) if man is not None else None),
         bplane=adapt.bplane_from(a, cdm),
