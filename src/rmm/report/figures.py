@@ -13,6 +13,7 @@ from datetime import timedelta
 
 import numpy as np
 
+from rmm import fmt
 from rmm.report.model import BplaneInput, HistoryInput, ManeuverInput, TradeSpaceInput
 
 PC_FLOOR = 1e-30  # Pc values below this (or 0) are drawn at this value on log axes
@@ -59,6 +60,14 @@ def along_track_path(miss_xy, along_xy, sigma, n_sigma: float = 3.0) -> np.ndarr
     return np.stack([miss - n_sigma * sigma * u, miss + n_sigma * sigma * u])
 
 
+def log10_pc(pc, floor: float = PC_FLOOR) -> np.ndarray:
+    """log10 of a Pc grid for contouring; 0 (below the sweep's certified floor) and anything under
+    `floor` read log10(floor), NaN stays NaN."""
+    pc = np.asarray(pc, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.log10(np.where(np.isnan(pc), np.nan, np.maximum(pc, floor)))
+
+
 def log_levels(values: np.ndarray, max_decades: int = 8) -> np.ndarray:
     """Decade levels 10^k covering the finite positive values, at most `max_decades` of them."""
     v = np.asarray(values, dtype=float)
@@ -83,24 +92,109 @@ def _figure(height_in: float, dpi: int):
     """
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(WIDTH_IN, height_in), dpi=dpi)
+    fig = Figure(figsize=(WIDTH_IN, height_in), dpi=dpi)
+    _canvas_class()(fig)
+    return fig
 
 
-# plane figures (10 x 8 inch): plot box, colorbar, legend below
-_PLANE_AX = (0.08, 0.20, 0.74, 0.70)
-_PLANE_CAX = (0.86, 0.22, 0.018, 0.66)
+# plane figures (10 x 8 inch): the area the plot box is fitted into (figure fractions), the
+# colorbar beside it, the legend below
+_PLANE_AREA = (0.08, 0.20, 0.76, 0.70)
+_PLANE_MIN_ASPECT = 0.5  # width / height of the view at least this (room for the x tick labels)
 
 
-PNG_COMPRESS_LEVEL = 3  # zlib level: 6 (the default) costs ~0.1 s more per figure for ~10 % size
+# zlib level 1: ~10 ms less per figure than 3 for PNGs ~10 % larger; lossless either way
+PNG_COMPRESS_LEVEL = 1
 
 
 def _png(fig) -> bytes:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return buf.getvalue()
+
+
+def _canvas_class():
+    """FigureCanvasAgg whose renderer keeps every text it rasterised (and its extent) for the
+    rest of the process.
+
+    matplotlib 3.11 lays out and rasterises each text glyph by glyph at every draw (~2 ms per
+    label, most of a report's render time), although a report's texts repeat from figure to
+    figure and from report to report (tick labels, axis labels, legend entries). The cached
+    bitmap is the one matplotlib <= 3.10 drew (the whole string rendered by FreeType at once,
+    placed on the nearest pixel: text can move by up to a pixel against 3.11's sub-pixel
+    placement; tests/test_report.py checks it against the stock renderer). Without the FT2Font
+    calls this needs, the stock renderer is used."""
+    global _CANVAS
+    if _CANVAS is not None:
+        return _CANVAS
+    from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
+    from matplotlib.ft2font import FT2Font
+
+    if not all(hasattr(FT2Font, n) for n in ("set_text", "draw_glyphs_to_bitmap", "get_image",
+                                             "get_bitmap_offset", "get_descent")):
+        _CANVAS = FigureCanvasAgg
+        return _CANVAS
+
+    class CachingRenderer(RendererAgg):
+        def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+            if ismath or _shaped(mtext):
+                return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+            aa = bool(gc.get_antialiased())
+            hit = _TEXT_IMAGES.get((s, prop, self.dpi, aa))
+            if hit is None:
+                font = self._prepare_font(prop)
+                font.set_text(s, 0, flags=get_hinting_flag())
+                font.draw_glyphs_to_bitmap(antialiased=aa)
+                xo, yo = font.get_bitmap_offset()
+                hit = (np.array(font.get_image()), xo / 64.0, yo / 64.0, font.get_descent() / 64.0)
+                _remember(_TEXT_IMAGES, (s, prop.copy(), self.dpi, aa), hit)
+            image, xo, yo, d = hit
+            xd = d * math.sin(math.radians(angle))
+            yd = d * math.cos(math.radians(angle))
+            # matplotlib 3.10's placement: y is downwards, the bitmap's bottom side
+            self._renderer.draw_text_image(image, round(x + xo + xd), round(y + yo + yd) + 1,
+                                           angle, gc)
+
+        def get_text_width_height_descent(self, s, prop, ismath):
+            if ismath is not False:
+                return super().get_text_width_height_descent(s, prop, ismath)
+            hit = _TEXT_EXTENTS.get((s, prop, self.dpi))
+            if hit is None:
+                hit = super().get_text_width_height_descent(s, prop, ismath)
+                _remember(_TEXT_EXTENTS, (s, prop.copy(), self.dpi), hit)
+            return hit
+
+    class CachingCanvas(FigureCanvasAgg):
+        def get_renderer(self):
+            w, h = self.figure.bbox.size
+            key = (w, h, self.figure.dpi)
+            if getattr(self, "_rmm_key", None) != key:
+                self._rmm_key = key
+                self.renderer = CachingRenderer(w, h, self.figure.dpi)
+            return self.renderer
+
+    _CANVAS = CachingCanvas
+    return _CANVAS
+
+
+def _shaped(mtext) -> bool:
+    """A text with font features or a language set: left to matplotlib's own shaping."""
+    if mtext is None:
+        return False
+    return bool(getattr(mtext, "get_fontfeatures", lambda: None)()
+                or getattr(mtext, "get_language", lambda: None)())
+
+
+_CANVAS = None
+_TEXT_IMAGES: dict = {}
+_TEXT_EXTENTS: dict = {}
+_TEXT_CACHE_MAX = 20_000  # entries (a bitmap is a few kB): emptied when full
+
+
+def _remember(cache: dict, key, value) -> None:
+    if len(cache) >= _TEXT_CACHE_MAX:
+        cache.clear()
+    cache[key] = value
 
 
 def _log_formatter():
@@ -130,17 +224,8 @@ def _length_unit(extent_m: float) -> tuple[float, str]:
     return (1000.0, "km") if extent_m >= 5000.0 else (1.0, "m")
 
 
-def _fmt_len(value_m: float) -> str:
-    return f"{value_m / 1000:.3g} km" if abs(value_m) >= 1000 else f"{value_m:.3g} m"
-
-
-def _fmt_pc(pc: float | None) -> str:
-    if pc is None or not np.isfinite(pc):
-        return "n/a"
-    return "0" if pc == 0 else f"{pc:.2e}"
-
-
-def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, cax=None, fig=None):
+def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, points_per_m: float,
+                               cax=None, fig=None):
     """Pc contours, the l^2 < 2 region, 1σ/3σ ellipses, the hard-body circle, primary marker.
 
     Returns the legend handles it created.
@@ -176,26 +261,61 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, cax=None, 
                              fill=False, ec="#444444", ls=ls, lw=1.3, zorder=2))
         handles.append(Line2D([], [], color="#444444", ls=ls, lw=1.3,
                               label=f"combined covariance {n}σ"))
-    ax.add_patch(Circle((0, 0), hbr / div, fill=True, fc="#d62728", alpha=0.25, ec="#d62728",
-                        lw=1.5, zorder=3))
-    ax.plot([0], [0], marker="+", color="black", ms=12, mew=1.8, ls="none", zorder=4)
-    handles.append(Line2D([], [], marker="+", color="black", ms=10, mew=1.8, ls="none",
+    # the primary's cross fits inside the hard-body circle, which is drawn over it: a small
+    # circle must not disappear under the marker (it is the point of the figure)
+    ms = primary_marker_size(hbr * points_per_m)
+    ax.plot([0], [0], marker="+", color="black", ms=ms, mew=1.2, ls="none", zorder=3,
+            gid="primary")
+    ax.add_patch(Circle((0, 0), hbr / div, fill=True, fc="#d62728", alpha=0.35, ec="#d62728",
+                        lw=1.5, zorder=4, gid="hbr_circle"))
+    handles.append(Line2D([], [], marker="+", color="black", ms=10, mew=1.2, ls="none",
                           label="primary (origin)"))
-    handles.append(Line2D([], [], marker="o", mfc="#d62728", mec="#d62728", alpha=0.4, ms=10,
-                          ls="none", label=f"hard-body circle, HBR {_fmt_len(hbr)}"))
+    handles.append(Line2D([], [], marker="o", mfc="#d62728", mec="#d62728", alpha=0.5, ms=10,
+                          ls="none", label=f"hard-body circle, HBR {hbr:g} m"))
     return handles
 
 
-def _box(points: np.ndarray, margin: float = 0.08, aspect: float = 1.32):
-    """((x0, x1), (y0, y1)) holding `points`, widened to width/height = `aspect` (equal scales)."""
+def primary_marker_size(hbr_pt: float) -> float:
+    """Size [pt] of the '+' marking the primary for a hard-body circle of radius `hbr_pt` [pt]:
+    its arms (half the size) stay inside the circle; never below 4 pt (the circle, drawn over it
+    with a solid edge, then stays visible around its centre)."""
+    return float(np.clip(1.6 * hbr_pt, 4.0, 12.0))
+
+
+def view_box(points: np.ndarray, margin: float = 0.08, min_aspect: float = _PLANE_MIN_ASPECT):
+    """((x0, x1), (y0, y1)) holding `points` with `margin` on each side, the narrower side widened
+    to at least `min_aspect` of the other: the view follows its content (a tall covariance ellipse
+    gets a tall, narrow plot, not a wide one that is mostly empty)."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     p = p[np.all(np.isfinite(p), axis=1)]
     lo, hi = p.min(axis=0), p.max(axis=0)
     span = np.maximum(hi - lo, 1e-9) * (1 + 2 * margin)
-    span = np.maximum(span, [span[1] * aspect, span[0] / aspect])
+    span = np.maximum(span, [span[1] * min_aspect, span[0] * min_aspect])
     mid = 0.5 * (lo + hi)
     half = 0.5 * span
     return (mid[0] - half[0], mid[0] + half[0]), (mid[1] - half[1], mid[1] + half[1])
+
+
+def plane_axes_rect(box, fig_size_in, area=_PLANE_AREA) -> tuple[float, float, float, float]:
+    """The plot box (figure fractions) of a view `box` [m] at equal scales, as large as fits in
+    `area` and centred in it; the colorbar goes right beside it."""
+    (x0, x1), (y0, y1) = box
+    fw, fh = fig_size_in
+    aw, ah = area[2] * fw, area[3] * fh
+    scale = min(aw / (x1 - x0), ah / (y1 - y0))  # inch per metre
+    w, h = (x1 - x0) * scale / fw, (y1 - y0) * scale / fh
+    return (area[0] + (area[2] - w) / 2, area[1] + (area[3] - h) / 2, w, h)
+
+
+def _plane_figure(box, dpi: int):
+    """(figure, plot axes, colorbar axes, points per metre) of an encounter-plane figure."""
+    fig = _figure(8.0, dpi)
+    rect = plane_axes_rect(box, fig.get_size_inches())
+    ax = fig.add_axes(rect)
+    cax = fig.add_axes((rect[0] + rect[2] + 0.025, rect[1] + 0.02 * rect[3], 0.018,
+                        0.96 * rect[3]))
+    points_per_m = rect[2] * fig.get_size_inches()[0] * 72.0 / (box[0][1] - box[0][0])
+    return fig, ax, cax, points_per_m
 
 
 def _ellipse_points(cov_xy: np.ndarray, n_sigma: float) -> np.ndarray:
@@ -214,6 +334,10 @@ _PLANE_YLABEL = "y: completes the encounter plane"
 # --------------------------------------------------------------------------- the figures
 
 def plot_bplane(d: BplaneInput, dpi: int = 100) -> bytes:
+    return _png(bplane_figure(d, dpi))
+
+
+def bplane_figure(d: BplaneInput, dpi: int = 100):
     """bplane.png (Aida §2.4, Fig. 2)."""
     from matplotlib.lines import Line2D
 
@@ -227,28 +351,26 @@ def plot_bplane(d: BplaneInput, dpi: int = 100) -> bytes:
                       d.sigma_t2, "#9467bd"))
     pts = [np.zeros((1, 2)), miss[None], _ellipse_points(d.cov_xy, 3.2)]
     pts += [p for _, p, _, _ in paths]
-    box = _box(np.concatenate(pts))
+    box = view_box(np.concatenate(pts))
     div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
-
-    fig = _figure(8.0, dpi)
-    ax = fig.add_axes(_PLANE_AX)
-    handles = _draw_encounter_background(ax, miss, d.cov_xy, d.hbr, box, div,
-                                         cax=fig.add_axes(_PLANE_CAX), fig=fig)
+    fig, ax, cax, ppm = _plane_figure(box, dpi)
+    handles = _draw_encounter_background(ax, miss, d.cov_xy, d.hbr, box, div, points_per_m=ppm,
+                                         cax=cax, fig=fig)
     for who, p, sig, color in paths:  # the primary drawn on top, narrower: they often overlap
         lw = 2.2 if who == "primary" else 4.5
         ax.plot(p[:, 0] / div, p[:, 1] / div, color=color, lw=lw, solid_capstyle="round",
                 alpha=1.0 if who == "primary" else 0.55, zorder=6 if who == "primary" else 5)
         handles.append(Line2D([], [], color=color, lw=lw, alpha=1.0 if who == "primary" else 0.55,
-                              label=f"±3σ along-track path, {who} (σT {_fmt_len(sig)})"))
+                              label=f"±3σ along-track path, {who} (σT {fmt.length(sig)})"))
     ax.plot([miss[0] / div], [miss[1] / div], "o", ms=9, mfc="#d62728", mec="black", zorder=7)
     handles.append(Line2D([], [], marker="o", ms=9, mfc="#d62728", mec="black", ls="none",
-                          label=f"secondary: miss {_fmt_len(float(np.hypot(*miss)))}, "
-                                f"Pc {_fmt_pc(d.pc)}"))
+                          label=f"secondary: miss {fmt.length(float(np.hypot(*miss)))}, "
+                                f"Pc {fmt.pc(d.pc)}"))
     _plane_axes(ax, box, div, unit)
-    ax.set_title(d.label.title("Collision probability in the encounter plane (B-plane)"))
+    ax.set_title(d.label.title("Collision probability in the encounter plane (B-plane)"), y=1.0)
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
                fontsize=8.5, frameon=False)
-    return _png(fig)
+    return fig
 
 
 _OPTION_STYLES = ["-", "--", "-.", ":"]
@@ -262,28 +384,26 @@ def _option_style(i: int) -> dict:
 
 
 def _dv_label(dv: float) -> str:
-    return f"Δv {dv * 100:+.3g} cm/s"
-
-
-def _fmt_hours(seconds: float) -> str:
-    h = seconds / 3600.0
-    return f"{h:.3g} h" if h >= 1 else f"{seconds / 60:.3g} min"
+    return f"Δv {fmt.speed(dv, sign=True)}"
 
 
 def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
+    return _png(maneuver_bplane_figure(d, dpi))
+
+
+def maneuver_bplane_figure(d: ManeuverInput, dpi: int = 100):
     """maneuver_bplane.png: post-maneuver relative positions in the original plane (Aida Figs. 3, 5)."""
     from matplotlib.lines import Line2D
 
     xy = np.asarray(d.xy, dtype=float)
     err = np.asarray(d.bplane_error, dtype=bool)
     t = np.asarray(d.epoch_offsets_s, dtype=float)
-    box = _box(np.concatenate([xy.reshape(-1, 2), np.zeros((1, 2)),
+    box = view_box(np.concatenate([xy.reshape(-1, 2), np.zeros((1, 2)),
                                _ellipse_points(d.cov_xy, 3.2)]))
     div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
-    fig = _figure(8.0, dpi)
-    ax = fig.add_axes(_PLANE_AX)
+    fig, ax, cax, ppm = _plane_figure(box, dpi)
     handles = _draw_encounter_background(ax, d.miss_xy, d.cov_xy, d.hbr, box, div,
-                                         cax=fig.add_axes(_PLANE_CAX), fig=fig)
+                                         points_per_m=ppm, cax=cax, fig=fig)
     hour_idx = _hour_marks(t)
     for j, dv in enumerate(np.asarray(d.dv_mps, dtype=float)):
         st = _option_style(j)
@@ -301,17 +421,17 @@ def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
                           label="dots: every full hour before TCA"))
     if t.size:
         handles.append(Line2D([], [], marker="s", ms=6, mfc="white", mec="#555555", mew=1.5,
-                              ls="none", label=f"square: burn at TCA−{_fmt_hours(float(t[-1]))}"))
+                              ls="none", label=f"square: burn at {fmt.epoch(float(t[-1]))}"))
     if err.any():
         handles.append(Line2D([], [], **_HALO,
                               label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
     _plane_axes(ax, box, div, unit)
-    span = f"maneuver epoch TCA−0 to TCA−{_fmt_hours(float(t.max()))}" if t.size else ""
+    span = f"burn {fmt.epoch(float(t.min()))} to {fmt.epoch(float(t.max()))}" if t.size else ""
     ax.set_title(d.label.title(f"Maneuver effect in the original encounter plane "
-                               f"({d.direction} Δv, {span})"))
+                               f"({d.direction} Δv, {span})"), y=1.0)
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=4,
                fontsize=8.5, frameon=False)
-    return _png(fig)
+    return fig
 
 
 _HALO = {"color": "#d62728", "lw": 7.0, "alpha": 0.28, "solid_capstyle": "round"}
@@ -334,6 +454,10 @@ def _hour_marks(t: np.ndarray) -> np.ndarray:
 
 
 def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
+    return _png(maneuver_epoch_figure(d, dpi))
+
+
+def maneuver_epoch_figure(d: ManeuverInput, dpi: int = 100):
     """maneuver_epoch.png: Pc and R/T/N separations vs maneuver epoch per option (Aida Fig. 4)."""
     from matplotlib.lines import Line2D
 
@@ -345,7 +469,7 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
     div, unit = _length_unit(float(np.nanmax(sep_all)) if sep_all.size else 0.0)
     fig = _figure(9.5, dpi)
     axes = fig.subplots(4, 1, sharex=True, height_ratios=[1.6, 1, 1, 1])
-    fig.subplots_adjust(left=0.11, right=0.97, top=0.92, bottom=0.11, hspace=0.1)
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.92, bottom=0.125, hspace=0.1)
     handles = []
     for j, dv in enumerate(np.asarray(d.dv_mps, dtype=float)):
         st = _option_style(j)
@@ -357,10 +481,11 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
     if d.target_pc:
         axes[0].axhline(d.target_pc, color="black", lw=1.2, ls=(0, (6, 3)))
         handles.append(Line2D([], [], color="black", lw=1.2, ls=(0, (6, 3)),
-                              label=f"target Pc {d.target_pc:.0e}"))
+                              label=f"target Pc {fmt.pc(d.target_pc)}"))
     if err.any():
         handles.append(Line2D([], [], **_HALO,
                               label=f"B-plane error > {d.bplane_tolerance_m:g} m (Aida §3.4)"))
+    handles += _mark_table_epochs(axes, d, t_h, pc)
     positive = pc > PC_FLOOR
     lo = max(float(pc[positive].min()) if positive.any() else 1e-12, 1e-20)
     hi = max(float(pc.max()), d.target_pc or 0.0, lo)
@@ -380,14 +505,49 @@ def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
     if t_h.size:
         axes[-1].set_xlim(float(t_h.max()), float(t_h.min()))  # time runs left to right, TCA right
     axes[-1].set_xlabel("maneuver epoch [hours before TCA]")
-    axes[0].set_title(d.label.title(f"Pc and R/T/N separation vs maneuver epoch ({d.direction} Δv)"))
+    axes[0].set_title(d.label.title(f"Pc and R/T/N separation vs maneuver epoch ({d.direction} Δv)"),
+                      y=1.0)
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005),
-               ncol=min(len(handles), 6),
-               fontsize=9, frameon=False)
-    return _png(fig)
+               ncol=min(len(handles), 4), fontsize=9, frameon=False)
+    return fig
+
+
+def _mark_table_epochs(axes, d: ManeuverInput, t_h: np.ndarray, pc: np.ndarray) -> list:
+    """Each option's burn epoch from the options table as a dot on its Pc curve; the recommended
+    option as a star there and a vertical line through all panels. Returns legend handles."""
+    from matplotlib.lines import Line2D
+
+    if d.table_epoch_s is None or t_h.size == 0:
+        return []
+    handles = []
+    rows = []
+    for j, e in enumerate(np.asarray(d.table_epoch_s, dtype=float)):
+        i = int(np.argmin(np.abs(t_h - e / 3600.0)))
+        rows.append(i)
+        if j != d.recommended:
+            axes[0].plot([t_h[i]], [pc[i, j]], "o", ms=6, mfc="white",
+                         mec=_option_style(j)["color"], mew=1.6, zorder=6)
+    handles.append(Line2D([], [], marker="o", ms=6, mfc="white", mec="#555555", mew=1.6,
+                          ls="none", label="burn epoch of each option in the table"))
+    j = d.recommended
+    if j is not None:
+        i = rows[j]
+        for ax in axes:
+            ax.axvline(t_h[i], color="#d62728", lw=1.0, ls=":", zorder=1)
+        axes[0].plot([t_h[i]], [pc[i, j]], "*", ms=17, mfc="#ffd700", mec="black", mew=1.0,
+                     zorder=7, gid="recommended")
+        handles.append(Line2D([], [], marker="*", ms=14, mfc="#ffd700", mec="black", ls="none",
+                              label=f"recommended: Δv {fmt.speed(float(d.dv_mps[j]), sign=True)} "
+                                    f"at {fmt.epoch(float(d.epoch_offsets_s[i]))}, "
+                                    f"Pc {fmt.pc(float(d.pc[i, j]))}"))
+    return handles
 
 
 def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
+    return _png(tradespace_figure(d, dpi))
+
+
+def tradespace_figure(d: TradeSpaceInput, dpi: int = 100):
     """tradespace.png: miss distance (and Pc) over Δv × phasing time (McKinley Fig. 2)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -419,15 +579,22 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
                 handles.append(Patch(facecolor="none", hatch="//", edgecolor="#666666", lw=0.6,
                                      label="burn reduces the miss distance"))
     handles.append(Line2D([], [], color="black", lw=2.2, ls="--",
-                          label=f"miss = no-burn value ({_fmt_len(d.no_burn_miss_m)})"))
+                          label=f"miss = no-burn value ({fmt.length(d.no_burn_miss_m)})"))
     if d.pc is not None:
-        pc = np.ma.masked_less_equal(np.asarray(d.pc, dtype=float), 0.0)
-        levels = np.array([lv for lv in sorted(d.pc_levels) if pc.min() < lv < pc.max()])
+        logpc = log10_pc(d.pc)
+        levels = np.log10([lv for lv in sorted(d.pc_levels)
+                           if np.nanmin(logpc) < math.log10(lv) < np.nanmax(logpc)])
         styles = ["-", (0, (4, 2)), ":", "-."]
-        for k, lv in enumerate(levels[::-1]):  # highest first: solid, then dashed, dotted
-            ls = styles[k % len(styles)]
-            ax.contour(X, Y, pc, levels=[lv], colors="#b2182b", linewidths=1.5, linestyles=[ls])
-            handles.append(Line2D([], [], color="#b2182b", lw=1.5, ls=ls, label=f"Pc = {lv:.0e}"))
+        ls = [styles[k % len(styles)] for k in range(levels.size)][::-1]  # highest solid
+        if levels.size:
+            # one contour call over log10 Pc: the levels of one field cannot cross, and log10 Pc
+            # is near-quadratic in position, so its linear interpolation has no staircase
+            cs = ax.contour(X, Y, logpc, levels=levels, colors="#b2182b", linewidths=1.5,
+                            linestyles=ls)
+            cs.set_gid("pc_contours")
+        for lv, style in zip(levels[::-1], ls[::-1], strict=True):
+            handles.append(Line2D([], [], color="#b2182b", lw=1.5, ls=style,
+                                  label=f"Pc = {fmt.pc(10.0 ** lv)}"))
     ax.set_xlabel("Δv [cm/s] (+ along velocity)")
     ax.set_ylabel("phasing time: burn epoch before TCA [h]")
     if d.ground_track_error_m is not None:
@@ -440,10 +607,10 @@ def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
         handles.append(Line2D([], [], color="#d62728", lw=2.0, ls=(0, (5, 2)),
                               label="max ground-track error (right axis)"))
     ax.set_title(d.label.title(f"Maneuver trade space: miss distance over Δv × phasing time "
-                               f"({d.source}, in-track burn)"))
+                               f"({d.source}, in-track burn)"), y=1.0)
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
                fontsize=9, frameon=False)
-    return _png(fig)
+    return fig
 
 
 def _plane_axes(ax, box, div: float, unit: str) -> None:
@@ -466,6 +633,10 @@ def history_time_limits(t: list) -> tuple:
 
 
 def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
+    return _png(history_figure(d, dpi))
+
+
+def history_figure(d: HistoryInput, dpi: int = 100):
     """history.png: Pc, miss distance, covariance size vs CDM creation time."""
     from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
 
@@ -479,7 +650,7 @@ def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
     fig.subplots_adjust(left=0.11, right=0.97, top=0.91, bottom=0.09, hspace=0.08)
     axes[0].semilogy(t, pc, "o-", color="#1f77b4", label="Pc (recommended method)")
     axes[0].axhline(d.alert_pc, color="#d62728", ls="--", lw=1.2,
-                    label=f"alert threshold {d.alert_pc:.0e}")
+                    label=f"alert threshold {fmt.pc(d.alert_pc)}")
     axes[0].set_ylabel("Pc (log)")
     _plain_log_axis(axes[0].yaxis)
     axes[0].legend(loc="best", fontsize=9)
@@ -496,5 +667,5 @@ def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
     axes[2].set_xlim(*history_time_limits(t))
     for ax in axes:
         ax.grid(True, color="#dddddd", lw=0.6)
-    axes[0].set_title(d.label.title(f"Prediction history over {len(t)} CDMs"))
-    return _png(fig)
+    axes[0].set_title(d.label.title(f"Prediction history over {len(t)} CDMs"), y=1.0)
+    return fig
