@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 import typer
@@ -74,31 +73,6 @@ def _log_printer():
     return log
 
 
-def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
-    """`write_outputs` for run_batch: a report folder (and, when SMTP is set up, a mail) per alert.
-
-    The report is built from the worker's result (`Assessment.from_json`; the CDM is not assessed
-    again) and the event's earlier results from the state store, so history.png shows the trend.
-    Reports go to OUT/reports/. Returns True when a report was written.
-    """
-
-    def write(result: dict, history: Callable[[], list[dict]], out: Path) -> bool:
-        if not result.get("alert"):
-            return False
-        from rmm.assess import Assessment
-        from rmm.report.run import ReportRun
-
-        # the report is about this CDM (the last of `history`), whatever the creation dates of
-        # the others; the history is the event as the state store groups it (event_key)
-        group = [Assessment.from_json(past) for past in history()]
-        run = ReportRun(Path(out) / "reports", settings, lenient=lenient)
-        if not run.report(group[-1], group):
-            delivery_failures.append(result["file"])
-        return True
-
-    return write
-
-
 @app.command()
 def batch(
     inbox: Path = typer.Argument(..., help="folder of incoming CDMs (searched recursively)"),
@@ -125,7 +99,13 @@ def batch(
 
     settings = load_config(config)  # fail early, with one line, on a bad config
     lenient = lenient or settings.batch.lenient
-    failed_deliveries: list[str] = []
+    reports = None
+    if not no_reports:
+        from rmm.report.run import BatchReports
+
+        # rendered by the worker pool, once per new alerting message of an event; built from
+        # the worker's result and the event's earlier results in the state store (history.png)
+        reports = BatchReports(Path(out) / "reports", settings, lenient=lenient)
     bar = _ProgressBar() if sys.stdout.isatty() and not as_json else None
     try:
         summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
@@ -133,9 +113,7 @@ def batch(
                             on_result=bar.result if bar else (
                                 None if as_json else _log_printer()),
                             on_json=_json_line if as_json else None,
-                            on_start=bar.start if bar else None,
-                            write_outputs=None if no_reports else _alert_reports(
-                                settings, lenient, failed_deliveries),
+                            on_start=bar.start if bar else None, reports=reports,
                             event_tolerance_s=settings.batch.event_tca_tolerance_s,
                             lenient=lenient, chunk_size=settings.batch.chunk_size)
     finally:
@@ -148,7 +126,7 @@ def batch(
         )
     if summary.errors:
         raise typer.Exit(2)
-    if failed_deliveries:
+    if reports is not None and reports.delivery_failures:
         raise typer.Exit(3)
     if summary.alerts:
         raise typer.Exit(1)

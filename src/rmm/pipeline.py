@@ -18,17 +18,19 @@
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import datetime as dt
 import fcntl
 import functools
 import gc
 import hashlib
+import itertools
 import json
 import os
 import sqlite3
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,6 +137,12 @@ class StateStore:
     def commit(self) -> None:
         if self.db.in_transaction:
             self.db.commit()
+
+    def rollback(self) -> None:
+        """Drop the `record`s since `begin` (the in-memory event lookup keeps their keys: they
+        are recorded again with the same keys)."""
+        if self.db.in_transaction:
+            self.db.rollback()
 
     def record(self, digest: str, path: Path, result: dict, event_key: str | None,
                text: str | None = None) -> None:
@@ -341,7 +349,8 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
               event_tolerance_s: float = 300.0, lenient: bool = False,
               on_start: Callable[[int], None] | None = None,
               chunk_size: int = 128,
-              on_json: Callable[[str], None] | None = None) -> BatchSummary:
+              on_json: Callable[[str], None] | None = None,
+              reports=None) -> BatchSummary:
     """Process every new CDM in `inbox`; see the module docstring for the guarantees.
 
     `write_outputs(result, history, out)` returns True when it wrote a report (the state is then
@@ -349,7 +358,10 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
     read from the state store only when called (call it during `write_outputs`).
     `on_result(result)` and then `on_json(text)` are called for each file after its row is
     committed; `text` is `json.dumps(result, sort_keys=True)`, the content of its results/SHA.json
-    (made once: `--json` prints it)."""
+    (made once: `--json` prints it).
+
+    `reports` (rmm.report.run.BatchReports): the report stage, rendered by the same worker pool
+    as the assessment; see `_Finisher.chunk`. Use it or `write_outputs`, not both."""
     out = Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
     summary = BatchSummary()
@@ -363,8 +375,9 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
             chunks = split(items, chunk_size)
             finish = _Finisher(store, out, summary, write_outputs, event_tolerance_s, on_result,
                                on_json)
-            with _gc_frozen() as frozen:
-                assessed = _assess_chunks(chunks, config_path, workers, lenient, frozen)
+            with _gc_frozen() as frozen, _WorkerPool(workers, frozen) as pool:
+                finish.reports, finish.pool = reports, pool
+                assessed = _assess_chunks(chunks, config_path, workers, lenient, frozen, pool)
                 for chunk, results in zip(chunks, assessed, strict=True):
                     finish.chunk(chunk, results)
         finally:
@@ -416,23 +429,60 @@ def split(items: list, chunk_size: int) -> list[list]:
 
 
 def _assess_chunks(chunks: list[list[WorkItem]], config_path: Path | None, workers: int,
-                   lenient: bool, frozen: bool = False) -> Iterator[list[dict]]:
+                   lenient: bool, frozen: bool = False,
+                   pool: _WorkerPool | None = None) -> Iterator[list[dict]]:
     """The results of each chunk, in order. `frozen`: run_batch froze the objects alive at its
     start (_gc_frozen); a serial run freezes again after its first chunk, as a worker does, and
-    a parallel one after preloading the workers' modules."""
+    a parallel one after preloading the workers' modules (_WorkerPool). At most two chunks per
+    worker are queued ahead of the one handed back, so the report jobs the caller submits for a
+    chunk (to the same pool) are not queued behind the whole inbox."""
     cfg = str(config_path) if config_path else None
     paths = [[str(i.path) for i in chunk] for chunk in chunks]
-    if workers <= 1 or len(chunks) < 2:
+    if workers <= 1 or len(chunks) < 2 or pool is None:
         for k, p in enumerate(paths):
             if k == 1 and frozen:
                 gc.freeze()
             yield assess_chunk(p, cfg, lenient)
         return
-    _preload_worker_modules()
-    if frozen:
-        gc.freeze()  # the preloaded modules too, in the parent and the forked workers
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(_worker_chunk, paths, [cfg] * len(paths), [lenient] * len(paths))
+    ahead: collections.deque = collections.deque()
+    todo = iter(paths)
+    for p in itertools.islice(todo, 2 * workers):
+        ahead.append(pool.submit(_worker_chunk, p, cfg, lenient))
+    while ahead:
+        done = ahead.popleft().result()
+        nxt = next(todo, None)
+        if nxt is not None:
+            ahead.append(pool.submit(_worker_chunk, nxt, cfg, lenient))
+        yield done
+
+
+class _WorkerPool:
+    """The batch's worker processes, started on first use (and shared by the assessment and the
+    report stage); with one worker, jobs run here, in the parent."""
+
+    def __init__(self, workers: int, frozen: bool = False):
+        self.workers, self.frozen = workers, frozen
+        self.executor: ProcessPoolExecutor | None = None
+
+    def submit(self, fn, *args) -> Future:
+        if self.workers <= 1:
+            done: Future = Future()
+            done.set_result(fn(*args))  # an exception propagates here, as in a serial run
+            return done
+        if self.executor is None:
+            _preload_worker_modules()
+            if self.frozen:
+                gc.freeze()  # the preloaded modules too, in the parent and the forked workers
+            self.executor = ProcessPoolExecutor(max_workers=self.workers)
+        return self.executor.submit(fn, *args)
+
+    def __enter__(self) -> _WorkerPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.executor is not None:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+            self.executor = None
 
 
 def _preload_worker_modules() -> None:
@@ -459,16 +509,62 @@ class _Finisher:
         self.results_dir = out / "results"
         self.results_folder = str(self.results_dir)
         self.pending: list[tuple[dict, str]] = []  # (result, its JSON text), not yet committed
+        self.reports = None  # rmm.report.run.BatchReports, or None
+        self.pool: _WorkerPool | None = None
 
     def chunk(self, items: list[WorkItem], results: list[dict]) -> None:
         """One transaction per chunk; committed early after a file that wrote a report."""
         self.results_dir.mkdir(parents=True, exist_ok=True)
+        if self.reports is not None:
+            return self._chunk_with_reports(items, results)
         self.store.begin()
         for item, result in zip(items, results, strict=True):
             if self.file(item, result):
                 self.flush()
                 self.store.begin()
         self.flush()
+
+    def _chunk_with_reports(self, items: list[WorkItem], results: list[dict]) -> None:
+        """The report stage: the chunk's files are recorded in order once to learn their event
+        keys and histories and which of them get a report (rmm.report.run.BatchReports.job),
+        that pass is rolled back, the reports are handed to the worker pool all at once, and
+        the files are recorded again in order: each report is put in place (and mailed) when
+        its worker has built it, and the rows up to it are committed right after, as the serial
+        path does. So the reports of a chunk render in parallel, the folders and the state
+        change in input order, and a run killed at any moment repeats no report."""
+        self.store.begin()
+        planned = []  # (item, result, text, job or None)
+        for item, result in zip(items, results, strict=True):
+            result, text = self._result(item, result)
+            job = self.reports.job(result, functools.partial(self._history,
+                                                             result["event_key"], result))
+            self.store.record(item.digest, item.path, result, result["event_key"], text)
+            planned.append((item, result, text, job))
+        if not any(job for *_, job in planned):
+            self.store.commit()
+            self.pending += [(r, t) for _, r, t, _ in planned]
+            return self.flush()
+        self.store.rollback()
+        built = [self.pool.submit(self.reports.render, job) if job else None
+                 for *_, job in planned]
+        self.store.begin()
+        for (item, result, text, _), report in zip(planned, built, strict=True):
+            if report is not None:
+                self.reports.publish(report.result())
+            self.store.record(item.digest, item.path, result, result["event_key"], text)
+            self.pending.append((result, text))
+            if report is not None:
+                self.flush()
+                self.store.begin()
+        self.flush()
+
+    def _result(self, item: WorkItem, result: dict) -> tuple[dict, str]:
+        """The result with file, sha256 and event_key, its JSON text, its results file written."""
+        result = dict(result, file=str(item.path), sha256=item.digest)
+        result["event_key"] = event_key_for(result, self.store, self.tolerance_s)
+        text = _JSON.encode(result)
+        write_atomically(f"{self.results_folder}/{item.digest}.json", text.encode(), fsync=False)
+        return result, text
 
     def flush(self) -> None:
         """Commit, then report the committed files (so none is reported twice after a kill)."""

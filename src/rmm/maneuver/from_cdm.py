@@ -30,6 +30,15 @@ class CdmConjunction:
 def conjunction_from_cdm(path: Path | str, settings: Settings,
                          hbr_override: float | None = None, lenient: bool = False) -> CdmConjunction:
     """Read a CDM and return the conjunction at its (linearly refined) TCA."""
+    from rmm.cdm import read_cdm
+
+    res = read_cdm(path, lenient=lenient, max_bytes=settings.cdm.max_file_bytes)
+    return conjunction_from_read(res, path, settings, hbr_override)
+
+
+def conjunction_from_read(res, path: Path | str, settings: Settings,
+                          hbr_override: float | None = None) -> CdmConjunction:
+    """`conjunction_from_cdm` of a CDM already read (`rmm.cdm.ReadResult`) from `path`."""
     from datetime import timedelta
 
     from rmm.assess import (
@@ -40,11 +49,9 @@ def conjunction_from_cdm(path: Path | str, settings: Settings,
         _iso,
         resolve_hbr,
     )
-    from rmm.cdm import read_cdm
     from rmm.encounter import refine_tca
     from rmm.frames import cov_rtn_to_inertial
 
-    res = read_cdm(path, lenient=lenient, max_bytes=settings.cdm.max_file_bytes)
     cdm = res.cdm
     a = Assessment(file=str(path))
     _describe(cdm, a)

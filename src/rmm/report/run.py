@@ -12,7 +12,10 @@ defaults. Sending: with `--send`, or automatically when `[smtp] auto_send = true
 
 from __future__ import annotations
 
+import hashlib
+import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -93,43 +96,9 @@ class ReportRun:
         return self._send(path) if self.send else True
 
     def _write(self, a: Any, group: list[Any]) -> Path:
-        from rmm.report.write import write_report
-
-        cdm = self._cdm(a)
-        man = self._maneuvers(a)
-        try:
-            return write_report(a, man, self.out_dir, self.settings,
-                                history=group if len(group) > 1 else None, cdm=cdm,
-                                parallel=self.parallel)
-        except OSError as exc:
-            raise RmmError(f"cannot write the report under {self.out_dir}: {exc}") from None
-
-    def _cdm(self, a: Any) -> Any | None:
-        try:
-            from rmm.cdm import read_cdm
-
-            return read_cdm(a.file, lenient=self.lenient,
-                            max_bytes=self.settings.cdm.max_file_bytes).cdm
-        except (ImportError, RmmError, OSError) as exc:
-            a.warnings.append(f"report: CDM not re-read, no maneuver sweep: {exc}")
-            return None
-
-    def _maneuvers(self, a: Any) -> Any | None:
-        """The maneuver products, or None (with the reason in the report's flags)."""
-        from rmm.report.adapt import plan_maneuvers
-
-        try:
-            from rmm.maneuver.from_cdm import conjunction_from_cdm
-
-            c = conjunction_from_cdm(a.file, self.settings, hbr_override=a.hbr_m,
-                                     lenient=self.lenient).conjunction
-            return plan_maneuvers(c, self.settings)
-        except (ImportError, RmmError) as exc:
-            a.warnings.append(f"report: no maneuver sweep: {exc}")
-        except Exception as exc:  # a bug in the sweep must not cost the rest of the report
-            a.warnings.append(f"report: no maneuver sweep (internal error, a bug, please report "
-                              f"it): {type(exc).__name__}: {exc}")
-        return None
+        built = build_report(a, group, self.out_dir, self.settings, lenient=self.lenient,
+                             parallel=self.parallel)
+        return publish(built)
 
     def _send(self, path: Path) -> bool:
         from rmm.report.smtp import send_eml
@@ -141,3 +110,175 @@ class ReportRun:
             return False
         _say(f"sent {path / 'summary.eml'} to {', '.join(to)}")
         return True
+
+
+# --------------------------------------------------------------------------- one report, built
+
+@dataclass
+class BuiltReport:
+    """A report folder built but not yet in place (`publish` puts it there)."""
+
+    tmp: Path
+    target: Path
+    file: str  # the CDM reported
+    message_id: str | None
+    pid: int  # the process that rendered it
+
+
+def build_report(a: Any, group: list[Any], out_dir: Path, settings: Any, *, lenient: bool = False,
+                 data: bytes | None = None, parallel: bool = False) -> BuiltReport:
+    """Everything the report of CDM `a` shows, computed and written to a hidden folder beside
+    OUT_DIR/<id>/: the CDM read again (or parsed from `data`, its bytes) for the along-track
+    paths and the conjunction, the maneuver sweeps, the figures, the summaries. `group`: the
+    event's assessments (`a` among them) for history.png. Runs in any process."""
+    from rmm.report.write import build_report_dir, report_input
+
+    res = _read_cdm(a, settings, lenient, data)
+    man = _maneuvers(a, res, settings) if res is not None else None
+    inp = report_input(a, man, group if len(group) > 1 else None,
+                       cdm=res.cdm if res is not None else None)
+    try:
+        tmp, target = build_report_dir(inp, out_dir, settings, parallel=parallel)
+    except OSError as exc:
+        raise RmmError(f"cannot write the report under {out_dir}: {exc}") from None
+    return BuiltReport(tmp, target, str(a.file), a.message_id, os.getpid())
+
+
+def publish(built: BuiltReport) -> Path:
+    """Put a built report in place of the event's folder, as a whole (one writer at a time)."""
+    from rmm.report.write import publish_report_dir
+
+    try:
+        return publish_report_dir(built.tmp, built.target)
+    except OSError as exc:
+        raise RmmError(f"cannot write the report {built.target}: {exc}") from None
+
+
+def _read_cdm(a: Any, settings: Any, lenient: bool, data: bytes | None):
+    from rmm.cdm import parse_cdm, read_cdm
+
+    try:
+        if data is not None:
+            return parse_cdm(data, name=str(a.file), lenient=lenient)
+        return read_cdm(a.file, lenient=lenient, max_bytes=settings.cdm.max_file_bytes)
+    except (RmmError, OSError) as exc:
+        a.warnings.append(f"report: CDM not re-read, no maneuver sweep: {exc}")
+        return None
+
+
+def _maneuvers(a: Any, res: Any, settings: Any) -> Any | None:
+    """The maneuver products, or None (with the reason in the report's flags)."""
+    from rmm.report.adapt import plan_maneuvers
+
+    try:
+        from rmm.maneuver.from_cdm import conjunction_from_read
+
+        c = conjunction_from_read(res, a.file, settings, hbr_override=a.hbr_m).conjunction
+        return plan_maneuvers(c, settings)
+    except (ImportError, RmmError) as exc:
+        a.warnings.append(f"report: no maneuver sweep: {exc}")
+    except Exception as exc:  # a bug in the sweep must not cost the rest of the report
+        a.warnings.append(f"report: no maneuver sweep (internal error, a bug, please report "
+                          f"it): {type(exc).__name__}: {exc}")
+    return None
+
+
+# --------------------------------------------------------------------------- rmm batch's reports
+
+@dataclass
+class ReportJob:
+    """What a batch worker needs to render one report (picklable)."""
+
+    result: dict  # the CDM's assessment JSON, with `file` and `sha256`
+    history: list[dict]  # the event's results, oldest first, this CDM last
+    out_dir: str
+    settings: Any
+    lenient: bool
+
+
+def render_job(job: ReportJob) -> BuiltReport:
+    """A batch worker's side: build the report of one alerting CDM (not yet in place). The CDM is
+    read again; when its bytes no longer have the SHA-256 that was assessed, the report is built
+    from the assessment alone (no maneuver sweep) and says why."""
+    from rmm.assess import Assessment
+
+    group = [Assessment.from_json(h) for h in job.history]
+    a = group[-1]
+    data = None
+    try:
+        with open(a.file, "rb") as fh:
+            data = fh.read(job.settings.cdm.max_file_bytes + 1)
+    except OSError as exc:
+        a.warnings.append(f"report: CDM not re-read, no maneuver sweep: {exc}")
+    digest = job.result.get("sha256")
+    if data is not None and len(data) > job.settings.cdm.max_file_bytes:
+        a.warnings.append("report: the CDM file grew past cdm.max_file_bytes after it was "
+                          "assessed: no maneuver sweep")
+        data = None
+    elif data is not None and digest and hashlib.sha256(data).hexdigest() != digest:
+        a.warnings.append("report: the CDM file changed after it was assessed: no maneuver sweep")
+        data = None
+    if data is None:
+        return _build_without_cdm(a, group, job)
+    return build_report(a, group, Path(job.out_dir), job.settings, lenient=job.lenient,
+                        data=data)
+
+
+def _build_without_cdm(a: Any, group: list[Any], job: ReportJob) -> BuiltReport:
+    from rmm.report.write import build_report_dir, report_input
+
+    inp = report_input(a, None, group if len(group) > 1 else None)
+    try:
+        tmp, target = build_report_dir(inp, Path(job.out_dir), job.settings)
+    except OSError as exc:
+        raise RmmError(f"cannot write the report under {job.out_dir}: {exc}") from None
+    return BuiltReport(tmp, target, str(a.file), a.message_id, os.getpid())
+
+
+class BatchReports:
+    """`rmm batch`'s report stage (rmm.pipeline.run_batch `reports=`): the parent decides which
+    CDMs get a report (`job`), a worker renders it (`render`), the parent puts it in place in
+    input order and mails it (`publish`).
+
+    A report is rendered once per new alerting message of an event: a CDM whose message
+    (rmm.report.adapt.message_key: MESSAGE_ID, ORIGINATOR, CREATION_DATE) is already in the
+    event's history, e.g. the XML copy of a KVN message, is recorded but not reported again
+    (its report, or a newer one, is there)."""
+
+    render = staticmethod(render_job)
+
+    def __init__(self, out_dir: Path, settings: Any, *, lenient: bool = False):
+        self.out_dir = Path(out_dir)
+        self.settings = settings
+        self.lenient = lenient
+        self.runner = ReportRun(self.out_dir, settings, lenient=lenient)
+        self.delivery_failures: list[str] = []
+        self.published: list[BuiltReport] = []
+        self.copies = 0  # alerting CDMs not reported: a copy of a message already in the event
+
+    def job(self, result: dict, history) -> ReportJob | None:
+        """The job for `result` (an alert, not a copy), else None. `history()`: the event's
+        results as the state store has them, this CDM last."""
+        if not result.get("alert") or result.get("error"):
+            return None
+        past = history()
+        key = _key(result)
+        if key[0] != "file" and any(_key(h) == key for h in past[:-1]):
+            self.copies += 1
+            return None
+        return ReportJob(result, past, str(self.out_dir), self.settings, self.lenient)
+
+    def publish(self, built: BuiltReport) -> None:
+        path = publish(built)
+        self.published.append(built)
+        self.runner.written.append(path)
+        _say(f"report written to {path}")
+        if self.runner.send and not self.runner._send(path):
+            self.delivery_failures.append(built.file)
+
+
+def _key(result: dict) -> tuple:
+    from rmm.report.adapt import message_key
+
+    return message_key(result.get("message_id"), result.get("originator"),
+                       result.get("creation_date"), result.get("file"))

@@ -128,16 +128,17 @@ def _clean_stale(target: Path) -> None:
             pass
 
 
-def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings | None = None,
-                       *, name: str | None = None, parallel: bool = False) -> Path:
-    """Write the report for `inp` into OUT_DIR/<name>/, replacing an existing one as a whole."""
+def build_report_dir(inp: ReportInput, out_dir: Path | str, settings: Settings | None = None,
+                     *, name: str | None = None, parallel: bool = False) -> tuple[Path, Path]:
+    """Write the report for `inp` into a new hidden folder beside OUT_DIR/<name>/ and return
+    (that folder, OUT_DIR/<name>); `publish_report_dir` then puts it in place. Safe to run in
+    several processes at once (each builds its own folder)."""
     from rmm.report import summary as sm
 
     settings = settings or Settings()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / (name or report_name(inp.summary))
-    _clean_stale(target)
     tmp = temp_sibling_dir(target)
     try:
         failed: dict[str, str] = {}
@@ -145,7 +146,7 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
         figures = render_figures(inp, settings.report.dpi, workers, failed)
         for fname in FIGURE_FILES:
             if fname in figures:
-                atomic_write_bytes(tmp / fname, figures[fname])
+                atomic_write_bytes(tmp / fname, figures[fname], fsync=False)
         names = [f for f in FIGURE_FILES if f in figures]
         s = dict(inp.summary)
         s.setdefault("alert_pc", settings.risk.alert_pc)
@@ -155,13 +156,27 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
                                                   for n, e in sorted(failed.items()))]
         s.update(inp.extra_json)
         result = sm.result_json(s, [*names, *SUMMARY_FILES])
-        atomic_write_text(tmp / "result.json", result)
-        atomic_write_text(tmp / "summary.txt", sm.summary_text(s, names))
-        atomic_write_text(tmp / "summary.html", sm.summary_html(s, names))
+        atomic_write_text(tmp / "result.json", result, fsync=False)
+        atomic_write_text(tmp / "summary.txt", sm.summary_text(s, names), fsync=False)
+        atomic_write_text(tmp / "summary.html", sm.summary_html(s, names), fsync=False)
         smtp = settings.smtp
         eml = sm.summary_eml(s, figures, sender=smtp.sender, recipients=list(smtp.to),
                              result=result)
-        atomic_write_bytes(tmp / "summary.eml", eml)
+        atomic_write_bytes(tmp / "summary.eml", eml, fsync=False)
+        _fsync_tree(tmp)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return tmp, target
+
+
+def publish_report_dir(tmp: Path | str, target: Path | str) -> Path:
+    """Put the folder `build_report_dir` made in place of `target`, as a whole (one writer at a
+    time per OUT_DIR: the CLI's process, or the batch's parent). Stale temp folders of crashed
+    runs are removed first."""
+    tmp, target = Path(tmp), Path(target)
+    try:
+        _clean_stale(target)
         replace_dir(tmp, target, grace_s=OLD_GRACE_S)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -169,23 +184,33 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
     return target
 
 
-def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Settings | None = None,
-                 history: list | None = None, *, cdm=None, parallel: bool = False) -> Path:
-    """Write the report of one assessed CDM into OUT_DIR/<conjunction or message id>/.
+def _fsync_tree(folder: Path) -> None:
+    """The files of a built report on disk before it can be swapped in (written without an fsync
+    each: one pass at the end of the build)."""
+    for f in folder.iterdir():
+        fd = os.open(f, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
-    `maneuver_result`: `rmm.report.adapt.ManeuverProducts` from `plan_maneuvers` (or None: no
-    maneuver figures, no options table). `history`: all assessments of the same event (the CDMs
-    given together); two or more give history.png. `cdm`: the parsed CDM, for the along-track paths.
-    `parallel`: render the figures in `report.workers` forked processes. Only for a caller that
-    knows its process runs no other threads (the `rmm assess` CLI): a fork beside another thread,
-    native ones included, can deadlock the child (seen under pytest-xdist). Default: serial.
-    """
+
+def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings | None = None,
+                       *, name: str | None = None, parallel: bool = False) -> Path:
+    """Write the report for `inp` into OUT_DIR/<name>/, replacing an existing one as a whole."""
+    tmp, target = build_report_dir(inp, out_dir, settings, name=name, parallel=parallel)
+    return publish_report_dir(tmp, target)
+
+
+def report_input(assessment, maneuver_result, history: list | None = None, *,
+                 cdm=None) -> ReportInput:
+    """The plain inputs of the report of one assessed CDM (see `write_report`)."""
     from rmm.report import adapt
 
     a = assessment
     man = maneuver_result
     history = adapt.distinct_messages(history) if history else None
-    inp = ReportInput(
+    return ReportInput(
         summary=adapt.summary_from(a, adapt.options_from(man) if man is not None else None),
         bplane=adapt.bplane_from(a, cdm),
         maneuver=adapt.maneuver_input_from(a, man) if man is not None else None,
@@ -196,4 +221,19 @@ def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Set
                                  "pc": h.pc.recommended, "miss_distance_m": h.miss_distance_m}
                                 for h in history or []]},
     )
+
+
+def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Settings | None = None,
+                 history: list | None = None, *, cdm=None, parallel: bool = False) -> Path:
+    """Write the report of one assessed CDM into OUT_DIR/<conjunction or message id>/.
+
+    `maneuver_result`: `rmm.report.adapt.ManeuverProducts` from `plan_maneuvers` (or None: no
+    maneuver figures, no options table). `history`: all assessments of the same event (the CDMs
+    given together); two or more distinct messages give history.png. `cdm`: the parsed CDM, for
+    the along-track paths. `parallel`: render the figures in `report.workers` forked processes.
+    Only for a caller that knows its process runs no other threads (the `rmm assess` CLI): a fork
+    beside another thread, native ones included, can deadlock the child (seen under
+    pytest-xdist). Default: serial.
+    """
+    inp = report_input(assessment, maneuver_result, history, cdm=cdm)
     return write_report_input(inp, out_dir, settings, parallel=parallel)
