@@ -289,7 +289,7 @@ def test_maneuver_epoch_marks_the_recommended_option(geo_products):
     x, y = star.get_data()
     i = int(np.flatnonzero(d.epoch_offsets_s == table["options"][j]["epoch_offset_s"])[0])
     assert x[0] == pytest.approx(d.epoch_offsets_s[i] / 3600) and y[0] == pytest.approx(d.pc[i, j])
-    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    labels = [t.get_text() for t in fig.texts]  # the legend below the panels
     assert any(t.startswith("recommended: Δv") for t in labels)
     text = sm.summary_text(_summary(maneuver=table), [])
     assert text.count("<- recommended") == 1
@@ -317,3 +317,39 @@ def test_text_caching_canvas_draws_what_matplotlib_draws():
         yy, xx = np.mgrid[y0:y1, x0:x1]
         for grid in (yy, xx):
             assert abs((grid * ra).sum() / ra.sum() - (grid * rb).sum() / rb.sum()) < 1.0
+
+
+def test_a_reused_figure_draws_what_a_new_one_draws(geo_products):
+    """The figures a process draws again for its next report (figures._layout) give the same PNG
+    bytes as a figure made new, after drawing another event's inputs on them first."""
+    from rmm.report import figures as f
+    from rmm.report.adapt import bplane_from, maneuver_input_from, tradespace_from
+
+    a, man = geo_products
+    other = samples.report_input()
+    mine = {"bplane": bplane_from(a), "maneuver_bplane": maneuver_input_from(a, man),
+            "maneuver_epoch": maneuver_input_from(a, man), "tradespace": tradespace_from(a, man),
+            "history": samples.history(4)}
+    first = {"bplane": other.bplane, "maneuver_bplane": other.maneuver,
+             "maneuver_epoch": other.maneuver, "tradespace": other.tradespace,
+             "history": other.history}
+    for name, d in mine.items():
+        plot, build = getattr(f, f"plot_{name}"), getattr(f, f"{name}_figure")
+        plot(first[name], dpi=60)  # another event drawn on the kept figure first
+        again = plot(d, dpi=60)
+        assert again == f._png(build(d, dpi=60, reuse=False)), name
+
+
+def test_legends_stay_inside_the_figure(geo_products):
+    from rmm.report import figures as f
+    from rmm.report.adapt import maneuver_input_from
+
+    a, man = geo_products
+    fig = f.maneuver_epoch_figure(maneuver_input_from(a, man), dpi=100)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in fig.texts]
+    assert boxes and all(b.x0 >= 0 and b.x1 <= fig.bbox.width for b in boxes)
+    lowest_axes = min(ax.get_position().y0 for ax in fig.axes) * fig.bbox.height
+    xlabel = fig.axes[-1].xaxis.label.get_window_extent(renderer)
+    assert max(b.y1 for b in boxes) < min(xlabel.y0, lowest_axes)

@@ -57,9 +57,20 @@ def recommendations(c: Conjunction, epochs, options, direction, target_pc, targe
     b = burn_states(c, epochs)
     u = direction_vectors(b, direction)
     out = evaluate(c, b, opts[None, :, None] * u[:, None, :])
+    return recommendations_from(epochs, opts, out.pc, out.miss_distance, out.delta_sma,
+                                out.miss_rtn[..., 0], out.bplane_error, target_pc, target_miss)
+
+
+def recommendations_from(epochs, options, pc, miss, delta_sma, radial, bplane_error, target_pc,
+                         target_miss):
+    """`recommendations` from a sweep already computed over epochs (m,) x options (n,): arrays
+    (m, n) of Pc, miss distance, ΔSMA, radial separation and B-plane error."""
+    epochs = np.asarray(epochs, float)
+    opts = np.asarray(options, float)
+    out_pc, out_miss = np.asarray(pc), np.asarray(miss)
     rows = []
     for j, dv in enumerate(opts):
-        pc, miss = out.pc[:, j], out.miss_distance[:, j]
+        pc, miss = out_pc[:, j], out_miss[:, j]
         ok = (miss >= target_miss) if target_miss is not None else (pc <= target_pc)
         if np.any(ok):
             i = int(np.flatnonzero(ok)[np.argmin(epochs[ok])])
@@ -67,9 +78,9 @@ def recommendations(c: Conjunction, epochs, options, direction, target_pc, targe
             i = int(np.argmax(miss) if target_miss is not None else np.argmin(pc))
         rows.append({
             "epoch_offset_s": float(epochs[i]), "dv_mps": float(dv), "pc": _f(pc[i]),
-            "miss_distance_m": _f(miss[i]), "delta_sma_m": _f(out.delta_sma[i, j]),
-            "radial_separation_m": _f(out.miss_rtn[i, j, 0]), "meets_target": bool(ok[i]),
-            "bplane_error_m": _f(out.bplane_error[i, j]),
+            "miss_distance_m": _f(miss[i]), "delta_sma_m": _f(delta_sma[i, j]),
+            "radial_separation_m": _f(radial[i, j]), "meets_target": bool(ok[i]),
+            "bplane_error_m": _f(bplane_error[i, j]),
         })
     return rows
 

@@ -214,7 +214,7 @@ def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
     from rmm.frames import rtn_basis
     from rmm.maneuver import sweep
     from rmm.maneuver.analytic import max_ground_track_error
-    from rmm.maneuver.plan import ground_track_inputs, recommendations
+    from rmm.maneuver.plan import ground_track_inputs, recommendations_from
 
     m = settings.maneuver
     epochs = np.arange(m.epoch_min_s, m.epoch_max_s + 0.5 * m.epoch_step_s, m.epoch_step_s)
@@ -225,7 +225,10 @@ def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
         kw["pc_floor"] = m.pc_floor
     s = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, np.asarray(m.options_mps, float), epochs,
               direction=m.direction, **kw)
-    recs = recommendations(c, epochs, m.options_mps, m.direction, target_pc, target_miss)
+    # the options table from the sweep just made (the same grid: no second evaluation); Pc
+    # certified below pc_floor reads 0 there, which meets any target as the value it stands for
+    recs = recommendations_from(epochs, s.dv_mps, s.pc, s.miss_distance_m, s.delta_sma_m,
+                                s.radial_separation_m, s.bplane_error_m, target_pc, target_miss)
     trade = sweep(c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr, TRADE_DV_MPS, TRADE_PHASING_S,
                   direction="intrack", **kw)
     gt_curve = None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import math
+import threading
 from datetime import timedelta
 
 import numpy as np
@@ -95,6 +96,50 @@ def _figure(height_in: float, dpi: int):
     fig = Figure(figsize=(WIDTH_IN, height_in), dpi=dpi)
     _canvas_class()(fig)
     return fig
+
+
+_LAYOUTS = threading.local()  # per thread: {(layout, dpi): (figure, axes)} kept for reuse
+
+
+def _layout(key: str, height_in: float, dpi: int, make_axes, reuse: bool):
+    """(figure, axes) of a fixed layout. With `reuse`, the figure this thread drew last time with
+    this layout, wiped of everything the figure functions draw (`_wipe`): making the axes and
+    their ticks is a third of a figure's cost, and a batch worker draws the same five layouts
+    for every report. The figure functions set every property they use on each call, so a
+    reused figure draws exactly what a new one does (tests/test_report_operator.py compares
+    the PNG bytes)."""
+    if not reuse:
+        fig = _figure(height_in, dpi)
+        return fig, make_axes(fig)
+    kept = getattr(_LAYOUTS, "figures", None)
+    if kept is None:
+        kept = _LAYOUTS.figures = {}
+    hit = kept.get((key, dpi))
+    if hit is None:
+        fig = _figure(height_in, dpi)
+        hit = kept[(key, dpi)] = (fig, make_axes(fig))
+    else:
+        _wipe(*hit)
+    return hit
+
+
+def _wipe(fig, axes) -> None:
+    """Remove what a figure function added to a layout, and reset what it relies on."""
+    from matplotlib.transforms import Bbox
+
+    for art in [*fig.legends, *fig.texts, *fig.artists]:
+        art.remove()
+    for ax in axes:
+        for kind in ("collections", "lines", "patches", "texts", "images"):
+            for art in list(getattr(ax, kind)):
+                if art in getattr(ax, kind):  # a contour set takes its labels with it
+                    art.remove()
+        if ax.legend_ is not None:
+            ax.legend_.remove()
+        ax.dataLim.set_points(Bbox.null().get_points())
+        ax.ignore_existing_data_limits = True
+        ax.set_autoscale_on(True)
+        ax.set_visible(True)
 
 
 # plane figures (10 x 8 inch): the area the plot box is fitted into (figure fractions), the
@@ -210,13 +255,15 @@ def _null_formatter():
 
 
 def _plain_log_axis(axis) -> None:
-    """Label a log axis '1e-05' instead of matplotlib's mathtext 10^-5: mathtext parsing costs
-    ~50 ms per distinct label in a fresh process, a large part of a report's render time."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    """Label a log axis '1e-05' instead of matplotlib's mathtext 10^-5 (mathtext parsing costs
+    ~50 ms per distinct label in a fresh process), decades only: the unlabelled minor ticks
+    (up to 8 per decade, 60 on a 7-decade axis) cost ~2 ms each to make and draw, most of
+    maneuver_epoch.png's time, and the grid follows the decades anyway."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
     axis.set_major_locator(LogLocator(base=10.0, numticks=12))
     axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.0e}" if v > 0 else "0"))
-    axis.set_minor_formatter(NullFormatter())
+    axis.set_minor_locator(NullLocator())
 
 
 def _length_unit(extent_m: float) -> tuple[float, str]:
@@ -234,6 +281,8 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, points_per
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Ellipse, Patch
 
+    if cax is not None:
+        cax.set_visible(False)  # shown by _level_bar when there are contour levels
     (x0, x1), (y0, y1) = box
     gx = np.linspace(x0, x1, 320)
     gy = np.linspace(y0, y1, 320)
@@ -249,10 +298,7 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, points_per
                         cmap="viridis",
                         norm=LogNorm(levels[0], levels[-1]), linewidths=1.1, zorder=1)
         if cax is not None:
-            cb = fig.colorbar(cs, cax=cax)
-            cb.ax.yaxis.set_major_formatter(_log_formatter())
-            cb.ax.yaxis.set_minor_formatter(_null_formatter())
-            cb.set_label("Pc contour level (Aida eqs. 4–6), log scale")
+            _level_bar(cax, levels, cs.get_edgecolor())
         handles.append(Line2D([], [], color="#3b528b", lw=1.1,
                               label="Pc contours (decades, Aida eqs. 4–6)"))
     smaj, smin, ang = principal_axes(cov_xy)
@@ -273,6 +319,104 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, points_per
     handles.append(Line2D([], [], marker="o", mfc="#d62728", mec="#d62728", alpha=0.5, ms=10,
                           ls="none", label=f"hard-body circle, HBR {hbr:g} m"))
     return handles
+
+
+def _legend_below(fig, handles, *, ncol: int, fontsize: float, bottom_px: float = 4.0) -> None:
+    """A frameless legend centred along the bottom of the figure, entries column by column, as
+    `fig.legend(handles, loc="lower center", ncol=..., frameon=False)` lays it out (handle 2 em,
+    pad 0.8 em, column gap 2 em, row pitch 1.5 em), drawn as plain texts and lines: matplotlib's
+    legend machinery (offset boxes, handler artists) was a seventh of a figure's cost."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Rectangle
+
+    if not handles:
+        return
+    renderer = fig.canvas.get_renderer()
+    prop = FontProperties(size=fontsize)
+    em = fontsize * fig.dpi / 72.0
+    width, height = fig.bbox.width, fig.bbox.height
+    # matplotlib's split: n entries over ncol columns, the first n % ncol one entry longer
+    n, ncol = len(handles), min(ncol, len(handles))
+    sizes = [n // ncol + (k < n % ncol) for k in range(ncol)]
+    starts = np.cumsum([0, *sizes])
+    cols = [handles[a:b] for a, b in zip(starts[:-1], starts[1:], strict=True)]
+    rows = sizes[0]
+    text_w = [max(renderer.get_text_width_height_descent(h.get_label(), prop, False)[0]
+                  for h in col) for col in cols]
+    hl, pad, gap, pitch = 2.0 * em, 0.8 * em, 2.0 * em, 1.5 * em
+    total = sum(hl + pad + w for w in text_w) + gap * (len(cols) - 1)
+    if total > width - 2 * em and ncol > 1:  # too wide: one column fewer, one row more
+        return _legend_below(fig, handles, ncol=ncol - 1, fontsize=fontsize, bottom_px=bottom_px)
+    x = (width - total) / 2
+    top = bottom_px + 0.6 * em + (rows - 1) * pitch
+
+    def fx(px: float) -> float:
+        return px / width
+
+    def fy(px: float) -> float:
+        return px / height
+
+    for col, tw in zip(cols, text_w, strict=True):
+        for r, h in enumerate(col):
+            y = top - r * pitch
+            if isinstance(h, Line2D):
+                if h.get_linestyle() not in ("None", "none", "", " "):
+                    line = Line2D([fx(x), fx(x + hl)], [fy(y), fy(y)], transform=fig.transFigure)
+                    line.update_from(h)
+                    line.set_marker("None")
+                    fig.add_artist(line)
+                if h.get_marker() not in ("None", "none", "", " ", None):
+                    mark = Line2D([fx(x + hl / 2)], [fy(y)], transform=fig.transFigure)
+                    mark.update_from(h)
+                    mark.set_linestyle("None")
+                    fig.add_artist(mark)
+            else:
+                box = Rectangle((fx(x), fy(y - 0.35 * em)), fx(hl), fy(0.7 * em),
+                                transform=fig.transFigure)
+                box.update_from(h)
+                fig.add_artist(box)
+            fig.text(fx(x + hl + pad), fy(y), h.get_label(), fontsize=fontsize, ha="left",
+                     va="center_baseline")
+        x += hl + pad + tw + gap
+
+
+def _level_bar(cax, levels: np.ndarray, colors) -> None:
+    """The colour key of the Pc contour lines: one line per decade level on a log axis (what a
+    matplotlib colorbar of the contour set draws, without its machinery: a colorbar takes its
+    axes over and cannot be drawn again on a reused one)."""
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    cax.set_visible(True)
+    cax.set_yscale("log")
+    cax.set_xlim(0.0, 1.0)
+    cax.set_ylim(levels[0], levels[-1])
+    cax.hlines(levels, 0.0, 1.0, colors=colors, lw=1.5)
+    cax.set_xticks([])
+    cax.yaxis.set_major_locator(FixedLocator(levels))
+    cax.yaxis.set_major_formatter(_log_formatter())
+    cax.yaxis.set_minor_locator(NullLocator())
+    cax.yaxis.tick_right()
+    cax.yaxis.set_label_position("right")
+    cax.set_ylabel("Pc contour level (Aida eqs. 4–6), log scale")
+
+
+def _fill_bar(cax, levels: np.ndarray, colors, label: str) -> None:
+    """The colour key of filled contours: one band per level interval."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.ticker import MaxNLocator
+
+    cax.set_xlim(0.0, 1.0)
+    cax.set_ylim(levels[0], levels[-1])
+    bands = [[(0.0, lo), (1.0, lo), (1.0, hi), (0.0, hi)]
+             for lo, hi in zip(levels[:-1], levels[1:], strict=True)]
+    cax.add_collection(PolyCollection(bands, facecolors=colors[:len(bands)], linewidths=0),
+                       autolim=False)
+    cax.set_xticks([])
+    cax.yaxis.set_major_locator(MaxNLocator(8))
+    cax.yaxis.tick_right()
+    cax.yaxis.set_label_position("right")
+    cax.set_ylabel(label)
 
 
 def primary_marker_size(hbr_pt: float) -> float:
@@ -307,13 +451,14 @@ def plane_axes_rect(box, fig_size_in, area=_PLANE_AREA) -> tuple[float, float, f
     return (area[0] + (area[2] - w) / 2, area[1] + (area[3] - h) / 2, w, h)
 
 
-def _plane_figure(box, dpi: int):
+def _plane_figure(box, dpi: int, reuse: bool = False):
     """(figure, plot axes, colorbar axes, points per metre) of an encounter-plane figure."""
-    fig = _figure(8.0, dpi)
+    fig, (ax, cax) = _layout("plane", 8.0, dpi, lambda f: (f.add_axes(_PLANE_AREA),
+                                                           f.add_axes(_PLANE_AREA)), reuse)
     rect = plane_axes_rect(box, fig.get_size_inches())
-    ax = fig.add_axes(rect)
-    cax = fig.add_axes((rect[0] + rect[2] + 0.025, rect[1] + 0.02 * rect[3], 0.018,
-                        0.96 * rect[3]))
+    ax.set_position(rect)
+    cax.set_position((rect[0] + rect[2] + 0.025, rect[1] + 0.02 * rect[3], 0.018,
+                      0.96 * rect[3]))
     points_per_m = rect[2] * fig.get_size_inches()[0] * 72.0 / (box[0][1] - box[0][0])
     return fig, ax, cax, points_per_m
 
@@ -331,13 +476,12 @@ _PLANE_XLABEL = "x: toward primary's radial direction"
 _PLANE_YLABEL = "y: completes the encounter plane"
 
 
-# --------------------------------------------------------------------------- the figures
 
 def plot_bplane(d: BplaneInput, dpi: int = 100) -> bytes:
-    return _png(bplane_figure(d, dpi))
+    return _png(bplane_figure(d, dpi, reuse=True))
 
 
-def bplane_figure(d: BplaneInput, dpi: int = 100):
+def bplane_figure(d: BplaneInput, dpi: int = 100, reuse: bool = False):
     """bplane.png (Aida §2.4, Fig. 2)."""
     from matplotlib.lines import Line2D
 
@@ -353,7 +497,7 @@ def bplane_figure(d: BplaneInput, dpi: int = 100):
     pts += [p for _, p, _, _ in paths]
     box = view_box(np.concatenate(pts))
     div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
-    fig, ax, cax, ppm = _plane_figure(box, dpi)
+    fig, ax, cax, ppm = _plane_figure(box, dpi, reuse)
     handles = _draw_encounter_background(ax, miss, d.cov_xy, d.hbr, box, div, points_per_m=ppm,
                                          cax=cax, fig=fig)
     for who, p, sig, color in paths:  # the primary drawn on top, narrower: they often overlap
@@ -368,8 +512,7 @@ def bplane_figure(d: BplaneInput, dpi: int = 100):
                                 f"Pc {fmt.pc(d.pc)}"))
     _plane_axes(ax, box, div, unit)
     ax.set_title(d.label.title("Collision probability in the encounter plane (B-plane)"), y=1.0)
-    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
-               fontsize=8.5, frameon=False)
+    _legend_below(fig, handles, ncol=3, fontsize=8.5)
     return fig
 
 
@@ -388,10 +531,10 @@ def _dv_label(dv: float) -> str:
 
 
 def plot_maneuver_bplane(d: ManeuverInput, dpi: int = 100) -> bytes:
-    return _png(maneuver_bplane_figure(d, dpi))
+    return _png(maneuver_bplane_figure(d, dpi, reuse=True))
 
 
-def maneuver_bplane_figure(d: ManeuverInput, dpi: int = 100):
+def maneuver_bplane_figure(d: ManeuverInput, dpi: int = 100, reuse: bool = False):
     """maneuver_bplane.png: post-maneuver relative positions in the original plane (Aida Figs. 3, 5)."""
     from matplotlib.lines import Line2D
 
@@ -401,7 +544,7 @@ def maneuver_bplane_figure(d: ManeuverInput, dpi: int = 100):
     box = view_box(np.concatenate([xy.reshape(-1, 2), np.zeros((1, 2)),
                                _ellipse_points(d.cov_xy, 3.2)]))
     div, unit = _length_unit(max(abs(v) for v in (*box[0], *box[1])))
-    fig, ax, cax, ppm = _plane_figure(box, dpi)
+    fig, ax, cax, ppm = _plane_figure(box, dpi, reuse)
     handles = _draw_encounter_background(ax, d.miss_xy, d.cov_xy, d.hbr, box, div,
                                          points_per_m=ppm, cax=cax, fig=fig)
     hour_idx = _hour_marks(t)
@@ -429,8 +572,7 @@ def maneuver_bplane_figure(d: ManeuverInput, dpi: int = 100):
     span = f"burn {fmt.epoch(float(t.min()))} to {fmt.epoch(float(t.max()))}" if t.size else ""
     ax.set_title(d.label.title(f"Maneuver effect in the original encounter plane "
                                f"({d.direction} Δv, {span})"), y=1.0)
-    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=4,
-               fontsize=8.5, frameon=False)
+    _legend_below(fig, handles, ncol=4, fontsize=8.5)
     return fig
 
 
@@ -454,10 +596,10 @@ def _hour_marks(t: np.ndarray) -> np.ndarray:
 
 
 def plot_maneuver_epoch(d: ManeuverInput, dpi: int = 100) -> bytes:
-    return _png(maneuver_epoch_figure(d, dpi))
+    return _png(maneuver_epoch_figure(d, dpi, reuse=True))
 
 
-def maneuver_epoch_figure(d: ManeuverInput, dpi: int = 100):
+def maneuver_epoch_figure(d: ManeuverInput, dpi: int = 100, reuse: bool = False):
     """maneuver_epoch.png: Pc and R/T/N separations vs maneuver epoch per option (Aida Fig. 4)."""
     from matplotlib.lines import Line2D
 
@@ -467,9 +609,12 @@ def maneuver_epoch_figure(d: ManeuverInput, dpi: int = 100):
     err = np.asarray(d.bplane_error, dtype=bool)
     sep_all = np.abs(sep)
     div, unit = _length_unit(float(np.nanmax(sep_all)) if sep_all.size else 0.0)
-    fig = _figure(9.5, dpi)
-    axes = fig.subplots(4, 1, sharex=True, height_ratios=[1.6, 1, 1, 1])
-    fig.subplots_adjust(left=0.11, right=0.97, top=0.92, bottom=0.125, hspace=0.1)
+    def make(f):
+        axes = f.subplots(4, 1, sharex=True, height_ratios=[1.6, 1, 1, 1])
+        f.subplots_adjust(left=0.11, right=0.97, top=0.92, bottom=0.125, hspace=0.1)
+        return list(axes)
+
+    fig, axes = _layout("epoch", 9.5, dpi, make, reuse)
     handles = []
     for j, dv in enumerate(np.asarray(d.dv_mps, dtype=float)):
         st = _option_style(j)
@@ -507,8 +652,7 @@ def maneuver_epoch_figure(d: ManeuverInput, dpi: int = 100):
     axes[-1].set_xlabel("maneuver epoch [hours before TCA]")
     axes[0].set_title(d.label.title(f"Pc and R/T/N separation vs maneuver epoch ({d.direction} Δv)"),
                       y=1.0)
-    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005),
-               ncol=min(len(handles), 4), fontsize=9, frameon=False)
+    _legend_below(fig, handles, ncol=3, fontsize=9)
     return fig
 
 
@@ -544,10 +688,10 @@ def _mark_table_epochs(axes, d: ManeuverInput, t_h: np.ndarray, pc: np.ndarray) 
 
 
 def plot_tradespace(d: TradeSpaceInput, dpi: int = 100) -> bytes:
-    return _png(tradespace_figure(d, dpi))
+    return _png(tradespace_figure(d, dpi, reuse=True))
 
 
-def tradespace_figure(d: TradeSpaceInput, dpi: int = 100):
+def tradespace_figure(d: TradeSpaceInput, dpi: int = 100, reuse: bool = False):
     """tradespace.png: miss distance (and Pc) over Δv × phasing time (McKinley Fig. 2)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -557,13 +701,22 @@ def tradespace_figure(d: TradeSpaceInput, dpi: int = 100):
     miss = np.asarray(d.miss_distance_m, dtype=float)
     div, unit = _length_unit(float(np.nanmax(miss)))
     X, Y = np.meshgrid(dv_cm, ph_h)
-    fig = _figure(7.5, dpi)
-    ax = fig.add_axes((0.08, 0.16, 0.70, 0.73))
-    cf = ax.contourf(X, Y, miss / div, levels=14, cmap="Blues")
-    cl = ax.contour(X, Y, miss / div, levels=cf.levels[1::2], colors="#08306b", linewidths=0.6)
+    # a twin axis (ground track) cannot be wiped off a reused figure: a new figure then
+    gt = d.ground_track_error_m is not None
+    fig, (ax, cax) = _layout("trade", 7.5, dpi, lambda f: (
+        f.add_axes((0.08, 0.16, 0.70, 0.73)), f.add_axes((0.905, 0.16, 0.018, 0.73))),
+        reuse and not gt)
+    # the miss distance is smooth in Δv: its bands on every 4th Δv column are the same to the
+    # eye, at a quarter of the contouring cost (the Pc lines and the worse region use them all)
+    thin = slice(None, None, 4) if dv_cm.size > 81 else slice(None)
+    Xm, Ym, mm = X[:, thin], Y[:, thin], miss[:, thin] / div
+    if dv_cm.size > 81 and dv_cm[thin][-1] != dv_cm[-1]:
+        Xm, Ym, mm = X, Y, miss / div  # the thinned grid must end on the last Δv
+    cf = ax.contourf(Xm, Ym, mm, levels=14, cmap="Blues")
+    cl = ax.contour(Xm, Ym, mm, levels=cf.levels[1::2], colors="#08306b", linewidths=0.6)
     ax.clabel(cl, fmt="%.0f" if unit == "m" else "%.3g", fontsize=8, inline=True)
-    cb = fig.colorbar(cf, cax=fig.add_axes((0.905, 0.16, 0.018, 0.73)))
-    cb.set_label(f"post-maneuver miss distance [{unit}]")
+    _fill_bar(cax, np.asarray(cf.levels), cf.get_facecolor(),
+              f"post-maneuver miss distance [{unit}]")
     handles = []
     # just below the no-burn value: the level itself is touched along Δv = 0 and phasing = 0
     worse_level = d.no_burn_miss_m * (1 - 1e-3)
@@ -597,7 +750,7 @@ def tradespace_figure(d: TradeSpaceInput, dpi: int = 100):
                                   label=f"Pc = {fmt.pc(10.0 ** lv)}"))
     ax.set_xlabel("Δv [cm/s] (+ along velocity)")
     ax.set_ylabel("phasing time: burn epoch before TCA [h]")
-    if d.ground_track_error_m is not None:
+    if gt:
         ax2 = ax.twinx()
         ge = np.asarray(d.ground_track_error_m, dtype=float)
         gdiv, gunit = _length_unit(float(np.nanmax(np.abs(ge))))
@@ -608,8 +761,7 @@ def tradespace_figure(d: TradeSpaceInput, dpi: int = 100):
                               label="max ground-track error (right axis)"))
     ax.set_title(d.label.title(f"Maneuver trade space: miss distance over Δv × phasing time "
                                f"({d.source}, in-track burn)"), y=1.0)
-    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=3,
-               fontsize=9, frameon=False)
+    _legend_below(fig, handles, ncol=3, fontsize=9)
     return fig
 
 
@@ -633,10 +785,10 @@ def history_time_limits(t: list) -> tuple:
 
 
 def plot_history(d: HistoryInput, dpi: int = 100) -> bytes:
-    return _png(history_figure(d, dpi))
+    return _png(history_figure(d, dpi, reuse=True))
 
 
-def history_figure(d: HistoryInput, dpi: int = 100):
+def history_figure(d: HistoryInput, dpi: int = 100, reuse: bool = False):
     """history.png: Pc, miss distance, covariance size vs CDM creation time."""
     from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
 
@@ -645,9 +797,12 @@ def history_figure(d: HistoryInput, dpi: int = 100):
     pc = np.clip(np.nan_to_num(np.asarray(d.pc, dtype=float)[order], nan=PC_FLOOR), PC_FLOOR, 1)
     miss = np.asarray(d.miss_distance_m, dtype=float)[order]
     sig = np.asarray(d.sigma_m, dtype=float)[order]
-    fig = _figure(8.0, dpi)
-    axes = fig.subplots(3, 1, sharex=True)
-    fig.subplots_adjust(left=0.11, right=0.97, top=0.91, bottom=0.09, hspace=0.08)
+    def make(f):
+        axes = f.subplots(3, 1, sharex=True)
+        f.subplots_adjust(left=0.11, right=0.97, top=0.91, bottom=0.09, hspace=0.08)
+        return list(axes)
+
+    fig, axes = _layout("history", 8.0, dpi, make, reuse)
     axes[0].semilogy(t, pc, "o-", color="#1f77b4", label="Pc (recommended method)")
     axes[0].axhline(d.alert_pc, color="#d62728", ls="--", lw=1.2,
                     label=f"alert threshold {fmt.pc(d.alert_pc)}")
