@@ -233,7 +233,7 @@ def _shaped(mtext) -> bool:
 _CANVAS = None
 _TEXT_IMAGES: dict = {}
 _TEXT_EXTENTS: dict = {}
-_TEXT_CACHE_MAX = 20_000  # entries (a bitmap is a few kB): emptied when full
+_TEXT_CACHE_MAX = 5000  # entries (a bitmap is a few kB, a report draws ~150 texts): emptied when full
 
 
 def _remember(cache: dict, key, value) -> None:
