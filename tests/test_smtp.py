@@ -78,7 +78,7 @@ def test_sent_message_has_subject_body_and_attachments(smtp_server, report):
     assert rcpt == ["fd@example.org", "ops@example.org"]
     msg = message_from_bytes(content, policy=policy.default)
     assert msg["Subject"].startswith("[rmm RED] SAT-A (12345) vs FENGYUN 1C DEB (31415)")
-    assert "Pc 3.07e-04" in msg["Subject"]
+    assert "Pc 3.070e-04" in msg["Subject"]  # rmm.fmt: 4 significant digits
     assert msg["To"] == "fd@example.org, ops@example.org"
     body = msg.get_body(preferencelist=("plain",)).get_content()
     assert "Collision probability" in body and "hard-body radius" in body
