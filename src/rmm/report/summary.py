@@ -186,7 +186,8 @@ def summary_text(s: dict[str, Any], figures: list[str]) -> str:
         cols, rows = _option_table(s)
         if rows:
             widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
-            lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)))
+            lines.append(("  " + "  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)))
+                         .rstrip())
             lines += [("  " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True))).rstrip()
                       for r in rows]
         else:
