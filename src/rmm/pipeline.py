@@ -587,10 +587,12 @@ class _WorkerPool:
             done.set_result(fn(*args))  # an exception propagates here, as in a serial run
             return done
         if self.executor is None:
-            _preload_worker_modules()
-            if self.frozen:
-                gc.freeze()  # the preloaded modules too, in the parent and the forked workers
-            self.executor = ProcessPoolExecutor(max_workers=self.workers)
+            context = _pool_context()
+            if context.get_start_method() == "fork":
+                _preload_worker_modules()
+                if self.frozen:
+                    gc.freeze()  # the preloaded modules too, in the parent and the workers
+            self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
         return self.executor.submit(fn, *args)
 
     def __enter__(self) -> _WorkerPool:
@@ -600,6 +602,21 @@ class _WorkerPool:
         if self.executor is not None:
             self.executor.shutdown(wait=True, cancel_futures=True)
             self.executor = None
+
+
+def _pool_context():
+    """Fork the workers from a single-threaded process without a JVM (the `rmm batch` CLI): they
+    inherit the parent's imports. Anywhere else (a library caller with threads, a test runner
+    that loaded Orekit's JVM) a forked child can deadlock on a lock another thread held at the
+    fork (seen: both workers asleep on a futex): the workers then come from a forkserver."""
+    import multiprocessing as mp
+    import sys
+    import threading
+
+    methods = mp.get_all_start_methods()
+    if "fork" in methods and threading.active_count() == 1 and "_jpype" not in sys.modules:
+        return mp.get_context("fork")
+    return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
 def _preload_worker_modules() -> None:
