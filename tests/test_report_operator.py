@@ -353,3 +353,21 @@ def test_legends_stay_inside_the_figure(geo_products):
     lowest_axes = min(ax.get_position().y0 for ax in fig.axes) * fig.bbox.height
     xlabel = fig.axes[-1].xaxis.label.get_window_extent(renderer)
     assert max(b.y1 for b in boxes) < min(xlabel.y0, lowest_axes)
+
+
+@pytest.mark.parametrize("opaque", [True, False])
+def test_png_encoder_is_lossless(opaque):
+    """rmm's PNG writer against Pillow's decoder: the same pixels, the size and dpi stated."""
+    from PIL import Image
+
+    from rmm.report.figures import png_bytes
+
+    rng = np.random.default_rng(7)
+    rgba = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
+    rgba[:10, :] = 255  # flat areas, as in a figure
+    if opaque:
+        rgba[..., 3] = 255
+    img = Image.open(io.BytesIO(png_bytes(rgba, 100)))
+    assert img.size == (53, 37) and img.mode == ("RGB" if opaque else "RGBA")
+    assert np.array_equal(np.asarray(img.convert("RGBA")), rgba)
+    assert img.info["dpi"] == pytest.approx((100, 100), abs=0.01)

@@ -187,9 +187,9 @@ def history_from(assessments: list[Any]) -> HistoryInput | None:
 
 # The sweep behind the maneuver figures uses the [maneuver] config section (Δv options, epochs,
 # direction, target, B-plane tolerance); the trade space (McKinley Fig. 2) spans Δv from -2 to
-# +2 cm/s every 0.025 cm/s and phasing 0-24 h every 5 min, computed with the same two-body sweep
+# +2 cm/s every 0.05 cm/s and phasing 0-24 h every 5 min, computed with the same two-body sweep
 # (fine enough in Δv for the log10 Pc contours: Pc changes by decades within 0.1 cm/s on GEO).
-TRADE_DV_MPS = np.round(np.linspace(-0.02, 0.02, 161), 7)
+TRADE_DV_MPS = np.round(np.linspace(-0.02, 0.02, 81), 7)
 TRADE_PHASING_S = np.arange(0.0, 24 * 3600.0 + 1, 300.0)
 
 

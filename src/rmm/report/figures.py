@@ -7,9 +7,10 @@ written from any thread and nothing depends on the user's matplotlib backend.
 
 from __future__ import annotations
 
-import io
 import math
+import struct
 import threading
+import zlib
 from datetime import timedelta
 
 import numpy as np
@@ -148,14 +149,42 @@ _PLANE_AREA = (0.08, 0.20, 0.76, 0.70)
 _PLANE_MIN_ASPECT = 0.5  # width / height of the view at least this (room for the x tick labels)
 
 
-# zlib level 1: ~10 ms less per figure than 3 for PNGs ~10 % larger; lossless either way
-PNG_COMPRESS_LEVEL = 1
+PNG_COMPRESS_LEVEL = 1  # zlib level of the figures' PNGs
 
 
 def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
-    return buf.getvalue()
+    fig.canvas.draw()
+    return png_bytes(np.asarray(fig.canvas.buffer_rgba()), fig.dpi)
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return (struct.pack(">I", len(data)) + kind + data
+            + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+
+
+def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
+    """A PNG of an (h, w, 4) uint8 image (PNG 1.2: IHDR, pHYs, one IDAT, IEND): 8-bit RGB when
+    every pixel is opaque (the figures are), else RGBA; rows unfiltered, zlib level 1.
+
+    What matplotlib's savefig does through Pillow, without Pillow's per-row adaptive filter
+    search: 12 ms instead of 25 ms for a 1000 x 950 figure, and ~15 % smaller (the figures are
+    large flat areas, which zlib alone compresses well). Lossless either way: tests decode it.
+    """
+    rgba = np.ascontiguousarray(rgba, dtype=np.uint8)
+    h, w, _ = rgba.shape
+    opaque = bool(np.all(rgba[..., 3] == 255))
+    pixels = rgba[..., :3] if opaque else rgba
+    raw = np.empty((h, 1 + w * pixels.shape[2]), dtype=np.uint8)
+    raw[:, 0] = 0  # filter type None on every row
+    raw[:, 1:] = pixels.reshape(h, -1)
+    ppm = round(dpi / 0.0254)
+    return b"".join([
+        b"\x89PNG\r\n\x1a\n",
+        _png_chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if opaque else 6, 0, 0, 0)),
+        _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
+        _png_chunk(b"IDAT", zlib.compress(raw.tobytes(), PNG_COMPRESS_LEVEL)),
+        _png_chunk(b"IEND", b""),
+    ])
 
 
 def _canvas_class():
@@ -284,8 +313,8 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, points_per
     if cax is not None:
         cax.set_visible(False)  # shown by _level_bar when there are contour levels
     (x0, x1), (y0, y1) = box
-    gx = np.linspace(x0, x1, 320)
-    gy = np.linspace(y0, y1, 320)
+    gx = np.linspace(x0, x1, 240)  # ~2.5 px per cell on the plot: smooth contour lines
+    gy = np.linspace(y0, y1, 240)
     X, Y = np.meshgrid(gx, gy)
     pc, l2 = small_hbr_pc_field(X, Y, cov_xy, hbr)
     handles = []
@@ -706,12 +735,11 @@ def tradespace_figure(d: TradeSpaceInput, dpi: int = 100, reuse: bool = False):
     fig, (ax, cax) = _layout("trade", 7.5, dpi, lambda f: (
         f.add_axes((0.08, 0.16, 0.70, 0.73)), f.add_axes((0.905, 0.16, 0.018, 0.73))),
         reuse and not gt)
-    # the miss distance is smooth in Δv: its bands on every 4th Δv column are the same to the
-    # eye, at a quarter of the contouring cost (the Pc lines and the worse region use them all)
-    thin = slice(None, None, 4) if dv_cm.size > 81 else slice(None)
-    Xm, Ym, mm = X[:, thin], Y[:, thin], miss[:, thin] / div
-    if dv_cm.size > 81 and dv_cm[thin][-1] != dv_cm[-1]:
-        Xm, Ym, mm = X, Y, miss / div  # the thinned grid must end on the last Δv
+    # the miss distance is smooth in Δv: its bands on ~41 Δv columns look the same, at a
+    # fraction of the contouring cost (the Pc lines and the worse region use every column)
+    step = max(1, (dv_cm.size - 1) // 40)
+    step = step if (dv_cm.size - 1) % step == 0 else 1  # the thinned grid ends on the last Δv
+    Xm, Ym, mm = X[:, ::step], Y[:, ::step], miss[:, ::step] / div
     cf = ax.contourf(Xm, Ym, mm, levels=14, cmap="Blues")
     cl = ax.contour(Xm, Ym, mm, levels=cf.levels[1::2], colors="#08306b", linewidths=0.6)
     ax.clabel(cl, fmt="%.0f" if unit == "m" else "%.3g", fontsize=8, inline=True)
