@@ -11,7 +11,10 @@ Measured in the same run, each a fresh `rmm batch` process on an empty output fo
     minus the CPU of the --no-reports run, over the number of reports rendered (the "report
     written" lines), so it includes each worker's first matplotlib import.
 
-    python bench/batch_reports.py [--n 100] [--jitter-m 20]
+    python bench/batch_reports.py [--n 100] [--jitter-m 20] [--repeat N]
+
+With --repeat N the three runs are repeated N times, interleaved, and the least disturbed (min)
+wall time of each is used (the machine is shared: one busy neighbour doubles a run's wall time).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import os
 import random
 import re
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -89,15 +93,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--jitter-m", type=float, default=20.0)
+    ap.add_argument("--repeat", type=int, default=1)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="rmm-bench-batch-reports-") as tmp:
         inbox = Path(tmp) / "inbox"
         make_inbox(inbox, args.n, args.jitter_m)
-        runs = {}
-        for label, workers, reports in (("2 workers, reports", 2, True),
-                                        ("1 worker, reports", 1, True),
-                                        ("2 workers, --no-reports", 2, False)):
-            runs[label] = run(inbox, Path(tmp) / f"out-{workers}-{reports}", workers, reports)
+        runs: dict[str, dict] = {}
+        for _ in range(args.repeat):
+            for label, workers, reports in (("2 workers, reports", 2, True),
+                                            ("1 worker, reports", 1, True),
+                                            ("2 workers, --no-reports", 2, False)):
+                r = run(inbox, Path(tmp) / f"out-{workers}-{reports}", workers, reports)
+                shutil.rmtree(Path(tmp) / f"out-{workers}-{reports}")
+                if label not in runs or r["wall"] < runs[label]["wall"]:
+                    runs[label] = r
     two, one, base = (runs[k] for k in runs)
     if two["alerts"] != args.n:
         sys.exit(f"bench: only {two['alerts']} of {args.n} CDMs alert; lower --jitter-m")
@@ -105,6 +114,8 @@ def main() -> None:
     print(f"{args.n} alerting CDMs ({len(ALERTING)} fixture events, object 2 moved by up to "
           f"±{args.jitter_m:g} m); load average at the end {load:.2f} on {os.cpu_count()} CPUs "
           f"(shared machine: noisy)")
+    if args.repeat > 1:
+        print(f"each run {args.repeat} times, interleaved: the fastest of each")
     print(f"{'run':<26}{'wall s':>9}{'CPU s':>9}{'reports':>9}{'folders':>9}")
     for label, r in runs.items():
         print(f"{label:<26}{r['wall']:>9.2f}{r['cpu']:>9.2f}{r['reports']:>9d}{r['folders']:>9d}")
