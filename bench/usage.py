@@ -30,7 +30,7 @@ from rmm.cdm import read_cdm
 from rmm.errors import RmmError
 from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
 from rmm.risk.nc3d import nc3d
-from rmm.risk.usage import usage_violations
+from rmm.risk.usage import usage_violations, usage_violations_many
 
 ROOT = Path(__file__).resolve().parents[1]
 CARA = ROOT / "tests" / "data" / "cara"
@@ -117,13 +117,34 @@ def main() -> None:
               f"{'zv' if u.zero_velocity_covariance else '':>2s} {1e3 * dt:6.1f} | {fmt(pc2):>9s} "
               f"{fmt(pc3):>9s} | {nc_ms}  {','.join(u.fired) or '-'}"
               + (f"  ({u.reason})" if u.reason else ""))
+    def columns(evs):
+        return [np.array([e[1][k] for e in evs]) for k in range(6)] + [np.array([e[2] for e in evs])]
+
+    cols = columns(mix)
+    _, t_many = cpu(lambda: usage_violations_many(*cols), args.repeat)
+    fast = [e for e in mix if e[0].startswith("leo_") and "zero" not in e[0]] * 10
+    if fast:
+        fcols = columns(fast)
+        _, t_fast = cpu(lambda: usage_violations_many(*fcols), args.repeat)
+        _, t_fast1 = cpu(lambda: [usage_violations(*e[1], e[2]) for e in fast], 1)
     med, worst = statistics.median(t_uv), max(t_uv)
     print(f"\n{len(mix)} events; usage_violations CPU per event: median {1e3 * med:.1f} ms, "
           f"worst {1e3 * worst:.1f} ms ({mix[int(np.argmax(t_uv))][0]})"
           + (f"; nc3d median {1e3 * statistics.median(t_nc):.1f} ms" if t_nc else "")
           + ". Target: a few ms to tens of ms.")
+    print(f"usage_violations_many over the {len(mix)} events in one call: {1e3 * t_many:.0f} ms, "
+          f"{1e3 * t_many / len(mix):.1f} ms per event (one by one: {1e3 * sum(t_uv):.0f} ms).")
+    if fast:
+        print(f"fast LEO fixtures x 10 ({len(fast)} events): usage_violations_many "
+              f"{1e3 * t_fast / len(fast):.1f} ms per event, one by one "
+              f"{1e3 * t_fast1 / len(fast):.1f} ms per event.")
     print(f"RESULT usage_median_ms {1e3 * med:.1f} ms")
     print(f"RESULT usage_worst_ms {1e3 * worst:.1f} ms")
+    print(f"RESULT usage_many_per_event_ms {1e3 * t_many / len(mix):.1f} ms")
+    print(f"RESULT usage_many_over_single {t_many / sum(t_uv):.3f} x")
+    if fast:
+        print(f"RESULT usage_many_fast_leo_per_event_ms {1e3 * t_fast / len(fast):.1f} ms")
+        print(f"RESULT usage_many_fast_leo_over_single {t_fast / t_fast1:.3f} x")
     if t_nc:
         ratio = statistics.median(np.array(t_uv) / np.array(t_nc))
         print(f"RESULT usage_over_nc3d {ratio:.3f} x")

@@ -39,7 +39,7 @@ from rmm.cdm import read_cdm
 from rmm.encounter import encounter_geometry, refine_tca
 from rmm.errors import CovarianceError, GeometryError
 from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
-from rmm.risk.nc3d.pdf import pair_pdf
+from rmm.risk.nc3d.pdf import pair_pdf, stack_pairs
 from rmm.risk.nc3d.pop import relative_gaussian
 from rmm.risk.pc2d import foster
 from rmm.risk.usage import (
@@ -487,6 +487,26 @@ def test_many_matches_single_and_isolates_a_bad_event():
             assert getattr(got, k) == pytest.approx(getattr(one, k), rel=1e-12)
     with pytest.raises(GeometryError):
         usage_violations_many(cols[0], cols[1][:2], *cols[2:])
+
+
+def test_a_stack_of_pairs_is_each_pair_on_its_own():
+    """relative_gaussian over several events' points at once (what usage_violations_many does)
+    equals each event's own call."""
+    evs = [sample("AlfanoTestCase08"), sample("OmitronTestCase_Test08_3DNc"), (*leo_event(), 5.0)]
+    pdfs = [pair_pdf(*ev[:6]) for ev in evs]
+    times = [np.array([-900.0, 0.0, 1500.0]), np.array([-26.4]), np.array([0.01, 0.05])]
+    index = np.repeat(np.arange(3), [t.size for t in times])
+    hbrs = np.array([evs[j][6] for j in index])
+    both = relative_gaussian(stack_pairs(pdfs, index), np.concatenate(times), hbrs)
+    at = 0
+    for pdf, ev, t in zip(pdfs, evs, times, strict=True):
+        one = relative_gaussian(pdf, t, ev[6])
+        sl = slice(at, at + t.size)
+        at += t.size
+        for k in ("md2", "logdet_a", "r_u", "v_u", "a_s"):
+            np.testing.assert_allclose(getattr(both, k)[sl], getattr(one, k), rtol=1e-12,
+                                       atol=1e-9)
+        assert np.array_equal(both.iterations[sl], one.iterations)
 
 
 def test_bad_input_is_one_error():

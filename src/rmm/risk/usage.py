@@ -60,9 +60,11 @@ problem). CARA's PcMultiStep does not call UsageViolationPc2D when an object's v
 covariance is all zero (§4); this function still answers (the flag zero_velocity_covariance says
 so), the caller decides.
 
-Cost: the rectilinear part and the NPD tests are vectorised over events; the curvilinear part is
-a loop per event (the refinement branches on each event's values), each POP call vectorised over
-its times (3 at the start, then 1 per refinement and 1 final). bench/usage.py measures it.
+Cost: the rectilinear part and the NPD tests are vectorised over events; the curvilinear part
+runs in three phases: the first three Q_CL points of all events in one POP call
+(rmm.risk.nc3d.pop over a stack of pairs), the refinement loop per event (it branches on each
+event's values; one point per call), and the final T_CL of all events in one call.
+bench/usage.py measures it.
 """
 
 from __future__ import annotations
@@ -76,13 +78,13 @@ from scipy.special import erfcinv
 from rmm.errors import CovarianceError, GeometryError, RmmError
 from rmm.risk.nc3d import one_blas_thread
 from rmm.risk.nc3d.params import DEFAULTS, Params
-from rmm.risk.nc3d.pdf import PairPdf, UndefinedElements, pair_pdf
+from rmm.risk.nc3d.pdf import PairPdf, UndefinedElements, pair_pdf, stack_pairs
 from rmm.risk.nc3d.pop import clipped_inverse, relative_gaussian
 from rmm.risk.nc3d.window import period
 
 __all__ = ["UsageCutoffs", "UsageParams", "UsageViolations", "usage_violations",
            "usage_violations_many", "rectilinear", "Rectilinear", "fit_q_function",
-           "CurvilinearFit", "INDICATORS", "USAGE_DEFAULTS"]
+           "refine_q_fit", "initial_times", "CurvilinearFit", "INDICATORS", "USAGE_DEFAULTS"]
 
 INDICATORS = ("npd_primary", "npd_secondary", "npd_combined", "extended", "offset", "inaccurate")
 M_PER_KM = 1e3
@@ -298,21 +300,20 @@ def _needs_refinement(fit: _Parabola, t_ref: float, q_ref: float, sigma_ref: flo
             or abs(fit.q - q_ref) >= p.q_diff_limit)
 
 
-def fit_q_function(evaluate, t_rl: float, sigma_rl: float, q_rl: float,
-                   p: UsageParams = USAGE_DEFAULTS) -> CurvilinearFit:
-    """CARA note §5.1's parabola fit of a Q function and its refinement loop (module doc).
-    evaluate(times) -> (Q (m,), aux): Q_CL at the times (NaN where it cannot be computed);
-    t_rl, sigma_rl, q_rl: the rectilinear vertex, time-sigma and Q_RL(T_RL)."""
-    out = CurvilinearFit()
+def initial_times(t_rl: float, sigma_rl: float, p: UsageParams = USAGE_DEFAULTS) -> np.ndarray:
+    """The first three Q_CL times: T_RL − σ_RL, T_RL, T_RL + σ_RL (TimeSigmaSpacing 1)."""
+    return t_rl + p.time_sigma_spacing * sigma_rl * np.array([-1.0, 0.0, 1.0])
 
-    def add(t, q):
-        out.t, out.q = np.append(out.t, t), np.append(out.q, q)
 
+def refine_q_fit(evaluate, t0, q0, t_rl: float, sigma_rl: float, q_rl: float,
+                 p: UsageParams = USAGE_DEFAULTS) -> CurvilinearFit:
+    """The parabola through Q_CL at the initial times t0 (values q0) and its refinement loop
+    (module doc), up to the final vertex out.fit.t = T_CL (not evaluated there: see
+    fit_q_function). evaluate(times) -> (Q (m,), aux) gives Q_CL at further times (NaN where it
+    cannot be computed); t_rl, sigma_rl, q_rl: the rectilinear vertex, time-sigma, Q_RL(T_RL)."""
+    out = CurvilinearFit(t=np.asarray(t0, float).copy(), q=np.asarray(q0, float).copy())
     try:
-        t0 = t_rl + p.time_sigma_spacing * sigma_rl * np.array([-1.0, 0.0, 1.0])
-        q0, _ = evaluate(t0)
-        add(t0, q0)
-        if not np.all(np.isfinite(q0)):
+        if not np.all(np.isfinite(out.q)):
             raise _NotConverged("POP did not converge at T_RL ∓ σ_RL, T_RL")
         fit = out.fit = _fit(out.t, out.q, p.init_offset_factor)
         need = _needs_refinement(fit, t_rl, q_rl, min(sigma_rl, fit.sigma), p)   # first test
@@ -330,27 +331,46 @@ def fit_q_function(evaluate, t_rl: float, sigma_rl: float, q_rl: float,
             if not accepted:
                 raise _NotConverged(f"curvilinear fit did not settle in {p.max_refinements} "
                                     "refinements")
-            add(t_new, q_new)
+            out.t, out.q = np.append(out.t, t_new), np.append(out.q, q_new)
             fit = out.fit = _fit(out.t, out.q, p.init_offset_factor)
             j = int(np.argmin(out.q))
             need = _needs_refinement(fit, out.t[j], out.q[j], fit.sigma, p)    # later tests
-        q_star, rel = evaluate([fit.t])
-        if not math.isfinite(q_star[0]):
-            raise _NotConverged("POP did not converge at T_CL")
-        out.q_star, out.rel = float(q_star[0]), rel
     except _NotConverged as exc:
         out.reason = str(exc)
     return out
 
 
-def _nc2d(rel, q_star: float, sigma_cl: float, v_cl_kms: float, hbr_m: float, fclip: float):
-    """Nc2DSmallHBR, Nc2DLoLimit, Nc2DHiLimit (CARA note §5.1), km units."""
+def _finish(out: CurvilinearFit, q_star: float, rel) -> CurvilinearFit:
+    """Q_CL* recomputed exactly at T_CL."""
+    if out.reason is None:
+        if math.isfinite(q_star):
+            out.q_star, out.rel = float(q_star), rel
+        else:
+            out.reason = "POP did not converge at T_CL"
+    return out
+
+
+def fit_q_function(evaluate, t_rl: float, sigma_rl: float, q_rl: float,
+                   p: UsageParams = USAGE_DEFAULTS) -> CurvilinearFit:
+    """CARA note §5.1's whole curvilinear fit of one event: Q_CL at the initial times, the
+    refinement loop (refine_q_fit), then Q_CL* evaluated at T_CL (out.q_star, out.rel)."""
+    t0 = initial_times(t_rl, sigma_rl, p)
+    out = refine_q_fit(evaluate, t0, evaluate(t0)[0], t_rl, sigma_rl, q_rl, p)
+    if out.reason is None:
+        q_star, rel = evaluate([out.fit.t])
+        _finish(out, float(q_star[0]), rel)
+    return out
+
+
+def _nc2d(a_s_m2, r_u_m, q_star: float, sigma_cl: float, v_cl_kms: float, hbr_m: float,
+          fclip: float):
+    """Nc2DSmallHBR, Nc2DLoLimit, Nc2DHiLimit (CARA note §5.1) from A_s (3, 3) [m²] and r_u (3,)
+    [m] at T_CL, in CARA's km units."""
     h = hbr_m / M_PER_KM
-    a_s = rel.a_s[0] / M_PER_KM**2
-    w = np.maximum(np.linalg.eigvalsh(_sym(a_s)), (fclip * h) ** 2)
-    a_inv, logdet = clipped_inverse(_sym(a_s), (fclip * h) ** 2)
-    r_u = rel.r_u[0] / M_PER_KM
-    g = float(np.linalg.norm(a_inv @ r_u))
+    a_s = _sym(np.asarray(a_s_m2, float) / M_PER_KM**2)
+    w = np.maximum(np.linalg.eigvalsh(a_s), (fclip * h) ** 2)
+    a_inv, logdet = clipped_inverse(a_s, (fclip * h) ** 2)
+    g = float(np.linalg.norm(a_inv @ (np.asarray(r_u_m, float) / M_PER_KM)))
     coef = h * h * v_cl_kms * sigma_cl / 2.0
     small = min(1.0, coef * math.exp(-q_star / 2.0))
     q_tmax = h * h / w[0] + 2.0 * h * g + q_star
@@ -385,58 +405,111 @@ def _zero_velocity_cov(cov) -> bool:
     return bool(np.all(np.diag(cov)[3:] == 0.0) or np.all(cov[3:, :3] == 0.0))
 
 
-def _one_event(r1, v1, cov1, r2, v2, cov2, hbr, rl: Rectilinear, i: int,
-               cutoffs: UsageCutoffs, p: UsageParams) -> UsageViolations:
-    k = p.duration_factor
-    t_rl, sigma_rl = float(rl.t_rl[i]), float(rl.sigma_rl[i])
-    q_rl = float(rl.q[i, 1])
-    npd = tuple(bool(x) for x in rl.npd[i])
-    p_min = min(period(r1, v1), period(r2, v2))
-    ext, off, t_a, t_b = _window(t_rl, sigma_rl, p_min, k)
-    res = dict(npd_primary=npd[0], npd_secondary=npd[1], npd_combined=npd[2], cutoffs=cutoffs,
-               t_rl=t_rl, sigma_rl=sigma_rl, t_cl=math.nan, sigma_cl=math.nan,
-               log_pc_correction=math.nan, nc2d_small_hbr=math.nan, nc2d_lo=math.nan,
-               nc2d_hi=math.nan, period_min_s=p_min, refinements=0, q_rl=q_rl,
-               v_rl=float(rl.v_rl[i]), zero_velocity_covariance=_zero_velocity_cov(cov1)
-               or _zero_velocity_cov(cov2))
-    inacc, reason = math.nan, None
-    if not math.isfinite(sigma_rl):
-        reason = "no relative motion: σ_RL infinite (preliminary indicators only)"
+@dataclass
+class _Event:
+    """One event on its way through the phases of usage_violations_many."""
+
+    states: tuple
+    hbr: float
+    t_rl: float
+    sigma_rl: float
+    q_rl: float
+    v_rl: float
+    npd: tuple
+    p_min: float
+    pdf: PairPdf | None = None
+    reason: str | None = None
+    fit: CurvilinearFit | None = None
+    evaluations: int = 0
+
+
+def _start(states, hbr, rl: Rectilinear, m: int, p: UsageParams) -> _Event:
+    r1, v1, cov1, r2, v2, cov2 = states
+    ev = _Event(states, hbr, float(rl.t_rl[m]), float(rl.sigma_rl[m]), float(rl.q[m, 1]),
+                float(rl.v_rl[m]), tuple(bool(x) for x in rl.npd[m]),
+                min(period(r1, v1), period(r2, v2)))
+    if not math.isfinite(ev.sigma_rl):
+        ev.reason = "no relative motion: σ_RL infinite (preliminary indicators only)"
     elif not p.full_analysis:
-        reason = "full analysis off (preliminary indicators only)"
+        ev.reason = "full analysis off (preliminary indicators only)"
     else:
         try:
-            pdf = pair_pdf(r1, v1, cov1, r2, v2, cov2)
+            ev.pdf = pair_pdf(*states)
         except UndefinedElements as exc:
-            pdf, reason = None, f"curvilinear part not computed: {exc}"
-        if pdf is not None:
-            curve = _Curve(pdf, hbr, p)
-            cl = fit_q_function(curve, t_rl, sigma_rl, q_rl, p)
-            res["refinements"], res["pop_evaluations"] = cl.refinements, curve.evaluations
-            if cl.fit is not None:
-                res["t_cl"], res["sigma_cl"] = cl.fit.t, cl.fit.sigma
-            reason = cl.reason
-            if reason is None:
-                v_cl = float(np.linalg.norm(cl.rel.v_u[0]))
-                sig = cl.fit.sigma
-                big_l = (math.log(sig / sigma_rl) + math.log(v_cl / rl.v_rl[i])
-                         + (q_rl - cl.q_star) / 2.0)
-                small, lo, hi = _nc2d(cl.rel, cl.q_star, sig, v_cl / M_PER_KM, hbr, p.fclip)
-                res.update(q_cl=cl.q_star, v_cl=v_cl, log_pc_correction=float(big_l),
-                           nc2d_small_hbr=small, nc2d_lo=lo, nc2d_hi=hi)
-                if math.isfinite(big_l):
-                    ext, off, t_a, t_b = _window(cl.fit.t, sig, p_min, k)
-                    inacc = float(-math.expm1(-abs(big_l)))
-                    res["preliminary"] = False
-                else:
-                    reason = "log Pc correction not finite"
+            ev.reason = f"curvilinear part not computed: {exc}"
+    return ev
+
+
+def _evaluate_stacked(evs: list[_Event], times: list[np.ndarray], p: UsageParams):
+    """Q_CL at times[j] of event evs[j], all in one vectorised POP call."""
+    counts = [t.size for t in times]
+    index = np.repeat(np.arange(len(evs)), counts)
+    rel = relative_gaussian(stack_pairs([e.pdf for e in evs], index), np.concatenate(times),
+                            np.array([evs[j].hbr for j in index]), p.pop)
+    for e, c in zip(evs, counts, strict=True):
+        e.evaluations += c
+    return rel.md2 + rel.logdet_a - LN_M6_PER_KM6, rel, np.cumsum([0] + counts)
+
+
+def _result(ev: _Event, cutoffs: UsageCutoffs, p: UsageParams, rel=None, k_rel: int = 0):
+    k = p.duration_factor
+    r1, v1, cov1, r2, v2, cov2 = ev.states
+    ext, off, t_a, t_b = _window(ev.t_rl, ev.sigma_rl, ev.p_min, k)
+    res = dict(npd_primary=ev.npd[0], npd_secondary=ev.npd[1], npd_combined=ev.npd[2],
+               cutoffs=cutoffs, t_rl=ev.t_rl, sigma_rl=ev.sigma_rl, t_cl=math.nan,
+               sigma_cl=math.nan, log_pc_correction=math.nan, nc2d_small_hbr=math.nan,
+               nc2d_lo=math.nan, nc2d_hi=math.nan, period_min_s=ev.p_min, refinements=0,
+               q_rl=ev.q_rl, v_rl=ev.v_rl, pop_evaluations=ev.evaluations,
+               zero_velocity_covariance=_zero_velocity_cov(cov1) or _zero_velocity_cov(cov2))
+    inacc, reason, cl = math.nan, ev.reason, ev.fit
+    if cl is not None:
+        res["refinements"] = cl.refinements
+        if cl.fit is not None:
+            res["t_cl"], res["sigma_cl"] = cl.fit.t, cl.fit.sigma
+        reason = cl.reason
+        if reason is None:
+            v_cl = float(np.linalg.norm(rel.v_u[k_rel]))
+            sig = cl.fit.sigma
+            big_l = (math.log(sig / ev.sigma_rl) + math.log(v_cl / ev.v_rl)
+                     + (ev.q_rl - cl.q_star) / 2.0)                # CARA LogPcCorrectionFactor
+            small, lo, hi = _nc2d(rel.a_s[k_rel], rel.r_u[k_rel], cl.q_star, sig,
+                                  v_cl / M_PER_KM, ev.hbr, p.fclip)
+            res.update(q_cl=cl.q_star, v_cl=v_cl, log_pc_correction=float(big_l),
+                       nc2d_small_hbr=small, nc2d_lo=lo, nc2d_hi=hi)
+            if math.isfinite(big_l):
+                ext, off, t_a, t_b = _window(cl.fit.t, sig, ev.p_min, k)
+                inacc = float(-math.expm1(-abs(big_l)))
+                res["preliminary"] = False
+            else:
+                reason = "log Pc correction not finite"
     values = dict(extended=ext, offset=off, inaccurate=inacc)
     converged = all(math.isfinite(x) for x in values.values())
     if not converged and reason is None:
         reason = "orbital period undefined"
     return UsageViolations(extended=ext, offset=off, inaccurate=inacc, converged=converged,
-                           fired=_fired(npd, ext, off, inacc, cutoffs), reason=reason,
+                           fired=_fired(ev.npd, ext, off, inacc, cutoffs), reason=reason,
                            t_a=t_a, t_b=t_b, values=values, **res)
+
+
+def _run(evs: list[_Event], cutoffs: UsageCutoffs, p: UsageParams) -> list[UsageViolations]:
+    """The curvilinear phases: the first three points of every event in one POP call, the
+    refinement loop per event (1 point per call), the final T_CL of every event in one call."""
+    todo = [e for e in evs if e.pdf is not None]
+    if todo:
+        t0 = [initial_times(e.t_rl, e.sigma_rl, p) for e in todo]
+        q0, _, at = _evaluate_stacked(todo, t0, p)
+        for j, e in enumerate(todo):
+            curve = _Curve(e.pdf, e.hbr, p)
+            e.fit = refine_q_fit(curve, t0[j], q0[at[j]:at[j + 1]], e.t_rl, e.sigma_rl, e.q_rl, p)
+            e.evaluations += curve.evaluations
+    final = [e for e in todo if e.fit.reason is None]
+    rels = {}
+    if final:
+        q_star, rel, _ = _evaluate_stacked(final, [np.array([e.fit.fit.t]) for e in final], p)
+        for j, e in enumerate(final):
+            _finish(e.fit, float(q_star[j]), rel)
+            rels[id(e)] = (rel, j)
+    return [_result(e, cutoffs, p, *rels.get(id(e), (None, 0))) for e in evs]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -478,7 +551,8 @@ def usage_violations_many(r1, v1, cov1, r2, v2, cov2, hbr, *,
     """usage_violations of N events given along a leading axis: r, v (N, 3), cov (N, 6, 6), hbr
     (N,) or a scalar. Element i is event i's UsageViolations, or the RmmError its input raised (a
     bad event never fails the others). The rectilinear part is one vectorised pass over the
-    events; the curvilinear fit is a loop over them (module doc)."""
+    events, the curvilinear part two vectorised POP calls plus a loop over the events that need
+    refinement (module doc)."""
     n = len(r1)
     hbrs = np.asarray(hbr, dtype=float)
     if hbrs.ndim == 0:
@@ -499,7 +573,8 @@ def usage_violations_many(r1, v1, cov1, r2, v2, cov2, hbr, *,
     h = np.array([g[3] for g in good])
     rl = rectilinear(s1, w1, k1, s2, w2, k2, h, params)
     with one_blas_thread():
-        for m, (i, *_rest) in enumerate(good):
-            out[i] = _one_event(s1[m], w1[m], k1[m], s2[m], w2[m], k2[m], float(h[m]), rl, m,
-                                cutoffs, params)
+        evs = [_start((s1[m], w1[m], k1[m], s2[m], w2[m], k2[m]), float(h[m]), rl, m, params)
+               for m in range(len(good))]
+        for (i, *_rest), res in zip(good, _run(evs, cutoffs, params), strict=True):
+            out[i] = res
     return out

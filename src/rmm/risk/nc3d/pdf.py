@@ -25,7 +25,7 @@ import numpy as np
 from rmm.constants import MU_EARTH
 from rmm.geometry import equinoctial as eq
 
-__all__ = ["PairPdf", "pair_pdf", "UndefinedElements"]
+__all__ = ["PairPdf", "pair_pdf", "stack_pairs", "UndefinedElements"]
 
 
 class UndefinedElements(ValueError):
@@ -79,6 +79,23 @@ def pair_pdf(r1, v1, cov1, r2, v2, cov2, *, mu: float = MU_EARTH,
         if not np.all(np.isfinite(q0[k])):
             raise UndefinedElements(f"{label}: element covariance not finite")
     return PairPdf(r, v, cov, e0, q0, j0, rotated, mu)
+
+
+def stack_pairs(pdfs, index) -> PairPdf:
+    """One PairPdf whose arrays carry a point axis after the object axis (r, v (2, N, 3), cov, q0,
+    j0 (2, N, 6, 6), e0 (2, N, 6)): point k is pair pdfs[index[k]]. peak_overlap and
+    relative_gaussian evaluate such a stack point by point, so points of several events go
+    through one vectorised call. All pairs must share μ."""
+    index = np.asarray(index, dtype=int)
+    mus = {p.mu for p in pdfs}
+    if len(mus) != 1:
+        raise ValueError("stack_pairs: the pairs use different μ")
+
+    def stack(name):
+        return np.stack([getattr(p, name) for p in pdfs], axis=1)[:, index]
+
+    return PairPdf(stack("r"), stack("v"), stack("cov"), stack("e0"), stack("q0"), stack("j0"),
+                   any(pdfs[i].reoriented for i in set(index.tolist())), mus.pop())
 
 
 def _why(r, v, mu) -> str:

@@ -154,17 +154,34 @@ def _moments(js, q0, xs, dE):
     return xu, ps
 
 
-def peak_overlap(pdf: PairPdf, t, hbr: float, params: Params = DEFAULTS) -> Pop:
+def _floors(hbr, params: Params):
+    """(Fclip·H)² [m²], CARA's km² floor on Σp⁻¹ [m⁻²] and H² [m²]: floats for one HBR, (N, 1)
+    arrays for one HBR per time point."""
+    hbr = hbr if np.ndim(hbr) == 0 else np.asarray(hbr, dtype=float)[:, None]
+    l_clip = (params.fclip * hbr) ** 2
+    return l_clip, l_clip * KM2_PER_M2 * KM2_PER_M2, hbr * hbr
+
+
+def peak_overlap(pdf: PairPdf, t, hbr, params: Params = DEFAULTS) -> Pop:
     """The POP iteration of CARA note §2.3 at every time of t (s from TCA), both objects at once.
-    hbr: combined hard-body radius [m]."""
+    hbr: combined hard-body radius [m].
+
+    pdf may also be a stack of pairs, one per time point (rmm.risk.nc3d.pdf.stack_pairs: e0
+    (2, N, 6), q0 (2, N, 6, 6)), with hbr a scalar or (N,): each point then iterates with its own
+    pair, so several events' points go through one vectorised call."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
     n = t.size
     mu = pdf.mu
-    e_bar = pdf.e0[:, None, :]                                   # (2, 1, 6)
-    q0 = pdf.q0[:, None]                                         # (2, 1, 6, 6)
-    l_clip = (params.fclip * hbr) ** 2
-    sp_floor = l_clip * KM2_PER_M2 * KM2_PER_M2                  # CARA's km² floor on Σp⁻¹ (m⁻²)
-    h2 = hbr * hbr
+    per_point = pdf.e0.ndim == 3
+    e_bar = pdf.e0 if per_point else pdf.e0[:, None, :]          # (2, N or 1, 6)
+    q0_all = pdf.q0 if per_point else pdf.q0[:, None]            # (2, N or 1, 6, 6)
+    floors = _floors(hbr, params)
+
+    def at(x, a):                     # per-point arrays at the points a; broadcast ones as they are
+        return x[:, a] if per_point else x
+
+    def floor_at(f, a):
+        return f if np.ndim(f) == 0 else f[a]
     es = np.broadcast_to(e_bar, (2, n, 6)).copy()
     rs, vs, js = eq.to_cartesian_with_jacobian(es, t, mu)
     xs = np.concatenate([rs, vs], axis=-1)
@@ -183,7 +200,9 @@ def peak_overlap(pdf: PairPdf, t, hbr: float, params: Params = DEFAULTS) -> Pop:
     k = 0
     while active.size:
         a = active
-        d_e = np.zeros((2, a.size, 6)) if k == 0 else _wrapped_delta(e_bar, es[:, a])
+        q0 = at(q0_all, a)
+        l_clip, sp_floor, h2 = (floor_at(f, a) for f in floors)
+        d_e = np.zeros((2, a.size, 6)) if k == 0 else _wrapped_delta(at(e_bar, a), es[:, a])
         xu_a, ps_a = _moments(js[:, a], q0, xs[:, a], d_e)
         xu[:, a], ps[:, a] = xu_a, ps_a
         r_u, v_u = xu_a[..., :3], xu_a[..., 3:]
@@ -249,8 +268,8 @@ def peak_overlap(pdf: PairPdf, t, hbr: float, params: Params = DEFAULTS) -> Pop:
     # final moments about the converged centres
     ok = np.flatnonzero(converged)
     if ok.size:
-        xu[:, ok], ps[:, ok] = _moments(js[:, ok], q0, xs[:, ok],
-                                        _wrapped_delta(e_bar, es[:, ok]))
+        xu[:, ok], ps[:, ok] = _moments(js[:, ok], at(q0_all, ok), xs[:, ok],
+                                        _wrapped_delta(at(e_bar, ok), es[:, ok]))
     return Pop(t, xs, es, js, xu, ps, mu_p, converged, iterations, failure, two_cycle)
 
 
@@ -282,14 +301,15 @@ class RelativeGaussian:
     pop: Pop
 
 
-def relative_gaussian(pdf: PairPdf, t, hbr: float, params: Params = DEFAULTS) -> RelativeGaussian:
+def relative_gaussian(pdf: PairPdf, t, hbr, params: Params = DEFAULTS) -> RelativeGaussian:
     """POP iteration (peak_overlap) at every time of t [s from TCA], then the relative Gaussian.
-    Values at points whose POP did not converge are NaN."""
+    Values at points whose POP did not converge are NaN. pdf and hbr may be per time point (see
+    peak_overlap)."""
     pop = peak_overlap(pdf, t, hbr, params)
     return relative_from_pop(pop, hbr, params)
 
 
-def relative_from_pop(pop: Pop, hbr: float, params: Params = DEFAULTS) -> RelativeGaussian:
+def relative_from_pop(pop: Pop, hbr, params: Params = DEFAULTS) -> RelativeGaussian:
     x = pop.xu[1] - pop.xu[0]
     p = pop.ps[0] + pop.ps[1]
     bad = ~pop.converged
@@ -297,7 +317,7 @@ def relative_from_pop(pop: Pop, hbr: float, params: Params = DEFAULTS) -> Relati
     p[bad] = np.nan
     a_s = p[:, :3, :3]
     good = np.where(bad[:, None, None], np.eye(3), a_s)
-    a_inv, logdet = clipped_inverse(good, (params.fclip * hbr) ** 2)
+    a_inv, logdet = clipped_inverse(good, _floors(hbr, params)[0])
     a_inv[bad] = np.nan
     logdet[bad] = np.nan
     r_u = x[:, :3]
