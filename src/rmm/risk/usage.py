@@ -11,9 +11,12 @@ the given TCA. CARA's defaults (UsageParams): Fclip 1e-4, ConjDurationGamma 1e-1
 TimeSigmaSpacing 1, AcceptableInitOffsetFactor 10, TimeSigmaDiffLimit 2.5, QfunctionDiffLimit 1.0,
 MaxRefinements 20, FullPc2DViolationAnalysis true, no element-space remediation.
 
-The 2-D Pc is a rectilinear small-HBR rate integrated over time. Both curves below are the
+For a small HBR the 2-D Pc is a collision rate integrated over time. Both curves below are the
 "Q function" Q(t) = MD²(t) + ln det A(t), whose minimum and curvature give that integral
 (e^(−Q/2) carries the density's normalisation), with CARA's units: km, so ln det A in km⁶.
+Inaccurate therefore compares small-HBR Pcs: it can fire where the finite-HBR 2-D and 3-D Pcs
+agree (AlfanoTestCase05/06: HBR 10 m hides a 4 mm curvature shift / a time-varying covariance
+that changes the small-HBR Pc by 4 % / 3 %; tests/test_usage_violations.py).
 
 Rectilinear (§5.1), r = r2 − r1, v = v2 − v1, A = C1pos + C2pos with eigenvalues floored at
 (Fclip·HBR)² for A⁻¹ and det A:
@@ -172,7 +175,6 @@ class UsageViolations:
     pop_evaluations: int = 0
     preliminary: bool = True
     zero_velocity_covariance: bool = False
-    values: dict[str, float] = field(default_factory=dict, repr=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -482,13 +484,12 @@ def _result(ev: _Event, cutoffs: UsageCutoffs, p: UsageParams, rel=None, k_rel: 
                 res["preliminary"] = False
             else:
                 reason = "log Pc correction not finite"
-    values = dict(extended=ext, offset=off, inaccurate=inacc)
-    converged = all(math.isfinite(x) for x in values.values())
+    converged = all(math.isfinite(x) for x in (ext, off, inacc))    # AllIndicatorsConverged
     if not converged and reason is None:
         reason = "orbital period undefined"
     return UsageViolations(extended=ext, offset=off, inaccurate=inacc, converged=converged,
                            fired=_fired(ev.npd, ext, off, inacc, cutoffs), reason=reason,
-                           t_a=t_a, t_b=t_b, values=values, **res)
+                           t_a=t_a, t_b=t_b, **res)
 
 
 def _run(evs: list[_Event], cutoffs: UsageCutoffs, p: UsageParams) -> list[UsageViolations]:
