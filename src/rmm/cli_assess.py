@@ -7,6 +7,7 @@ else 1 when at least one event is at or above risk.alert_pc, else 0.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
@@ -15,7 +16,7 @@ import typer
 
 from rmm import fmt
 from rmm.assess import Assessment, assess_file
-from rmm.cli import app, check_hbr, fail
+from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
 from rmm.config import Settings, load_config
 from rmm.errors import ConfigError, RmmError
 
@@ -52,12 +53,17 @@ def assess(
     hbr: Annotated[float | None, typer.Option(
         "--hbr", help="Hard-body radius of the pair [m], >= 0; overrides the CDM and config.")
     ] = None,
+    hbr_shape: Annotated[str | None, typer.Option(
+        "--hbr-shape", help="Hard body of the 2-D Pc: circle (radius HBR), square (side 2 HBR) "
+        "or square-equal-area (side sqrt(pi) HBR); squares are aligned with the miss vector. "
+        "Overrides risk.hbr_shape.")] = None,
     json_out: Annotated[bool, typer.Option(
         "--json", help="One JSON object per file (JSON Lines) instead of the table.")] = False,
     config: Annotated[Path | None, typer.Option(
         "--config", help="TOML file overlaid on the built-in defaults.")] = None,
-    lenient: Annotated[bool, typer.Option(
-        "--lenient", help="Accept recoverable CDM deviations (reported as warnings).")] = False,
+    strict: Annotated[bool, typer.Option("--strict", help=STRICT_HELP)] = False,
+    lenient: Annotated[bool, typer.Option("--lenient", help=LENIENT_ALIAS_HELP, hidden=True)
+                       ] = False,
     mc: Annotated[bool, typer.Option(
         "--mc", help="Also run the two-body Monte Carlo (seed and samples from [montecarlo]).")
     ] = False,
@@ -74,12 +80,20 @@ def assess(
 ) -> None:
     """Assess the collision risk of each CDM: geometry, Pc (Foster, Chan, max, nc3d), validity of
     the 2-D assumptions, recommended Pc, risk level."""
+    lenient = lenient_reading(strict, lenient)
     check_hbr(hbr, zero_ok=True)
     try:
         settings = load_config(config)
     except ConfigError as exc:
         fail(exc.one_line())
     settings = with_montecarlo(settings, mc, mc_samples)
+    if hbr_shape is not None:
+        from rmm.risk.hbr_shapes import SHAPES
+
+        if hbr_shape not in SHAPES:
+            fail(f"--hbr-shape: must be one of {', '.join(SHAPES)}, got {hbr_shape!r}")
+        settings = settings.model_copy(update={"risk": settings.risk.model_copy(
+            update={"hbr_shape": hbr_shape})})
     emit = emit_json if json_out else emit_text
     reporter = _reporter(out, settings, report=report, send=send, lenient=lenient)
     code = run_assess(files, settings, hbr=hbr, lenient=lenient, emit=emit,
@@ -175,7 +189,11 @@ def format_text(a: Assessment) -> str:
         miss += f"   (CDM {fmt.length(a.miss_distance_reported_m)})"
     rows.append(("Miss distance", miss))
     rows.append(("Relative speed", fmt.speed(a.relative_speed_mps, missing="-")))
-    rows.append(("HBR", f"{'-' if a.hbr_m is None else f'{a.hbr_m:g} m'}   (from {a.hbr_source})"))
+    hbr = f"{'-' if a.hbr_m is None else f'{a.hbr_m:g} m'}   (from {a.hbr_source})"
+    if a.hbr_shape not in (None, "circle") and a.hbr_m is not None:
+        side = 2.0 if a.hbr_shape == "square" else math.sqrt(math.pi)
+        hbr += f", {a.hbr_shape} of side {fmt.length(side * a.hbr_m)} along the miss vector"
+    rows.append(("HBR", hbr))
     if a.encounter is not None:
         e = a.encounter
         rows.append(("Encounter plane", f"sigma major {fmt.length(e.sigma_major_m)}, minor "
@@ -184,7 +202,8 @@ def format_text(a: Assessment) -> str:
     p = a.pc
     rec = f"   <- recommended ({p.recommended_method})" if p.recommended_method else ""
     rows.append(("Pc foster", _pc(p.foster) + (rec if p.recommended_method == "foster" else "")))
-    rows.append(("Pc chan", _pc(p.chan)))
+    rows.append(("Pc chan", _pc(p.chan) + ("" if a.hbr_shape in (None, "circle") else
+                                           "   (for the disk of the same area)")))
     if p.max_method == "alfano":
         side = "dilution side" if p.dilution_side else "not on the dilution side"
         k2 = "-" if p.alfano_k2 is None else f"{p.alfano_k2:.3g}"
