@@ -371,3 +371,30 @@ def test_png_encoder_is_lossless(opaque):
     assert img.size == (53, 37) and img.mode == ("RGB" if opaque else "RGBA")
     assert np.array_equal(np.asarray(img.convert("RGBA")), rgba)
     assert img.info["dpi"] == pytest.approx((100, 100), abs=0.01)
+
+
+def test_text_cache_falls_back_when_matplotlib_internals_change(monkeypatch):
+    """A matplotlib whose text internals changed (here: FT2Font.get_bitmap_offset raises) still
+    draws every figure: the stock renderer takes over for the process, pixel for pixel."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from rmm.report import figures as f
+
+    d = samples.maneuver()
+    stock = f.maneuver_epoch_figure(d, dpi=60, reuse=False)
+    FigureCanvasAgg(stock)
+    stock.canvas.draw()
+    f._canvas_class()  # the caching canvas exists before the internals "change"
+
+    from matplotlib.ft2font import FT2Font
+
+    def broken(self):
+        raise AttributeError("get_bitmap_offset is gone")
+
+    monkeypatch.setattr(FT2Font, "get_bitmap_offset", broken)  # used by the cached path only
+    monkeypatch.setattr(f, "_TEXT_IMAGES", {})
+    monkeypatch.setattr(f, "_CACHE_WORKS", [True])
+    fig = f.maneuver_epoch_figure(d, dpi=60, reuse=False)
+    fig.canvas.draw()
+    assert f._CACHE_WORKS == [False]
+    assert np.array_equal(np.asarray(fig.canvas.buffer_rgba()), np.asarray(stock.canvas.buffer_rgba()))

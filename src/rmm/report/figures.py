@@ -196,8 +196,12 @@ def _canvas_class():
     figure and from report to report (tick labels, axis labels, legend entries). The cached
     bitmap is the one matplotlib <= 3.10 drew (the whole string rendered by FreeType at once,
     placed on the nearest pixel: text can move by up to a pixel against 3.11's sub-pixel
-    placement; tests/test_report.py checks it against the stock renderer). Without the FT2Font
-    calls this needs, the stock renderer is used."""
+    placement; tests/test_report_operator.py checks it against the stock renderer). It calls two
+    private matplotlib internals (RendererAgg._prepare_font, RendererAgg._renderer.
+    draw_text_image): without the FT2Font calls it needs, or at the first exception in the
+    cached path (a matplotlib that changed them), the stock renderer draws every text for the
+    rest of the process, so a matplotlib upgrade can make reports slower, never wrong or
+    broken. Measured: a warm leo_high_pc report 0.40 s CPU with the cache, 0.75 s without."""
     global _CANVAS
     if _CANVAS is not None:
         return _CANVAS
@@ -211,8 +215,15 @@ def _canvas_class():
 
     class CachingRenderer(RendererAgg):
         def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-            if ismath or _shaped(mtext):
+            if ismath or _shaped(mtext) or not _CACHE_WORKS[0]:
                 return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+            try:
+                return self._draw_cached(gc, x, y, s, prop, angle)
+            except Exception:  # matplotlib internals changed: its own renderer from now on
+                _CACHE_WORKS[0] = False
+                return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+
+        def _draw_cached(self, gc, x, y, s, prop, angle):
             aa = bool(gc.get_antialiased())
             hit = _TEXT_IMAGES.get((s, prop, self.dpi, aa))
             if hit is None:
@@ -260,6 +271,7 @@ def _shaped(mtext) -> bool:
 
 
 _CANVAS = None
+_CACHE_WORKS = [True]  # cleared for the process when the cached path fails (private internals)
 _TEXT_IMAGES: dict = {}
 _TEXT_EXTENTS: dict = {}
 _TEXT_CACHE_MAX = 5000  # entries (a bitmap is a few kB, a report draws ~150 texts): emptied when full
