@@ -4,22 +4,32 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 import typer
 
+from rmm import fmt
 from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, fail, lenient_reading
 
 
 class _ProgressBar:
     """A rich progress bar on a terminal; errors and alerts still get their own lines above it."""
 
-    def __init__(self) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+    def __init__(self, console=None) -> None:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
-        self.progress = Progress("[progress.description]{task.description}", BarColumn(),
-                                 MofNCompleteColumn(), TimeRemainingColumn(), transient=True)
+        # a TextColumn, not a plain format string: a plain string is rendered with the markup
+        # setting of the last console.print, so after an alert line (markup=False, file names
+        # may hold brackets) the bar read "[progress.description]assessing"
+        self.progress = Progress(TextColumn("{task.description}", style="progress.description"),
+                                 BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                                 transient=True, console=console)
         self.task = None
 
     def start(self, total: int) -> None:
@@ -31,8 +41,7 @@ class _ProgressBar:
             self.progress.console.print(f"error  {result['error']}", style="red", markup=False,
                                         highlight=False, soft_wrap=True)
         elif result.get("alert"):
-            pc = (result.get("pc") or {}).get("recommended")
-            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            pc_text = fmt.pc((result.get("pc") or {}).get("recommended"))
             self.progress.console.print(f"ALERT  {result['file']}  {result.get('message_id')}  "
                                         f"Pc={pc_text}", markup=False, highlight=False,
                                         soft_wrap=True)
@@ -69,39 +78,13 @@ def _log_printer():
             text = err if err.startswith(str(result["file"])) else f"{result['file']}: {err}"
             print(f"error  {text}", file=sys.stderr, flush=True)
         else:
-            pc = (result.get("pc") or {}).get("recommended")
-            pc_text = "n/a" if pc is None else f"{pc:.3e}"
+            pc_text = fmt.pc((result.get("pc") or {}).get("recommended"))
             tag = "ALERT" if result.get("alert") else "ok   "
             print(f"{tag}  {result['file']}  {result.get('message_id')}  Pc={pc_text}", flush=True)
         for w in result.get("warnings") or ():  # read deviations and assessment warnings
             print(f"warning  {w}", file=sys.stderr, flush=True)
 
     return log
-
-
-def _alert_reports(settings, lenient: bool, delivery_failures: list[str]):
-    """`write_outputs` for run_batch: a report folder (and, when SMTP is set up, a mail) per alert.
-
-    The report is built from the worker's result (`Assessment.from_json`; the CDM is not assessed
-    again) and the event's earlier results from the state store, so history.png shows the trend.
-    Reports go to OUT/reports/. Returns True when a report was written.
-    """
-
-    def write(result: dict, history: Callable[[], list[dict]], out: Path) -> bool:
-        if not result.get("alert"):
-            return False
-        from rmm.assess import Assessment
-        from rmm.report.run import ReportRun
-
-        # the report is about this CDM (the last of `history`), whatever the creation dates of
-        # the others; the history is the event as the state store groups it (event_key)
-        group = [Assessment.from_json(past) for past in history()]
-        run = ReportRun(Path(out) / "reports", settings, lenient=lenient)
-        if not run.report(group[-1], group):
-            delivery_failures.append(result["file"])
-        return True
-
-    return write
 
 
 @app.command()
@@ -135,7 +118,13 @@ def batch(
         check_delivery(settings.smtp)  # before the first report, not after it
     # a flag wins over the config; --lenient is the default spelled out
     lenient = lenient_reading(strict, lenient) and (lenient or not settings.batch.strict_reading)
-    failed_deliveries: list[str] = []
+    reports = None
+    if not no_reports:
+        from rmm.report.run import BatchReports
+
+        # rendered by the worker pool, once per new alerting message of an event; built from
+        # the worker's result and the event's earlier results in the state store (history.png)
+        reports = BatchReports(Path(out) / "reports", settings, lenient=lenient)
     bar = _ProgressBar() if sys.stdout.isatty() and not as_json else None
     try:
         summary = run_batch(inbox, out, state_path=state, config_path=config, workers=workers,
@@ -143,9 +132,7 @@ def batch(
                             on_result=bar.result if bar else (
                                 None if as_json else _log_printer()),
                             on_json=_json_line if as_json else None,
-                            on_start=bar.start if bar else None,
-                            write_outputs=None if no_reports else _alert_reports(
-                                settings, lenient, failed_deliveries),
+                            on_start=bar.start if bar else None, reports=reports,
                             event_tolerance_s=settings.batch.event_tca_tolerance_s,
                             lenient=lenient, chunk_size=settings.batch.chunk_size,
                             on_warning=bar.warning if bar else _warn,
@@ -160,7 +147,7 @@ def batch(
         )
     if summary.errors:
         raise typer.Exit(2)
-    if failed_deliveries:
+    if reports is not None and reports.delivery_failures:
         raise typer.Exit(3)
     if summary.alerts:
         raise typer.Exit(1)

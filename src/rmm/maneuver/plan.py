@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from rmm import fmt
 from rmm.config import Settings
 from rmm.maneuver.analytic import GroundTrackInputs, max_ground_track_error, trade_space
 from rmm.maneuver.gsoc import Conjunction, SweepResult, burn_states, direction_vectors, evaluate, sweep
@@ -56,9 +57,20 @@ def recommendations(c: Conjunction, epochs, options, direction, target_pc, targe
     b = burn_states(c, epochs)
     u = direction_vectors(b, direction)
     out = evaluate(c, b, opts[None, :, None] * u[:, None, :])
+    return recommendations_from(epochs, opts, out.pc, out.miss_distance, out.delta_sma,
+                                out.miss_rtn[..., 0], out.bplane_error, target_pc, target_miss)
+
+
+def recommendations_from(epochs, options, pc, miss, delta_sma, radial, bplane_error, target_pc,
+                         target_miss):
+    """`recommendations` from a sweep already computed over epochs (m,) x options (n,): arrays
+    (m, n) of Pc, miss distance, ΔSMA, radial separation and B-plane error."""
+    epochs = np.asarray(epochs, float)
+    opts = np.asarray(options, float)
+    out_pc, out_miss = np.asarray(pc), np.asarray(miss)
     rows = []
     for j, dv in enumerate(opts):
-        pc, miss = out.pc[:, j], out.miss_distance[:, j]
+        pc, miss = out_pc[:, j], out_miss[:, j]
         ok = (miss >= target_miss) if target_miss is not None else (pc <= target_pc)
         if np.any(ok):
             i = int(np.flatnonzero(ok)[np.argmin(epochs[ok])])
@@ -66,9 +78,9 @@ def recommendations(c: Conjunction, epochs, options, direction, target_pc, targe
             i = int(np.argmax(miss) if target_miss is not None else np.argmin(pc))
         rows.append({
             "epoch_offset_s": float(epochs[i]), "dv_mps": float(dv), "pc": _f(pc[i]),
-            "miss_distance_m": _f(miss[i]), "delta_sma_m": _f(out.delta_sma[i, j]),
-            "radial_separation_m": _f(out.miss_rtn[i, j, 0]), "meets_target": bool(ok[i]),
-            "bplane_error_m": _f(out.bplane_error[i, j]),
+            "miss_distance_m": _f(miss[i]), "delta_sma_m": _f(delta_sma[i, j]),
+            "radial_separation_m": _f(radial[i, j]), "meets_target": bool(ok[i]),
+            "bplane_error_m": _f(bplane_error[i, j]),
         })
     return rows
 
@@ -105,17 +117,20 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
     rad = radial_option(c, min(opt_abs), float(np.max(s.epoch_offsets_s)))
     ts = trade_space(c.r1, c.v1, c.r2, c.v2, s.dv_mps, s.epoch_offsets_s)
 
-    if s.pc0 <= target_pc and target_miss is None:
-        flags.append(f"Pc without maneuver {s.pc0:.3e} is already at or below the target {target_pc:g}")
+    needed = bool(s.miss0_m < target_miss) if target_miss is not None else bool(s.pc0 > target_pc)
+    if not needed and target_miss is None:
+        flags.append(f"Pc without maneuver {fmt.pc(s.pc0)} is already at or below the target "
+                     f"{fmt.pc(target_pc)}: no maneuver needed")
     if s.pc0 >= settings.risk.alert_pc:
-        flags.append(f"Pc {s.pc0:.3e} >= risk.alert_pc {settings.risk.alert_pc:g}: maneuver products "
-                     f"warranted (Aida §4.1)")
+        flags.append(f"Pc {fmt.pc(s.pc0)} >= risk.alert_pc {settings.risk.alert_pc:g}: maneuver "
+                     f"products warranted (Aida §4.1)")
     nflag = int(np.count_nonzero(s.bplane_flag))
     if nflag:
         i, j = np.unravel_index(np.argmax(s.bplane_error_m), s.bplane_error_m.shape)
         flags.append(f"B-plane error above {m.bplane_tolerance_m:g} m at {nflag} of {s.pc.size} grid "
-                     f"points (largest {s.bplane_error_m[i, j]:.2f} m at Δv {s.dv_mps[j]:+.4f} m/s, "
-                     f"TCA-{s.epoch_offsets_s[i] / 3600:.2f} h; Aida §3.4)")
+                     f"points (largest {fmt.length(s.bplane_error_m[i, j])} at Δv "
+                     f"{fmt.speed(s.dv_mps[j], sign=True)}, "
+                     f"{fmt.epoch(s.epoch_offsets_s[i])}; Aida §3.4)")
     nfloor = int(np.count_nonzero(s.pc_below_floor))
     if nfloor:
         flags.append(f"{nfloor} of {s.pc.size} grid points have Pc < {m.pc_floor:g} (certified by an "
@@ -140,6 +155,7 @@ def plan(c: Conjunction, settings: Settings, dv_grid, epochs, direction: str,
         "hbr_m": c.hbr,
         "target_pc": tgt_pc,
         "target_miss_m": target_miss,
+        "maneuver_needed": needed,
         "pc_no_maneuver": _f(s.pc0),
         "miss_distance_no_maneuver_m": _f(s.miss0_m),
         "dv_mps": _list(s.dv_mps),
