@@ -197,9 +197,9 @@ def test_no_event_with_2d_and_monte_carlo_at_the_alert_is_green():
         if a.pc.foster >= alert and not a.alert:
             cleared.append((path, a))
             assert a.risk != "GREEN" or a.montecarlo is not None, path.name
-    for path, a in cleared:               # an independent look at each cleared alert
-        from test_debris_fixtures import _inputs
+    from test_debris_fixtures import _inputs
 
+    for path, _ in cleared:               # an independent look at each cleared alert
         x, _ = _inputs(path)
         mc = montecarlo_pc(*x, n_samples=2_000_000, seed=99, workers=2)
         assert mc.ci95[1] < alert, (path.name, mc.estimate, mc.ci95)

@@ -126,10 +126,7 @@ def _usage_many(events: list[tuple], hbr: list[float], vs) -> list:
     event i's UsageViolations or the RmmError it raised."""
     if not events:
         return []
-    try:
-        from rmm.risk.usage import UsageCutoffs, usage_violations_many
-    except ImportError as exc:            # the module is not on this branch yet
-        return [RmmError(f"usage-violation indicators unavailable ({exc})")] * len(events)
+    from rmm.risk.usage import UsageCutoffs, usage_violations_many
     cut = UsageCutoffs(extended=vs.usage_extended, offset=vs.usage_offset,
                        inaccurate=vs.usage_inaccurate)
     stacked = [np.stack([ev[j] for ev in events]) for j in range(6)]

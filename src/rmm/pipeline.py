@@ -628,10 +628,7 @@ def _preload_worker_modules() -> None:
 
     for name in ("rmm.cdm", "rmm.encounter", "rmm.frames", "rmm.risk.maxpc", "rmm.risk.pc2d",
                  "rmm.assess3d", "rmm.risk.usage", "rmm.risk.nc3d", "rmm.risk.montecarlo"):
-        try:
-            importlib.import_module(name)
-        except ImportError:  # a module this branch does not have yet
-            continue
+        importlib.import_module(name)
 
 
 class _Finisher:

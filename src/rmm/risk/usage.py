@@ -76,9 +76,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import erfcinv
 
 from rmm.errors import CovarianceError, GeometryError, RmmError
+from rmm.risk._ndtr import erfcinv  # scalar, without importing scipy (0.2-0.3 s per run)
 from rmm.risk.nc3d import one_blas_thread
 from rmm.risk.nc3d.params import DEFAULTS, Params
 from rmm.risk.nc3d.pdf import PairPdf, UndefinedElements, pair_pdf, stack_pairs
