@@ -18,17 +18,13 @@ import pytest
 
 from assess_reference import crossing_states, fake_cdm, rtn_cov
 from cdm_paths import bench_batch
+from quick_settings import QUICK_MC_TOML, quick_mc
 from rmm.assess import Assessment, assess_cdm, assess_file, assess_files, assess_many
-from rmm.config import Settings
 from rmm.pipeline import run_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
-# The decision's Monte Carlo capped at 20,000 pairs: this file checks that chunks and workers
-# change nothing, over ~300 events of which dozens are slow encounters (the MC's grid path, ~20 s
-# each at full size); tests/test_assess_decision.py checks the decision at full size
-SETTINGS = Settings().model_copy(update={"montecarlo": Settings().montecarlo.model_copy(
-    update={"max_samples": 20_000})})
+SETTINGS = quick_mc()  # chunks and workers change nothing; the decision at full size: elsewhere
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +96,7 @@ def test_batch_with_two_workers_equals_rmm_assess_of_each_file(corpus, tmp_path)
     for i, p in enumerate(corpus):
         (inbox / f"{i:04d}_{p.name}").write_bytes(p.read_bytes())
     config = tmp_path / "quick-mc.toml"
-    config.write_text("[montecarlo]\nmax_samples = 20000\n")       # as SETTINGS
+    config.write_text(QUICK_MC_TOML)                                 # as SETTINGS
     summary = run_batch(inbox, tmp_path / "out", workers=2, chunk_size=50, config_path=config)
     assert summary.processed + summary.skipped == summary.found > 250  # (.bin is not a CDM name)
     own = [assess_file(Path(r["file"]), SETTINGS) for r in summary.results]

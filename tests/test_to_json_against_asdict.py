@@ -15,8 +15,16 @@ import pytest
 
 from cdm_paths import BAD, SAMPLES
 from json_reference import reference
-from rmm.assess import Assessment, Encounter2D, ObjectSummary, PcResult, assess_files
-from rmm.config import Settings
+from quick_settings import quick_mc
+from rmm.assess import (
+    Assessment,
+    Encounter2D,
+    McSummary,
+    Nc3dSummary,
+    ObjectSummary,
+    PcResult,
+    assess_files,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
@@ -49,7 +57,7 @@ def cdm_files() -> list[Path]:
 
 def test_every_fixture_and_bad_cdm_equals_reference():
     files = cdm_files()
-    done = assess_files(files, Settings())
+    done = assess_files(files, quick_mc())        # the JSON shape, not the decision
     assert len(done) == len(files)
     errors = [a for a in done if a.error]
     assert errors and len(errors) < len(done)  # both kinds are covered
@@ -70,8 +78,12 @@ def awkward() -> Assessment:
         encounter=Encounter2D(miss_xy_m=(1.0, nan), cov_xy_m2=np.array([[1.0, np.inf], [0.0, 2.0]]),
                               sigma_major_m=-inf, sigma_minor_m=np.float64(1.0), angle_deg=0,
                               mahalanobis=nan),
-        pc=PcResult(foster=nan, chan=np.float64(1e-300), nc3d_window_s=[nan, 1.0],
+        pc=PcResult(foster=nan, chan=np.float64(1e-300), nc3d=np.float64(nan),
                     montecarlo_ci95=(0.0, inf), montecarlo_samples=np.int32(7), recommended=1e-4),
+        nc3d=Nc3dSummary(window="segment", converged=np.bool_(True), conjunction_s=[nan, 1.0],
+                         pop_iterations_mean=np.float32(2.5), indicators={"offset": inf}),
+        montecarlo=McSummary(why="--mc", sampling="equinoctial", ci95=(0.0, nan),
+                             hits=np.int64(3)),
         covariance_repaired=np.bool_(False), violations=["a", "b"],
         indicators={"offset": nan, "nested": {"deep": [np.float64(inf), (1, 2.5)]}, "ok": 1.5,
                     "np": np.float64(0.5)},

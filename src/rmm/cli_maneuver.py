@@ -19,6 +19,8 @@ from rmm.errors import ConfigError, RmmError
 from rmm.fsutil import usable_dir
 
 _UNITS = {"": 1.0, "s": 1.0, "min": 60.0, "h": 3600.0}
+# where an option's Pc comes from (rmm.maneuver.recheck), as the report's table says it
+PC_FROM = {"foster": "2-D", "nc3d": "3-D Nc", "montecarlo": "Monte Carlo"}
 MAX_POINTS = 5_000_000
 
 
@@ -167,12 +169,14 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
         lines.append("  Recommended options (latest epoch meeting the target, else the best "
                      "epoch):")
         gt = any("ground_track_error_m" in x for x in r["recommendations"])
-        head = (f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>10} {'miss m':>10} {'dSMA m':>9} "
-                f"{'R-miss m':>9}")
+        head = (f"    {'epoch':>16} {'dv m/s':>8} {'Pc':>10} {'Pc from':>11} {'miss m':>10} "
+                f"{'dSMA m':>9} {'R-miss m':>9}")
         lines.append(head + ("  ground-track m" if gt else "") + "  target")
         for x in r["recommendations"]:
+            method = x.get("pc_method", "foster")
             row = (f"    {fmt.epoch(x['epoch_offset_s']):>16} {_n(x['dv_mps'], True):>8} "
-                   f"{_pc(x['pc']):>10} {_n(x['miss_distance_m']):>10} "
+                   f"{_pc(x['pc']):>10} {PC_FROM.get(method, method):>11} "
+                   f"{_n(x['miss_distance_m']):>10} "
                    f"{_n(x['delta_sma_m'], True):>9} {_n(x['radial_separation_m'], True):>9}")
             if gt:
                 row += f"  {_n(x['ground_track_error_m']):>14}"
@@ -207,6 +211,26 @@ def format_text(r: dict, file: str, tca: str | None) -> str:
     if r.get("outputs"):
         lines += [""] + [f"  wrote {p}" for p in r["outputs"]]
     return "\n".join(lines) + "\n"
+
+
+def _recheck(result: dict, cc, file: Path, settings, hbr, lenient: bool, direction: str) -> None:
+    """Issue 13 item 6: the options' Pc with the method `rmm assess` recommends for this event
+    when its 2-D assumptions fail (the 3-D Nc or the Monte Carlo; rmm.maneuver.recheck); the
+    sweep, the sizing and the other products stay 2-D."""
+    from rmm.assess import assess_file
+    from rmm.maneuver.recheck import recheck_method, recheck_options
+
+    a = assess_file(file, settings, hbr_override=hbr, lenient=lenient)
+    method = recheck_method(a) if a.error is None else None
+    result["assessment"] = {"short_term_valid": a.short_term_valid,
+                            "recommended": a.pc.recommended,
+                            "recommended_method": a.pc.recommended_method,
+                            "recommended_reason": a.pc.recommended_reason}
+    result["pc_method"] = method or "foster"
+    if method is not None:
+        result["flags"] += recheck_options(cc.conjunction, cc.cov6, result["recommendations"],
+                                           direction, method, settings,
+                                           target_pc=result["target_pc"])
 
 
 @app.command()
@@ -273,6 +297,7 @@ def maneuver(
         result, s, extra = plan(cc.conjunction, settings, dv_grid, ep_grid, d, tp, partner=pc,
                                 partner_name=settings.formation.partner or (
                                     pcc.objects[0] if pc is not None else None))
+        _recheck(result, cc, file, settings, hbr, lenient, d)
         planning = False
         result["flags"] += cc.warnings
         result["warnings"] = list(cc.warnings)

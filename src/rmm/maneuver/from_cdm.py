@@ -26,6 +26,9 @@ class CdmConjunction:
     objects: list[str]  # object names/designators, primary first
     designators: list[str | None]
     warnings: list[str]
+    # each object's 6x6 inertial covariance (zeros when it has none), rotated with the CDM's own
+    # state: what the 3-D Nc and the Monte Carlo of the options need (rmm.maneuver.recheck)
+    cov6: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def conjunction_from_cdm(path: Path | str, settings: Settings,
@@ -68,10 +71,9 @@ def conjunction_from_read(res, path: Path | str, settings: Settings,
                             f"assess.min_relative_speed_mps: no encounter plane, no sweep")
     # CARA's order, as rmm.assess: each RTN covariance rotated with the CDM's own state of its
     # object, then the states (not the covariances) moved to the refined TCA
-    pos = np.zeros((3, 3))
-    for cov, r, v in ((covs[0], r1, v1), (covs[1], r2, v2)):
-        if cov is not None:
-            pos = pos + np.asarray(cov_rtn_to_inertial(cov, r, v))[:3, :3]
+    full = [np.zeros((6, 6)) if cov is None else np.asarray(cov_rtn_to_inertial(cov, r, v))
+            for cov, r, v in ((covs[0], r1, v1), (covs[1], r2, v2))]
+    pos = full[0][:3, :3] + full[1][:3, :3]
     dt, r1, v1, r2, v2 = refine_tca(r1, v1, r2, v2)
     pos, note = _repaired_position_cov(pos, hbr)
     tca = cdm.relative.tca
@@ -80,7 +82,8 @@ def conjunction_from_read(res, path: Path | str, settings: Settings,
         Conjunction.make(r1, v1, r2, v2, pos, hbr), str(path),
         _iso(tca + timedelta(seconds=float(dt))) if tca is not None else None, source, names,
         [s.designator for s in a.objects],
-        list(res.warnings) + a.warnings + a.covariance_notes + ([note] if note else []))
+        list(res.warnings) + a.warnings + a.covariance_notes + ([note] if note else []),
+        cov6=(full[0], full[1]))
 
 
 def _repaired_position_cov(pos: np.ndarray, hbr: float) -> tuple[np.ndarray, str | None]:

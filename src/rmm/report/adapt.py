@@ -7,7 +7,7 @@ summaries only see `rmm.report.model` dataclasses and the summary dict.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
@@ -204,6 +204,22 @@ class ManeuverProducts:
     target_miss_m: float | None = None
     trade: Any | None = None  # SweepResult over TRADE_DV_MPS × TRADE_PHASING_S
     ground_track_error_m: np.ndarray | None = None  # (len(TRADE_DV_MPS),) when configured
+    pc_method: str = "foster"  # where the options' Pc comes from (rmm.maneuver.recheck)
+    notes: list[str] = field(default_factory=list)  # the re-evaluation's notes
+
+
+def recheck_maneuvers(p: ManeuverProducts, a: Any, c: Any, cov6: Any, settings: Any) -> None:
+    """Issue 13 item 6: for an event that is not short-term valid and whose recommended Pc is the
+    3-D Nc or the Monte Carlo, the options' Pc re-evaluated with that method on the post-maneuver
+    states (rmm.maneuver.recheck); the sweep and its figures stay 2-D, and the table says so."""
+    from rmm.maneuver.recheck import recheck_method, recheck_options
+
+    method = recheck_method(a)
+    if method is None or cov6 is None:
+        return
+    p.notes += recheck_options(c, cov6, p.recommendations, p.sweep.direction, method, settings,
+                               target_pc=p.target_pc)
+    p.pc_method = method
 
 
 def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
@@ -249,7 +265,7 @@ def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
 def options_from(p: ManeuverProducts) -> dict[str, Any]:
     """The options table and its notes for the summary / result.json."""
     s = p.sweep
-    flags = []
+    flags = list(p.notes)
     if np.any(s.bplane_flag):
         flags.append(f"{int(np.sum(s.bplane_flag))} of {s.bplane_flag.size} sweep points exceed "
                      f"the B-plane error tolerance {s.bplane_tolerance_m:g} m (Aida §3.4)")
@@ -260,6 +276,7 @@ def options_from(p: ManeuverProducts) -> dict[str, Any]:
     t = np.asarray(s.epoch_offsets_s, dtype=float)
     return {"direction": s.direction, "target_pc": p.target_pc, "target_miss_m": p.target_miss_m,
             "needed": needed,
+            "pc_method": p.pc_method,
             "options": p.recommendations,
             "recommended": recommended_option(p.recommendations, needed),
             "rule": "per option: the latest epoch (closest to TCA) meeting the target, else the "

@@ -168,13 +168,15 @@ def _read_cdm(a: Any, settings: Any, lenient: bool, data: bytes | None):
 
 def _maneuvers(a: Any, res: Any, settings: Any) -> Any | None:
     """The maneuver products, or None (with the reason in the report's flags)."""
-    from rmm.report.adapt import plan_maneuvers
+    from rmm.report.adapt import plan_maneuvers, recheck_maneuvers
 
     try:
         from rmm.maneuver.from_cdm import conjunction_from_read
 
-        c = conjunction_from_read(res, a.file, settings, hbr_override=a.hbr_m).conjunction
-        return plan_maneuvers(c, settings)
+        cc = conjunction_from_read(res, a.file, settings, hbr_override=a.hbr_m)
+        products = plan_maneuvers(cc.conjunction, settings)
+        recheck_maneuvers(products, a, cc.conjunction, cc.cov6, settings)
+        return products
     except (ImportError, RmmError) as exc:
         a.warnings.append(f"report: no maneuver sweep: {exc}")
     except Exception as exc:  # a bug in the sweep must not cost the rest of the report

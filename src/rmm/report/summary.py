@@ -121,7 +121,11 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
             ("Validity", validity)]
 
 
-_OPTION_COLS = ("burn epoch", "dv", "Pc", "miss distance", "delta SMA", "meets target")
+_OPTION_COLS = ("burn epoch", "dv", "Pc", "Pc from", "miss distance", "delta SMA",
+                "meets target")
+# where an option's Pc comes from (rmm.maneuver.recheck): the sweep's 2-D Pc unless the event's
+# recommended method replaced it
+PC_FROM = {"foster": "2-D", "nc3d": "3-D Nc", "montecarlo": "Monte Carlo"}
 
 
 def _target(man: dict[str, Any]) -> str:
@@ -138,8 +142,10 @@ def _option_table(s: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, .
     cols = _OPTION_COLS + (("max ground-track error",) if gt else ()) + ("",)
     rows = []
     for k, o in enumerate(opts):
+        method = o.get("pc_method", "foster")
         row = (fmt.epoch(o["epoch_offset_s"]), fmt.speed(o["dv_mps"], sign=True),
-               fmt.pc(o.get("pc")), fmt.length(o.get("miss_distance_m")),
+               fmt.pc(o.get("pc")), PC_FROM.get(method, method),
+               fmt.length(o.get("miss_distance_m")),
                fmt.length(o.get("delta_sma_m"), sign=True),
                {True: "yes", False: "no"}.get(o.get("meets_target"), "n/a"))
         if gt:
