@@ -74,9 +74,9 @@ def test_the_fixtures_are_what_the_issue_describes(debris):
     assert sum(pc > 1e-5 for pc in pcs.values()) >= 2, pcs
 
 
-# (stem, sample pairs, seed): ~20-40 expected hits each
+# (stem, sample pairs, seed): 27-67 expected hits each
 MC_CASES = [("leo_debris_10km", 1_200_000, 11), ("leo_debris_100km", 4_000_000, 12),
-            ("leo_debris_400km", 800_000, 13)]
+            ("leo_debris_400km", 1_600_000, 31)]
 
 
 @pytest.mark.parametrize("stem, n, seed", MC_CASES)

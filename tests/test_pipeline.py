@@ -14,8 +14,10 @@ from pathlib import Path
 
 import pytest
 
+from quick_settings import QUICK_MC_TOML, quick_mc
 from rmm.errors import RmmError
-from rmm.pipeline import LockedError, RunLock, find_cdm_files, run_batch
+from rmm.pipeline import LockedError, RunLock, find_cdm_files
+from rmm.pipeline import run_batch as pipeline_run_batch
 from rmm.regress import compare, key_results
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,8 +25,30 @@ FIXTURES = ROOT / "fixtures" / "cdm"
 GOOD = ["leo_head_on.kvn", "leo_high_pc.kvn", "leo_zero_pc.xml", "geo_slow.kvn"]
 
 
+def _quick_config() -> Path:
+    """A config with the decision's Monte Carlo capped (tests/quick_settings.py): geo_slow goes
+    through the 3-D step and its Monte Carlo, whose full size (~20 s on the slow encounter) this
+    file's plumbing checks do not need."""
+    import tempfile
+
+    path = Path(tempfile.gettempdir()) / f"rmm-test-quick-mc-{os.getpid()}.toml"
+    if not path.exists():
+        path.write_text(QUICK_MC_TOML)
+    return path
+
+
+def run_batch(*args, **kw):
+    """rmm.pipeline.run_batch with the quick config unless a test gives its own."""
+    kw.setdefault("config_path", _quick_config())
+    return pipeline_run_batch(*args, **kw)
+
+
 def rmm(*args, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rmm", *map(str, args)], capture_output=True,
+    """`python -m rmm ARGS`; `rmm batch` with the quick config unless the args give one."""
+    args = [str(a) for a in args]
+    if args and args[0] == "batch" and "--config" not in args:
+        args += ["--config", str(_quick_config())]
+    return subprocess.run([sys.executable, "-m", "rmm", *args], capture_output=True,
                           text=True, **kw)
 
 
@@ -412,7 +436,7 @@ def _reference_results(inbox: Path) -> dict[str, dict]:
             paths.append(p)
             digests.append(digest)
     assert len(paths) <= 16  # one chunk (rmm.pipeline.split): the same nc3d_many call as batch
-    done = assess_files(paths, Settings())
+    done = assess_files(paths, quick_mc(Settings()))
     return {d: dict(reference(dataclasses.asdict(a)), file=str(p), sha256=d)
             for p, d, a in zip(paths, digests, done, strict=True)}
 

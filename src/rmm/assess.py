@@ -143,7 +143,6 @@ class McSummary:
     hits_near_edges: int | None = None  # CARA's SDMC 'extended': hits in the first/last 5 %
     contact_at_start: int | None = None
     invalid_samples: int | None = None
-    elapsed_s: float | None = None
 
 
 @dataclass

@@ -246,8 +246,7 @@ def _montecarlo(a, inputs: tuple, res, why: str, settings) -> McEvidence | None:
         window_requested_s=[float(mc.window_requested[0]), float(mc.window_requested[1])],
         window_widened=bool(mc.window_widened), window_covers=bool(mc.window_covers),
         limits_s=[_num(mc.limits[0]), _num(mc.limits[1])], hits_near_edges=int(mc.hits_near_edges),
-        contact_at_start=int(mc.contact_at_start), invalid_samples=int(mc.invalid_samples),
-        elapsed_s=float(mc.elapsed_s))
+        contact_at_start=int(mc.contact_at_start), invalid_samples=int(mc.invalid_samples))
     p = a.pc
     p.montecarlo, p.montecarlo_ci95 = a.montecarlo.estimate, a.montecarlo.ci95
     p.montecarlo_samples, p.montecarlo_hits = a.montecarlo.trials, a.montecarlo.hits
