@@ -29,10 +29,11 @@ SETTINGS = quick_mc()  # chunks and workers change nothing; the decision at full
 
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory) -> list[Path]:
-    """Fixtures (KVN, XML), the bad corpus, and 240 perturbed CDMs, shuffled together."""
+    """Fixtures (KVN, XML), the bad corpus, and 60 perturbed CDMs, shuffled together (60, not
+    rmm 0.1's 240: a perturbed slow encounter now costs seconds of 3-D Nc and Monte Carlo)."""
     folder = tmp_path_factory.mktemp("perturbed")
     bench = bench_batch()
-    bench.make_inbox(folder, 240)
+    bench.make_inbox(folder, 60)
     files = [p for p in FIXTURES.rglob("*") if p.is_file() and p.suffix not in (".json", ".md")]
     files += sorted(folder.rglob("*.kvn"))
     random.Random(3).shuffle(files)
@@ -98,7 +99,7 @@ def test_batch_with_two_workers_equals_rmm_assess_of_each_file(corpus, tmp_path)
     config = tmp_path / "quick-mc.toml"
     config.write_text(QUICK_MC_TOML)                                 # as SETTINGS
     summary = run_batch(inbox, tmp_path / "out", workers=2, chunk_size=50, config_path=config)
-    assert summary.processed + summary.skipped == summary.found > 250  # (.bin is not a CDM name)
+    assert summary.processed + summary.skipped == summary.found > 120  # (.bin is not a CDM name)
     own = [assess_file(Path(r["file"]), SETTINGS) for r in summary.results]
     assert_same([{k: v for k, v in r.items() if k not in ("sha256", "event_key")}
                  for r in summary.results], own)
