@@ -55,7 +55,8 @@ def summary_from(a: Any, maneuver: dict[str, Any] | None = None) -> dict[str, An
     p = a.pc
     flags = []
     if a.short_term_valid is False:
-        flags.append("2-D Pc assumptions violated: " + ", ".join(a.violations))
+        flags.append("2-D Pc assumptions violated (CARA's usage-violation indicators): "
+                     + (", ".join(a.violations) or "the indicators did not converge"))
     flags += [f"covariance: {n}" for n in a.covariance_notes]
     flags += list(a.warnings)
     if p.unavailable_reason:
@@ -88,6 +89,7 @@ def summary_from(a: Any, maneuver: dict[str, Any] | None = None) -> dict[str, An
         "pc_max_method": p.max_method,
         "pc_headline": p.recommended,
         "pc_headline_method": p.recommended_method,
+        "pc_headline_reason": p.recommended_reason,
         "pc_reported": a.pc_reported,
         "pc_reported_method": a.pc_reported_method,
         "pc_relative_difference": a.pc_relative_difference,

@@ -680,7 +680,9 @@ def maneuver_epoch_figure(d: ManeuverInput, dpi: int = 100, reuse: bool = False)
         axes[0].text(0.5, 0.5, f"Pc below {PC_FLOOR:.0e} (reported as 0) at every epoch and option",
                      transform=axes[0].transAxes, ha="center", va="center", fontsize=11,
                      color="#444444")
-    axes[0].set_ylabel("Pc (log)")
+    # the sweep is a 2-D Pc at every point, whatever method the event's options use (the
+    # table says which: rmm.maneuver.recheck)
+    axes[0].set_ylabel("2-D Pc of the sweep (log)")
     _plain_log_axis(axes[0].yaxis)
     names = ("radial R", "along-track T", "cross-track N")
     for k in range(3):

@@ -31,8 +31,8 @@ METHOD_NAMES = {
     "foster": "Foster, exact 2-D integral (Aida eq. 1)",
     "chan": "Chan series (Chan eqs. 1-3)",
     "max": "maximum Pc (Alfano covariance scaling, Aida eqs. 2-3, or Frisbee)",
-    "nc3d": "curvilinear 3-D",
-    "montecarlo": "Monte Carlo",
+    "nc3d": "curvilinear 3-D Nc (Hall 2021, as CARA's Pc3D_Hall)",
+    "montecarlo": "two-body Monte Carlo (equinoctial sampling, as CARA's SDMC)",
 }
 
 
@@ -111,6 +111,8 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
     if rd is not None:
         rep += f"  (foster differs by {fmt.percent(rd)})"
     prob.append(("Pc reported in the CDM", rep))
+    if s.get("pc_headline_reason"):
+        prob.append(("recommended", f"{headline_method(s)}: {s['pc_headline_reason']}"))
     hbr = s.get("hbr_m")
     prob.append(("hard-body radius", f"{NA if hbr is None else f'{hbr:g} m'} "
                                      f"(source: {s.get('hbr_source')})"))
