@@ -18,45 +18,39 @@ FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
 perturbed = bench_batch().perturbed   # object 2's X/Y/Z moved by up to ±0.3 km
 
 
-class _Recorded(Exception):
-    pass
-
-
 def nc3d_inputs(text: str, name: str = "<cdm>"):
-    """(r1, v1, cov1, r2, v2, cov2, hbr) that rmm.assess passes to nc3d for this KVN text, or
-    None when assess never gets to nc3d."""
-    import rmm.risk.nc3d_cartesian as mod
+    """(r1, v1, cov1, r2, v2, cov2, hbr) that rmm.assess hands its 3-D step (rmm.assess3d) for
+    this KVN text, or None when assess never gets there. The 3-D step itself is replaced by a
+    recorder (it would run CARA's decision, with its Monte Carlo)."""
+    import rmm.assess3d as step
     from rmm.assess import assess_cdm
     from rmm.cdm import parse_cdm
     from rmm.config import Settings
-    from rmm.errors import GeometryError
 
     seen = []
 
-    def record(r1, v1, cov1, r2, v2, cov2, hbr, **_kw):
-        seen.append(tuple(np.array(x, dtype=float) for x in (r1, v1, cov1, r2, v2, cov2, hbr)))
-        raise GeometryError("recorded")          # an RmmError: assess carries on without nc3d
+    def record(assessments, r1, v1, cov1, r2, v2, cov2, settings):
+        for i, a in enumerate(assessments):
+            seen.append(tuple(np.array(x, dtype=float) for x in (
+                r1[i], v1[i], cov1[i], r2[i], v2[i], cov2[i], a.hbr_m)))
 
-    def record_many(r1, v1, cov1, r2, v2, cov2, hbr, **_kw):
-        rows = [np.asarray(x, dtype=float) for x in (r1, v1, cov1, r2, v2, cov2, hbr)]
-        for i in range(rows[-1].size):
-            seen.append(tuple(x.reshape((-1,) + x.shape[x.ndim - k:])[i] for x, k in
-                              zip(rows, (1, 1, 2, 1, 1, 2, 0), strict=True)))
-        return [GeometryError("recorded")] * rows[-1].size
-
-    saved = mod.nc3d, mod.nc3d_many
-    mod.nc3d, mod.nc3d_many = record, record_many   # assess may call either
+    saved = step.apply_3d_many
+    step.apply_3d_many = record
     try:
         cdm = parse_cdm(text.encode(), name=name).cdm
         assess_cdm(cdm, settings=Settings())
     finally:
-        mod.nc3d, mod.nc3d_many = saved
+        step.apply_3d_many = saved
     return seen[0] if seen else None
 
 
 def scenario_texts():
-    """{fixture stem: KVN text} for every fixture scenario."""
-    return {p.stem: p.read_text() for p in sorted(FIXTURES.glob("*.kvn"))}
+    """{fixture stem: KVN text} for every fixture scenario but the equinoctial debris ones
+    (leo_debris_*): these events feed the Cartesian nc3d's batch-against-single tests, and on the
+    debris the Cartesian method gives Nc = 0 (the failure issue 13 is about: tests/
+    test_debris_fixtures.py), where its window is not defined."""
+    return {p.stem: p.read_text() for p in sorted(FIXTURES.glob("*.kvn"))
+            if not p.stem.startswith("leo_debris")}
 
 
 KEYS = ("r1", "v1", "c1", "r2", "v2", "c2", "hbr")
