@@ -64,7 +64,8 @@ STEMS = sorted(p.stem for p in FIXTURES.glob("*.kvn"))
 FILES = sorted(p.name for p in FIXTURES.glob("*.kvn")) + sorted(p.name for p in FIXTURES.glob("*.xml"))
 
 # The pair hard-body radius the fixtures state (fixtures/cdm/README.md); 10 m = rmm's default 5 + 5
-HBR = {"leo_high_pc": 20.0, "cdm2_hbr": 6.5}
+HBR = {"leo_high_pc": 20.0, "cdm2_hbr": 6.5, "leo_debris_10km": 20.0, "leo_debris_100km": 20.0,
+       "leo_debris_400km": 20.0, "leo_debris_100km_low": 10.0}
 DEFAULT_HBR = 10.0
 CARA = ["OmitronTestCase_Test01_HighPc", "OmitronTestCase_Test03_MaxIntrackSigma",
         "AlfanoTestCase04", "AlfanoTestCase09", "SingleCovTestCase1-1",
@@ -72,6 +73,16 @@ CARA = ["OmitronTestCase_Test01_HighPc", "OmitronTestCase_Test03_MaxIntrackSigma
 CARA_DEFAULT_HBR = 10.0  # SingleCov* state no HBR: rmm's default
 
 EXACT_TOL, ITRF_TOL, CARA_TOL, ALFANO_TOL = 1e-12, 3e-8, 5e-8, 1e-4
+# leo_debris_*: encounter-plane covariances of condition number up to (76.5 km / 42 m)^2 = 3.3e6
+# (a 400 km in-track sigma across the plane against a 50 m radial one). Orekit works in double:
+# ~eps x cond = 7e-10 of its result is rounding there (measured up to 4.1e-10 on the Pc, 4e-9 on
+# the covariance determinant), so the debris fixtures are compared to 5e-9 (1e-8 determinant).
+DEBRIS_TOL = 5e-9
+
+
+def _t(stem: str, tol: float) -> float:
+    """`tol`, or DEBRIS_TOL for the thin debris fixtures."""
+    return max(tol, DEBRIS_TOL) if stem.startswith("leo_debris") else tol
 
 
 def _unavailable() -> str | None:
@@ -318,7 +329,7 @@ def test_encounter_plane_against_orekit(orekit, stem):
     # GCRF frame-bias rotation rounds there). leo_itrf: the frame model; each object's inertial
     # velocity, hence its RTN frame, differs by ~1e-7 rad between the two models: 1.4e-7 on the
     # covariance trace and determinant, 7e-9 on the Mahalanobis distance -> 5e-7.
-    rtol = 5e-7 if _is_itrf(cdm) else 1e-10
+    rtol = 5e-7 if _is_itrf(cdm) else _t(stem, 1e-10)
     assert np.hypot(m.getX(), m.getY()) == pytest.approx(np.hypot(*enc.miss_xy), rel=rtol)
     assert np.trace(cov) == pytest.approx(np.trace(enc.cov_xy), rel=rtol)
     assert np.linalg.det(cov) == pytest.approx(np.linalg.det(enc.cov_xy), rel=10 * rtol)
@@ -331,7 +342,7 @@ def test_pc_at_stated_tca_against_orekit(orekit, stem):
     hbr = _hbr(stem)
     pc, _ = _foster_at_stated_tca(cdm, hbr)
     ocdm = _parse(orekit, FIXTURES / f"{stem}.kvn")
-    exact = ITRF_TOL if _is_itrf(cdm) else EXACT_TOL
+    exact = ITRF_TOL if _is_itrf(cdm) else _t(stem, EXACT_TOL)
     for method, rtol in (("Laas2015", exact), ("Patera2005", exact), ("Alfano2005", ALFANO_TOL)):
         theirs = _ok_pc(orekit, method, ocdm, hbr)
         assert _close(pc, theirs, rtol), f"{stem}: rmm foster {pc:.15e}, Orekit {method} {theirs:.15e}"
@@ -394,9 +405,9 @@ def test_max_pc_against_orekit_alfriend1999max(orekit, stem):
     ours = alfano_max(enc.miss_xy, enc.cov_xy, hbr)
     ocdm = _parse(orekit, FIXTURES / f"{stem}.kvn")
     theirs = _ok_pc(orekit, "Alfriend1999Max", ocdm, hbr)
-    assert _close(float(ours.pc_approx), theirs, 3e-7 if _is_itrf(cdm) else EXACT_TOL)
+    assert _close(float(ours.pc_approx), theirs, 3e-7 if _is_itrf(cdm) else _t(stem, EXACT_TOL))
     laas = _ok_pc(orekit, "Laas2015", ocdm, hbr)
-    assert float(ours.pc) >= laas * (1 - (ITRF_TOL if _is_itrf(cdm) else EXACT_TOL))
+    assert float(ours.pc) >= laas * (1 - (ITRF_TOL if _is_itrf(cdm) else _t(stem, EXACT_TOL)))
 
 
 # --------------------------------------------------------------------------------------------
@@ -408,7 +419,9 @@ def test_assess_refined_tca_against_orekit(orekit, stem):
     from rmm.config import Settings
 
     path = FIXTURES / f"{stem}.kvn"
-    a = assess_file(path, Settings())
+    s = Settings()  # the 2-D Pc is compared: no 3-D step (and its Monte Carlo)
+    a = assess_file(path, s.model_copy(update={"validity": s.validity.model_copy(
+        update={"nc3d": False})}))
     assert a.error is None, a.error
     assert a.hbr_m == pytest.approx(_hbr(stem))
     if a.pc.foster is None:
@@ -417,16 +430,21 @@ def test_assess_refined_tca_against_orekit(orekit, stem):
     itrf = _is_itrf(read_cdm(path).cdm)
     # like with like: Orekit's orbits moved the way refine_tca moves them (r + v dt)
     linear = _ok_laas(orekit, _ok_definition(orekit, ocdm, a.hbr_m, a.tca_shift_s, linear=True))
-    assert _close(a.pc.foster, linear, ITRF_TOL if itrf else 1e-10), (stem, a.pc.foster, linear)
+    assert _close(a.pc.foster, linear, ITRF_TOL if itrf else _t(stem, 1e-10)), (stem, a.pc.foster,
+                                                                                 linear)
     # along Keplerian orbits: the linear refinement's own model error, <= 4e-10 in LEO and 1.5e-7
     # on geo_slow (7 ms at 3.5 cm/s: the relative velocity turns under differential gravity)
     kepler = _ok_laas(orekit, _ok_definition(orekit, ocdm, a.hbr_m, a.tca_shift_s))
-    rtol = 3e-7 if stem == "geo_slow" else (ITRF_TOL if itrf else 1e-9)
+    # on geo_slow (7 ms at 3.5 cm/s: the relative velocity turns under differential gravity);
+    # leo_debris_400km: 2.7e-8 (a 42 m minor sigma: the sub-mm model error of the shift counts)
+    rtol = 3e-7 if stem == "geo_slow" else (ITRF_TOL if itrf else (
+        5e-8 if stem.startswith("leo_debris") else 1e-9))
     assert _close(a.pc.foster, kepler, rtol), (stem, a.tca_shift_s, a.pc.foster, kepler)
     # against Orekit's unrefined compute(cdm, R): in CARA's order the linear refinement leaves
     # the encounter-plane miss and covariance, so the Pc, as they are (<= 5.8e-14 measured)
     stated = _ok_pc(orekit, "Laas2015", ocdm, a.hbr_m)
-    assert _close(a.pc.foster, stated, ITRF_TOL if itrf else 1e-12), (stem, a.pc.foster, stated)
+    assert _close(a.pc.foster, stated, ITRF_TOL if itrf else _t(stem, 1e-12)), (stem, a.pc.foster,
+                                                                                stated)
 
 
 # --------------------------------------------------------------------------------------------

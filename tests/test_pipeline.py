@@ -480,7 +480,11 @@ def test_outputs_are_the_plain_encoding_of_the_results(inbox: Path, tmp_path: Pa
     assert got[:-1] == want_lines  # in plan order
     alerts = sum(bool(w["alert"]) for w in expected.values())
     assert got[-1] == f"found 6  processed 5  alerts {alerts}  errors 1  skipped 1"
-    assert [x.split("  ")[0] for x in log.stderr.splitlines()] == ["error"]
+    # stderr: each result's warnings (geo_slow's 3-D step has some), then the broken file's error
+    warned = [f"warning  {w}" for want in expected.values() for w in want["warnings"] or ()]
+    lines = log.stderr.splitlines()
+    assert sorted(x for x in lines if x.startswith("warning")) == sorted(warned)
+    assert [x.split("  ")[0] for x in lines if not x.startswith("warning")] == ["error"]
 
 
 def test_event_history_read_only_for_the_reports_that_use_it(tmp_path: Path, monkeypatch):
