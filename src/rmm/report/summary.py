@@ -31,8 +31,8 @@ METHOD_NAMES = {
     "foster": "Foster, exact 2-D integral (Aida eq. 1)",
     "chan": "Chan series (Chan eqs. 1-3)",
     "max": "maximum Pc (Alfano covariance scaling, Aida eqs. 2-3, or Frisbee)",
-    "nc3d": "curvilinear 3-D",
-    "montecarlo": "Monte Carlo",
+    "nc3d": "curvilinear 3-D Nc (Hall 2021, as CARA's Pc3D_Hall)",
+    "montecarlo": "two-body Monte Carlo (equinoctial sampling, as CARA's SDMC)",
 }
 
 
@@ -111,6 +111,8 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
     if rd is not None:
         rep += f"  (foster differs by {fmt.percent(rd)})"
     prob.append(("Pc reported in the CDM", rep))
+    if s.get("pc_headline_reason"):
+        prob.append(("recommended", f"{headline_method(s)}: {s['pc_headline_reason']}"))
     hbr = s.get("hbr_m")
     prob.append(("hard-body radius", f"{NA if hbr is None else f'{hbr:g} m'} "
                                      f"(source: {s.get('hbr_source')})"))
@@ -121,7 +123,11 @@ def _sections(s: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]]]]:
             ("Validity", validity)]
 
 
-_OPTION_COLS = ("burn epoch", "dv", "Pc", "miss distance", "delta SMA", "meets target")
+_OPTION_COLS = ("burn epoch", "dv", "Pc", "Pc from", "miss distance", "delta SMA",
+                "meets target")
+# where an option's Pc comes from (rmm.maneuver.recheck): the sweep's 2-D Pc unless the event's
+# recommended method replaced it
+PC_FROM = {"foster": "2-D", "nc3d": "3-D Nc", "montecarlo": "Monte Carlo"}
 
 
 def _target(man: dict[str, Any]) -> str:
@@ -138,8 +144,10 @@ def _option_table(s: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, .
     cols = _OPTION_COLS + (("max ground-track error",) if gt else ()) + ("",)
     rows = []
     for k, o in enumerate(opts):
+        method = o.get("pc_method", "foster")
         row = (fmt.epoch(o["epoch_offset_s"]), fmt.speed(o["dv_mps"], sign=True),
-               fmt.pc(o.get("pc")), fmt.length(o.get("miss_distance_m")),
+               fmt.pc(o.get("pc")), PC_FROM.get(method, method),
+               fmt.length(o.get("miss_distance_m")),
                fmt.length(o.get("delta_sma_m"), sign=True),
                {True: "yes", False: "no"}.get(o.get("meets_target"), "n/a"))
         if gt:
