@@ -1,4 +1,4 @@
-"""Benchmark: vectorised Kepler propagation (rmm.kepler.propagate) in state-propagations per second.
+"""Benchmark: vectorised Kepler propagation (rmm.geometry.kepler.propagate) in state-propagations per second.
 
 Baselines measured in the same run: a plain per-state Python loop (scalar universal-variable
 Newton iteration with the math module) on a subset, and scipy solve_ivp (DOP853, rtol 1e-12) per
@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from rmm.constants import MU_EARTH as MU
-from rmm.kepler import propagate
+from rmm.geometry.kepler import propagate
 
 
 def random_states(rng, n, emax=0.7):

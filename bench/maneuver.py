@@ -27,21 +27,21 @@ FIXTURE = ROOT / "fixtures" / "cdm" / "leo_high_pc.kvn"
 
 def load_case():
     if FIXTURE.exists():
+        from rmm.assess.conjunction import conjunction_from_cdm
         from rmm.config import Settings
-        from rmm.maneuver.from_cdm import conjunction_from_cdm
 
         c = conjunction_from_cdm(FIXTURE, Settings()).conjunction
         return f"fixture {FIXTURE.relative_to(ROOT)}", (c.r1, c.v1, c.r2, c.v2, c.cov_pos, c.hbr)
-    from rmm.maneuver.synthetic import leo_crossing
+    from support.synthetic import leo_crossing
 
     return "constructed LEO crossing (500 km, 60°, fixtures/cdm not present)", leo_crossing()
 
 
 def one_case(r1, v1, r2, v2, cov, hbr, offset, dv):
     """The per-case loop body: the same steps as the sweep, for a single (epoch, Δv)."""
-    from rmm.encounter import encounter_geometry
-    from rmm.kepler import propagate
-    from rmm.maneuver._deps import foster
+    from rmm.geometry.encounter import encounter_geometry
+    from rmm.geometry.kepler import propagate
+    from rmm.risk.pc2d import foster
 
     rb, vb = propagate(r1, v1, -offset)
     vn = vb + dv * vb / np.linalg.norm(vb)
@@ -63,7 +63,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
 
-    from rmm.maneuver import _deps, sweep
+    from rmm.maneuver import sweep
 
     name, (r1, v1, r2, v2, cov, hbr) = load_case()
     dv = np.linspace(-0.1, 0.1, 201)
@@ -89,9 +89,9 @@ def main(argv=None) -> int:
     same = bool(np.array_equal(se.pc[~s.pc_below_floor], s.pc[~s.pc_below_floor]))
 
     # time without the Pc, to show where the time goes
-    real_foster = _deps.foster
     import rmm.maneuver.gsoc as gsoc
 
+    real_foster = gsoc.foster
     gsoc.foster = lambda m, c, h: np.zeros(np.shape(h))
     t0 = time.perf_counter()
     sweep(r1, v1, r2, v2, cov, hbr, dv, ep)

@@ -39,9 +39,9 @@ from rmm.risk.maxpc import _maximise, alfano_max, frisbee_max
 from rmm.risk.pc2d import _as_inputs, _prepare, foster
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support: the one way bench reaches test helpers
 
-from pc2d_reference import rotated_encounter  # noqa: E402  (tests/)
+from support.pc2d_reference import rotated_encounter  # noqa: E402  (tests/)
 
 CHUNK = 128
 OLD_POINTS = [0]
@@ -132,11 +132,10 @@ def random_events(n, seed, ratio=3.0, hbr=(-3.0, 1.0), lmax=8.0):
 
 def batch_events(n=1280):
     """What alfano_max receives in rmm batch on perturbed fixture CDMs (nc3d off: not needed)."""
-    sys.path.insert(0, str(ROOT / "bench"))
-    from batch import perturbed
     from rmm.assess import assess_many
     from rmm.cdm import parse_cdm
     from rmm.config import Settings
+    from support.generators import perturbed
 
     rng = random.Random(12345)
     texts = [p.read_text() for p in sorted((ROOT / "fixtures" / "cdm").glob("*.kvn"))]

@@ -14,7 +14,7 @@ Scaling: the same run with 1 and 2 worker threads, and with two processes of one
 (multiprocessing, spawn) on half the pairs each, so threads can be compared with processes; on a
 shared machine with autogroup scheduling a session gets its share whatever its thread count, so
 the per-block fixed (GIL-held) share is measured too, which bounds the threads' speed-up.
-Baseline in the same run: a straightforward per-pair loop (rmm.kepler propagation of one pair at a
+Baseline in the same run: a straightforward per-pair loop (rmm.geometry.kepler propagation of one pair at a
 time, bounded Brent minimisation of the distance with scipy) on a subset.
 
     python bench/montecarlo.py [N_FAST]
@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from rmm.constants import MU_EARTH as MU
-from rmm.kepler import propagate
+from rmm.geometry.kepler import propagate
 from rmm.risk.montecarlo import montecarlo_pc, sampling_factor
 
 

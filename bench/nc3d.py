@@ -3,7 +3,7 @@ default settings) and of the Cartesian one (rmm.risk.nc3d_cartesian.nc3d) in the
 
 Events: the fixture CDMs (fixtures/cdm/*.kvn, read by rmm.cdm.read_cdm) and NASA CARA's sample
 CDMs (tests/data/cara/*.cdm, read leniently), each as CARA builds its inputs: the CDM states as
-inertial (ITRF turned pseudo-inertial by rmm.frames), the RTN covariances rotated by diag(R, R).
+inertial (ITRF turned pseudo-inertial by rmm.geometry.frames), the RTN covariances rotated by diag(R, R).
 Kept: both objects with a position covariance and a non-zero relative speed. HBR: the CDM's
 "COMMENT HBR" when present, else 10 m (fixtures) / 20 m (CARA samples, as CARA's Omitron tests).
 The machine is shared (2 cores, other developers): CPU time of this process is the cost of the
@@ -27,7 +27,7 @@ import numpy as np
 
 from rmm.cdm import read_cdm
 from rmm.errors import RmmError
-from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
+from rmm.geometry.frames import cov_rtn_to_inertial, pair_in_inertial
 from rmm.risk import nc3d_cartesian
 from rmm.risk.nc3d import nc3d
 

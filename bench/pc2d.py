@@ -22,9 +22,9 @@ import numpy as np
 
 from rmm.risk.pc2d import _C_QUAD, _SERIES_ORDERS, _classify, _prepare, chan, foster
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
 
-from pc2d_reference import rotated_encounter  # noqa: E402  (tests/)
+from support.pc2d_reference import rotated_encounter  # noqa: E402  (tests/)
 
 
 def encounters(n, seed=1):
@@ -108,7 +108,7 @@ def main():
     base_err = max(abs(b - pc[i]) / pc[i] for b, i in zip(base, sub, strict=True))
 
     # accuracy against the independent nested-quad reference (both integration orders)
-    from pc2d_reference import reference_pc
+    from support.pc2d_reference import reference_pc
 
     acc = np.random.default_rng(8).choice(n, 200, replace=False)
     hard = np.flatnonzero(cls == _C_QUAD)

@@ -1,4 +1,4 @@
-"""Two-body state-transition matrices per second (rmm.kepler.stm), in the batch sizes nc3d uses
+"""Two-body state-transition matrices per second (rmm.geometry.kepler.stm), in the batch sizes nc3d uses
 (one event: ~50-400 time points) and a large batch, against the previous Stumpff evaluation
 (a Python-level loop over 14 series terms for each of c0..c5) measured in the same run.
 
@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from rmm import kepler
+from rmm.geometry import kepler
 
 
 def _stumpff_all_loop(z):

@@ -28,7 +28,7 @@ import numpy as np
 
 from rmm.cdm import read_cdm
 from rmm.errors import RmmError
-from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
+from rmm.geometry.frames import cov_rtn_to_inertial, pair_in_inertial
 from rmm.risk.nc3d import nc3d
 from rmm.risk.usage import usage_violations, usage_violations_many
 

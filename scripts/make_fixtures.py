@@ -15,7 +15,7 @@ Each scenario is two real two-body orbits that cross at the time of closest appr
 5. states written in km, km/s with 6 and 9 decimals (mm, µm/s); every relative quantity
    written (RELATIVE_POSITION/VELOCITY in object 1's non-rotating RTN frame, RELATIVE_SPEED,
    MISS_DISTANCE = |r2 − r1| at the written TCA) is computed from the states AS WRITTEN, so a reader
-   reproduces them to the printed precision; ITRF states are converted with rmm.frames first;
+   reproduces them to the printed precision; ITRF states are converted with rmm.geometry.frames first;
 6. RTN covariances built from sigmas and a correlation matrix (along-track largest, the strong
    T/Ṙ and R/Ṫ anti-correlations of an orbit determination), written with 7 significant digits;
 7. the sender's COLLISION_PROBABILITY: the 2-D Gaussian integrated over the hard-body disk in
@@ -41,8 +41,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from rmm.constants import MU_EARTH, R_EARTH  # noqa: E402
-from rmm.encounter import encounter_basis, encounter_geometry, refine_tca  # noqa: E402
-from rmm.frames import cov_rtn_to_inertial, inertial_to_itrf, state_in_inertial  # noqa: E402
+from rmm.geometry.encounter import encounter_basis, encounter_geometry, refine_tca  # noqa: E402
+from rmm.geometry.frames import cov_rtn_to_inertial, inertial_to_itrf, state_in_inertial  # noqa: E402
 
 KM = 1e3
 DEG = np.pi / 180.0
@@ -190,10 +190,10 @@ def cov_rtn_equinoctial(r, v, sigma, rho_n_lambda=-0.9, digits=10, mu=MU_EARTH):
     σχ = σψ = σN/(2a); n and λ correlated by `rho_n_lambda` (a drag error grown over the
     prediction), the rest uncorrelated. Q is mapped to inertial Cartesian with the analytic
     Jacobian, P = J Q Jᵀ, and rotated to the RTN frame of (r, v), diag(R, R) (as CARA and
-    rmm.frames do). Written with `digits` + 1 significant digits: the curvature of a long
+    rmm.geometry.frames do). Written with `digits` + 1 significant digits: the curvature of a long
     in-track uncertainty makes T and Ṙ nearly ±1 correlated, and 7 digits would make P NPD."""
-    from rmm.frames import rtn_basis
     from rmm.geometry import equinoctial as eq
+    from rmm.geometry.frames import rtn_basis
 
     el = eq.from_cartesian(r, v, mu)
     n = el[0]

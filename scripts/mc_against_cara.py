@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
 
-from mc_reference import cara_case  # noqa: E402
 from rmm.risk.montecarlo import clopper_pearson, coppola_bounds, montecarlo_pc  # noqa: E402
+from support.mc_reference import cara_case  # noqa: E402
 from test_montecarlo_against_cara import A09_SAMPLES, KEP2BODY, OMITRON, alfano2009_cases  # noqa: E402
 
 

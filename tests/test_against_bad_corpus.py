@@ -10,9 +10,9 @@ import sys
 
 import pytest
 
-from cdm_paths import BAD, SKELETON_KVN, SKELETON_XML
 from rmm.cdm import parse_cdm, read_cdm
 from rmm.errors import CdmError
+from support.cdm_paths import BAD, SKELETON_KVN, SKELETON_XML
 
 EXPECTED = json.loads((BAD / "expected.json").read_text())
 

@@ -4,7 +4,7 @@ README: NASA Open Source Agreement 1.3).
 
 Inputs are built as CARA's tests build them: EME2000 states of the CDM as inertial, the RTN
 covariance rotated to inertial by diag(R, R), R = [r̂, î, ĉ] of the CDM's own state
-(rmm.frames.cov_rtn_to_inertial); CDMs read leniently (CARA labels velocities [m]).
+(rmm.geometry.frames.cov_rtn_to_inertial); CDMs read leniently (CARA labels velocities [m]).
 Expected values and tolerances are CARA's (unit tests and A09TestCases_01_12_Distributed.csv)."""
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import json
 import numpy as np
 import pytest
 
-from cdm_paths import SAMPLES
 from rmm.cdm import read_cdm
-from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
+from rmm.geometry.frames import cov_rtn_to_inertial, pair_in_inertial
 from rmm.risk.nc3d import nc3d
+from support.cdm_paths import SAMPLES
 
 ALFANO = json.loads((SAMPLES / "cara-alfano2009.json").read_text())["cases"]
 

@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from pc2d_reference import reference_pc
 from rmm.risk.pc2d import foster
+from support.pc2d_reference import reference_pc
 
 TOL = 1e-8  # required worst relative error
 REF_AGREE = 1e-9  # the two integration orders must agree this well

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pc2d_reference import rotated_encounter
 from rmm.errors import CovarianceError, GeometryError
 from rmm.risk import alfano_max, chan, foster, frisbee_max, repair_cov2
 from rmm.risk.maxpc import l2, pc_max_small_hbr, pc_small_hbr
 from rmm.risk.pc2d import invalid_reason, negative_variance
+from support.pc2d_reference import rotated_encounter
 
 
 def _cov(s1, s2, ang):

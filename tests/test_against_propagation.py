@@ -1,4 +1,4 @@
-"""rmm.kepler against numerical integration of the two-body equations (scipy solve_ivp, DOP853)."""
+"""rmm.geometry.kepler against numerical integration of the two-body equations (scipy solve_ivp, DOP853)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
-from rmm.kepler import orbit_period, propagate, stm, stumpff
+from rmm.geometry.kepler import orbit_period, propagate, stm, stumpff
 
 MU = MU_EARTH
 DAY = 86400.0

@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from assess_reference import (
+from rmm.assess import Assessment, assess_cdm, assess_file, resolve_hbr
+from rmm.config import Settings
+from support.assess_reference import (
     crossing_states,
     dblquad_pc,
     fake_cdm,
@@ -21,8 +23,6 @@ from assess_reference import (
     reference_pc_for_cdm,
     rtn_cov,
 )
-from rmm.assess import Assessment, assess_cdm, assess_file, resolve_hbr
-from rmm.config import Settings
 
 ROOT = Path(__file__).parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
@@ -458,7 +458,7 @@ def _e(x):
 
 def test_exit_code_rules():
     from rmm.assess import PcResult
-    from rmm.cli_assess import exit_code
+    from rmm.cli.assess import exit_code
 
     ok = Assessment(pc=PcResult(recommended=1e-7), alert=False)
     alert = Assessment(pc=PcResult(recommended=1e-3), alert=True)

@@ -20,7 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from assess_reference import (
+from rmm.assess import assess_cdm
+from rmm.cdm import read_cdm
+from rmm.config import Settings
+from support.assess_reference import (
     cara_order_pc,
     cara_pc_for_cdm,
     cara_principal,
@@ -29,9 +32,6 @@ from assess_reference import (
     old_order_pc_for_cdm,
     rtn_cov,
 )
-from rmm.assess import assess_cdm
-from rmm.cdm import read_cdm
-from rmm.config import Settings
 
 ROOT = Path(__file__).parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from cdm_paths import SAMPLES
 from rmm.assess import assess_file
 from rmm.config import Settings
 from rmm.risk.montecarlo import montecarlo_pc
+from support.cdm_paths import SAMPLES
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"

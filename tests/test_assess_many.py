@@ -1,6 +1,6 @@
 """`assess_many` / `rmm batch` (chunks of CDMs assessed with one array call per step) against the
 independent reference of each CDM assessed alone (`assess_file`, one file per call): the fixtures,
-a few hundred perturbed CDMs from bench/batch.py's generator, the bad corpus, and synthetic
+a few hundred perturbed CDMs from tests/support/generators.py, the bad corpus, and synthetic
 events that each break one step (their refusal must stay theirs).
 
 Everything must be equal exactly except the numbers nc3d gives: rmm.risk.nc3d.nc3d_many's result
@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from assess_reference import crossing_states, fake_cdm, rtn_cov
-from cdm_paths import bench_batch
-from quick_settings import QUICK_MC_TOML, quick_mc
 from rmm.assess import Assessment, assess_cdm, assess_file, assess_files, assess_many
-from rmm.pipeline import run_batch
+from rmm.pipeline.batch import run_batch
+from support.assess_reference import crossing_states, fake_cdm, rtn_cov
+from support.generators import make_inbox
+from support.quick_settings import QUICK_MC_TOML, quick_mc
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
@@ -32,8 +32,7 @@ def corpus(tmp_path_factory) -> list[Path]:
     """Fixtures (KVN, XML), the bad corpus, and 60 perturbed CDMs, shuffled together (60, not
     rmm 0.1's 240: a perturbed slow encounter now costs seconds of 3-D Nc and Monte Carlo)."""
     folder = tmp_path_factory.mktemp("perturbed")
-    bench = bench_batch()
-    bench.make_inbox(folder, 60)
+    make_inbox(folder, 60)
     files = [p for p in FIXTURES.rglob("*") if p.is_file() and p.suffix not in (".json", ".md")]
     files += sorted(folder.rglob("*.kvn"))
     random.Random(3).shuffle(files)
@@ -179,7 +178,7 @@ def test_no_chunk_falls_back_to_one_by_one(corpus):
     """The corpus (bad files included) and the synthetic failures are all handled by the array
     steps; the one-by-one fallback is for bugs only (it is slow, and would hide them)."""
     from rmm.assess import Assessment as A
-    from rmm.assess import _assess_chunk
+    from rmm.assess.steps2d import _assess_chunk
     from rmm.cdm import read_cdm
 
     cdms = []

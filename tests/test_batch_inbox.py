@@ -17,7 +17,7 @@ import pytest
 
 from rmm.errors import RmmError
 from rmm.fsutil import tidy_folder
-from rmm.inbox import NotRegularFile, find_cdm_files, read_regular, regular_or_kind
+from rmm.pipeline.inbox import NotRegularFile, find_cdm_files, read_regular, regular_or_kind
 
 ROOT = Path(__file__).resolve().parents[1]
 FIX = ROOT / "fixtures" / "cdm"
@@ -126,7 +126,7 @@ def test_read_regular_does_not_block_on_a_fifo_and_bounds_the_read(tmp_path: Pat
 def test_a_file_that_became_a_fifo_after_the_scan_is_not_opened_blocking(tmp_path: Path):
     """The worker checks again right before reading (the scan and the read are apart in time):
     a CDM replaced by a FIFO in between gives an error result, not a hang."""
-    from rmm.pipeline import assess_chunk
+    from rmm.pipeline.batch import assess_chunk
 
     good = tmp_path / "good.kvn"
     good.write_bytes((FIX / "leo_zero_pc.kvn").read_bytes())

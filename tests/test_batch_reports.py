@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from rmm.config import Settings
-from rmm.pipeline import run_batch
-from rmm.report.run import BatchReports
+from rmm.pipeline.batch import run_batch
+from rmm.pipeline.reports import BatchReports
 
 ROOT = Path(__file__).resolve().parents[1]
 FIX = ROOT / "fixtures" / "cdm"

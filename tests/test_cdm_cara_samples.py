@@ -6,9 +6,9 @@ import re
 import numpy as np
 import pytest
 
-from cdm_paths import SAMPLES
 from rmm.cdm import parse_cdm, read_cdm, to_kvn, to_xml
 from rmm.errors import CdmError
+from support.cdm_paths import SAMPLES
 
 FILES = sorted(SAMPLES.glob("*.cdm")) if SAMPLES.is_dir() else []
 pytestmark = pytest.mark.skipif(not FILES, reason=f"CARA samples not found at {SAMPLES}")

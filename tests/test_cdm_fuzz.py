@@ -8,12 +8,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cdm_paths import SAMPLES, SKELETON_KVN, SKELETON_XML
 from rmm.cdm import parse_cdm, to_kvn, to_xml
 from rmm.cdm.builder import build
 from rmm.cdm.kvn import lex_kvn
 from rmm.cdm.xml import lex_xml
 from rmm.errors import CdmError
+from support.cdm_paths import SAMPLES, SKELETON_KVN, SKELETON_XML
 
 SEEDS = [SKELETON_KVN.read_bytes(), SKELETON_XML.read_bytes()]
 if SAMPLES.is_dir():

@@ -17,9 +17,9 @@ import re
 
 import pytest
 
-from cdm_paths import SKELETON_KVN, SKELETON_XML
 from rmm.cdm import parse_cdm, to_kvn, to_xml
 from rmm.errors import CdmError
+from support.cdm_paths import SKELETON_KVN, SKELETON_XML
 
 KVN = SKELETON_KVN.read_text()
 XML = SKELETON_XML.read_text()

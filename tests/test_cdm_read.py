@@ -6,9 +6,9 @@ from datetime import UTC, datetime
 import numpy as np
 import pytest
 
-from cdm_paths import DATA, SKELETON_KVN, SKELETON_XML
 from rmm.cdm import parse_cdm, read_cdm, to_kvn, to_xml
 from rmm.errors import CdmError
+from support.cdm_paths import DATA, SKELETON_KVN, SKELETON_XML
 
 
 @pytest.fixture

@@ -4,10 +4,10 @@ against a plain lxml parse of the same bytes, over every XML input we have."""
 
 import pytest
 
-from cdm_paths import BAD, DATA, ROOT, SAMPLES
 from rmm.cdm import read_cdm, to_xml
 from rmm.cdm import xml as X
 from rmm.errors import CdmError
+from support.cdm_paths import BAD, DATA, ROOT, SAMPLES
 
 
 def corpus() -> list[tuple[str, bytes, bool]]:

@@ -7,9 +7,9 @@ import sys
 
 from typer.testing import CliRunner
 
-from cdm_paths import BAD, SAMPLES, SKELETON_KVN, SKELETON_XML
 from rmm.cdm import read_cdm
 from rmm.cli import app
+from support.cdm_paths import BAD, SAMPLES, SKELETON_KVN, SKELETON_XML
 
 runner = CliRunner()
 
@@ -154,7 +154,7 @@ def _plain_sections(path):
 
 
 def test_show_json_values_are_the_message_values():
-    from rmm.cli_cdm import to_json_dict
+    from rmm.cli.cdm import to_json_dict
 
     for path in [SKELETON_KVN, *sorted((SKELETON_KVN.parents[3] / "fixtures" / "cdm").glob(
             "*.kvn"))[:4]]:

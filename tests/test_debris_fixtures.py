@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cdm_paths import SAMPLES
 from rmm.assess import assess_file
 from rmm.config import Settings
 from rmm.risk.montecarlo import clopper_pearson, montecarlo_pc, sdmc_window
 from rmm.risk.nc3d import nc3d
+from support.cdm_paths import SAMPLES
 
 FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
 DEBRIS = ["leo_debris_10km", "leo_debris_100km", "leo_debris_400km", "leo_debris_100km_low"]
@@ -41,7 +41,7 @@ NO_MC = Settings().model_copy(update={"montecarlo": Settings().montecarlo.model_
 def _inputs(path: Path):
     """(r1, v1, cov1, r2, v2, cov2, hbr) exactly as rmm assess hands its 3-D step, and the
     Assessment."""
-    import rmm.assess3d as a3
+    import rmm.assess.steps3d as a3
 
     seen = {}
 

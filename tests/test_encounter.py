@@ -1,12 +1,12 @@
-"""rmm.encounter against brute-force minimisation, hand-derived bases and 3-D Gaussian sampling."""
+"""rmm.geometry.encounter against brute-force minimisation, hand-derived bases and 3-D Gaussian sampling."""
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
 from rmm.constants import MU_EARTH
-from rmm.encounter import encounter_basis, encounter_geometry, principal_axes, refine_tca
 from rmm.errors import GeometryError
+from rmm.geometry.encounter import encounter_basis, encounter_geometry, principal_axes, refine_tca
 
 A = 7000e3
 V = np.sqrt(MU_EARTH / A)
@@ -154,7 +154,7 @@ def test_mahalanobis_against_solve_and_chi2():
     rng = np.random.default_rng(4)
     cov = random_cov3(3000, seed=2)[:, :2, :2]
     m = rng.normal(size=(3000, 2)) * 100
-    from rmm.encounter import mahalanobis_2d
+    from rmm.geometry.encounter import mahalanobis_2d
 
     ref = np.sqrt(np.einsum("ni,ni->n", m, np.linalg.solve(cov, m[..., None])[..., 0]))
     np.testing.assert_allclose(mahalanobis_2d(m, cov), ref, rtol=1e-9)

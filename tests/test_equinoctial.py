@@ -1,4 +1,4 @@
-"""rmm.geometry.equinoctial against independent references: round trips, rmm.kepler's universal-
+"""rmm.geometry.equinoctial against independent references: round trips, rmm.geometry.kepler's universal-
 variable propagation and scipy's solve_ivp integration of two-body motion (for the λ-only motion),
 central finite differences (for the analytic Jacobian), closed-form elements of simple orbits."""
 
@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from rmm.constants import MU_EARTH
 from rmm.geometry import equinoctial as eq
-from rmm.kepler import propagate
+from rmm.geometry.kepler import propagate
 
 
 def random_states(n: int, seed: int = 0, retrograde: bool = False):
@@ -74,7 +74,7 @@ def test_undefined_elements_are_nan():
 
 
 def test_propagation_against_universal_variables():
-    """λ-only motion against rmm.kepler.propagate (universal variables, a different algorithm)."""
+    """λ-only motion against rmm.geometry.kepler.propagate (universal variables, a different algorithm)."""
     r, v = random_states(200, seed=2)
     el = eq.from_cartesian(r, v)
     dt = np.linspace(-86400.0, 86400.0, 200)

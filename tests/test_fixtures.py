@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rmm.encounter import encounter_geometry, refine_tca
-from rmm.frames import cov_rtn_to_inertial, state_in_inertial
+from rmm.geometry.encounter import encounter_geometry, refine_tca
+from rmm.geometry.frames import cov_rtn_to_inertial, state_in_inertial
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
@@ -180,7 +180,7 @@ def test_xml_twin_has_identical_content(fixture):
 def test_rmm_cdm_model_agrees_with_states(fixture):
     # the same consistency through rmm.cdm (SI model): what rmm assess will see
     from rmm.cdm import read_cdm
-    from rmm.frames import pair_in_inertial
+    from rmm.geometry.frames import pair_in_inertial
 
     stem, text = fixture
     cdm = read_cdm(FIXTURES / f"{stem}.kvn").cdm

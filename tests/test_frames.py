@@ -1,11 +1,11 @@
-"""rmm.frames against hand-derived cases and properties (orthonormal, PSD kept, round trips)."""
+"""rmm.geometry.frames against hand-derived cases and properties (orthonormal, PSD kept, round trips)."""
 
 import numpy as np
 import pytest
 
 from rmm.constants import MU_EARTH, OMEGA_EARTH
 from rmm.errors import GeometryError
-from rmm.frames import (
+from rmm.geometry.frames import (
     cov_inertial_to_rtn,
     cov_rtn_to_inertial,
     inertial_to_itrf,

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from rmm import fsutil
-from rmm.pipeline import remove_stale_temps
+from rmm.pipeline.batch import remove_stale_temps
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])

@@ -1,5 +1,5 @@
 """The maneuver sweep and sizing against independent references: scipy solve_ivp two-body
-integration per case, rmm.encounter at TCA, Clohessy–Wiltshire, Aida eqs. 8–9, Chan eqs. 4–5,
+integration per case, rmm.geometry.encounter at TCA, Clohessy–Wiltshire, Aida eqs. 8–9, Chan eqs. 4–5,
 and the CLI's contract (ranges, JSON shape, exit codes)."""
 
 from __future__ import annotations
@@ -10,15 +10,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from maneuver_cases import ROOT, write_cdm
 from rmm.cli import app
 from rmm.constants import MU_EARTH
-from rmm.encounter import encounter_basis, encounter_geometry
 from rmm.errors import ConfigError, GeometryError
-from rmm.frames import rtn_basis
-from rmm.kepler import orbit_period
+from rmm.geometry.encounter import encounter_basis, encounter_geometry
+from rmm.geometry.frames import rtn_basis
+from rmm.geometry.kepler import orbit_period
 from rmm.maneuver import sweep
-from rmm.maneuver._deps import foster
 from rmm.maneuver.gsoc import Conjunction, burn_states, plane_axes
 from rmm.maneuver.sizing import (
     chan_intrack,
@@ -27,7 +25,9 @@ from rmm.maneuver.sizing import (
     min_dv_for_target,
     radial_option,
 )
-from rmm.maneuver.synthetic import leo_crossing
+from rmm.risk.pc2d import foster
+from support.maneuver_cases import ROOT, write_cdm
+from support.synthetic import leo_crossing
 
 runner = CliRunner()
 
@@ -272,7 +272,7 @@ def test_radial_option_against_aida_eq9(case):
 
 
 def test_parse_range():
-    from rmm.cli_maneuver import parse_range
+    from rmm.cli.maneuver import parse_range
 
     assert parse_range("0:6h:1min", time=True).size == 361
     ep = parse_range("30s:2min:30", time=True)

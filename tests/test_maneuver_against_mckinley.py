@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rmm.kepler import orbit_period
+from rmm.geometry.kepler import orbit_period
 from rmm.maneuver import sweep
 from rmm.maneuver.analytic import (
     GroundTrackInputs,
@@ -23,7 +23,7 @@ from rmm.maneuver.analytic import (
     post_maneuver_state,
     trade_space,
 )
-from rmm.maneuver.synthetic import leo_crossing
+from support.synthetic import leo_crossing
 
 
 @pytest.mark.parametrize("crossing_deg", [45.0, 90.0, 135.0])

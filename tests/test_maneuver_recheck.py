@@ -3,7 +3,7 @@ with the method `rmm assess` recommends (rmm.maneuver.recheck), in `rmm maneuver
 report; a short-term-valid event keeps the sweep's 2-D Pc; the tables say which method each Pc
 comes from.
 
-The post-maneuver states are checked against a propagation written here from rmm.kepler (burn
+The post-maneuver states are checked against a propagation written here from rmm.geometry.kepler (burn
 epoch reached backwards, Δv added along the velocity, forward again to TCA); the re-evaluated Pc
 against nc3d called directly on those states."""
 
@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quick_settings import QUICK_MC_TOML, quick_mc
 from rmm.assess import assess_file
-from rmm.kepler import propagate
-from rmm.maneuver.from_cdm import conjunction_from_cdm
+from rmm.assess.conjunction import conjunction_from_cdm
+from rmm.geometry.kepler import propagate
 from rmm.maneuver.recheck import post_maneuver_primary, recheck_method, recheck_options
 from rmm.risk.nc3d import nc3d
+from support.quick_settings import QUICK_MC_TOML, quick_mc
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"

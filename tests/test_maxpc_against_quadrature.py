@@ -14,9 +14,9 @@ import math
 import numpy as np
 import pytest
 
-from pc2d_reference import rotated_encounter
 from rmm.errors import CovarianceError, RmmError
 from rmm.risk.maxpc import alfano_max
+from support.pc2d_reference import rotated_encounter
 
 _N_RAY = 1000
 _PSI, _W = np.polynomial.legendre.leggauss(_N_RAY)
@@ -102,7 +102,7 @@ def reference_max(miss, cov, r):
 
 
 def test_ray_reference_against_nested_quadrature():
-    from pc2d_reference import reference_pc
+    from support.pc2d_reference import reference_pc
 
     miss, cov, r = encounters(40, 5)
     out = np.hypot(miss[:, 0], miss[:, 1]) > r

@@ -8,7 +8,7 @@ import pytest
 
 from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError
-from rmm.kepler import propagate
+from rmm.geometry.kepler import propagate
 from rmm.risk.montecarlo import clopper_pearson, min_distance, montecarlo_pc, sampling_factor
 
 MU = MU_EARTH

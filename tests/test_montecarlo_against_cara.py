@@ -22,7 +22,7 @@ samples already in contact at the window start out; Alfano's own MC counted them
 0.2798 vs 0.3651), which `estimate_with_start` reproduces.
 
 CDM states are EME2000; the RTN covariances are rotated to it with each object's own CDM state
-(rmm.frames.cov_rtn_to_inertial), as CARA does. Sample counts give >= ~1000 hits where the
+(rmm.geometry.frames.cov_rtn_to_inertial), as CARA does. Sample counts give >= ~1000 hits where the
 tolerance is rel 0.1 (so 0.1 is >= 3 standard deviations of our estimate)."""
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ import json
 import numpy as np
 import pytest
 
-from mc_reference import CARA, cara_case
-from rmm.kepler import orbit_period
+from rmm.geometry.kepler import orbit_period
 from rmm.risk.montecarlo import clopper_pearson, coppola_bounds, montecarlo_pc
+from support.mc_reference import CARA, cara_case
 
 KEP2BODY = [  # (file, HBR, window, expected, samples)
     ("AlfanoTestCase05.cdm", 10.0, (-1420.0, 1420.0), 0.044498913, 120_000),

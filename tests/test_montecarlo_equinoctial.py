@@ -1,5 +1,5 @@
 """The equinoctial Monte Carlo (rmm.risk.montecarlo, rmm.risk.mc) against independent references:
-the analytic Jacobian of rmm.geometry.equinoctial (for the finite-difference one), rmm.kepler's
+the analytic Jacobian of rmm.geometry.equinoctial (for the finite-difference one), rmm.geometry.kepler's
 universal-variable propagation (for the mean-longitude motion), sample moments, brute-force
 distance scans, a deterministic quadrature over the element-space Gaussian of a debris-like
 encounter (tests/mc_reference.py), and closed forms for the windows and the sample count."""
@@ -12,11 +12,10 @@ import numpy as np
 import pytest
 from scipy.special import ndtri
 
-from mc_reference import debris_case, debris_pc_quadrature
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
 from rmm.geometry import equinoctial as eq
-from rmm.kepler import orbit_period, propagate
+from rmm.geometry.kepler import orbit_period, propagate
 from rmm.risk.mc.orbits import Orbits
 from rmm.risk.mc.sampling import EquinoctialSampler, element_jacobian_fd, retrograde_factor
 from rmm.risk.mc.window import encounter_segment
@@ -28,6 +27,7 @@ from rmm.risk.montecarlo import (
     required_samples,
     sdmc_window,
 )
+from support.mc_reference import debris_case, debris_pc_quadrature
 from test_equinoctial import random_states
 
 MU = MU_EARTH
@@ -179,7 +179,7 @@ def test_first_contacts_split_by_window_and_contact_at_start():
 
 
 def _entry_bruteforce(r1, v1, r2, v2, t_lo, t_hi, hbr, n_grid=4001):
-    """First time in [t_lo, t_hi] with |dr| <= hbr by a dense grid of rmm.kepler propagations and
+    """First time in [t_lo, t_hi] with |dr| <= hbr by a dense grid of rmm.geometry.kepler propagations and
     bisection (per pair, plain loops)."""
     out = []
     for j in range(r1.shape[0]):

@@ -1,5 +1,5 @@
 """nc3d against independent references: a plain two-body Monte Carlo (samples propagated with
-rmm.kepler, minimum distance along the sampled relative paths), the straight-line 2-D Pc by scipy
+rmm.geometry.kepler, minimum distance along the sampled relative paths), the straight-line 2-D Pc by scipy
 dblquad on fast encounters, and finite-difference (sampled) covariance propagation."""
 
 from __future__ import annotations
@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nc3d_reference import (
+from rmm.geometry.kepler import propagate
+from rmm.risk.nc3d_cartesian import _Event, nc3d, sphere_rate
+from support.nc3d_reference import (
     CASES,
     case,
     clopper_pearson,
@@ -17,8 +19,6 @@ from nc3d_reference import (
     montecarlo_hits,
     pc2d_reference,
 )
-from rmm.kepler import propagate
-from rmm.risk.nc3d_cartesian import _Event, nc3d, sphere_rate
 
 
 def run(c, **kw):
@@ -158,7 +158,7 @@ FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
 
 
 def _fixture_mc(stem, n, points, seed):
-    from nc3d_reference import fixture_case
+    from support.nc3d_reference import fixture_case
 
     path = FIXTURES / f"{stem}.kvn"
     if not path.exists():

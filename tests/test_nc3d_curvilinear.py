@@ -1,6 +1,6 @@
 """rmm.risk.nc3d's parts against independent references: the Lebedev rate against scipy's
 adaptive dblquad of the same flux integrand written out here; the peak-overlap position against a
-numerical maximisation of the product of the two position Gaussians and against rmm.kepler's
+numerical maximisation of the product of the two position Gaussians and against rmm.geometry.kepler's
 universal-variable propagation of the expansion centres; Nc against the 2-D Foster Pc on a fast
 LEO encounter (Hall 2021: Nc = Pc for a short encounter); invariance under inertial rotations,
 including the retrograde re-orientation path; the segment search against dense sampling; the
@@ -16,11 +16,11 @@ from scipy import integrate, special
 from scipy.spatial.transform import Rotation
 
 from rmm.constants import MU_EARTH
-from rmm.encounter import encounter_geometry
 from rmm.errors import GeometryError
-from rmm.frames import cov_rtn_to_inertial
 from rmm.geometry import equinoctial as eq
-from rmm.kepler import propagate
+from rmm.geometry.encounter import encounter_geometry
+from rmm.geometry.frames import cov_rtn_to_inertial
+from rmm.geometry.kepler import propagate
 from rmm.risk.nc3d import (
     collision_rate,
     nc3d,
@@ -87,7 +87,7 @@ def test_pop_is_the_mode_of_the_product(which, times):
     """The POP is the maximiser of N(p; r_u1, A1)·N(p; r_u2, A2): here the least-squares solution
     of the two whitened systems W_i p = W_i r_u,i (W_i = A_i^(-1/2), numpy's lstsq), to within
     CARA's loosest POP tolerance (Mahalanobis² 1e-6 in Σp + H²I; measured ≤ 1.2e-8). Each
-    object's expansion centre, propagated from TCA with rmm.kepler's universal variables, sits
+    object's expansion centre, propagated from TCA with rmm.geometry.kepler's universal variables, sits
     there at time t (the fixed point of CARA note §2.3)."""
     states, h = (TEST08, 20.0) if which == "test08" else (alfano(7)[0], 10.0)
     pdf = pair_pdf(*states)
@@ -211,7 +211,7 @@ def test_relative_gaussian_for_usage_violation():
 
 
 def test_segment_limits_are_separation_maxima():
-    """T_A, T_B against |r2 − r1| of the mean orbits propagated with rmm.kepler (a different
+    """T_A, T_B against |r2 − r1| of the mean orbits propagated with rmm.geometry.kepler (a different
     propagator) on a dense grid: each is within CARA's tolerance P0/100 of a local maximum, and
     there is no other maximum between them."""
     res = nc3d(*TEST08, 20.0)

@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nc3d_events import KEYS, event_mix, fixture_events
 from rmm.errors import CovarianceError, GeometryError
 from rmm.risk import nc3d_cartesian as mod
 from rmm.risk.nc3d_cartesian import nc3d, nc3d_many
+from support.nc3d_events import KEYS, event_mix, fixture_events
 
 
 @pytest.fixture(scope="module")

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from quick_settings import QUICK_MC_TOML, quick_mc
 from rmm.errors import RmmError
-from rmm.pipeline import LockedError, RunLock, find_cdm_files
-from rmm.pipeline import run_batch as pipeline_run_batch
-from rmm.regress import compare, key_results
+from rmm.pipeline.batch import LockedError, RunLock, find_cdm_files
+from rmm.pipeline.batch import run_batch as pipeline_run_batch
+from rmm.pipeline.regress import compare, key_results
+from support.quick_settings import QUICK_MC_TOML, quick_mc
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"
@@ -38,7 +38,7 @@ def _quick_config() -> Path:
 
 
 def run_batch(*args, **kw):
-    """rmm.pipeline.run_batch with the quick config unless a test gives its own."""
+    """rmm.pipeline.batch.run_batch with the quick config unless a test gives its own."""
     kw.setdefault("config_path", _quick_config())
     return pipeline_run_batch(*args, **kw)
 
@@ -425,9 +425,9 @@ def _reference_results(inbox: Path) -> dict[str, dict]:
     dataclasses.asdict + NaN->None, plus the keys batch adds (event_key is filled in later)."""
     import dataclasses
 
-    from json_reference import reference
     from rmm.assess import assess_files
     from rmm.config import Settings
+    from support.json_reference import reference
 
     paths, digests = [], []
     for p in find_cdm_files(inbox):
@@ -435,7 +435,7 @@ def _reference_results(inbox: Path) -> dict[str, dict]:
         if digest not in digests:
             paths.append(p)
             digests.append(digest)
-    assert len(paths) <= 16  # one chunk (rmm.pipeline.split): the same nc3d_many call as batch
+    assert len(paths) <= 16  # one chunk (rmm.pipeline.batch.split): the same nc3d_many call as batch
     done = assess_files(paths, quick_mc(Settings()))
     return {d: dict(reference(dataclasses.asdict(a)), file=str(p), sha256=d)
             for p, d, a in zip(paths, digests, done, strict=True)}
@@ -490,7 +490,7 @@ def test_outputs_are_the_plain_encoding_of_the_results(inbox: Path, tmp_path: Pa
 def test_event_history_read_only_for_the_reports_that_use_it(tmp_path: Path, monkeypatch):
     """write_outputs gets history() (the event so far, this CDM last) and the state store is read
     only when it is called: a batch of quiet CDMs does not re-read its events' history per file."""
-    from rmm.pipeline import StateStore
+    from rmm.pipeline.batch import StateStore
 
     inbox = tmp_path / "inbox"
     inbox.mkdir()

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cdm_paths import SAMPLES
 from rmm.cli import app
+from support.cdm_paths import SAMPLES
 
 ROOT = Path(__file__).parents[1]
 FIX = ROOT / "fixtures" / "cdm"

@@ -23,8 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-import report_samples as samples  # noqa: E402
+import support.report_samples as samples  # noqa: E402
 from rmm import fsutil  # noqa: E402
 from rmm.config import Settings  # noqa: E402
 from rmm.maneuver import Conjunction, sweep  # noqa: E402
@@ -230,7 +229,7 @@ def test_exception_mid_write_leaves_the_old_report(tmp_path, monkeypatch):
 CRASH = """
 import os, sys
 sys.path.insert(0, {tests!r})
-import report_samples as samples
+import support.report_samples as samples
 from rmm.config import Settings
 from rmm.report import ReportInput, write_report_input
 from rmm.report import summary as sm
@@ -300,7 +299,7 @@ def test_report_name_is_sanitised():
 
 
 def test_assess_without_report_does_not_import_matplotlib():
-    code = ("import sys, rmm.cli, rmm.report, rmm.report.run; "
+    code = ("import sys, rmm.cli, rmm.report, rmm.pipeline.reports; "
             "print('matplotlib' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "False", out.stderr
@@ -396,7 +395,7 @@ def test_below_threshold_no_report_unless_asked(tmp_path):
 def test_events_grouped_by_id_else_pair_and_tca():
     from datetime import timedelta
 
-    from rmm.report.run import ReportRun
+    from rmm.pipeline.reports import ReportRun
 
     run = ReportRun(Path("unused"), Settings())
     made = []

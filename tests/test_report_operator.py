@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-import report_samples as samples  # noqa: E402
+import support.report_samples as samples  # noqa: E402
 from rmm.config import Settings  # noqa: E402
 from rmm.report import summary as sm  # noqa: E402
 
@@ -65,7 +64,7 @@ def test_epochs_lengths_and_percent_read_the_same_in_every_place():
 
 
 def test_cli_table_and_summary_show_the_same_strings():
-    from rmm.cli_assess import format_text
+    from rmm.cli.assess import format_text
     from rmm.report.adapt import summary_from
 
     a, _ = samples.synthetic_assessment()
@@ -92,8 +91,8 @@ def test_length_rule(value, text):
 
 def test_an_event_needing_no_maneuver_says_so():
     from rmm.maneuver import Conjunction
-    from rmm.maneuver.synthetic import leo_crossing
     from rmm.report.adapt import options_from, plan_maneuvers
+    from support.synthetic import leo_crossing
 
     r1, v1, r2, v2, cov, hbr = leo_crossing(miss_rtn=(30.0, 3000.0, 0.0))
     man = plan_maneuvers(Conjunction.make(r1, v1, r2, v2, cov, hbr), Settings())
@@ -130,7 +129,7 @@ def test_maneuver_cli_says_no_maneuver_needed_and_what_it_wrote(tmp_path):
 def test_progress_bar_leaks_no_markup_after_an_alert_line():
     from rich.console import Console
 
-    from rmm.cli_batch import _ProgressBar
+    from rmm.cli.batch import _ProgressBar
 
     buf = io.StringIO()
     bar = _ProgressBar(console=Console(file=buf, force_terminal=True, width=120))
@@ -248,7 +247,7 @@ def _crossings(a: np.ndarray, b: np.ndarray) -> int:
 @pytest.fixture(scope="module")
 def geo_products():
     from rmm.assess import assess_file
-    from rmm.maneuver.from_cdm import conjunction_from_cdm
+    from rmm.assess.conjunction import conjunction_from_cdm
     from rmm.report.adapt import plan_maneuvers
 
     settings = Settings()

@@ -14,8 +14,7 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-import report_samples as samples  # noqa: E402
+import support.report_samples as samples  # noqa: E402
 from rmm.config import Settings, SmtpSettings  # noqa: E402
 from rmm.errors import ConfigError, DeliveryError  # noqa: E402
 from rmm.report import write_report_input  # noqa: E402
@@ -111,7 +110,7 @@ def test_server_down_is_one_line_exit_3_and_the_eml_stays(report):
 
 
 def test_report_run_returns_3_when_delivery_fails(tmp_path, capsys):
-    from rmm.report.run import ReportRun
+    from rmm.pipeline.reports import ReportRun
 
     settings = Settings.model_validate(
         {"smtp": {"host": "127.0.0.1", "port": free_port(), "to": ["fd@example.org"],
@@ -126,7 +125,7 @@ def test_report_run_returns_3_when_delivery_fails(tmp_path, capsys):
 
 
 def test_send_without_a_server_configured_is_a_config_error(tmp_path):
-    from rmm.report.run import ReportRun
+    from rmm.pipeline.reports import ReportRun
 
     with pytest.raises(ConfigError, match="smtp"):
         ReportRun(tmp_path, Settings(), send=True)

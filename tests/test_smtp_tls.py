@@ -17,8 +17,7 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-import report_samples as samples  # noqa: E402
+import support.report_samples as samples  # noqa: E402
 from rmm.config import Settings, SmtpSettings, load_config  # noqa: E402
 from rmm.errors import ConfigError, DeliveryError  # noqa: E402
 from rmm.report import write_report_input  # noqa: E402

@@ -13,9 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cdm_paths import BAD, SAMPLES
-from json_reference import reference
-from quick_settings import quick_mc
 from rmm.assess import (
     Assessment,
     Encounter2D,
@@ -25,6 +22,9 @@ from rmm.assess import (
     PcResult,
     assess_files,
 )
+from support.cdm_paths import BAD, SAMPLES
+from support.json_reference import reference
+from support.quick_settings import quick_mc
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "cdm"

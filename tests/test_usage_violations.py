@@ -8,7 +8,7 @@ Lo/Hi limits around it; the refinement loop on analytic Q functions; L against a
 of the small-HBR curvilinear rate (same POP, no parabola); the limits against CARA's Pc3D.
 
 CARA samples (tests/data/cara) are built as CARA's tests build them: EME2000 states at the CDM's
-TCA, RTN covariances rotated with the CDM's own states (rmm.frames.cov_rtn_to_inertial), read
+TCA, RTN covariances rotated with the CDM's own states (rmm.geometry.frames.cov_rtn_to_inertial), read
 leniently; HBR from the CDM's "COMMENT HBR", else 20 m (CARA's Omitron tests). CARA's Pc3D
 values (CARA note §7.1, §7.2) are the expected values of tests/test_against_cara.py.
 
@@ -34,11 +34,10 @@ from scipy.optimize import brentq, minimize_scalar
 from scipy.spatial.transform import Rotation
 from scipy.special import erfcinv
 
-from cdm_paths import ROOT, SAMPLES
 from rmm.cdm import read_cdm
-from rmm.encounter import encounter_geometry, refine_tca
 from rmm.errors import CovarianceError, GeometryError
-from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
+from rmm.geometry.encounter import encounter_geometry, refine_tca
+from rmm.geometry.frames import cov_rtn_to_inertial, pair_in_inertial
 from rmm.risk.nc3d.pdf import pair_pdf, stack_pairs
 from rmm.risk.nc3d.pop import relative_gaussian
 from rmm.risk.pc2d import foster
@@ -50,6 +49,7 @@ from rmm.risk.usage import (
     usage_violations,
     usage_violations_many,
 )
+from support.cdm_paths import ROOT, SAMPLES
 
 MU = 3.986004418e14
 LN_KM6 = 6.0 * math.log(1e3)
@@ -358,7 +358,7 @@ def test_alfano03_fires_nothing():
 def test_log_correction_is_the_small_hbr_ratio(name):
     """L = ln(curvilinear / rectilinear small-HBR Pc): against a trapezoid quadrature over
     T_CL ± 8σ_CL of the small-HBR rate π H² N0 e^(−MD²/2)|v_u| about the POP (no parabola), over
-    the 2-D small-HBR Pc π H² N(miss; 0, C_xy) at the refined TCA (rmm.encounter).
+    the 2-D small-HBR Pc π H² N(miss; 0, C_xy) at the refined TCA (rmm.geometry.encounter).
     Alfano 05 and 06 fire Inaccurate at 0.041 and 0.027 by this very ratio (module doc)."""
     r1, v1, c1, r2, v2, c2, hbr = ev = sample(name)
     u = sample_result(name)

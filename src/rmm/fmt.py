@@ -1,4 +1,6 @@
-"""How rmm writes numbers for people: Pc, lengths, speeds, percentages, epochs and UTC times.
+"""How rmm writes numbers for people: Pc, lengths, speeds, percentages, epochs and UTC times,
+and the one pair of ISO 8601 helpers every layer uses for times kept as text (`iso`, `parse_iso`;
+CDM time fields themselves are read by rmm.cdm.times).
 
 One set of rules for every command's text output and for the report (summary.txt/.html, the mail
 subject, figure legends and titles), so an operator reads the same value the same way everywhere:
@@ -74,14 +76,30 @@ def epoch(offset_s: float) -> str:
     return f"TCA{sign}{m // 60:d}:{m % 60:02d}:{t // 10:02d}.{t % 10:d}"
 
 
+def iso(t: datetime | None) -> str | None:
+    """A datetime as rmm keeps times in results and state: ISO 8601 with microseconds and `Z`
+    for UTC (`2027-01-21T07:30:45.560700Z`); None stays None."""
+    if t is None:
+        return None
+    return t.isoformat(timespec="microseconds").replace("+00:00", "Z")
+
+
+def parse_iso(text: str | None) -> datetime | None:
+    """The inverse of `iso`: ISO 8601 text (`Z` or an offset; none means UTC) as an aware
+    datetime; None or "" gives None, and text that is not a time raises ValueError."""
+    if not text:
+        return None
+    d = datetime.fromisoformat(str(text).replace("Z", "+00:00"))
+    return d if d.tzinfo else d.replace(tzinfo=UTC)
+
+
 def _as_datetime(t) -> datetime | None:
     if isinstance(t, datetime):
         return t if t.tzinfo else t.replace(tzinfo=UTC)
     try:
-        d = datetime.fromisoformat(str(t).replace("Z", "+00:00"))
+        return parse_iso(str(t))
     except ValueError:
         return None
-    return d if d.tzinfo else d.replace(tzinfo=UTC)
 
 
 def utc(t, *, missing: str = NA) -> str:

@@ -33,7 +33,7 @@ from rmm.cdm.keywords import (
     XYZ_KEYS,
     scalar_specs,
 )
-from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative
+from rmm.cdm.model import Cdm, Data, Header, Metadata, ObjectSegment, Relative, comment_hbr
 from rmm.cdm.times import fast_time, parse_time
 from rmm.cdm.units import convert_factor, describe, normalise
 from rmm.errors import CdmError
@@ -49,22 +49,7 @@ CONTAINERS = frozenset({
 _CONTAINER_PART = {"header": "H", "relativeMetadataData": "R", "metadata": "M", "data": "D"}
 _MANDATORY = {p: [s for s in scalar_specs(p) if s.mandatory] for p in "HRMD"}
 _BAD_CHARS = re.compile(r"[\x00-\x08\x0a-\x1f\x7f]")
-_HBR = re.compile(r"^HBR\s*[=:]\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
-                  r"\s*(?:\[\s*(\w+)\s*\])?", re.IGNORECASE)
 _INF = (math.inf, -math.inf)
-
-
-def comment_hbr(comments: list[str]) -> float | None:
-    """HBR [m] from a CARA-style comment `HBR = 10 [m]` (km converted; no unit means m)."""
-    for text in comments:
-        if text[:3].upper() != "HBR":
-            continue
-        m = _HBR.match(text)
-        if m:
-            value = float(m.group(1)) * (1e3 if (m.group(2) or "").lower() == "km" else 1.0)
-            if math.isfinite(value):
-                return value
-    return None
 
 
 _ALL9 = COV_KEYS + ROW_KEYS["CDRG"] + ROW_KEYS["CSRP"] + ROW_KEYS["CTHR"]

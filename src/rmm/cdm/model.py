@@ -27,6 +27,8 @@ PERIAPSIS_ALTITUDE in m (CDM: km), LEAD_TIME_REQD_BEFORE_TCA in s (CDM: hours).
 
 from __future__ import annotations
 
+import math
+import re
 from datetime import datetime
 from typing import Any
 
@@ -162,9 +164,22 @@ for _m in (ObjectSegment, Cdm):
 
 
 def _own_hbr(comments: list[str]) -> float | None:
-    from rmm.cdm.builder import comment_hbr
-
     return comment_hbr(comments)
+
+
+_HBR = re.compile(r"^HBR\s*[=:]\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+                  r"\s*(?:\[\s*(\w+)\s*\])?", re.IGNORECASE)
+def comment_hbr(comments: list[str]) -> float | None:
+    """HBR [m] from a CARA-style comment `HBR = 10 [m]` (km converted; no unit means m)."""
+    for text in comments:
+        if text[:3].upper() != "HBR":
+            continue
+        m = _HBR.match(text)
+        if m:
+            value = float(m.group(1)) * (1e3 if (m.group(2) or "").lower() == "km" else 1.0)
+            if math.isfinite(value):
+                return value
+    return None
 
 
 def _element(field: str, index, row: str | None = None):

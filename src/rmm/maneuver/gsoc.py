@@ -2,7 +2,7 @@
 
 For each epoch t = TCA − Δt: the primary is propagated back from TCA to t (one batch for all
 epochs), the Δv is added along the chosen direction, the m×n post-burn states are propagated
-forward to the original TCA (one batch, rmm.kepler.propagate started from the anomaly change of the
+forward to the original TCA (one batch, rmm.geometry.kepler.propagate started from the anomaly change of the
 unperturbed arc, so the Laguerre iteration has converged after its two fixed steps), the new
 closest approach with the unchanged secondary is found by linear relative motion
 (dt = −Δr·Δv/|Δv|², McKinley eq. 11), refined by one Kepler step of both objects by dt and a last
@@ -20,8 +20,10 @@ import numpy as np
 
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
-from rmm.maneuver._deps import encounter_basis, foster, propagate, rtn_basis
-from rmm.maneuver._twobody import delta_sma, orbit_terms
+from rmm.geometry.encounter import encounter_basis
+from rmm.geometry.frames import rtn_basis
+from rmm.geometry.kepler import delta_sma, orbit_terms, propagate
+from rmm.risk.pc2d import foster
 
 DIRECTIONS = ("intrack", "radial", "crosstrack")
 
@@ -132,11 +134,11 @@ def _linear_shift(r1, v1, r2, v2):
 
 
 def plane_axes(r1, v1, r2, v2):
-    """x̂, ŷ (…,3) of the encounter plane, the convention of rmm.encounter.encounter_basis
+    """x̂, ŷ (…,3) of the encounter plane, the convention of rmm.geometry.encounter.encounter_basis
     (ẑ ∥ v2 − v1, x̂ = object 1's R̂ made ⟂ ẑ, ŷ = ẑ × x̂; test_maneuver checks they are equal).
 
     Inlined for the sweep's hot path (the general one costs 1/4 of a 3e5-case sweep); the
-    degenerate R̂ ∥ ẑ case is handed to rmm.encounter.encounter_basis.
+    degenerate R̂ ∥ ẑ case is handed to rmm.geometry.encounter.encounter_basis.
     """
     dvel = v2 - v1
     z = dvel / np.sqrt(_dot(dvel, dvel))[..., None]

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rmm.maneuver._deps import encounter_basis
-from rmm.maneuver._twobody import orbit_terms
+from rmm.geometry.encounter import encounter_basis
+from rmm.geometry.kepler import orbit_terms
 from rmm.maneuver.gsoc import (
     Conjunction,
     Outcome,

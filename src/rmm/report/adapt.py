@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from rmm.fmt import parse_iso
 from rmm.report.model import (
     BplaneInput,
     EventLabel,
@@ -20,13 +21,6 @@ from rmm.report.model import (
     ManeuverInput,
     TradeSpaceInput,
 )
-
-
-def _dt(iso: str | None) -> datetime | None:
-    if not iso:
-        return None
-    t = datetime.fromisoformat(iso.replace("Z", "+00:00"))
-    return t if t.tzinfo else t.replace(tzinfo=UTC)
 
 
 def _obj(a: Any, i: int) -> dict[str, Any]:
@@ -47,7 +41,7 @@ def object_label(o: dict[str, Any]) -> str:
 
 def event_label(a: Any) -> EventLabel:
     return EventLabel(object_label(_obj(a, 0)), object_label(_obj(a, 1)),
-                      _dt(a.tca_refined or a.tca) or datetime.now(UTC))
+                      parse_iso(a.tca_refined or a.tca) or datetime.now(UTC))
 
 
 def summary_from(a: Any, maneuver: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -109,11 +103,11 @@ def along_track_geometry(cdm: Any) -> dict[str, Any] | None:
     """Each object's along-track unit vector projected on the encounter plane and its σT [m].
 
     Recomputed from the CDM the same way as the assessment (inertial states, TCA refinement,
-    encounter basis of rmm.encounter); None when the CDM does not allow it.
+    encounter basis of rmm.geometry.encounter); None when the CDM does not allow it.
     """
     try:
-        from rmm.encounter import encounter_basis, refine_tca
-        from rmm.frames import itrf_to_inertial, rtn_basis
+        from rmm.geometry.encounter import encounter_basis, refine_tca
+        from rmm.geometry.frames import itrf_to_inertial, rtn_basis
 
         states = []
         for obj in (cdm.object1, cdm.object2):
@@ -174,10 +168,10 @@ def history_from(assessments: list[Any]) -> HistoryInput | None:
     pts = [a for a in distinct_messages(assessments) if a.creation_date and a.encounter is not None]
     if len(pts) < 2:
         return None
-    latest = max(pts, key=lambda a: _dt(a.creation_date))
+    latest = max(pts, key=lambda a: parse_iso(a.creation_date))
     return HistoryInput(
         event_label(latest),
-        [_dt(a.creation_date) for a in pts],
+        [parse_iso(a.creation_date) for a in pts],
         np.array([np.nan if a.pc.recommended is None else a.pc.recommended for a in pts]),
         np.array([a.miss_distance_m for a in pts], dtype=float),
         np.array([math.sqrt(a.encounter.sigma_major_m * a.encounter.sigma_minor_m)
@@ -228,8 +222,8 @@ def plan_maneuvers(c: Any, settings: Any) -> ManeuverProducts:
     """Run the rmm.maneuver pieces the report shows for conjunction `c` (rmm.maneuver.Conjunction),
     with the config defaults. Not `rmm.maneuver.plan.plan` as a whole: its sizing and
     general-direction searches are not shown in the report and cost most of the time budget."""
-    from rmm.encounter import encounter_basis
-    from rmm.frames import rtn_basis
+    from rmm.geometry.encounter import encounter_basis
+    from rmm.geometry.frames import rtn_basis
     from rmm.maneuver import sweep
     from rmm.maneuver.analytic import max_ground_track_error
     from rmm.maneuver.plan import ground_track_inputs, recommendations_from

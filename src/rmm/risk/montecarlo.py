@@ -13,7 +13,7 @@ Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
    tests/test_montecarlo_equinoctial.py shows it). Retrograde factor f_r = −1 when the inclination
    lies in (0.95π, 1.05π). Samples whose elements are not an ellipse are left out (`invalid`).
 2. Motion: exact two-body, by the mean longitude only, λ(t) = λ₀ + n t, and the equinoctial
-   Kepler equation (rmm.risk.mc.orbits; cheaper than rmm.kepler's universal variables for the
+   Kepler equation (rmm.risk.mc.orbits; cheaper than rmm.geometry.kepler's universal variables for the
    same exact motion: tests check one against the other). Each sample pair moves independently.
 3. Hits (rmm.risk.mc.search). A pair counts once if its first contact, |r2 − r1| < HBR, lies
    inside the window [t_a, t_b]: its minimum distance over the window is below the HBR and it is

@@ -1,5 +1,5 @@
 r"""Which Pc `rmm assess` recommends: NASA CARA's PcMultiStep decision (CARA note §4, §5.2, §6.2;
-/work/shared/research/curvilinear-nc.md), on numbers only. rmm.assess3d computes the numbers and
+/work/shared/research/curvilinear-nc.md), on numbers only. rmm.assess.steps3d computes the numbers and
 calls these functions in this order:
 
 1. Data-quality gates (§4). Before any Pc: a position variance >= (0.99·10·6378135 m)²

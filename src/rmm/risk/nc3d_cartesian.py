@@ -10,10 +10,10 @@ objects" (AAS 12-247). Everything is inertial, SI, with both states and 6×6 cov
 
 Model
 -----
-1. Mean motion. Both mean states are propagated with two-body motion (``rmm.kepler.propagate``):
+1. Mean motion. Both mean states are propagated with two-body motion (``rmm.geometry.kepler.propagate``):
    x̄_i(t) = K(x̄_i(0), t). Relative mean state: ρ̄(t) = r̄₂(t) − r̄₁(t),  ū(t) = v̄₂(t) − v̄₁(t).
 2. Covariance. Each 6×6 covariance is propagated linearly with the two-body state-transition matrix
-   (``rmm.kepler.stm``):  C_i(t) = Φ_i(t) C_i(0) Φ_i(t)ᵀ.  The objects are uncorrelated, so the
+   (``rmm.geometry.kepler.stm``):  C_i(t) = Φ_i(t) C_i(0) Φ_i(t)ᵀ.  The objects are uncorrelated, so the
    relative state x = (ρ, u) is Gaussian with covariance  C(t) = C₁(t) + C₂(t), blocks
    C_ρρ, C_ρu, C_uρ = C_ρuᵀ, C_uu.
 3. Rate. A collision starts when the relative position enters the hard-body sphere |ρ| = R. The
@@ -381,7 +381,7 @@ class _Events:
     def moments(self, ev: np.ndarray, t: np.ndarray, position_only: bool = False):
         """Relative mean position, velocity, covariance of events `ev` (m,) at times t (m, K):
         (m, K, 3), (m, K, 3), (m, K, 6, 6) (or (m, K, 3, 3) with `position_only`)."""
-        from rmm import kepler
+        from rmm.geometry import kepler
 
         r0 = np.stack([self.r1[ev], self.r2[ev]])[:, :, None, :]     # (2, m, 1, 3)
         v0 = np.stack([self.v1[ev], self.v2[ev]])[:, :, None, :]
@@ -1040,7 +1040,7 @@ class _Event:
         """Relative mean position, velocity and 6×6 covariance at times t (N,); with
         `position_only` the covariance is the 3×3 position block only (what the window scan and
         the sphere-node counts use: a quarter of the matrix products)."""
-        from rmm import kepler
+        from rmm.geometry import kepler
 
         # both objects in one Kepler solve, batch shape (2, N): object 1, object 2
         r0 = np.stack([self.r1, self.r2])[:, None, :]

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from rmm.kepler import orbit_period
+from rmm.geometry.kepler import orbit_period
 
 _NEWTON_STEPS = 30
 _GRID_PER_ORBIT = 64

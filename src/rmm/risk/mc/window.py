@@ -22,7 +22,7 @@ import numpy as np
 
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
-from rmm.kepler import orbit_period
+from rmm.geometry.kepler import orbit_period
 
 __all__ = ["coppola_bounds", "default_window", "encounter_segment", "required_samples",
            "sdmc_window"]
@@ -130,7 +130,7 @@ def encounter_segment(r1, v1, r2, v2, tau_m: float = 0.0, mu: float = MU_EARTH):
     min(0, τ_m) and after max(0, τ_m) (CARA note §3.2: 51 samples over ±min(1.1 max(P1, P2),
     2.2 min(P1, P2)), interior maxima refined by bisection on the sign of (d²)' to P0/100 and
     below); ∓P0/2 when a bracketing maximum is missing (P0 = min(P1, P2))."""
-    from rmm.kepler import propagate
+    from rmm.geometry.kepler import propagate
 
     r1, v1, r2, v2 = (np.asarray(x, float) for x in (r1, v1, r2, v2))
     periods = orbit_period(np.stack([r1, r2]), np.stack([v1, v2]), mu)

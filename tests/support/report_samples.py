@@ -113,13 +113,14 @@ def report_input(history_too: bool = True) -> ReportInput:
 def synthetic_assessment(miss_rtn=(30.0, 150.0, 0.0), sigma_rtn=(40.0, 300.0, 30.0), hbr=10.0,
                          message_id="SYNTH-LEO-0001", conjunction_id=None,
                          created=None):
-    """An Assessment of rmm.maneuver.synthetic.leo_crossing built with the public geometry and Pc
+    """An Assessment of support.synthetic.leo_crossing built with the public geometry and Pc
     functions (no CDM reader needed), and the states the maneuver sweep needs."""
-    from rmm.assess import Assessment, ObjectSummary, _encounter2d
-    from rmm.encounter import encounter_geometry
-    from rmm.frames import rtn_basis
-    from rmm.maneuver._deps import foster
-    from rmm.maneuver.synthetic import leo_crossing
+    from rmm.assess import Assessment, ObjectSummary
+    from rmm.assess.steps2d import encounter2d
+    from rmm.geometry.encounter import encounter_geometry
+    from rmm.geometry.frames import rtn_basis
+    from rmm.risk.pc2d import foster
+    from support.synthetic import leo_crossing
 
     r1, v1, r2, v2, cov, hbr = leo_crossing(miss_rtn=miss_rtn, sigma_rtn=sigma_rtn, hbr=hbr)
     enc = encounter_geometry(r1, v1, cov, r2, v2, np.zeros((3, 3)))
@@ -131,7 +132,7 @@ def synthetic_assessment(miss_rtn=(30.0, 150.0, 0.0), sigma_rtn=(40.0, 300.0, 30
                    miss_distance_m=float(np.linalg.norm(r2 - r1)),
                    miss_rtn_m=(np.asarray(rtn_basis(r1, v1)) @ (r2 - r1)).tolist(),
                    relative_speed_mps=float(np.linalg.norm(v2 - v1)),
-                   encounter=_encounter2d(miss_xy, cov_xy), hbr_m=hbr, hbr_source="config",
+                   encounter=encounter2d(miss_xy, cov_xy), hbr_m=hbr, hbr_source="config",
                    pc_reported=pc * 1.2, risk="RED" if pc >= 1e-4 else "YELLOW",
                    alert=pc >= 1e-5, alert_pc=1e-5)
     a.objects = [ObjectSummary("OBJECT1", "12345", "SAT-A", has_covariance=True),

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from rmm.assess.result import McSummary, Nc3dSummary
 from rmm.errors import RmmError
 from rmm.risk.multistep import (
     Cutoffs,
@@ -176,7 +177,6 @@ def _nc3d(a, inputs: tuple, window: str | None):
 
 def _with_nc3d(a, e: Evidence, res, window: str | None, cut: Cutoffs) -> Evidence:
     """a.nc3d and a.pc.nc3d* from the result, the 3-D indicators; the evidence with them."""
-    from rmm.assess import Nc3dSummary
 
     if res is None:
         return e
@@ -214,7 +214,6 @@ def _montecarlo(a, inputs: tuple, res, why: str, settings) -> McEvidence | None:
     when the 3-D Nc had violations or did not converge; the Monte Carlo's own default window
     (Coppola's bounds within ±P/4) without a 3-D result. Sized for ~400 hits at the larger of
     the 2-D and 3-D values (montecarlo.samples = 0), capped at montecarlo.max_samples."""
-    from rmm.assess import McSummary
     from rmm.risk.montecarlo import montecarlo_pc, required_samples, sdmc_window
 
     m = settings.montecarlo

@@ -14,7 +14,7 @@ import numpy as np
 import typer
 
 from rmm import fmt
-from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
+from rmm.cli.app import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
 from rmm.errors import ConfigError, RmmError
 from rmm.fsutil import usable_dir
 
@@ -259,8 +259,8 @@ def maneuver(
                        ] = False,
 ) -> None:
     """Plan an avoidance maneuver: Δv × epoch sweep (Aida §3), sizing (Chan), recommendations."""
+    from rmm.assess.conjunction import conjunction_from_cdm
     from rmm.config import load_config
-    from rmm.maneuver.from_cdm import conjunction_from_cdm
     from rmm.maneuver.plan import plan
 
     lenient = lenient_reading(strict, lenient)

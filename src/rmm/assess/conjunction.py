@@ -1,6 +1,7 @@
-"""A Conjunction (inertial states, combined covariance, HBR at TCA) from a CDM, through rmm.assess.
+"""A Conjunction (inertial states, combined covariance, HBR at TCA) from a CDM: the maneuver
+planner's input.
 
-The CDM → inertial conversion is rmm.assess's (frames, ITRF → pseudo-inertial, RTN covariance
+The CDM → inertial conversion is rmm.assess.inputs' (frames, ITRF → pseudo-inertial, RTN covariance
 rotation with the CDM's own states before the TCA refinement, covariance checks, HBR precedence);
 nothing of it is re-implemented here.
 """
@@ -8,12 +9,17 @@ nothing of it is re-implemented here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
 
+from rmm.assess.hbr import resolve_hbr
+from rmm.assess.inputs import checked_covariance, describe, inertial_states
+from rmm.assess.result import Assessment
 from rmm.config import Settings
 from rmm.errors import CovarianceError, GeometryError
+from rmm.fmt import iso
 from rmm.maneuver.gsoc import Conjunction
 
 
@@ -43,24 +49,14 @@ def conjunction_from_cdm(path: Path | str, settings: Settings,
 def conjunction_from_read(res, path: Path | str, settings: Settings,
                           hbr_override: float | None = None) -> CdmConjunction:
     """`conjunction_from_cdm` of a CDM already read (`rmm.cdm.ReadResult`) from `path`."""
-    from datetime import timedelta
-
-    from rmm.assess import (
-        Assessment,
-        _checked_covariance,
-        _describe,
-        _inertial_states,
-        _iso,
-        resolve_hbr,
-    )
-    from rmm.encounter import refine_tca
-    from rmm.frames import cov_rtn_to_inertial
+    from rmm.geometry.encounter import refine_tca
+    from rmm.geometry.frames import cov_rtn_to_inertial
 
     cdm = res.cdm
     a = Assessment(file=str(path))
-    _describe(cdm, a)
-    r1, v1, r2, v2 = _inertial_states(cdm, a)
-    covs = [_checked_covariance(obj, s, a)
+    describe(cdm, a)
+    r1, v1, r2, v2 = inertial_states(cdm, a)
+    covs = [checked_covariance(obj, s, a)
             for obj, s in ((cdm.object1, a.objects[0]), (cdm.object2, a.objects[1]))]
     if covs[0] is None and covs[1] is None:
         raise CovarianceError(f"{path}: neither object has a covariance: no Pc can be computed")
@@ -80,7 +76,7 @@ def conjunction_from_read(res, path: Path | str, settings: Settings,
     names = [s.name or s.designator or s.label for s in a.objects]
     return CdmConjunction(
         Conjunction.make(r1, v1, r2, v2, pos, hbr), str(path),
-        _iso(tca + timedelta(seconds=float(dt))) if tca is not None else None, source, names,
+        iso(tca + timedelta(seconds=float(dt))) if tca is not None else None, source, names,
         [s.designator for s in a.objects],
         list(res.warnings) + a.warnings + a.covariance_notes + ([note] if note else []),
         cov6=(full[0], full[1]))

@@ -4,7 +4,7 @@
   own states);
 * a debris-like encounter whose secondary is a Gaussian in equinoctial elements with a long
   in-track (mean-longitude) spread, and its Pc by a deterministic quadrature: the mean longitude
-  on a dense grid, and for each value the exact two-body closest approach (rmm.kepler) of the
+  on a dense grid, and for each value the exact two-body closest approach (rmm.geometry.kepler) of the
   conditional mean with a linear 2-D Pc of the conditional Gaussian (rmm.risk.foster). Within a
   slice the uncertainty is ~1 km and the encounter lasts ~0.1 s, so the linear short-encounter
   Pc is exact there; the curvature of the in-track spread is carried by the exact motion of the
@@ -19,12 +19,12 @@ import numpy as np
 
 from rmm.cdm import read_cdm
 from rmm.constants import MU_EARTH
-from rmm.frames import cov_rtn_to_inertial
 from rmm.geometry import equinoctial as eq
-from rmm.kepler import propagate, propagate_stm
+from rmm.geometry.frames import cov_rtn_to_inertial
+from rmm.geometry.kepler import propagate, propagate_stm
 from rmm.risk import foster
 
-CARA = Path(__file__).parent / "data" / "cara"
+CARA = Path(__file__).parents[1] / "data" / "cara"
 
 
 def cara_case(name: str):

@@ -9,271 +9,32 @@ inertial state of the object (as CARA and Orekit do), then the states alone are 
 the refined TCA for the 2-D Pc (covariances unchanged); the 3-D checks get the CDM's own states.
 Units: SI (m, m/s, m², s). Assumptions of the 2-D Pc (Aida §2.1): straight-line relative motion,
 static, uncorrelated Gaussian position errors. Whether they hold, and which Pc is recommended, is
-NASA CARA's PcMultiStep decision (rmm.risk.multistep documents it, rmm.assess3d computes it):
+NASA CARA's PcMultiStep decision (rmm.risk.multistep documents it, rmm.assess.steps3d computes it):
 data-quality gates, the 2-D Pc, CARA's usage-violation indicators, the curvilinear 3-D Nc where
 they fire, the Monte Carlo where 2-D and 3-D disagree. `pc.recommended` is the only number the
 risk level reads; `pc.recommended_reason` says why it is that one.
 
-HBR precedence (the first that applies):
-  1. `hbr_override` (the CLI's `--hbr`), source "cli";
-  2. CDM 2.0 `HBR` of the objects (per object): the pair HBR is their sum; when only one object
-     gives it, the other object's config default radius is added, source "cdm_hbr";
-  3. a CARA-style `COMMENT HBR = … [m]` (`Cdm.comment_hbr`, already the pair HBR), "cdm_comment";
-  4. the config defaults `risk.primary_radius_m + risk.secondary_radius_m`, source "config".
+The HBR: rmm.assess.hbr (its precedence rules).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, is_dataclass
-from datetime import datetime, timedelta
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from rmm.assess.hbr import resolve_hbr
+from rmm.assess.inputs import checked_covariance, describe, inertial_states
+from rmm.assess.result import (
+    Assessment,
+    Encounter2D,
+)
 from rmm.config import RiskSettings, Settings
-from rmm.errors import ConfigError, CovarianceError, GeometryError, RmmError
-from rmm.risk.multistep import MAX_POSITION_VARIANCE, huge_position_variance
-
-DIAGONAL_KEYS = ("CR_R", "CT_T", "CN_N", "CRDOT_RDOT", "CTDOT_TDOT", "CNDOT_NDOT")
-
-
-# ----------------------------------------------------------------------------- result structure
-
-
-@dataclass
-class PcResult:
-    """Probabilities of collision by method; None where a method was not run or does not apply."""
-
-    foster: float | None = None  # Aida eq. 1, exact 2-D integral
-    chan: float | None = None  # Chan eqs. 1-3, analytic cross-check (series, slight bias)
-    max: float | None = None  # the maximum Pc that applies (max_method)
-    max_method: str | None = None  # "alfano" (covariance scaling, Aida eqs. 2-3) or "frisbee"
-    alfano_max: float | None = None
-    alfano_k2: float | None = None  # scale factor k² of the maximum (Aida eq. 3)
-    dilution_side: bool | None = None  # the actual covariance is larger than the worst-case one
-    frisbee_max: float | None = None  # one object without covariance
-    nc3d: float | None = None  # min(Nc, 1) of the curvilinear 3-D Nc when converged (rmm.risk.nc3d)
-    nc3d_nc: float | None = None  # Nc, the expected number of collisions (also when not converged)
-    nc3d_cartesian: float | None = None  # rmm 0.1's Cartesian 3-D Pc (validity.nc3d_cartesian)
-    montecarlo: float | None = None  # equinoctial two-body Monte Carlo (Assessment.montecarlo)
-    montecarlo_ci95: list[float] | None = None
-    montecarlo_samples: int | None = None
-    montecarlo_hits: int | None = None
-    recommended: float | None = None  # the number the risk level and the alert use
-    recommended_method: str | None = None  # foster, foster_unvalidated, frisbee_max, nc3d, montecarlo
-    recommended_reason: str | None = None  # why (rmm.risk.multistep)
-    unavailable_reason: str | None = None  # why no 2-D Pc was computed
-
-
-@dataclass
-class ObjectSummary:
-    label: str  # "OBJECT1" / "OBJECT2"
-    designator: str | None = None
-    name: str | None = None
-    international_designator: str | None = None
-    object_type: str | None = None
-    ref_frame: str | None = None
-    covariance_method: str | None = None
-    maneuverable: str | None = None
-    has_covariance: bool | None = None
-    hbr_m: float | None = None
-
-
-@dataclass
-class Encounter2D:
-    """The encounter-plane quantities the Pc was computed from (after any repair)."""
-
-    miss_xy_m: list[float]
-    cov_xy_m2: list[list[float]]
-    sigma_major_m: float
-    sigma_minor_m: float
-    angle_deg: float  # major axis from the plane's x axis (≈ object 1 radial), degrees
-    mahalanobis: float
-
-
-@dataclass
-class Nc3dSummary:
-    """What an analyst checks of the curvilinear 3-D Nc (rmm.risk.nc3d.Nc3dResult); times in s
-    from the CDM's TCA."""
-
-    window: str  # initial window: "coppola" (CARA method 3.0) or "segment" (method 3.5)
-    converged: bool
-    reason: str | None = None  # why not converged
-    pc: float | None = None
-    nc: float | None = None
-    peak_s: float | None = None  # peak collision rate (TpeakConj)
-    conjunction_s: list[float | None] | None = None  # [TaConj, TbConj]
-    segment_s: list[float | None] | None = None  # encounter segment [T_A, T_B]
-    segment_found: bool | None = None  # False: CARA's -+P/2 fallback
-    coppola_s: list[float | None] | None = None  # Coppola's linear bounds [tau0, tau1]
-    grid_s: list[float | None] | None = None  # final grid span
-    pop_iterations_max: int | None = None
-    pop_iterations_mean: float | None = None
-    pop_failures: int | None = None
-    pop_unconverged: int | None = None
-    avg_leb_numb: float | None = None
-    rate_evaluations: int | None = None
-    refinements: int | None = None
-    indicators: dict[str, float | None] = field(default_factory=dict)  # CARA's 3-D indicators
-    indicator_cutoffs: dict[str, float] = field(default_factory=dict)
-    violations: list[str] = field(default_factory=list)
-
-
-@dataclass
-class McSummary:
-    """The equinoctial (or Cartesian) two-body Monte Carlo run by rmm assess (rmm.risk.montecarlo);
-    times in s from the CDM's TCA."""
-
-    why: str  # what asked for it: the decision's question, --mc or montecarlo.auto
-    sampling: str
-    estimate: float | None = None
-    ci95: list[float | None] | None = None
-    hits: int | None = None
-    trials: int | None = None
-    samples: int | None = None
-    capped: bool = False  # the sized sample count was cut at montecarlo.max_samples
-    seed: int | None = None
-    window_s: list[float] | None = None  # the window used
-    window_requested_s: list[float] | None = None  # from nc3d (CARA's SDMC rule) or the default
-    window_widened: bool | None = None
-    window_covers: bool | None = None  # every sampled encounter inside the window
-    limits_s: list[float] | None = None
-    hits_near_edges: int | None = None  # CARA's SDMC 'extended': hits in the first/last 5 %
-    contact_at_start: int | None = None
-    invalid_samples: int | None = None
-
-
-@dataclass
-class Assessment:
-    file: str | None = None
-    message_id: str | None = None
-    conjunction_id: str | None = None
-    originator: str | None = None
-    creation_date: str | None = None
-    cdm_version: str | None = None
-    objects: list[ObjectSummary] = field(default_factory=list)
-    frame: str | None = None  # the inertial frame the geometry was computed in
-    tca: str | None = None  # the CDM's TCA (ISO 8601 UTC)
-    tca_refined: str | None = None  # TCA + tca_shift_s: the closest approach of the given states
-    tca_shift_s: float | None = None
-    miss_distance_m: float | None = None  # at the refined TCA
-    miss_distance_reported_m: float | None = None
-    miss_rtn_m: list[float] | None = None  # object 2 relative to object 1, object 1's RTN
-    relative_speed_mps: float | None = None
-    relative_velocity_rtn_mps: list[float] | None = None
-    encounter: Encounter2D | None = None
-    hbr_m: float | None = None
-    hbr_source: str | None = None  # "cli", "cdm_hbr", "cdm_comment", "config"
-    hbr_shape: str | None = None  # "circle", "square", "square-equal-area" (risk.hbr_shape)
-    pc: PcResult = field(default_factory=PcResult)
-    pc_reported: float | None = None  # the CDM's own COLLISION_PROBABILITY
-    pc_reported_method: str | None = None
-    pc_relative_difference: float | None = None  # (foster - reported) / reported
-    covariance_repaired: bool = False
-    covariance_notes: list[str] = field(default_factory=list)
-    # CARA's usage-violation indicators of the 2-D Pc (rmm.risk.usage), filled by rmm.assess3d:
-    short_term_valid: bool | None = None  # none fired and all converged; None = not computed
-    violations: list[str] = field(default_factory=list)  # the indicators that fired
-    indicators: dict[str, Any] = field(default_factory=dict)  # npd_* (bool), extended, offset, inaccurate
-    indicator_cutoffs: dict[str, float] = field(default_factory=dict)
-    indicators_converged: bool | None = None
-    usage: dict[str, Any] | None = None  # the indicators' diagnostics (times, sigmas, 2D-Nc limits)
-    orbital_period_s: float | None = None  # the shorter of the two periods
-    nc3d: Nc3dSummary | None = None  # the curvilinear 3-D Nc, where the indicators fired
-    montecarlo: McSummary | None = None  # the Monte Carlo, where it ran
-    risk: str | None = None  # level name from risk.levels, by pc.recommended
-    alert: bool | None = None  # pc.recommended >= risk.alert_pc
-    alert_pc: float | None = None
-    warnings: list[str] = field(default_factory=list)
-    error: str | None = None  # the one-line reason when the file could not be assessed
-
-    @property
-    def assessed(self) -> bool:
-        """True when a recommended Pc exists (so a risk level could be given)."""
-        return self.error is None and self.pc.recommended is not None
-
-    def to_json(self) -> dict[str, Any]:
-        """A JSON-ready dict (NaN and infinities become null); equal to _json_safe(asdict(self)),
-        without asdict's deep copies (a batch makes one per CDM)."""
-        return _json_safe(self)
-
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> Assessment:
-        """The Assessment back from `to_json` (keys it does not know, e.g. batch's, are ignored)."""
-        fields = _known(cls, data)
-        fields["objects"] = [ObjectSummary(**_known(ObjectSummary, o))
-                             for o in data.get("objects") or []]
-        fields["pc"] = PcResult(**_known(PcResult, data.get("pc") or {}))
-        enc = data.get("encounter")
-        fields["encounter"] = None if enc is None else Encounter2D(**_known(Encounter2D, enc))
-        for name, kind in (("nc3d", Nc3dSummary), ("montecarlo", McSummary)):
-            part = data.get(name)
-            fields[name] = None if part is None else kind(**_known(kind, part))
-        return cls(**fields)
-
-
-def _known(kind: type, data: dict[str, Any]) -> dict[str, Any]:
-    names = kind.__dataclass_fields__
-    return {k: v for k, v in data.items() if k in names}
-
-
-_AS_IS = frozenset({str, int, bool, type(None)})  # exact types returned unchanged
-_FIELDS: dict[type, tuple[str, ...] | None] = {}  # dataclass type -> field names (None: not one)
-
-
-def _json_safe(x: Any) -> Any:
-    """`x` as JSON-ready values: dataclasses as dicts (field order), tuples and arrays as lists,
-    numpy scalars as Python ones, NaN and infinities as None. The common exact types (str, int,
-    bool, None, float, list, dict, the result dataclasses) take a fast path without isinstance
-    chains; anything else goes through `_json_safe_other`, which gives the same values."""
-    t = type(x)
-    if t in _AS_IS:
-        return x
-    if t is float:
-        return x if _isfinite(x) else None
-    if t is list:
-        return [v if type(v) in _AS_IS or (type(v) is float and _isfinite(v)) else _json_safe(v)
-                for v in x]
-    if t is dict:
-        return {k: v if type(v) in _AS_IS or (type(v) is float and _isfinite(v))
-                else _json_safe(v) for k, v in x.items()}
-    names = _FIELDS.get(t, ())
-    if names == ():
-        plain = is_dataclass(t) and not issubclass(t, str | int)
-        names = _FIELDS[t] = tuple(t.__dataclass_fields__) if plain else None
-    if names is None:
-        return _json_safe_other(x)
-    out = {}
-    for name in names:
-        v = getattr(x, name)
-        out[name] = (v if type(v) in _AS_IS or (type(v) is float and _isfinite(v))
-                     else _json_safe(v))
-    return out
-
-
-def _json_safe_other(x: Any) -> Any:
-    """`_json_safe` of the less common types (subclasses, tuples, numpy values, unknown ones)."""
-    if isinstance(x, str | bool | int | None):
-        return x
-    if is_dataclass(x) and not isinstance(x, type):
-        return {name: _json_safe(getattr(x, name)) for name in x.__dataclass_fields__}
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _json_safe(x.tolist())
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
-_isfinite = math.isfinite
-
+from rmm.errors import CovarianceError, RmmError
+from rmm.fmt import iso
 
 # ----------------------------------------------------------------------------- entry points
 
@@ -355,44 +116,6 @@ def _get(obj: Any, name: str, default: Any = None) -> Any:
     return getattr(obj, name, default) if obj is not None else default
 
 
-def _iso(t: datetime | None) -> str | None:
-    if t is None:
-        return None
-    return t.isoformat(timespec="microseconds").replace("+00:00", "Z")
-
-
-def _describe(cdm: Any, a: Assessment) -> None:
-    """Header and object identity: filled first so that even a refused CDM says what it was."""
-    h, rel = cdm.header, cdm.relative
-    a.message_id = _get(h, "message_id")
-    a.originator = _get(h, "originator")
-    a.creation_date = _iso(_get(h, "creation_date"))
-    a.cdm_version = _get(h, "version")
-    a.conjunction_id = _get(rel, "conjunction_id")
-    a.tca = _iso(_get(rel, "tca"))
-    a.miss_distance_reported_m = _get(rel, "miss_distance")
-    a.pc_reported = _get(rel, "collision_probability")
-    a.pc_reported_method = _get(rel, "collision_probability_method")
-    for label, obj in (("OBJECT1", cdm.object1), ("OBJECT2", cdm.object2)):
-        md, data = obj.metadata, obj.data
-        a.objects.append(ObjectSummary(
-            label=label,
-            designator=_str(_get(md, "object_designator")),
-            name=_str(_get(md, "object_name")),
-            international_designator=_str(_get(md, "international_designator")),
-            object_type=_str(_get(md, "object_type")),
-            ref_frame=_str(_get(md, "ref_frame")),
-            covariance_method=_str(_get(md, "covariance_method")),
-            maneuverable=_str(_get(md, "maneuverable")),
-            hbr_m=_get(data, "hbr"),
-        ))
-
-
-def _str(x: Any) -> str | None:
-    if x is None:
-        return None
-    return str(getattr(x, "value", x))
-
 
 class _Events:
     """The CDMs of a chunk that passed the per-CDM checks, stacked: row i is assessment a[i].
@@ -448,9 +171,9 @@ def _gather(cdms: list[Any], out: list[Assessment], settings: Settings,
     rows = []
     for cdm, a in zip(cdms, out, strict=True):
         try:
-            _describe(cdm, a)
-            r1, v1, r2, v2 = _inertial_states(cdm, a)
-            covs = [_checked_covariance(obj, summary, a)
+            describe(cdm, a)
+            r1, v1, r2, v2 = inertial_states(cdm, a)
+            covs = [checked_covariance(obj, summary, a)
                     for obj, summary in ((cdm.object1, a.objects[0]), (cdm.object2, a.objects[1]))]
             if covs[0] is None and covs[1] is None:
                 raise CovarianceError("neither object has a covariance: no Pc can be computed")
@@ -507,7 +230,7 @@ def _no_encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> None
 def _refine_tca(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     """Shift both states linearly to the closest approach (the CDM TCA is rounded) into r1t, v1t,
     r2t, v2t; the CDM's own states and the inertial covariances stay as they are."""
-    from rmm.encounter import MIN_RELATIVE_SPEED, refine_tca
+    from rmm.geometry.encounter import MIN_RELATIVE_SPEED, refine_tca
 
     cfg = settings.assess
     speed = np.linalg.norm(ev.v2[ix] - ev.v1[ix], axis=-1)
@@ -520,7 +243,7 @@ def _refine_tca(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
         a = ev.a[i]
         a.tca_shift_s = shift
         if ev.tca[i] is not None:
-            a.tca_refined = _iso(ev.tca[i] + timedelta(seconds=shift))
+            a.tca_refined = iso(ev.tca[i] + timedelta(seconds=shift))
         if abs(shift) > cfg.max_tca_shift_s:
             a.warnings.append(f"TCA refinement moved the closest approach by {shift:+.3f} s "
                               f"(more than assess.max_tca_shift_s = {cfg.max_tca_shift_s:g} s)")
@@ -529,7 +252,7 @@ def _refine_tca(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
 
 def _rtn_refusals(ev: _Events, ix: np.ndarray, r: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Refuse the events whose RTN frame does not exist (zero position or r × v)."""
-    from rmm.frames import rtn_basis
+    from rmm.geometry.frames import rtn_basis
 
     with np.errstate(invalid="ignore", over="ignore"):
         ok = ((np.linalg.norm(r[ix], axis=-1) > 0)
@@ -540,7 +263,7 @@ def _rtn_refusals(ev: _Events, ix: np.ndarray, r: np.ndarray, v: np.ndarray) -> 
 def _relative_rtn(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     """Object 2 relative to object 1 at the refined TCA, in object 1's RTN frame there, and the
     miss distance."""
-    from rmm.frames import rtn_basis
+    from rmm.geometry.frames import rtn_basis
 
     ix = _rtn_refusals(ev, ix, ev.r1t, ev.v1t)
     basis1 = rtn_basis(ev.r1t[ix], ev.v1t[ix])
@@ -555,11 +278,11 @@ def _relative_rtn(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray
 
 
 def _inertial_covariances(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
-    """Each object's RTN covariance in the inertial frame (rmm.frames.cov_rtn_to_inertial), rotated
+    """Each object's RTN covariance in the inertial frame (rmm.geometry.frames.cov_rtn_to_inertial), rotated
     with the CDM's own state of that object: a CDM's RTN frame is the one of its state at its TCA
     (CARA rotates with that state, then refines the TCA; rotating with the refined state instead
     moves Pc by up to 1.5 % on thin CARA covariances)."""
-    from rmm.frames import cov_rtn_to_inertial
+    from rmm.geometry.frames import cov_rtn_to_inertial
 
     ld = np.longdouble
     for r, v, has, cov, cin in ((ev.r1, ev.v1, ev.has1, ev.cov1, ev.cin1),
@@ -567,7 +290,7 @@ def _inertial_covariances(ev: _Events, ix: np.ndarray, settings: Settings) -> np
         ix = np.concatenate([_rtn_refusals(ev, ix[has[ix]], r, v), ix[~has[ix]]])
         ix.sort()
         j = ix[has[ix]]
-        # in long double for the 2-D path (rmm.encounter.precise_plane says why)
+        # in long double for the 2-D path (rmm.geometry.encounter.precise_plane says why)
         full = cov_rtn_to_inertial(cov[j].astype(ld), r[j].astype(ld), v[j].astype(ld))
         cin[j] = full.astype(float)
         ev.pos_ld[j] += full[:, :3, :3]
@@ -578,8 +301,8 @@ def _encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndar
     """Encounter-plane miss and combined covariance (Aida §2.4) at the refined TCA, repaired
     when not PD (eigenvalues clipped at (1e-4 HBR)², rmm.risk.maxpc.repair_cov2), and their
     principal-axes form in extended precision, which the Pc is computed from
-    (rmm.encounter.precise_plane)."""
-    from rmm.encounter import precise_plane
+    (rmm.geometry.encounter.precise_plane)."""
+    from rmm.geometry.encounter import precise_plane
     from rmm.risk.maxpc import repair_cov2
 
     enc = precise_plane(ev.r1[ix], ev.v1[ix], ev.r2[ix], ev.v2[ix], ev.dt[ix], ev.pos_ld[ix])
@@ -598,7 +321,7 @@ def _encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndar
         a.covariance_notes.append(
             f"combined encounter-plane covariance not positive definite (eigenvalues "
             f"{e[0]:.4g}, {e[1]:.4g} m²): repaired by eigenvalue clipping")
-    for i, e in zip(ix.tolist(), _encounter2d_many(ev.miss_xy[ix], ev.cov_xy[ix]), strict=True):
+    for i, e in zip(ix.tolist(), encounter2d_many(ev.miss_xy[ix], ev.cov_xy[ix]), strict=True):
         ev.a[i].encounter = e
         ev.a[i].hbr_shape = settings.risk.hbr_shape
     return ix
@@ -614,7 +337,7 @@ def _pc_2d(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
 
     shape = settings.risk.hbr_shape
     # the principal-axes form: Pc is invariant under the rotation of the plane, and the thin
-    # covariances keep their small eigenvalue (rmm.encounter.precise_plane)
+    # covariances keep their small eigenvalue (rmm.geometry.encounter.precise_plane)
     miss, hbr = ev.miss_p[ix], ev.hbr[ix]
     cov = np.zeros((ix.size, 2, 2))
     cov[:, 0, 0], cov[:, 1, 1] = ev.var_p[ix, 0], ev.var_p[ix, 1]
@@ -669,12 +392,12 @@ def _fill_pc(a: Assessment, frisbee: bool, pf: float, pch: float, pm: float, k2:
 
 
 def _checks_3d(ev: _Events, ix: np.ndarray, settings: Settings, slow: np.ndarray) -> None:
-    """nc3d, usage-violation indicators, Monte Carlo and the recommendation (rmm.assess3d).
+    """nc3d, usage-violation indicators, Monte Carlo and the recommendation (rmm.assess.steps3d).
 
     Given the CDM's own states (not moved to the refined TCA: CARA passes the states that are
     NOT TCA-corrected to its 2D-Nc/3D-Nc, research note §5.2 step 5) and the inertial
     covariances; the nc3d and Monte Carlo times are therefore seconds from the CDM's TCA."""
-    from rmm.assess3d import apply_3d_many
+    from rmm.assess.steps3d import apply_3d_many
 
     ix = ix[ev.alive[ix]]
     shape = settings.risk.hbr_shape
@@ -718,83 +441,8 @@ def _clip_pc(x: Any) -> float | None:
     return min(max(v, 0.0), 1.0)
 
 
-def _inertial_states(cdm: Any, a: Assessment) -> tuple[np.ndarray, ...]:
-    """Both states at TCA in one inertial frame [m, m/s] (rmm.frames.pair_in_inertial)."""
-    from rmm.frames import ITRF_FRAMES, normalise_frame, pair_in_inertial
-
-    states = []
-    for obj, label in ((cdm.object1, "OBJECT1"), (cdm.object2, "OBJECT2")):
-        x = _get(obj.data, "state")
-        x = None if x is None else np.asarray(x, dtype=float)
-        if x is None or x.shape != (6,) or not np.all(np.isfinite(x)):
-            raise GeometryError(f"{label}: state vector missing or not finite")
-        states.append(x)
-    f1, f2 = (s.ref_frame or "<missing>" for s in a.objects)
-    r1, v1, r2, v2 = pair_in_inertial(states[0], f1, states[1], f2)
-    n1, n2 = normalise_frame(f1), normalise_frame(f2)
-    if n1 != n2:
-        a.warnings.append(f"objects in different frames ({n1}, {n2}) treated as one "
-                          f"(their offset is tens of milliarcseconds, up to ~1 m in LEO)")
-    a.frame = f"{n1} -> pseudo-inertial at TCA" if n1 in ITRF_FRAMES else n1
-    return r1, v1, r2, v2
-
-
-def _checked_covariance(obj: Any, summary: ObjectSummary, a: Assessment) -> np.ndarray | None:
-    """The object's 6×6 RTN covariance, or None when it has none (absent, or zero position block).
-
-    Refuses (CovarianceError) negative or non-finite variances and COVARIANCE_METHOD = DEFAULT.
-    """
-    label = summary.label
-    cov = _get(obj.data, "covariance_rtn")
-    if cov is not None:
-        cov = np.asarray(cov, dtype=float)
-    if cov is None or (np.all(np.isfinite(cov[:3, :3])) and not np.any(cov[:3, :3])):
-        summary.has_covariance = False
-        return None
-    summary.has_covariance = True
-    if not np.all(np.isfinite(cov)):
-        raise CovarianceError(f"{label}: covariance has non-finite values")
-    diag = np.diag(cov)
-    bad = [f"{k} = {d:.4g}" for k, d in zip(DIAGONAL_KEYS, diag, strict=True) if d < 0]
-    if bad:
-        raise CovarianceError(f"{label}: negative variance {', '.join(bad)}: covariance unusable")
-    if huge_position_variance(cov):  # CARA note §4: PcMultiStep's first data-quality gate
-        raise CovarianceError(f"{label}: a position variance is at or above (0.99 x 10 Earth radii)"
-                              f"² = {MAX_POSITION_VARIANCE:.4g} m²: covariance unusable (CARA "
-                              f"computes no Pc from it)")
-    if (summary.covariance_method or "").upper() == "DEFAULT":
-        raise CovarianceError(f"{label}: COVARIANCE_METHOD = DEFAULT: a default covariance says "
-                              f"nothing about this object's uncertainty; refusing to compute a Pc")
-    ev = np.linalg.eigvalsh(cov[:3, :3])
-    if ev[0] <= 0:
-        a.covariance_notes.append(f"{label} position covariance not positive definite "
-                                  f"(smallest eigenvalue {ev[0]:.4g} m²)")
-    return cov
-
-
-def resolve_hbr(cdm: Any, risk: RiskSettings, hbr_override: float | None = None
-                ) -> tuple[float, str]:
-    """The pair hard-body radius [m] and where it came from (see the module docstring)."""
-    if hbr_override is not None:
-        if not (math.isfinite(hbr_override) and hbr_override >= 0):
-            raise ConfigError(f"--hbr: must be a finite radius >= 0 m, got {hbr_override}")
-        return float(hbr_override), "cli"
-    h1 = _get(cdm.object1.data, "hbr")
-    h2 = _get(cdm.object2.data, "hbr")
-    h1 = h1 if h1 is not None and math.isfinite(h1) and h1 >= 0 else None
-    h2 = h2 if h2 is not None and math.isfinite(h2) and h2 >= 0 else None
-    if h1 is not None or h2 is not None:
-        r1 = h1 if h1 is not None else risk.primary_radius_m
-        r2 = h2 if h2 is not None else risk.secondary_radius_m
-        return float(r1 + r2), "cdm_hbr"
-    hc = _get(cdm, "comment_hbr")
-    if hc is not None and math.isfinite(hc) and hc >= 0:
-        return float(hc), "cdm_comment"
-    return float(risk.primary_radius_m + risk.secondary_radius_m), "config"
-
-
-def _encounter2d(miss_xy: np.ndarray, cov_xy: np.ndarray) -> Encounter2D:
-    from rmm.encounter import mahalanobis_2d, principal_axes
+def encounter2d(miss_xy: np.ndarray, cov_xy: np.ndarray) -> Encounter2D:
+    from rmm.geometry.encounter import mahalanobis_2d, principal_axes
 
     major, minor, angle = principal_axes(cov_xy)
     return Encounter2D(
@@ -803,9 +451,9 @@ def _encounter2d(miss_xy: np.ndarray, cov_xy: np.ndarray) -> Encounter2D:
         angle_deg=math.degrees(float(angle)), mahalanobis=float(mahalanobis_2d(miss_xy, cov_xy)))
 
 
-def _encounter2d_many(miss_xy: np.ndarray, cov_xy: np.ndarray) -> list[Encounter2D]:
-    """`_encounter2d` of (n, 2) misses and (n, 2, 2) covariances, in array calls."""
-    from rmm.encounter import mahalanobis_2d, principal_axes
+def encounter2d_many(miss_xy: np.ndarray, cov_xy: np.ndarray) -> list[Encounter2D]:
+    """`encounter2d` of (n, 2) misses and (n, 2, 2) covariances, in array calls."""
+    from rmm.geometry.encounter import mahalanobis_2d, principal_axes
 
     major, minor, angle = principal_axes(cov_xy)
     maha = mahalanobis_2d(miss_xy, cov_xy)

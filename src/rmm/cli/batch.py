@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 
 from rmm import fmt
-from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, fail, lenient_reading
+from rmm.cli.app import LENIENT_ALIAS_HELP, STRICT_HELP, app, fail, lenient_reading
 
 
 class _ProgressBar:
@@ -109,7 +109,7 @@ def batch(
     folders are never scanned, even inside INBOX; only regular files are read.
     """
     from rmm.config import load_config
-    from rmm.pipeline import run_batch
+    from rmm.pipeline.batch import run_batch
 
     settings = load_config(config)  # fail early, with one line, on a bad config
     if not no_reports and settings.smtp.auto_send and settings.smtp.host:
@@ -120,7 +120,7 @@ def batch(
     lenient = lenient_reading(strict, lenient) and (lenient or not settings.batch.strict_reading)
     reports = None
     if not no_reports:
-        from rmm.report.run import BatchReports
+        from rmm.pipeline.reports import BatchReports
 
         # rendered by the worker pool, once per new alerting message of an event; built from
         # the worker's result and the event's earlier results in the state store (history.png)
@@ -168,9 +168,9 @@ def regress(
     """
     from rmm.config import load_config
     from rmm.fsutil import atomic_write_text, usable_dir
-    from rmm.inbox import check_inbox
-    from rmm.pipeline import assess_path
-    from rmm.regress import baseline_text, collect, compare, load_baseline
+    from rmm.pipeline.batch import assess_path
+    from rmm.pipeline.inbox import check_inbox
+    from rmm.pipeline.regress import baseline_text, collect, compare, load_baseline
 
     check_inbox(fixtures, "fixtures folder")
     load_config(config)

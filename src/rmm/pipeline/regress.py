@@ -57,7 +57,7 @@ def key_results(result: dict) -> dict:
 def collect(fixtures: Path, assess, warn=None) -> dict[str, dict]:
     """Key results of every CDM under `fixtures`, by relative path. `assess(path) -> dict`;
     `warn(line)` hears of entries skipped (not regular files, unreadable folders)."""
-    from rmm.inbox import find_cdm_files
+    from rmm.pipeline.inbox import find_cdm_files
 
     fixtures = Path(fixtures)
     results = {}

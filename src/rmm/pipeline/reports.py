@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from rmm.errors import ConfigError, DeliveryError, RmmError
+from rmm.fmt import parse_iso
 
 EXIT_DELIVERY = 3
 
@@ -48,8 +49,6 @@ class ReportRun:
     def events(self) -> list[list[Any]]:
         """The assessed CDMs grouped by event: the same CONJUNCTION_ID; without one, the same
         object pair with TCAs within batch.event_tca_tolerance_s of each other (chained)."""
-        from rmm.report.adapt import _dt
-
         tol = getattr(getattr(self.settings, "batch", None), "event_tca_tolerance_s", 300.0)
         by_id: dict[str, list[Any]] = {}
         by_pair: dict[tuple, list[Any]] = {}
@@ -62,10 +61,10 @@ class ReportRun:
                 by_pair.setdefault(tuple(o.designator for o in a.objects), []).append(a)
         groups = list(by_id.values())
         for items in by_pair.values():
-            items.sort(key=lambda a: _dt(a.tca).timestamp() if a.tca else 0.0)
+            items.sort(key=lambda a: parse_iso(a.tca).timestamp() if a.tca else 0.0)
             current = [items[0]]
             for prev, a in zip(items, items[1:], strict=False):
-                if prev.tca and a.tca and (_dt(a.tca) - _dt(prev.tca)).total_seconds() <= tol:
+                if prev.tca and a.tca and (parse_iso(a.tca) - parse_iso(prev.tca)).total_seconds() <= tol:
                     current.append(a)
                 else:
                     groups.append(current)
@@ -171,7 +170,7 @@ def _maneuvers(a: Any, res: Any, settings: Any) -> Any | None:
     from rmm.report.adapt import plan_maneuvers, recheck_maneuvers
 
     try:
-        from rmm.maneuver.from_cdm import conjunction_from_read
+        from rmm.assess.conjunction import conjunction_from_read
 
         cc = conjunction_from_read(res, a.file, settings, hbr_override=a.hbr_m)
         products = plan_maneuvers(cc.conjunction, settings)
@@ -238,7 +237,7 @@ def _build_without_cdm(a: Any, group: list[Any], job: ReportJob) -> BuiltReport:
 
 
 class BatchReports:
-    """`rmm batch`'s report stage (rmm.pipeline.run_batch `reports=`): the parent decides which
+    """`rmm batch`'s report stage (rmm.pipeline.batch.run_batch `reports=`): the parent decides which
     CDMs get a report (`job`), a worker renders it (`render`), the parent puts it in place in
     input order and mails it (`publish`).
 

@@ -65,7 +65,7 @@ def _by_state(r0, v0, dt, mu):
 
 
 def reference_kepler_module():
-    """A stand-in for rmm.kepler (same contract) built on the numerical integrator above."""
+    """A stand-in for rmm.geometry.kepler (same contract) built on the numerical integrator above."""
 
     def propagate(r0, v0, dt, mu=MU_EARTH):
         shape, r, v, _ = _by_state(r0, v0, dt, mu)
@@ -75,7 +75,7 @@ def reference_kepler_module():
         shape, _, _, phi = _by_state(r0, v0, dt, mu)
         return phi.reshape(shape + (6, 6))
 
-    mod = types.ModuleType("rmm.kepler")
+    mod = types.ModuleType("rmm.geometry.kepler")
     mod.propagate, mod.stm = propagate, stm
     return mod
 
@@ -214,10 +214,10 @@ CASES = ["fast_head_on", "fast_crossing", "slow_shallow", "formation", "geo"]
 
 
 def _sampled_segments(c, m, rng, t):
-    """m sample pairs from both 6-D Gaussians at TCA, propagated with rmm.kepler on the times t:
+    """m sample pairs from both 6-D Gaussians at TCA, propagated with rmm.geometry.kepler on the times t:
     the relative positions p at the start of each piecewise-linear path segment (m, k, 3) and each
     segment's closest distance to the origin (m, k)."""
-    from rmm.kepler import propagate
+    from rmm.geometry.kepler import propagate
 
     shape = (m, t.size)
     rel = 0.0
@@ -233,7 +233,7 @@ def _sampled_segments(c, m, rng, t):
 
 def montecarlo_hits(c, n, seed, batch=50_000):
     """Plain two-body Monte Carlo: sample both 6-D Gaussians at TCA, propagate every sample with
-    rmm.kepler on c["grid"], count pairs whose piecewise-linear relative path comes within HBR."""
+    rmm.geometry.kepler on c["grid"], count pairs whose piecewise-linear relative path comes within HBR."""
     rng = np.random.default_rng(seed)
     t = np.asarray(c["grid"], float)
     hits = 0
@@ -270,10 +270,10 @@ def clopper_pearson(hits, n, level):
 
 def fixture_case(path, hbr=None):
     """States (refined to the closest approach) and inertial 6×6 covariances of a fixture CDM,
-    read through rmm.cdm and rmm.frames (not through rmm.assess)."""
+    read through rmm.cdm and rmm.geometry.frames (not through rmm.assess)."""
     from rmm.cdm import read_cdm
-    from rmm.encounter import refine_tca
-    from rmm.frames import cov_rtn_to_inertial, pair_in_inertial
+    from rmm.geometry.encounter import refine_tca
+    from rmm.geometry.frames import cov_rtn_to_inertial, pair_in_inertial
 
     cdm = read_cdm(path).cdm
     r1, v1, r2, v2 = pair_in_inertial(cdm.object1.data.state, cdm.object1.metadata.ref_frame,

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from rmm.cli import app
+from rmm.cli.app import app
 from rmm.errors import CdmError, RmmError
 from rmm.fsutil import atomic_write_text
 

@@ -5,7 +5,7 @@ its object at the CDM's TCA, so it is rotated with that state; only then are the
 linearly to the refined TCA (covariances unchanged).
 
 `reference_geometry` / `reference_pc_for_cdm`: everything in object 1's RTN frame at the CDM's TCA
-(built here, not with rmm.frames): object 2's covariance is rotated from its own RTN frame into
+(built here, not with rmm.geometry.frames): object 2's covariance is rotated from its own RTN frame into
 object 1's (M1 M2ᵀ), the refined relative position and velocity are expressed in RTN1, the
 encounter plane is any orthonormal pair perpendicular to Δv (the Pc does not depend on the in-plane
 axes), and the Pc is `scipy.integrate.dblquad` of the bivariate Gaussian over the hard-body disk

@@ -13,7 +13,7 @@
 - Workers assess chunks of files (`rmm.assess.assess_files`: one array call per step across the
   chunk); outputs and state are written by the parent in input order, so results are identical
   to a serial run (and to `rmm assess` of the same file).
-- Inputs are only ever read, and only regular files among them (rmm.inbox): the output and
+- Inputs are only ever read, and only regular files among them (rmm.pipeline.inbox): the output and
   state folders are never scanned, even inside the inbox.
 - Every failure a user can cause (a path that cannot be used, a state file that is not one) is
   an RmmError: one line naming the path, with what to do where there is something to do.
@@ -41,8 +41,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rmm.errors import RmmError
+from rmm.fmt import parse_iso
 from rmm.fsutil import tidy_folder, usable_dir, write_atomically
-from rmm.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: still imported from here)
+from rmm.pipeline.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: still imported from here)
     CDM_SUFFIXES,
     NotRegularFile,
     find_cdm_files,
@@ -194,7 +195,7 @@ class StateStore:
             pair = object_ids(result)
             tca_text = result.get("tca")
             if pair in self._pairs and tca_text and tca_text not in self._pairs[pair]:
-                self._pairs[pair][tca_text] = (event_key, parse_time(tca_text))
+                self._pairs[pair][tca_text] = (event_key, parse_iso(tca_text))
 
     def find_event(self, object1: str, object2: str, tca: dt.datetime,
                    tolerance_s: float) -> str | None:
@@ -217,7 +218,7 @@ class StateStore:
             for key, tca_text in self.db.execute(
                     "SELECT event_key, tca FROM events WHERE object1=? AND object2=?", pair):
                 if tca_text not in known:
-                    known[tca_text] = (key, parse_time(tca_text))
+                    known[tca_text] = (key, parse_iso(tca_text))
             self._pairs[pair] = known
         return known
 
@@ -265,10 +266,6 @@ def state_error(path: Path, exc: sqlite3.Error) -> RmmError:
     if name.startswith("SQLITE_FULL"):
         return RmmError(f"{path}: state file: cannot write it: the disk is full")
     return RmmError(f"{path}: state file: {why}")
-
-
-def parse_time(text: str) -> dt.datetime:
-    return dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -372,7 +369,7 @@ def event_key_for(result: dict, store: StateStore, tolerance_s: float) -> str | 
     tca = result.get("tca")
     if not (o1 and o2 and tca):
         return None
-    known = store.find_event(o1, o2, parse_time(tca), tolerance_s)
+    known = store.find_event(o1, o2, parse_iso(tca), tolerance_s)
     return known or f"pair:{o1}|{o2}|{tca}"
 
 
@@ -418,7 +415,7 @@ def check_paths(inbox: Path, out: Path, state_path: Path) -> tuple[Path, ...]:
     """Check the inbox, the output folder (created when missing) and the state file's place
     before anything is done; return the folders of ours that the inbox scan must not enter (the
     output and state folders, when they lie inside the inbox). RmmError naming the path."""
-    from rmm.inbox import check_inbox
+    from rmm.pipeline.inbox import check_inbox
 
     check_inbox(inbox)
     if folder_id(out) == folder_id(inbox):  # before usable_dir writes its probe into it
@@ -466,7 +463,7 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
     skipped entry of the inbox, a leftover that could not be removed); they are also kept in
     `summary.warnings`.
 
-    `reports` (rmm.report.run.BatchReports): the report stage, rendered by the same worker pool
+    `reports` (rmm.pipeline.reports.BatchReports): the report stage, rendered by the same worker pool
     as the assessment; see `_Finisher.chunk`. Use it or `write_outputs`, not both."""
     inbox, out = Path(inbox), Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
@@ -626,8 +623,9 @@ def _preload_worker_modules() -> None:
     imported by the worker as before."""
     import importlib
 
-    for name in ("rmm.cdm", "rmm.encounter", "rmm.frames", "rmm.risk.maxpc", "rmm.risk.pc2d",
-                 "rmm.assess3d", "rmm.risk.usage", "rmm.risk.nc3d", "rmm.risk.montecarlo"):
+    for name in ("rmm.cdm", "rmm.geometry.encounter", "rmm.geometry.frames", "rmm.risk.maxpc",
+                 "rmm.risk.pc2d", "rmm.assess.steps3d", "rmm.risk.usage", "rmm.risk.nc3d",
+                 "rmm.risk.montecarlo"):
         importlib.import_module(name)
 
 
@@ -643,7 +641,7 @@ class _Finisher:
         self.results_dir = out / "results"
         self.results_folder = str(self.results_dir)
         self.pending: list[tuple[dict, str]] = []  # (result, its JSON text), not yet committed
-        self.reports = None  # rmm.report.run.BatchReports, or None
+        self.reports = None  # rmm.pipeline.reports.BatchReports, or None
         self.pool: _WorkerPool | None = None
 
     def chunk(self, items: list[WorkItem], results: list[dict]) -> None:
@@ -660,7 +658,7 @@ class _Finisher:
 
     def _chunk_with_reports(self, items: list[WorkItem], results: list[dict]) -> None:
         """The report stage: the chunk's files are recorded in order once to learn their event
-        keys and histories and which of them get a report (rmm.report.run.BatchReports.job),
+        keys and histories and which of them get a report (rmm.pipeline.reports.BatchReports.job),
         that pass is rolled back, the reports are handed to the worker pool all at once, and
         the files are recorded again in order: each report is put in place (and mailed) when
         its worker has built it, and the rows up to it are committed right after, as the serial

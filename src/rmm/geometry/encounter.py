@@ -2,7 +2,7 @@
 
 Inputs are inertial states (m, m/s) of object 1 (primary) and object 2 (secondary) at the same
 epoch, and their inertial 3×3 position covariances (a 6×6 is accepted; its position block is used),
-all broadcasting over leading batch axes. Use rmm.frames to get there from a CDM (ITRF → inertial,
+all broadcasting over leading batch axes. Use rmm.geometry.frames to get there from a CDM (ITRF → inertial,
 RTN covariance → inertial).
 
 Conventions (Aida §2.4, short-term encounter):
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rmm.errors import GeometryError
-from rmm.frames import real_array, rtn_basis
+from rmm.geometry.frames import real_array, rtn_basis
 
 MIN_RELATIVE_SPEED = 1e-9  # m/s; below this there is no closest approach to speak of
 

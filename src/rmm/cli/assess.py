@@ -16,7 +16,7 @@ import typer
 
 from rmm import fmt
 from rmm.assess import Assessment, assess_file
-from rmm.cli import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
+from rmm.cli.app import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
 from rmm.config import Settings, load_config
 from rmm.errors import ConfigError, RmmError
 
@@ -109,13 +109,13 @@ def assess(
 
 
 def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool, lenient: bool):
-    """The report writer for --out (rmm.report.run; matplotlib is imported only when it writes)."""
+    """The report writer for --out (rmm.pipeline.reports; matplotlib is imported only when it writes)."""
     if out is None:
         if report or send:
             fail("--report and --send need --out DIR")
         return None
     from rmm.fsutil import usable_dir
-    from rmm.report.run import ReportRun
+    from rmm.pipeline.reports import ReportRun
 
     try:
         usable_dir(out, "report folder")  # before the first assessment, not after it

@@ -12,17 +12,16 @@ from pathlib import Path
 
 import numpy as np
 
-from cdm_paths import bench_batch
+from support.generators import perturbed
 
-FIXTURES = Path(__file__).parents[1] / "fixtures" / "cdm"
-perturbed = bench_batch().perturbed   # object 2's X/Y/Z moved by up to ±0.3 km
+FIXTURES = Path(__file__).parents[2] / "fixtures" / "cdm"
 
 
 def nc3d_inputs(text: str, name: str = "<cdm>"):
-    """(r1, v1, cov1, r2, v2, cov2, hbr) that rmm.assess hands its 3-D step (rmm.assess3d) for
+    """(r1, v1, cov1, r2, v2, cov2, hbr) that rmm.assess hands its 3-D step (rmm.assess.steps3d) for
     this KVN text, or None when assess never gets there. The 3-D step itself is replaced by a
     recorder (it would run CARA's decision, with its Monte Carlo)."""
-    import rmm.assess3d as step
+    import rmm.assess.steps3d as step
     from rmm.assess import assess_cdm
     from rmm.cdm import parse_cdm
     from rmm.config import Settings

@@ -1,4 +1,5 @@
-"""The `rmm` command. Parses options, calls the layers, prints, sets exit codes; no business logic.
+"""The `rmm` command's application: `app`, `fail`, `main` and the option checks every command
+shares. Parses options, calls the layers, prints, sets exit codes; no business logic.
 
 Exit codes: 0 success; 1 an alert (Pc at or above the alert threshold) where a command says so;
 2 bad input (a CDM, a config, a path or an option that cannot be used); 3 delivery failure
@@ -130,9 +131,6 @@ def check_hbr(hbr: float | None, *, zero_ok: bool) -> None:
     if hbr == 0 and not zero_ok:
         fail("--hbr: must be > 0 m for maneuver planning (every Pc is 0 for a zero radius), got 0")
 
-
-# Each command group lives in its own module and registers itself on `app`.
-from rmm import cli_commands  # noqa: E402,F401
 
 
 def main() -> None:
