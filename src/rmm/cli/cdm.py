@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from rmm import fmt
 from rmm.cli.app import app
 from rmm.errors import CdmError, RmmError
 from rmm.fsutil import atomic_write_text
@@ -69,14 +70,6 @@ def _assess_reads(path: Path) -> str:
     return f" (rmm assess reads this file, with {'a warning' if n == 1 else f'{n} warnings'})"
 
 
-def _fmt_m(v: float | None, unit: str = "m") -> str:
-    """Millimetres for lengths and speeds from 1 up; 4 significant digits below (GEO relative
-    speeds of a few cm/s or less: 0.0008989 m/s, not 0.001 m/s)."""
-    if v is None:
-        return "-"
-    return f"{v:.3f} {unit}" if abs(v) >= 1 or v == 0 else f"{v:.4g} {unit}"
-
-
 def _text(v) -> str:
     """A metadata string for the summary: absent, empty or `NaN` reads as 'not stated'."""
     t = "" if v is None else str(v).strip()
@@ -89,8 +82,8 @@ def summary(cdm, name: str) -> str:
     lines = [f"{name}: CDM {h.version}  id {h.message_id}  from {h.originator}  "
              f"created {h.creation_date.isoformat().replace('+00:00', 'Z')}",
              f"  TCA                {r.tca.isoformat().replace('+00:00', 'Z')}",
-             f"  miss distance      {_fmt_m(r.miss_distance)}",
-             f"  relative speed     {_fmt_m(r.relative_speed, 'm/s')}"]
+             f"  miss distance      {fmt.length(r.miss_distance, missing='-')}",
+             f"  relative speed     {fmt.speed(r.relative_speed, missing='-')}"]
     if r.relative_position_rtn is not None:
         p = np.round(r.relative_position_rtn, 3) + 0.0
         lines.append(f"  relative pos RTN   [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m")

@@ -141,10 +141,16 @@ def _orbit_scalars(r0, v0, mu, check=True):
     return rn, rv / math.sqrt(mu), alpha
 
 
-def orbit_period(r0, v0, mu=MU_EARTH) -> np.ndarray:
-    """Orbital period [s] of elliptic states (...,3); GeometryError for non-elliptic ones."""
+def orbit_period(r0, v0, mu=MU_EARTH, *, open_orbits: str = "raise") -> np.ndarray:
+    """Orbital period [s] of elliptic states (...,3), 2π/(√μ α^1.5) with α = 1/a: rmm's one
+    orbital period. Non-elliptic (or non-finite) states raise GeometryError, or give NaN with
+    `open_orbits="nan"` (for callers that refuse such events one by one)."""
     r0 = np.asarray(r0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
+    if open_orbits == "nan":
+        _, _, alpha = _orbit_scalars(r0, v0, mu, check=False)
+        with np.errstate(invalid="ignore"):
+            return np.where(alpha > 0.0, _TWO_PI / (math.sqrt(mu) * alpha * np.sqrt(alpha)), np.nan)
     _, _, alpha = _orbit_scalars(r0, v0, mu)
     return _TWO_PI / (math.sqrt(mu) * alpha * np.sqrt(alpha))
 

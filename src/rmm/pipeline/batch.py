@@ -43,6 +43,7 @@ from pathlib import Path
 from rmm.errors import RmmError
 from rmm.fmt import parse_iso
 from rmm.fsutil import tidy_folder, usable_dir, write_atomically
+from rmm.pipeline.events import event_key, is_pair_event, nearest_event, pair_of
 from rmm.pipeline.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: still imported from here)
     CDM_SUFFIXES,
     NotRegularFile,
@@ -194,18 +195,15 @@ class StateStore:
         if event_key:
             pair = object_ids(result)
             tca_text = result.get("tca")
-            if pair in self._pairs and tca_text and tca_text not in self._pairs[pair]:
+            if (pair in self._pairs and tca_text and tca_text not in self._pairs[pair]
+                    and is_pair_event(event_key)):
                 self._pairs[pair][tca_text] = (event_key, parse_iso(tca_text))
 
     def find_event(self, object1: str, object2: str, tca: dt.datetime,
                    tolerance_s: float) -> str | None:
-        """The key of a known event of the same pair whose TCA is within the tolerance."""
-        best = None
-        for key, tca_known in self._pair_events(object1, object2).values():
-            gap = abs((tca_known - tca).total_seconds())
-            if gap <= tolerance_s and (best is None or gap < best[0]):
-                best = (gap, key)
-        return best[1] if best else None
+        """The key of a known event of the same pair (without CONJUNCTION_ID) whose TCA is within
+        the tolerance, the nearest (rmm.pipeline.events)."""
+        return nearest_event(self._pair_events(object1, object2).values(), tca, tolerance_s)
 
     def _pair_events(self, object1: str, object2: str) -> dict[str, tuple[str, dt.datetime]]:
         """{TCA text: (first event key with it, parsed TCA)} of a pair, read once per run and kept
@@ -217,7 +215,7 @@ class StateStore:
             known = {}
             for key, tca_text in self.db.execute(
                     "SELECT event_key, tca FROM events WHERE object1=? AND object2=?", pair):
-                if tca_text not in known:
+                if tca_text not in known and is_pair_event(key):
                     known[tca_text] = (key, parse_iso(tca_text))
             self._pairs[pair] = known
         return known
@@ -360,23 +358,16 @@ def assess_chunk(path_texts: list[str], config_path: str | None,
 
 
 def event_key_for(result: dict, store: StateStore, tolerance_s: float) -> str | None:
-    """CONJUNCTION_ID when present, else a known event of the same pair and TCA, else a new key."""
+    """The event of one result by rmm.pipeline.events' rule, against the events in the store."""
     if result.get("error"):
         return None
-    if result.get("conjunction_id"):
-        return f"cid:{result['conjunction_id']}"
-    o1, o2 = object_ids(result)
-    tca = result.get("tca")
-    if not (o1 and o2 and tca):
-        return None
-    known = store.find_event(o1, o2, parse_iso(tca), tolerance_s)
-    return known or f"pair:{o1}|{o2}|{tca}"
+    return event_key(result.get("conjunction_id"), object_ids(result), result.get("tca"),
+                     lambda pair, tca: store.find_event(*pair, tca, tolerance_s))
 
 
 def object_ids(result: dict) -> tuple[str | None, str | None]:
     """Designators (else names) of object 1 and object 2 of an assessment."""
-    objects = result.get("objects") or [{}, {}]
-    return tuple((o.get("designator") or o.get("name")) for o in objects[:2])
+    return pair_of(result.get("objects"))
 
 
 def plan(inbox: Path, store: StateStore, *, skip: tuple[Path, ...] = (),

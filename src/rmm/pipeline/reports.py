@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from rmm.errors import ConfigError, DeliveryError, RmmError
-from rmm.fmt import parse_iso
+from rmm.pipeline.events import EventBook, pair_of
 
 EXIT_DELIVERY = 3
 
@@ -47,30 +47,15 @@ class ReportRun:
         self.assessments.append(a)
 
     def events(self) -> list[list[Any]]:
-        """The assessed CDMs grouped by event: the same CONJUNCTION_ID; without one, the same
-        object pair with TCAs within batch.event_tca_tolerance_s of each other (chained)."""
+        """The assessed CDMs grouped by event, by rmm.pipeline.events' rule (the one `rmm batch`
+        uses), in the order they were added."""
         tol = getattr(getattr(self.settings, "batch", None), "event_tca_tolerance_s", 300.0)
-        by_id: dict[str, list[Any]] = {}
-        by_pair: dict[tuple, list[Any]] = {}
+        book = EventBook(tol)
         for a in self.assessments:
-            if not (a.assessed and a.encounter is not None):
-                continue
-            if a.conjunction_id:
-                by_id.setdefault(a.conjunction_id, []).append(a)
-            else:
-                by_pair.setdefault(tuple(o.designator for o in a.objects), []).append(a)
-        groups = list(by_id.values())
-        for items in by_pair.values():
-            items.sort(key=lambda a: parse_iso(a.tca).timestamp() if a.tca else 0.0)
-            current = [items[0]]
-            for prev, a in zip(items, items[1:], strict=False):
-                if prev.tca and a.tca and (parse_iso(a.tca) - parse_iso(prev.tca)).total_seconds() <= tol:
-                    current.append(a)
-                else:
-                    groups.append(current)
-                    current = [a]
-            groups.append(current)
-        return groups
+            if a.assessed and a.encounter is not None:
+                pair = pair_of([{"designator": o.designator, "name": o.name} for o in a.objects])
+                book.add(a, a.conjunction_id, pair, a.tca)
+        return book.groups()
 
     def finish(self, code: int) -> int:
         """Write (and send) the reports; returns the exit code (3 when a delivery failed)."""

@@ -16,7 +16,9 @@ from datetime import timedelta
 import numpy as np
 
 from rmm import fmt
+from rmm.geometry import encounter
 from rmm.report.model import BplaneInput, HistoryInput, ManeuverInput, TradeSpaceInput
+from rmm.risk import maxpc
 
 PC_FLOOR = 1e-30  # Pc values below this (or 0) are drawn at this value on log axes
 WIDTH_IN = 10.0  # figure width [inch]
@@ -25,11 +27,10 @@ WIDTH_IN = 10.0  # figure width [inch]
 # --------------------------------------------------------------------------- maths for the plots
 
 def principal_axes(cov_xy: np.ndarray) -> tuple[float, float, float]:
-    """(sigma_major, sigma_minor, angle_deg of the major axis from x) of a 2x2 covariance."""
-    w, v = np.linalg.eigh(np.asarray(cov_xy, dtype=float))
-    w = np.clip(w, 0.0, None)
-    angle = math.degrees(math.atan2(v[1, 1], v[0, 1]))
-    return math.sqrt(w[1]), math.sqrt(w[0]), angle
+    """(sigma_major, sigma_minor, angle_deg of the major axis from x) of a 2x2 covariance: the
+    one rule, rmm.geometry.encounter.principal_axes, with the angle in degrees for matplotlib."""
+    major, minor, angle = encounter.principal_axes(cov_xy)
+    return float(major), float(minor), math.degrees(float(angle))
 
 
 def small_hbr_pc_field(x: np.ndarray, y: np.ndarray, cov_xy: np.ndarray, hbr: float):
@@ -40,14 +41,10 @@ def small_hbr_pc_field(x: np.ndarray, y: np.ndarray, cov_xy: np.ndarray, hbr: fl
     l^2 >= 2; Aida eq. 5: Pc_max = Rc^2/(e σx σy l^2) where l^2 < 2 (the maximum Pc applies there,
     Aida §2.4). Both agree on l^2 = 2. Clipped to 1.
     """
-    cov = np.asarray(cov_xy, dtype=float)
-    inv = np.linalg.inv(cov)
-    sxsy = math.sqrt(max(np.linalg.det(cov), 0.0))
-    l2 = inv[0, 0] * x * x + 2.0 * inv[0, 1] * x * y + inv[1, 1] * y * y  # Aida eq. 6
-    pc4 = hbr**2 / (2.0 * sxsy) * np.exp(-0.5 * l2)  # Aida eq. 4
-    with np.errstate(divide="ignore"):
-        pc5 = hbr**2 / (math.e * sxsy * l2)  # Aida eq. 5
-    pc = np.where(l2 < 2.0, pc5, pc4)
+    l2 = encounter.mahalanobis_2d(np.stack(np.broadcast_arrays(x, y), -1), cov_xy) ** 2  # eq. 6
+    sx, sy = encounter.principal_axes(cov_xy)[:2]
+    pc = np.where(l2 < 2.0, maxpc.pc_max_small_hbr(l2, hbr, sx, sy),  # Aida eq. 5
+                  maxpc.pc_small_hbr(l2, hbr, sx, sy))  # Aida eq. 4
     return np.clip(pc, 0.0, 1.0), l2
 
 

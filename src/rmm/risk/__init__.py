@@ -9,9 +9,9 @@ from rmm.risk.maxpc import (
     pc_small_hbr,
     repair_cov2,
 )
-from rmm.risk.pc2d import chan, foster, invalid_reason, negative_variance, principal_axes
+from rmm.risk.pc2d import chan, foster, invalid_reason, negative_variance
 
 __all__ = [
     "foster", "chan", "alfano_max", "frisbee_max", "repair_cov2", "MaxPc", "negative_variance",
-    "invalid_reason", "principal_axes", "pc_small_hbr", "pc_max_small_hbr", "l2",
+    "invalid_reason", "pc_small_hbr", "pc_max_small_hbr", "l2",
 ]

@@ -156,6 +156,8 @@ import numpy as np
 
 from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError, RmmError
+from rmm.geometry import kepler
+from rmm.geometry.kepler import orbit_period
 
 # Gauss–Kronrod 7/15 nodes on [-1, 1] (Kronrod nodes; the Gauss nodes are the odd-indexed ones).
 _XK = np.array([
@@ -381,7 +383,6 @@ class _Events:
     def moments(self, ev: np.ndarray, t: np.ndarray, position_only: bool = False):
         """Relative mean position, velocity, covariance of events `ev` (m,) at times t (m, K):
         (m, K, 3), (m, K, 3), (m, K, 6, 6) (or (m, K, 3, 3) with `position_only`)."""
-        from rmm.geometry import kepler
 
         r0 = np.stack([self.r1[ev], self.r2[ev]])[:, :, None, :]     # (2, m, 1, 3)
         v0 = np.stack([self.v1[ev], self.v2[ev]])[:, :, None, :]
@@ -545,9 +546,7 @@ def _check_cov_many(c: np.ndarray):
 
 def _periods(r: np.ndarray, v: np.ndarray, mu: float) -> np.ndarray:
     """Orbital periods (N,) [s]; NaN where the orbit is not elliptic (energy >= 0)."""
-    energy = 0.5 * np.einsum("ni,ni->n", v, v) - mu / np.linalg.norm(r, axis=1)
-    a = np.where(energy < 0, -mu / (2 * np.where(energy < 0, energy, -1.0)), np.nan)
-    return 2 * np.pi * np.sqrt(a**3 / mu)
+    return orbit_period(r, v, mu, open_orbits="nan")
 
 
 # window ---------------------------------------------------------------------------------------
@@ -1040,7 +1039,6 @@ class _Event:
         """Relative mean position, velocity and 6×6 covariance at times t (N,); with
         `position_only` the covariance is the 3×3 position block only (what the window scan and
         the sphere-node counts use: a quarter of the matrix products)."""
-        from rmm.geometry import kepler
 
         # both objects in one Kepler solve, batch shape (2, N): object 1, object 2
         r0 = np.stack([self.r1, self.r2])[:, None, :]
@@ -1075,11 +1073,10 @@ def _check_cov(c: np.ndarray, which: str) -> tuple[np.ndarray, bool]:
 
 
 def _period(r: np.ndarray, v: np.ndarray, mu: float) -> float:
-    energy = 0.5 * v @ v - mu / np.linalg.norm(r)
-    if not energy < 0:
+    period = float(orbit_period(r, v, mu, open_orbits="nan"))
+    if not period > 0:
         raise GeometryError("nc3d: orbit is not elliptic (energy >= 0); two-body Nc needs closed orbits")
-    a = -mu / (2 * energy)
-    return 2 * np.pi * np.sqrt(a**3 / mu)
+    return period
 
 
 def _nc3d_one(r1, v1, cov1, r2, v2, cov2, hbr, window, k, rtol, atol, max_panels, mu):

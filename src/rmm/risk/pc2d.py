@@ -55,7 +55,7 @@ import numpy as np
 
 from rmm.errors import CovarianceError, GeometryError
 
-__all__ = ["foster", "chan", "invalid_reason", "principal_axes", "negative_variance"]
+__all__ = ["foster", "chan", "invalid_reason", "negative_variance"]
 
 _CHUNK = 8192
 
@@ -143,20 +143,6 @@ def _eig2(c11, c22, c12):
 def _principal(cov):
     """_eig2 of (n, 2, 2) arrays (the off-diagonal averaged)."""
     return _eig2(cov[:, 0, 0], cov[:, 1, 1], 0.5 * (cov[:, 0, 1] + cov[:, 1, 0]))
-
-
-def principal_axes(cov_xy):
-    """Principal axes of (..., 2, 2) covariances: (sigma_major, sigma_minor, angle) with angle [rad]
-    from the x axis to the major axis; sigma_minor is NaN for a negative eigenvalue."""
-    cov = np.asarray(cov_xy, dtype=float)
-    if cov.ndim < 2 or cov.shape[-2:] != (2, 2):
-        raise CovarianceError(f"cov_xy must have shape (..., 2, 2), got {cov.shape}")
-    shape = cov.shape[:-2]
-    lam1, lam2, c, s = _principal(cov.reshape(-1, 2, 2))
-    with np.errstate(invalid="ignore"):
-        s1 = np.sqrt(lam1)
-        s2 = np.sqrt(lam2)
-    return s1.reshape(shape), s2.reshape(shape), np.arctan2(s, c).reshape(shape)
 
 
 def negative_variance(cov_xy):
