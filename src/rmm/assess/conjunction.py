@@ -17,9 +17,12 @@ import numpy as np
 from rmm.assess.hbr import resolve_hbr
 from rmm.assess.inputs import checked_covariance, describe, inertial_states
 from rmm.assess.result import Assessment
+from rmm.cdm import read_cdm
 from rmm.config import Settings
 from rmm.errors import CovarianceError, GeometryError
 from rmm.fmt import iso
+from rmm.geometry.encounter import refine_tca
+from rmm.geometry.frames import cov_rtn_to_inertial
 from rmm.maneuver.gsoc import Conjunction
 
 
@@ -40,8 +43,6 @@ class CdmConjunction:
 def conjunction_from_cdm(path: Path | str, settings: Settings,
                          hbr_override: float | None = None, lenient: bool = False) -> CdmConjunction:
     """Read a CDM and return the conjunction at its (linearly refined) TCA."""
-    from rmm.cdm import read_cdm
-
     res = read_cdm(path, lenient=lenient, max_bytes=settings.cdm.max_file_bytes)
     return conjunction_from_read(res, path, settings, hbr_override)
 
@@ -49,9 +50,6 @@ def conjunction_from_cdm(path: Path | str, settings: Settings,
 def conjunction_from_read(res, path: Path | str, settings: Settings,
                           hbr_override: float | None = None) -> CdmConjunction:
     """`conjunction_from_cdm` of a CDM already read (`rmm.cdm.ReadResult`) from `path`."""
-    from rmm.geometry.encounter import refine_tca
-    from rmm.geometry.frames import cov_rtn_to_inertial
-
     cdm = res.cdm
     a = Assessment(file=str(path))
     describe(cdm, a)

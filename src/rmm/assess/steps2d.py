@@ -26,15 +26,28 @@ from typing import Any
 
 import numpy as np
 
+from rmm.assess import steps3d
 from rmm.assess.hbr import resolve_hbr
 from rmm.assess.inputs import checked_covariance, describe, inertial_states
 from rmm.assess.result import (
     Assessment,
     Encounter2D,
 )
+from rmm.cdm import read_cdm
 from rmm.config import RiskSettings, Settings
 from rmm.errors import CovarianceError, RmmError
 from rmm.fmt import iso
+from rmm.geometry.encounter import (
+    MIN_RELATIVE_SPEED,
+    mahalanobis_2d,
+    precise_plane,
+    principal_axes,
+    refine_tca,
+)
+from rmm.geometry.frames import cov_rtn_to_inertial, rtn_basis
+from rmm.risk import pc2d
+from rmm.risk.hbr_shapes import pc_chan, pc_foster
+from rmm.risk.maxpc import alfano_max, frisbee_max, repair_cov2
 
 # ----------------------------------------------------------------------------- entry points
 
@@ -48,8 +61,6 @@ def assess_file(path: Path | str, settings: Settings, hbr_override: float | None
 def assess_files(paths: list[Path | str], settings: Settings, hbr_override: float | None = None,
                  lenient: bool = False) -> list[Assessment]:
     """Read and assess CDM files together (`assess_many`); element i is `assess_file(paths[i])`."""
-    from rmm.cdm import read_cdm
-
     out: list[Assessment | None] = []
     read, where = [], []
     for path in paths:
@@ -230,8 +241,6 @@ def _no_encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> None
 def _refine_tca(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     """Shift both states linearly to the closest approach (the CDM TCA is rounded) into r1t, v1t,
     r2t, v2t; the CDM's own states and the inertial covariances stay as they are."""
-    from rmm.geometry.encounter import MIN_RELATIVE_SPEED, refine_tca
-
     cfg = settings.assess
     speed = np.linalg.norm(ev.v2[ix] - ev.v1[ix], axis=-1)
     ix = ev.refuse_where(ix, ~(speed > MIN_RELATIVE_SPEED), lambda i: refine_tca(
@@ -252,8 +261,6 @@ def _refine_tca(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
 
 def _rtn_refusals(ev: _Events, ix: np.ndarray, r: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Refuse the events whose RTN frame does not exist (zero position or r × v)."""
-    from rmm.geometry.frames import rtn_basis
-
     with np.errstate(invalid="ignore", over="ignore"):
         ok = ((np.linalg.norm(r[ix], axis=-1) > 0)
               & (np.linalg.norm(np.cross(r[ix], v[ix]), axis=-1) > 0))
@@ -263,8 +270,6 @@ def _rtn_refusals(ev: _Events, ix: np.ndarray, r: np.ndarray, v: np.ndarray) -> 
 def _relative_rtn(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     """Object 2 relative to object 1 at the refined TCA, in object 1's RTN frame there, and the
     miss distance."""
-    from rmm.geometry.frames import rtn_basis
-
     ix = _rtn_refusals(ev, ix, ev.r1t, ev.v1t)
     basis1 = rtn_basis(ev.r1t[ix], ev.v1t[ix])
     dr, dv = ev.r2t[ix] - ev.r1t[ix], ev.v2t[ix] - ev.v1t[ix]
@@ -282,8 +287,6 @@ def _inertial_covariances(ev: _Events, ix: np.ndarray, settings: Settings) -> np
     with the CDM's own state of that object: a CDM's RTN frame is the one of its state at its TCA
     (CARA rotates with that state, then refines the TCA; rotating with the refined state instead
     moves Pc by up to 1.5 % on thin CARA covariances)."""
-    from rmm.geometry.frames import cov_rtn_to_inertial
-
     ld = np.longdouble
     for r, v, has, cov, cin in ((ev.r1, ev.v1, ev.has1, ev.cov1, ev.cin1),
                                 (ev.r2, ev.v2, ev.has2, ev.cov2, ev.cin2)):
@@ -302,9 +305,6 @@ def _encounter_plane(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndar
     when not PD (eigenvalues clipped at (1e-4 HBR)², rmm.risk.maxpc.repair_cov2), and their
     principal-axes form in extended precision, which the Pc is computed from
     (rmm.geometry.encounter.precise_plane)."""
-    from rmm.geometry.encounter import precise_plane
-    from rmm.risk.maxpc import repair_cov2
-
     enc = precise_plane(ev.r1[ix], ev.v1[ix], ev.r2[ix], ev.v2[ix], ev.dt[ix], ev.pos_ld[ix])
     cov_raw = enc.cov_xy
     cov_xy, _ = repair_cov2(cov_raw, ev.hbr[ix])
@@ -331,10 +331,6 @@ def _pc_2d(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     """Foster (Aida eq. 1), Chan (Chan eqs. 1-3), and the maximum Pc: Alfano's (Aida eqs. 2-3)
     when both objects have a covariance, Frisbee's when one has none; for the hard body of
     risk.hbr_shape (rmm.risk.hbr_shapes: Chan for the disk of equal area)."""
-    from rmm.risk.hbr_shapes import pc_chan, pc_foster
-    from rmm.risk.maxpc import alfano_max, frisbee_max
-    from rmm.risk.pc2d import foster
-
     shape = settings.risk.hbr_shape
     # the principal-axes form: Pc is invariant under the rotation of the plane, and the thin
     # covariances keep their small eigenvalue (rmm.geometry.encounter.precise_plane)
@@ -342,7 +338,7 @@ def _pc_2d(ev: _Events, ix: np.ndarray, settings: Settings) -> np.ndarray:
     cov = np.zeros((ix.size, 2, 2))
     cov[:, 0, 0], cov[:, 1, 1] = ev.var_p[ix, 0], ev.var_p[ix, 1]
     p_foster, p_chan = pc_foster(miss, cov, hbr, shape), pc_chan(miss, cov, hbr, shape)
-    ev.foster_circle[ix] = p_foster if shape == "circle" else foster(miss, cov, hbr)
+    ev.foster_circle[ix] = p_foster if shape == "circle" else pc2d.foster(miss, cov, hbr)
     one = ~(ev.has1[ix] & ev.has2[ix])  # one object without covariance: Frisbee
     p_max = np.full(ix.size, np.nan)
     k2 = np.full(ix.size, np.nan)
@@ -397,8 +393,6 @@ def _checks_3d(ev: _Events, ix: np.ndarray, settings: Settings, slow: np.ndarray
     Given the CDM's own states (not moved to the refined TCA: CARA passes the states that are
     NOT TCA-corrected to its 2D-Nc/3D-Nc, research note §5.2 step 5) and the inertial
     covariances; the nc3d and Monte Carlo times are therefore seconds from the CDM's TCA."""
-    from rmm.assess.steps3d import apply_3d_many
-
     ix = ix[ev.alive[ix]]
     shape = settings.risk.hbr_shape
     # nc3d integrates a sphere of radius HBR: for a square hard body the 3-D step compares it
@@ -411,7 +405,7 @@ def _checks_3d(ev: _Events, ix: np.ndarray, settings: Settings, slow: np.ndarray
         pc.foster = float(ev.foster_circle[i])
         if pc.recommended_method == "foster":
             pc.recommended = pc.foster
-    apply_3d_many([ev.a[i] for i in ix.tolist()], ev.r1[ix], ev.v1[ix], ev.cin1[ix],
+    steps3d.apply_3d_many([ev.a[i] for i in ix.tolist()], ev.r1[ix], ev.v1[ix], ev.cin1[ix],
                   ev.r2[ix], ev.v2[ix], ev.cin2[ix], settings)
     for i in square:
         a = ev.a[i]
@@ -442,8 +436,6 @@ def _clip_pc(x: Any) -> float | None:
 
 
 def encounter2d(miss_xy: np.ndarray, cov_xy: np.ndarray) -> Encounter2D:
-    from rmm.geometry.encounter import mahalanobis_2d, principal_axes
-
     major, minor, angle = principal_axes(cov_xy)
     return Encounter2D(
         miss_xy_m=miss_xy.tolist(), cov_xy_m2=cov_xy.tolist(),
@@ -453,8 +445,6 @@ def encounter2d(miss_xy: np.ndarray, cov_xy: np.ndarray) -> Encounter2D:
 
 def encounter2d_many(miss_xy: np.ndarray, cov_xy: np.ndarray) -> list[Encounter2D]:
     """`encounter2d` of (n, 2) misses and (n, 2, 2) covariances, in array calls."""
-    from rmm.geometry.encounter import mahalanobis_2d, principal_axes
-
     major, minor, angle = principal_axes(cov_xy)
     maha = mahalanobis_2d(miss_xy, cov_xy)
     cols = (miss_xy.tolist(), cov_xy.tolist(), major.tolist(), minor.tolist(),

@@ -42,6 +42,8 @@ from rmm.risk.multistep import (
     recommend,
     zero_velocity_covariance,
 )
+from rmm.risk.nc3d import nc3d
+from rmm.risk.usage import UsageCutoffs, usage_violations_many
 
 
 def apply_3d_many(assessments: list, r1, v1, cov1, r2, v2, cov2, settings) -> None:
@@ -127,7 +129,6 @@ def _usage_many(events: list[tuple], hbr: list[float], vs) -> list:
     event i's UsageViolations or the RmmError it raised."""
     if not events:
         return []
-    from rmm.risk.usage import UsageCutoffs, usage_violations_many
     cut = UsageCutoffs(extended=vs.usage_extended, offset=vs.usage_offset,
                        inaccurate=vs.usage_inaccurate)
     stacked = [np.stack([ev[j] for ev in events]) for j in range(6)]
@@ -164,8 +165,6 @@ def _fill_usage(a, uv, vs) -> str | None:
 
 def _nc3d(a, inputs: tuple, window: str | None):
     """The curvilinear 3-D Nc (rmm.risk.nc3d imports scipy: only here)."""
-    from rmm.risk.nc3d import nc3d
-
     try:
         return nc3d(*inputs, a.hbr_m, window=window)
     except RmmError as exc:

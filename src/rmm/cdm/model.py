@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, create_model
 
-from rmm.cdm.keywords import scalar_specs
+from rmm.cdm.keywords import COV_KEYS, RELSV_KEYS, ROW_KEYS, STATE_KEYS, XYZ_KEYS, scalar_specs
 
 _new = object.__new__
 _setattr = object.__setattr__
@@ -48,7 +48,7 @@ _PY_TYPE = {"str": str, "float": float, "int": int, "intlist": list[int], "time"
 class _Section(BaseModel):
     """Base: numpy fields allowed; equality compares arrays by value."""
 
-    model_config = ConfigDict(arbitrary_types_allowed=True)
+    model_config = ConfigDict(arbitrary_types_allowed=True, defer_build=True)
     _raw: dict = PrivateAttr(default_factory=dict)    # keyword -> value text in the standard unit
     _nan: frozenset = PrivateAttr(default=frozenset())  # keywords sent as NaN
     _empty: frozenset = PrivateAttr(default=frozenset())  # optional keywords sent empty
@@ -194,8 +194,6 @@ def _element(field: str, index, row: str | None = None):
 def _add_keyword_properties() -> None:
     """One read-only snake_case attribute per array keyword too: relative.relative_position_r,
     data.x (m), data.x_dot (m/s), data.cr_r, data.cdrg_r, data.cx_x, ... (SI, None if absent)."""
-    from rmm.cdm.keywords import COV_KEYS, RELSV_KEYS, ROW_KEYS, STATE_KEYS, XYZ_KEYS
-
     tri = [(i, j) for i in range(9) for j in range(i + 1)]
     for k, kw in enumerate(RELSV_KEYS):
         field = "relative_position_rtn" if k < 3 else "relative_velocity_rtn"

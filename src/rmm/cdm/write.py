@@ -11,7 +11,6 @@ to the same section.
 from __future__ import annotations
 
 from datetime import datetime
-from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
@@ -156,6 +155,8 @@ _CONTAINER = {"relsv": "relativeStateVector", "od": "odParameters",
 
 
 def _xml_entries(out: list[str], entries, indent: str) -> None:
+    from xml.sax.saxutils import escape, quoteattr  # stdlib, but it imports urllib.request
+
     open_c = None
     for group, kw, v, unit in entries:
         c = _CONTAINER.get(group)
@@ -178,11 +179,15 @@ def _xml_entries(out: list[str], entries, indent: str) -> None:
 
 
 def _xml_comments(out: list[str], comments: list[str], indent: str) -> None:
+    from xml.sax.saxutils import escape
+
     out.extend(f"{indent}<COMMENT>{escape(c)}</COMMENT>" for c in comments)
 
 
 def to_xml(cdm) -> str:
     """The CDM as CCSDS XML text (units as attributes)."""
+    from xml.sax.saxutils import escape  # imports urllib.request: only when XML is written
+
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f'<cdm id="CCSDS_CDM_VERS" version="{escape(cdm.header.version)}">']
     lay = layout(cdm)

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import threading
 
+from rmm.cdm.builder import build
+from rmm.cdm.keywords import SPECS
 from rmm.errors import CdmError
 
 _local_state = threading.local()  # one parser per thread: an lxml parser is not thread-safe
@@ -100,8 +102,6 @@ def lex_xml(data: bytes, name: str = "<input>") -> list[tuple]:
 def read_xml(data: bytes, name: str, lenient: bool, warnings: list[str]):
     """The Cdm of the XML CDM in `data` (rmm.cdm.parse_cdm's XML path): lxml's tree, walked into
     tokens, through the builder the KVN reader uses."""
-    from rmm.cdm.builder import build
-
     return build(lex_xml(data, name), name=name, lenient=lenient, warnings=warnings, xml=True)
 
 
@@ -146,8 +146,6 @@ def _walk_py(root, out: list) -> None:
 
 
 def _leaf_tags() -> frozenset:
-    from rmm.cdm.keywords import SPECS
-
     return frozenset(kw for kw in SPECS if kw not in ("COMMENT", "USER_DEFINED")
                      and kw[:1].isupper())
 

@@ -16,6 +16,7 @@ import sys
 import typer
 from typer.core import TyperGroup
 
+from rmm import __version__
 from rmm.errors import RmmError
 
 # Click's exception classes, reached through typer's public BadParameter: typer vendors Click in
@@ -85,8 +86,6 @@ def _print_version(value: bool) -> None:
     """`rmm --version`: the version."""
     if not value:
         return
-    from rmm import __version__
-
     typer.echo(f"rmm {__version__}")
     raise typer.Exit(0)
 

@@ -19,6 +19,7 @@ from rmm.assess import Assessment, assess_file
 from rmm.cli.app import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
 from rmm.config import Settings, load_config
 from rmm.errors import ConfigError, RmmError
+from rmm.fsutil import usable_dir
 
 EXIT_OK, EXIT_ALERT, EXIT_UNASSESSED = 0, 1, 2
 
@@ -114,7 +115,6 @@ def _reporter(out: Path | None, settings: Settings, *, report: bool, send: bool,
         if report or send:
             fail("--report and --send need --out DIR")
         return None
-    from rmm.fsutil import usable_dir
     from rmm.pipeline.reports import ReportRun
 
     try:

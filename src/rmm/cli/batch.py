@@ -9,6 +9,7 @@ import typer
 
 from rmm import fmt
 from rmm.cli.app import LENIENT_ALIAS_HELP, STRICT_HELP, app, lenient_reading
+from rmm.config import load_config
 
 
 class _ProgressBar:
@@ -107,7 +108,6 @@ def batch(
     3: a summary could not be delivered; 4: another run holds the lock. The output and state
     folders are never scanned, even inside INBOX; only regular files are read.
     """
-    from rmm.config import load_config
     from rmm.pipeline.batch import run_batch
 
     settings = load_config(config)  # fail early, with one line, on a bad config

@@ -12,7 +12,10 @@ import numpy as np
 import typer
 
 from rmm import fmt
+from rmm.cdm import read_cdm, to_kvn, to_xml
+from rmm.cdm.write import layout
 from rmm.cli.app import app
+from rmm.config import CdmSettings
 from rmm.errors import CdmError, RmmError
 from rmm.fsutil import atomic_write_text
 
@@ -25,9 +28,6 @@ def _err(line: str) -> None:
 
 
 def _read(path: Path, lenient: bool):
-    from rmm.cdm import read_cdm
-    from rmm.config import CdmSettings
-
     result = read_cdm(path, lenient=lenient, max_bytes=CdmSettings().max_file_bytes)
     for w in result.warnings:
         _err(f"warning: {w}")
@@ -59,9 +59,6 @@ def validate(
 def _assess_reads(path: Path) -> str:
     """Whether the lenient reading of `rmm assess` (and maneuver, batch) takes a file that the
     strict reading refused, as a note for the refusal's line."""
-    from rmm.cdm import read_cdm
-    from rmm.config import CdmSettings
-
     try:
         res = read_cdm(path, lenient=True, max_bytes=CdmSettings().max_file_bytes)
     except RmmError:
@@ -130,8 +127,6 @@ def _json_value(v):
 
 def to_json_dict(cdm) -> dict:
     """`rmm show --json`: CDM keywords as in the standard, values in the standard's units."""
-    from rmm.cdm.write import layout
-
     out: dict = {}
     for name, part, comments, entries in layout(cdm):
         section: dict = {}
@@ -174,8 +169,6 @@ def convert(
     lenient: bool = typer.Option(False, "--lenient", help=LENIENT_HELP),
 ) -> None:
     """Convert a CDM between KVN and XML (lossless: KVN -> XML -> KVN gives the same model)."""
-    from rmm.cdm import to_kvn, to_xml
-
     fmt = to.strip().lower()
     if fmt not in ("xml", "kvn"):
         _err(f"rmm: --to {to!r}: expected xml or kvn")

@@ -14,7 +14,9 @@ import numpy as np
 import typer
 
 from rmm import fmt
+from rmm.assess import assess_file
 from rmm.cli.app import LENIENT_ALIAS_HELP, STRICT_HELP, app, check_hbr, fail, lenient_reading
+from rmm.config import load_config
 from rmm.errors import ConfigError, RmmError
 from rmm.fsutil import usable_dir
 
@@ -217,7 +219,6 @@ def _recheck(result: dict, cc, file: Path, settings, hbr, lenient: bool, directi
     """Issue 13 item 6: the options' Pc with the method `rmm assess` recommends for this event
     when its 2-D assumptions fail (the 3-D Nc or the Monte Carlo; rmm.maneuver.recheck); the
     sweep, the sizing and the other products stay 2-D."""
-    from rmm.assess import assess_file
     from rmm.maneuver.recheck import recheck_method, recheck_options
 
     a = assess_file(file, settings, hbr_override=hbr, lenient=lenient)
@@ -260,7 +261,6 @@ def maneuver(
 ) -> None:
     """Plan an avoidance maneuver: Δv × epoch sweep (Aida §3), sizing (Chan), recommendations."""
     from rmm.assess.conjunction import conjunction_from_cdm
-    from rmm.config import load_config
     from rmm.maneuver.plan import plan
 
     lenient = lenient_reading(strict, lenient)

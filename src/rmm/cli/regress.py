@@ -9,6 +9,8 @@ from pathlib import Path
 import typer
 
 from rmm.cli.app import app, fail
+from rmm.config import load_config
+from rmm.fsutil import atomic_write_text, usable_dir
 
 
 def _warn(line: str) -> None:
@@ -29,8 +31,8 @@ def regress(
     Exit code 0: no change beyond tolerance; 1: changes (a diff table is printed); 2: a folder,
     baseline or config that cannot be used.
     """
-    from rmm.config import load_config
-    from rmm.fsutil import atomic_write_text, usable_dir
+    # what only `rmm regress` needs is imported here (every command module is imported for
+    # every command)
     from rmm.pipeline.batch import assess_path
     from rmm.pipeline.inbox import check_inbox
     from rmm.pipeline.regress import baseline_text, collect, compare, load_baseline

@@ -24,6 +24,7 @@ import numpy as np
 
 from rmm.errors import RmmError
 from rmm.maneuver.gsoc import Conjunction, burn_states, direction_vectors, forward_to_tca
+from rmm.risk.nc3d import nc3d
 
 RECHECKED = ("nc3d", "montecarlo")
 
@@ -82,8 +83,6 @@ def recheck_options(c: Conjunction, cov6: tuple[np.ndarray, np.ndarray], rows: l
 
 
 def _nc3d(args) -> tuple[float | None, float | None]:
-    from rmm.risk.nc3d import nc3d  # scipy and the Lebedev rule: only where an option needs it
-
     res = nc3d(*args)
     return (res.pc, res.pc) if res.converged else (None, None)
 

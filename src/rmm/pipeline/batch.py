@@ -40,6 +40,8 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rmm.assess import Assessment, assess_files
+from rmm.config import load_config
 from rmm.errors import RmmError
 from rmm.fmt import parse_iso
 from rmm.fsutil import tidy_folder, usable_dir, write_atomically
@@ -47,11 +49,17 @@ from rmm.pipeline.events import event_key, is_pair_event, nearest_event, pair_of
 from rmm.pipeline.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: still imported from here)
     CDM_SUFFIXES,
     NotRegularFile,
+    check_inbox,
     find_cdm_files,
     folder_id,
     read_regular,
     regular_or_kind,
 )
+from rmm.risk import montecarlo  # noqa: F401  (see below)
+
+# rmm.assess and what it computes with are imported above, and with them the Monte Carlo, which
+# rmm.assess imports only for an event that needs one: forked workers inherit all of them instead
+# of importing them again (~0.1 s CPU per worker).
 
 # json.dumps(x, sort_keys=True) is _JSON.encode(x) (dumps builds this encoder on every call)
 _JSON = json.JSONEncoder(sort_keys=True)
@@ -332,8 +340,6 @@ class BatchSummary:
 
 @functools.lru_cache(maxsize=4)
 def _settings(config_path: str | None):
-    from rmm.config import load_config
-
     return load_config(config_path)
 
 
@@ -346,8 +352,6 @@ def assess_chunk(path_texts: list[str], config_path: str | None,
                  lenient: bool = False) -> list[dict]:
     """Worker: assess a chunk of files together (rmm.assess.assess_files), JSON results in order
     (element i is `assess_path(path_texts[i])`; never raises for bad input)."""
-    from rmm.assess import Assessment, assess_files
-
     # the scan read only regular files, but a file can be replaced by a FIFO since: look again
     # (non-blocking) right before the reader's plain open, which would wait for a writer
     odd = {k: kind for k, p in enumerate(path_texts) if (kind := regular_or_kind(p))}
@@ -406,8 +410,6 @@ def check_paths(inbox: Path, out: Path, state_path: Path) -> tuple[Path, ...]:
     """Check the inbox, the output folder (created when missing) and the state file's place
     before anything is done; return the folders of ours that the inbox scan must not enter (the
     output and state folders, when they lie inside the inbox). RmmError naming the path."""
-    from rmm.pipeline.inbox import check_inbox
-
     check_inbox(inbox)
     if folder_id(out) == folder_id(inbox):  # before usable_dir writes its probe into it
         raise RmmError(f"{out}: output folder: is the inbox itself; give the outputs a folder of "
@@ -576,10 +578,8 @@ class _WorkerPool:
             return done
         if self.executor is None:
             context = _pool_context()
-            if context.get_start_method() == "fork":
-                _preload_worker_modules()
-                if self.frozen:
-                    gc.freeze()  # the preloaded modules too, in the parent and the workers
+            if context.get_start_method() == "fork" and self.frozen:
+                gc.freeze()  # the imported modules too, in the parent and the workers
             self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
         return self.executor.submit(fn, *args)
 
@@ -605,19 +605,6 @@ def _pool_context():
     if "fork" in methods and threading.active_count() == 1 and "_jpype" not in sys.modules:
         return mp.get_context("fork")
     return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
-
-
-def _preload_worker_modules() -> None:
-    """Import, before the workers are forked, the modules rmm.assess imports on first use (the
-    CDM reader, its compiled parts, the Pc and nc3d code): each worker then inherits them instead
-    of importing them again (~0.1 s CPU per worker). Only a saving: a module missing here is
-    imported by the worker as before."""
-    import importlib
-
-    for name in ("rmm.cdm", "rmm.geometry.encounter", "rmm.geometry.frames", "rmm.risk.maxpc",
-                 "rmm.risk.pc2d", "rmm.assess.steps3d", "rmm.risk.usage", "rmm.risk.nc3d",
-                 "rmm.risk.montecarlo"):
-        importlib.import_module(name)
 
 
 class _Finisher:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rmm.errors import RmmError
+from rmm.pipeline.inbox import find_cdm_files
 
 KEY_FIELDS = (
     "error",
@@ -57,8 +58,6 @@ def key_results(result: dict) -> dict:
 def collect(fixtures: Path, assess, warn=None) -> dict[str, dict]:
     """Key results of every CDM under `fixtures`, by relative path. `assess(path) -> dict`;
     `warn(line)` hears of entries skipped (not regular files, unreadable folders)."""
-    from rmm.pipeline.inbox import find_cdm_files
-
     fixtures = Path(fixtures)
     results = {}
     for path in find_cdm_files(fixtures, warn=warn, role="fixtures folder"):

@@ -19,8 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rmm.assess import Assessment
+from rmm.cdm import parse_cdm, read_cdm
 from rmm.errors import ConfigError, DeliveryError, RmmError
 from rmm.pipeline.events import EventBook, pair_of
+from rmm.report.adapt import message_key, plan_maneuvers, recheck_maneuvers
+from rmm.report.write import build_report_dir, publish_report_dir, report_input
 
 EXIT_DELIVERY = 3
 
@@ -115,8 +119,6 @@ def build_report(a: Any, group: list[Any], out_dir: Path, settings: Any, *, leni
     OUT_DIR/<id>/: the CDM read again (or parsed from `data`, its bytes) for the along-track
     paths and the conjunction, the maneuver sweeps, the figures, the summaries. `group`: the
     event's assessments (`a` among them) for history.png. Runs in any process."""
-    from rmm.report.write import build_report_dir, report_input
-
     res = _read_cdm(a, settings, lenient, data)
     man = _maneuvers(a, res, settings) if res is not None else None
     inp = report_input(a, man, group if len(group) > 1 else None,
@@ -130,8 +132,6 @@ def build_report(a: Any, group: list[Any], out_dir: Path, settings: Any, *, leni
 
 def publish(built: BuiltReport) -> Path:
     """Put a built report in place of the event's folder, as a whole (one writer at a time)."""
-    from rmm.report.write import publish_report_dir
-
     try:
         return publish_report_dir(built.tmp, built.target)
     except OSError as exc:
@@ -139,8 +139,6 @@ def publish(built: BuiltReport) -> Path:
 
 
 def _read_cdm(a: Any, settings: Any, lenient: bool, data: bytes | None):
-    from rmm.cdm import parse_cdm, read_cdm
-
     try:
         if data is not None:
             return parse_cdm(data, name=str(a.file), lenient=lenient)
@@ -152,8 +150,6 @@ def _read_cdm(a: Any, settings: Any, lenient: bool, data: bytes | None):
 
 def _maneuvers(a: Any, res: Any, settings: Any) -> Any | None:
     """The maneuver products, or None (with the reason in the report's flags)."""
-    from rmm.report.adapt import plan_maneuvers, recheck_maneuvers
-
     try:
         from rmm.assess.conjunction import conjunction_from_read
 
@@ -186,8 +182,6 @@ def render_job(job: ReportJob) -> BuiltReport:
     """A batch worker's side: build the report of one alerting CDM (not yet in place). The CDM is
     read again; when its bytes no longer have the SHA-256 that was assessed, the report is built
     from the assessment alone (no maneuver sweep) and says why."""
-    from rmm.assess import Assessment
-
     group = [Assessment.from_json(h) for h in job.history]
     a = group[-1]
     data = None
@@ -211,8 +205,6 @@ def render_job(job: ReportJob) -> BuiltReport:
 
 
 def _build_without_cdm(a: Any, group: list[Any], job: ReportJob) -> BuiltReport:
-    from rmm.report.write import build_report_dir, report_input
-
     inp = report_input(a, None, group if len(group) > 1 else None)
     try:
         tmp, target = build_report_dir(inp, Path(job.out_dir), job.settings)
@@ -264,7 +256,5 @@ class BatchReports:
 
 
 def _key(result: dict) -> tuple:
-    from rmm.report.adapt import message_key
-
     return message_key(result.get("message_id"), result.get("originator"),
                        result.get("creation_date"), result.get("file"))

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from rmm import fmt
+
 
 @dataclass(frozen=True)
 class EventLabel:
@@ -23,8 +25,6 @@ class EventLabel:
     tca: datetime
 
     def title(self, what: str) -> str:
-        from rmm import fmt
-
         return f"{what}\n{self.object1} vs {self.object2} — TCA {fmt.utc(self.tca)}"
 
 

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from rmm.config import Settings
-from rmm.fsutil import atomic_write_bytes, atomic_write_text, replace_dir, temp_sibling_dir
+from rmm.fsutil import atomic_write_bytes, atomic_write_text, recover_dir, replace_dir, temp_sibling_dir
 from rmm.report.model import ReportInput
 
 STALE_TMP_S = 600.0  # hidden temp build folders older than this are from a crashed run
@@ -116,8 +116,6 @@ def _collect(results, errors: dict[str, str] | None) -> dict[str, bytes]:
 
 
 def _clean_stale(target: Path) -> None:
-    from rmm.fsutil import recover_dir
-
     recover_dir(target)  # a crash between the fallback's two renames
     now = time.time()
     for tmp in target.parent.glob(f".{target.name}.tmp-*"):

@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from rmm.risk import _ndtr as special
 from rmm.risk import pc2d
 from rmm.risk.pc2d import _gl, _prepare_stack
 
@@ -114,8 +115,6 @@ def square_stack(stack: np.ndarray) -> np.ndarray:
 
 def _degenerate(mp, vp, slope_num, a):
     """s2 = 0: the Gaussian lives on the line of the major axis through the mean."""
-    from rmm.risk import _ndtr as special
-
     sdp = np.sqrt(vp)
     with np.errstate(divide="ignore", invalid="ignore"):
         slope = np.where(vp > 0, slope_num / vp, 0.0)
@@ -130,8 +129,6 @@ def _degenerate(mp, vp, slope_num, a):
 
 def _log_interval(lo, hi):
     """log P(lo < Z < hi) for Z ~ N(0, 1), lo <= hi, taken on the side without cancellation."""
-    from rmm.risk import _ndtr as special
-
     flip = lo > 0
     lo, hi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
     la, lb = special.log_ndtr(lo), special.log_ndtr(hi)

@@ -48,6 +48,7 @@ from typing import NamedTuple
 import numpy as np
 
 from rmm.errors import CovarianceError
+from rmm.risk.hbr_shapes import check_shape, pc_foster, square_half_side, square_stack
 from rmm.risk.pc2d import (
     _as_inputs,
     _classify,
@@ -191,8 +192,6 @@ _CIRCLE = _Shape(_circle_pc, 1.0, 1.0)
 
 def _shape(shape: str) -> tuple[_Shape, float]:
     """(_Shape, factor from HBR to its size column) of an HBR shape name."""
-    from rmm.risk.hbr_shapes import check_shape, square_half_side, square_stack
-
     if check_shape(shape) == "circle":
         return _CIRCLE, 1.0
     return _Shape(square_stack, math.sqrt(2.0), 2.0 / math.sqrt(math.pi)), float(
@@ -508,8 +507,6 @@ def frisbee_max(miss_xy, cov_known_xy, hbr, shape: str = "circle"):
     `shape`: the hard body, as in `alfano_max` (a square stays aligned with the miss vector,
     along which the worst-case covariance lies).
     """
-    from rmm.risk.hbr_shapes import pc_foster
-
     body, size = _shape(shape)
     name = shape
     s1, s2, mx, my, r, code, shape = _prepare(miss_xy, cov_known_xy, hbr)

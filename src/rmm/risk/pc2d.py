@@ -54,6 +54,7 @@ from functools import cache
 import numpy as np
 
 from rmm.errors import CovarianceError, GeometryError
+from rmm.risk import _ndtr as special
 
 __all__ = ["foster", "chan", "invalid_reason", "negative_variance"]
 
@@ -274,15 +275,23 @@ def _log_tail_bound(n, u, rho):
 
 
 def _order_table():
-    """int8 table [iu, ir] -> series class, with a last row/column meaning 'quadrature'."""
+    """int8 table [iu, ir] -> series class, with a last row/column meaning 'quadrature'.
+
+    Each cell gets the lowest order whose tail bound meets _SERIES_TOL: the orders are tried from
+    the lowest up, each on the cells still undecided (built at every import: most cells settle
+    at low orders, so this costs a third of trying every order on every cell)."""
     gu = 10.0 ** np.arange(_TAB_LO, _TAB_HI_U + _TAB_STEP, _TAB_STEP)
     gr = 10.0 ** np.arange(_TAB_LO, _TAB_HI_R + _TAB_STEP, _TAB_STEP)
     uu, rr = np.meshgrid(gu, gr, indexing="ij")
+    u, r = uu.ravel(), rr.ravel()
+    cls = np.full(u.size, _C_QUAD, dtype=np.int8)
+    todo = np.arange(u.size)
+    for i, n in enumerate(_SERIES_ORDERS):
+        ok = _log_tail_bound(n, u[todo], r[todo]) <= math.log(_SERIES_TOL)
+        cls[todo[ok]] = i
+        todo = todo[~ok]
     tab = np.full((gu.size + 1, gr.size + 1), _C_QUAD, dtype=np.int8)
-    inner = tab[:-1, :-1]
-    for i in range(_N_SERIES - 1, -1, -1):
-        ok = _log_tail_bound(_SERIES_ORDERS[i], uu, rr) <= math.log(_SERIES_TOL)
-        inner[ok] = i
+    tab[:-1, :-1] = cls.reshape(uu.shape)
     return tab
 
 
@@ -456,8 +465,6 @@ def _log_f_narrow(h, tm):
 def _log_f(c, mx, s1):
     """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord),
     in a form without cancellation: a midpoint expansion for narrow chords, log-space for tails."""
-    from rmm.risk import _ndtr as special  # math.erfc for small arrays: no scipy on the CLI path
-
     t1 = (c - mx) / s1
     t2 = (-c - mx) / s1
     with np.errstate(divide="ignore", invalid="ignore"):
