@@ -239,6 +239,19 @@ def test_bench_imports_no_test_module_and_tests_import_no_bench():
                              text, re.M), f"{p.relative_to(ROOT)} loads bench/"
 
 
+def test_the_report_is_a_sink():
+    """rmm.report draws and writes what it is given: it imports no CDM reader, no assessment
+    step, no maneuver planner and no Pc method, only the drawing maths of its figures (the
+    covariance ellipse's axes, the small-HBR contour field) and, for type hints only, the shape
+    of the maneuver products."""
+    allowed = {"rmm.geometry.encounter", "rmm.risk.maxpc"}
+    bad = [f"{i.importer}:{i.line} {i.target}" for i in import_graph()
+           if i.importer.startswith("rmm.report") and layer_of(i.target) > 0
+           and not i.target.startswith("rmm.report") and i.target not in allowed
+           and not (i.target == "rmm.assess.products" and i.name == "ManeuverProducts")]
+    assert bad == []
+
+
 def test_paths_named_in_src_exist():
     """A file of tests/, bench/ or scripts/ that a docstring or comment of src/rmm names exists
     (no references to files that are gone)."""

@@ -25,10 +25,10 @@ import pytest
 
 import support.report_samples as samples  # noqa: E402
 from rmm import fsutil  # noqa: E402
+from rmm.assess.products import plan_maneuvers  # noqa: E402
 from rmm.config import Settings  # noqa: E402
 from rmm.maneuver import Conjunction, sweep  # noqa: E402
 from rmm.report import ReportInput, write_report, write_report_input  # noqa: E402
-from rmm.report.adapt import plan_maneuvers  # noqa: E402
 
 FIGURES = ["bplane.png", "maneuver_bplane.png", "maneuver_epoch.png", "tradespace.png",
            "history.png"]

@@ -90,8 +90,9 @@ def test_length_rule(value, text):
 # --------------------------------------------------------------------------- no maneuver needed
 
 def test_an_event_needing_no_maneuver_says_so():
+    from rmm.assess.products import plan_maneuvers
     from rmm.maneuver import Conjunction
-    from rmm.report.adapt import options_from, plan_maneuvers
+    from rmm.report.adapt import options_from
     from support.synthetic import leo_crossing
 
     r1, v1, r2, v2, cov, hbr = leo_crossing(miss_rtn=(30.0, 3000.0, 0.0))
@@ -248,7 +249,7 @@ def _crossings(a: np.ndarray, b: np.ndarray) -> int:
 def geo_products():
     from rmm.assess import assess_file
     from rmm.assess.conjunction import conjunction_from_cdm
-    from rmm.report.adapt import plan_maneuvers
+    from rmm.assess.products import plan_maneuvers
 
     settings = Settings()
     a = assess_file(FIX / "geo_slow.kvn", settings)

@@ -20,10 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from rmm.assess import Assessment
+from rmm.assess.products import report_products
 from rmm.cdm import parse_cdm, read_cdm
 from rmm.errors import ConfigError, DeliveryError, RmmError
 from rmm.pipeline.events import EventBook, pair_of
-from rmm.report.adapt import message_key, plan_maneuvers, recheck_maneuvers
+from rmm.report.adapt import message_key
 from rmm.report.write import build_report_dir, publish_report_dir, report_input
 
 EXIT_DELIVERY = 3
@@ -115,14 +116,14 @@ class BuiltReport:
 
 def build_report(a: Any, group: list[Any], out_dir: Path, settings: Any, *, lenient: bool = False,
                  data: bytes | None = None, parallel: bool = False) -> BuiltReport:
-    """Everything the report of CDM `a` shows, computed and written to a hidden folder beside
-    OUT_DIR/<id>/: the CDM read again (or parsed from `data`, its bytes) for the along-track
-    paths and the conjunction, the maneuver sweeps, the figures, the summaries. `group`: the
-    event's assessments (`a` among them) for history.png. Runs in any process."""
+    """The report of CDM `a`, built in a hidden folder beside OUT_DIR/<id>/: the CDM read again
+    (or parsed from `data`, its bytes) once, its maneuver products computed
+    (rmm.assess.products.report_products), then handed to the report, which draws and writes
+    them. `group`: the event's assessments (`a` among them) for history.png. Runs in any
+    process (the batch's workers included)."""
     res = _read_cdm(a, settings, lenient, data)
-    man = _maneuvers(a, res, settings) if res is not None else None
-    inp = report_input(a, man, group if len(group) > 1 else None,
-                       cdm=res.cdm if res is not None else None)
+    man, along = report_products(a, res, settings) if res is not None else (None, None)
+    inp = report_input(a, man, group if len(group) > 1 else None, along_track=along)
     try:
         tmp, target = build_report_dir(inp, out_dir, settings, parallel=parallel)
     except OSError as exc:
@@ -146,23 +147,6 @@ def _read_cdm(a: Any, settings: Any, lenient: bool, data: bytes | None):
     except (RmmError, OSError) as exc:
         a.warnings.append(f"report: CDM not re-read, no maneuver sweep: {exc}")
         return None
-
-
-def _maneuvers(a: Any, res: Any, settings: Any) -> Any | None:
-    """The maneuver products, or None (with the reason in the report's flags)."""
-    try:
-        from rmm.assess.conjunction import conjunction_from_read
-
-        cc = conjunction_from_read(res, a.file, settings, hbr_override=a.hbr_m)
-        products = plan_maneuvers(cc.conjunction, settings)
-        recheck_maneuvers(products, a, cc.conjunction, cc.cov6, settings)
-        return products
-    except (ImportError, RmmError) as exc:
-        a.warnings.append(f"report: no maneuver sweep: {exc}")
-    except Exception as exc:  # a bug in the sweep must not cost the rest of the report
-        a.warnings.append(f"report: no maneuver sweep (internal error, a bug, please report "
-                          f"it): {type(exc).__name__}: {exc}")
-    return None
 
 
 # --------------------------------------------------------------------------- rmm batch's reports

@@ -201,7 +201,7 @@ def write_report_input(inp: ReportInput, out_dir: Path | str, settings: Settings
 
 
 def report_input(assessment, maneuver_result, history: list | None = None, *,
-                 cdm=None) -> ReportInput:
+                 along_track: dict | None = None) -> ReportInput:
     """The plain inputs of the report of one assessed CDM (see `write_report`)."""
     from rmm.report import adapt
 
@@ -210,7 +210,7 @@ def report_input(assessment, maneuver_result, history: list | None = None, *,
     history = adapt.distinct_messages(history) if history else None
     return ReportInput(
         summary=adapt.summary_from(a, adapt.options_from(man) if man is not None else None),
-        bplane=adapt.bplane_from(a, cdm),
+        bplane=adapt.bplane_from(a, along_track),
         maneuver=adapt.maneuver_input_from(a, man) if man is not None else None,
         tradespace=adapt.tradespace_from(a, man) if man is not None else None,
         history=adapt.history_from(history) if history else None,
@@ -222,16 +222,18 @@ def report_input(assessment, maneuver_result, history: list | None = None, *,
 
 
 def write_report(assessment, maneuver_result, out_dir: Path | str, settings: Settings | None = None,
-                 history: list | None = None, *, cdm=None, parallel: bool = False) -> Path:
+                 history: list | None = None, *, along_track: dict | None = None,
+                 parallel: bool = False) -> Path:
     """Write the report of one assessed CDM into OUT_DIR/<conjunction or message id>/.
 
-    `maneuver_result`: `rmm.report.adapt.ManeuverProducts` from `plan_maneuvers` (or None: no
-    maneuver figures, no options table). `history`: all assessments of the same event (the CDMs
-    given together); two or more distinct messages give history.png. `cdm`: the parsed CDM, for
-    the along-track paths. `parallel`: render the figures in `report.workers` forked processes.
+    `maneuver_result`: `rmm.assess.products.ManeuverProducts` (`report_products`,
+    `plan_maneuvers`; or None: no maneuver figures, no options table). `history`: all
+    assessments of the same event (the CDMs given together); two or more distinct messages give
+    history.png. `along_track`: rmm.assess.products.along_track_geometry of the CDM, for the
+    along-track paths. `parallel`: render the figures in `report.workers` forked processes.
     Only for a caller that knows its process runs no other threads (the `rmm assess` CLI): a fork
     beside another thread, native ones included, can deadlock the child (seen under
     pytest-xdist). Default: serial.
     """
-    inp = report_input(assessment, maneuver_result, history, cdm=cdm)
+    inp = report_input(assessment, maneuver_result, history, along_track=along_track)
     return write_report_input(inp, out_dir, settings, parallel=parallel)
