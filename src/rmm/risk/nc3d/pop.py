@@ -101,16 +101,11 @@ def _energy_step(r_a, target, v_u, beta, r_u, mu, params: Params):
     energy changes by more than 10 % (relative) or is already >= 0; then x minimises
     (|ε(x)/ε(0) − 1| − 0.1)² over 201 uniform samples of [0, 1] (refined by bisection when the
     minimiser is among the first 10), never 0. Arrays (..., 3), beta (..., 3, 3).
-    Returns (r_s, shortened)."""
+    Returns (r_s, v(r_s), shortened)."""
     step = target - r_a
-
-    def energy(x):                                   # x (..., m) → (..., m)
-        r = r_a[..., None, :] + x[..., None] * step[..., None, :]
-        v = v_u[..., None, :] + np.einsum("...ij,...mj->...mi", beta, r - r_u[..., None, :])
-        return _energy(r, v, mu)
-
-    ends = energy(np.broadcast_to(np.array([0.0, 1.0]), r_a.shape[:-1] + (2,)))
-    e0, e1 = ends[..., 0], ends[..., 1]
+    e0 = _energy(r_a, v_u + _mv(beta, r_a - r_u), mu)              # x = 0
+    v1 = v_u + _mv(beta, target - r_u)                             # x = 1
+    e1 = _energy(target, v1, mu)
     limit = params.pop_max_rel_energy_change
     full = (e0 >= 0.0) | (np.abs(e1 - e0) <= limit * np.abs(e0)) | ~np.isfinite(e1)
     x = np.ones(r_a.shape[:-1])
@@ -144,7 +139,9 @@ def _energy_step(r_a, target, v_u, beta, r_u, mu, params: Params):
             xs = np.where(low, lo, xs)
         xs = np.where(xs <= 0.0, 1.0 / (m - 1), xs)
         x[sel] = xs
-    return r_a + x[..., None] * step, x < 1.0
+        r_s = r_a + x[..., None] * step
+        return r_s, v_u + _mv(beta, r_s - r_u), x < 1.0
+    return target, v1, x < 1.0
 
 
 def _moments(js, q0, xs, dE):
@@ -210,7 +207,7 @@ def peak_overlap(pdf: PairPdf, t, hbr, params: Params = DEFAULTS) -> Pop:
         w_sp, u_sp = np.linalg.eigh(a_inv[0] + a_inv[1])
         w_sp = np.maximum(w_sp, sp_floor)                        # Σp = (Σp⁻¹, clipped)⁻¹
         sp = (u_sp / w_sp[:, None, :]) @ np.swapaxes(u_sp, -1, -2)
-        mp = _mv(sp, _mv(a_inv[0], r_u[0]) + _mv(a_inv[1], r_u[1]))
+        mp = r_u[0] + _mv(sp, _mv(a_inv[1], r_u[1] - r_u[0]))
         if params.pop_maxiter <= 1:                              # mean-centred (Coppola 2012)
             mu_p[a] = mp
             converged[a] = True
@@ -219,9 +216,8 @@ def peak_overlap(pdf: PairPdf, t, hbr, params: Params = DEFAULTS) -> Pop:
         mp = np.where(damp[:, None], 0.5 * (mp + mp_prev[a]), mp)
         mu_p[a] = mp
         beta = ps_a[..., 3:, :3] @ a_inv                         # B_i A_i⁻¹
-        r_s, short = _energy_step(xs[:, a, :3], np.broadcast_to(mp, r_u.shape), v_u, beta, r_u,
-                                  mu, params)
-        v_s = v_u + _mv(beta, r_s - r_u)
+        r_s, v_s, short = _energy_step(xs[:, a, :3], np.broadcast_to(mp, r_u.shape), v_u, beta,
+                                       r_u, mu, params)
         iter_adj[a] = np.where(short.any(axis=0), k, iter_adj[a])
         bad_energy = np.any(_energy(r_s, v_s, mu) >= 0.0, axis=0)
         xs[:, a] = np.concatenate([r_s, v_s], axis=-1)
