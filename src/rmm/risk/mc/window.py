@@ -1,13 +1,15 @@
 """The Monte Carlo's time window and sample count.
 
 * `coppola_bounds`: Coppola (2012b, AAS 12-248) linear-encounter bounds (τ0, τ1) for tolerance γ,
-  as CARA computes them (CARA note §3.2, conj_bounds_Coppola).
+  as CARA computes them (CARA note §3.2, conj_bounds_Coppola); the one implementation is
+  rmm.risk.nc3d.window's, here with an error when the bounds do not exist.
 * `default_window`: the standalone window: the Coppola bounds (γ = 1e-16) clipped to ±P_min/4,
   or ±P_min/4 (CARA's Pc_MC_Kep2body default span) when the bounds do not exist (no relative
   velocity).
 * `encounter_segment`: CARA's encounter-segment limits [T_A, T_B] (CARA note §3.2): the maxima
-  of the mean orbits' distance nearest before and after TCA. The Monte Carlo never widens its
-  window beyond them: the next minimum of the distance is another encounter.
+  of the mean orbits' distance nearest before and after TCA (rmm.risk.nc3d.window's search, with
+  Kepler propagation). The Monte Carlo never widens its window beyond them: the next minimum of
+  the distance is another encounter.
 * `sdmc_window`: the window PcMultiStepWithSDMC gives SDMC from the 3-D Nc's conjunction interval
   (CARA note §6.2).
 * `required_samples`: CARA's EstimateRequiredSamples(Pc, 0.1, 0.95)-style count for ~400 hits.
@@ -23,6 +25,7 @@ import numpy as np
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
 from rmm.kepler import orbit_period
+from rmm.risk.nc3d import window as nc3d_window
 
 __all__ = ["coppola_bounds", "default_window", "encounter_segment", "required_samples",
            "sdmc_window"]
@@ -32,37 +35,10 @@ CARA_MAX_SAMPLES = 37_000_000     # Pc_SDMC's max_num_trials (CARA note §6.2)
 
 def coppola_bounds(r1, v1, cov1, r2, v2, cov2, hbr: float, gamma: float = 1e-16):
     """(τ0, τ1): the times outside which the linear-motion collision rate holds less than γ of
-    the Pc (Coppola 2012b eqs 4–16; CARA note §3.2). States [m, m/s] at TCA, covariances (6,6) or
-    (3,3) [m²]. Returns (−inf, inf) when the relative velocity vanishes."""
-    from scipy.special import erfcinv
-
-    r = np.asarray(r2, float) - np.asarray(r1, float)
-    v = np.asarray(v2, float) - np.asarray(v1, float)
-    a = np.asarray(cov1, float)[:3, :3] + np.asarray(cov2, float)[:3, :3]
-    speed = float(np.linalg.norm(v))
-    if not speed > 100 * np.finfo(float).eps:
-        return -math.inf, math.inf
-    x = v / speed
-    y = r - x * float(x @ r)
-    if np.linalg.norm(y) == 0:                     # zero miss: any direction normal to v
-        y = np.cross(x, np.eye(3)[int(np.argmin(np.abs(x)))])
-    y /= np.linalg.norm(y)
-    z = np.cross(x, y)
-    rot = np.stack([x, y, z])
-    ae = rot @ a @ rot.T
-    eta2 = ae[0, 0]
-    w = ae[1:, 0]
-    b = np.linalg.solve(ae[1:, 1:], w)
-    sv2 = math.sqrt(max(0.0, 2.0 * (eta2 - float(b @ w))))
-    q0 = float(b @ (rot @ r)[1:])
-    d_min = -hbr * math.sqrt(float(b @ b))
-    d_max = hbr * math.sqrt(1.0 + float(b @ b))
-    alpha = float(erfcinv(gamma))
-    tau0 = (q0 - d_max - alpha * sv2) / speed
-    tau1 = (q0 - d_min + alpha * sv2) / speed
-    if not (math.isfinite(tau0) and math.isfinite(tau1) and tau0 < tau1):
-        raise GeometryError(f"Coppola bounds undefined ({tau0}, {tau1})")
-    return tau0, tau1
+    the Pc (Coppola 2012b eqs 4–16; CARA note §3.2), computed by rmm.risk.nc3d.window. States
+    [m, m/s] at TCA, covariances (6,6) or (3,3) [m²]. Returns (−inf, inf) when the relative
+    velocity vanishes; GeometryError when the bounds do not exist."""
+    return nc3d_window.coppola_bounds(r1, v1, cov1, r2, v2, cov2, hbr, gamma, strict=True)
 
 
 def min_period(r1, v1, r2, v2, mu: float = MU_EARTH) -> float:
@@ -127,39 +103,21 @@ def required_samples(pc: float | None, rel: float = 0.1, confidence: float = 0.9
 
 def encounter_segment(r1, v1, r2, v2, tau_m: float = 0.0, mu: float = MU_EARTH):
     """[T_A, T_B]: the local maxima of |r2 − r1| along the two mean two-body orbits nearest before
-    min(0, τ_m) and after max(0, τ_m) (CARA note §3.2: 51 samples over ±min(1.1 max(P1, P2),
-    2.2 min(P1, P2)), interior maxima refined by bisection on the sign of (d²)' to P0/100 and
-    below); ∓P0/2 when a bracketing maximum is missing (P0 = min(P1, P2))."""
+    min(0, τ_m) and after max(0, τ_m): CARA's search (CARA note §3.2,
+    rmm.risk.nc3d.window.segment_search) with the Cartesian Kepler propagation of the states
+    (no element singularity near retrograde equatorial orbits), the maxima refined to P0·1e-5
+    (finer than CARA's P0/100); ∓P0/2 when a bracketing maximum is missing (P0 = min(P1, P2))."""
     from rmm.kepler import propagate
 
     r1, v1, r2, v2 = (np.asarray(x, float) for x in (r1, v1, r2, v2))
-    periods = orbit_period(np.stack([r1, r2]), np.stack([v1, v2]), mu)
-    p0 = float(periods.min())
-    span = min(1.1 * float(periods.max()), 2.2 * p0)
-    t = np.linspace(-span, span, 51)
+    p1, p2 = orbit_period(np.stack([r1, r2]), np.stack([v1, v2]), mu)
 
-    def g(tt):                              # (d²)'/2 = dr·dv
-        a, va = propagate(r1, v1, np.asarray(tt, float)[..., None], mu)
-        b, vb = propagate(r2, v2, np.asarray(tt, float)[..., None], mu)
-        return np.einsum("...i,...i->...", b - a, vb - va), np.linalg.norm(b - a, axis=-1)
+    def separation(tt):                     # |dr|², d|dr|²/dt = 2 dr·dv
+        a, va = propagate(r1, v1, tt[:, None], mu)
+        b, vb = propagate(r2, v2, tt[:, None], mu)
+        d = b - a
+        return np.einsum("...i,...i->...", d, d), 2.0 * np.einsum("...i,...i->...", d, vb - va)
 
-    gt, d = g(t)
-    k = np.flatnonzero((d[1:-1] > d[:-2]) & (d[1:-1] >= d[2:])) + 1   # interior maxima
-    below = k[t[k] < min(0.0, tau_m)]
-    above = k[t[k] > max(0.0, tau_m)]
-    if below.size == 0 or above.size == 0:
-        return -0.5 * p0, 0.5 * p0
-
-    def refine(i):                          # the root of g from + to − near grid point i
-        lo, hi = t[i - 1], t[i + 1]
-        for _ in range(100):
-            if hi - lo <= p0 / 100 * 1e-3:
-                break
-            mid = 0.5 * (lo + hi)
-            if g(np.array([mid]))[0][0] > 0:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
-
-    return refine(int(below[-1])), refine(int(above[0]))
+    t_a, t_b, _ = nc3d_window.segment_search(separation, float(p1), float(p2), tau_m,
+                                             rel_tol=1e-5)
+    return t_a, t_b
