@@ -40,17 +40,26 @@ REORIENT = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("...i,...i->...", a, b)
+    return (a * b).sum(axis=-1)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (np.cross without its axis handling: the POP calls this per
+    iteration on a handful of states)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _basis(chi: np.ndarray, psi: np.ndarray, fr: float) -> tuple[np.ndarray, ...]:
     """The equinoctial frame f̂, ĝ, ŵ (..., 3) of the node vector (CARA note §1.3)."""
     c2, p2 = chi * chi, psi * psi
     big_c = 1.0 + c2 + p2
-    f = np.stack([1.0 - c2 + p2, 2.0 * chi * psi, -2.0 * fr * chi], axis=-1)
-    g = np.stack([2.0 * fr * chi * psi, fr * (1.0 + c2 - p2), 2.0 * psi], axis=-1)
-    w = np.stack([2.0 * chi, -2.0 * psi, fr * (1.0 - c2 - p2)], axis=-1)
-    return f / big_c[..., None], g / big_c[..., None], w / big_c[..., None]
+    fgw = np.stack([1.0 - c2 + p2, 2.0 * chi * psi, -2.0 * fr * chi,
+                    2.0 * fr * chi * psi, fr * (1.0 + c2 - p2), 2.0 * psi,
+                    2.0 * chi, -2.0 * psi, fr * (1.0 - c2 - p2)], axis=-1)
+    fgw = fgw.reshape(chi.shape + (3, 3)) / big_c[..., None, None]
+    return fgw[..., 0, :], fgw[..., 1, :], fgw[..., 2, :]
 
 
 def near_retrograde(r, v) -> np.ndarray:
@@ -67,14 +76,14 @@ def _from_cartesian(r, v, mu: float, fr: float):
     r = np.asarray(r, dtype=float)
     v = np.asarray(v, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        rn = np.linalg.norm(r, axis=-1)
+        rn = np.sqrt(_dot(r, r))
         v2 = _dot(v, v)
         a = mu * rn / (2.0 * mu - v2 * rn)                               # vis-viva
         n = np.sqrt(mu / a**3)
         rv = _dot(r, v)
         e = ((v2 - mu / rn)[..., None] * r - rv[..., None] * v) / mu      # eccentricity vector
-        h = np.cross(r, v)
-        w = h / np.linalg.norm(h, axis=-1)[..., None]
+        h = _cross(r, v)
+        w = h / np.sqrt(_dot(h, h))[..., None]
         den = 1.0 + fr * w[..., 2]
         chi = w[..., 0] / den
         psi = -w[..., 1] / den
@@ -202,32 +211,23 @@ def _jacobian_at(el: np.ndarray, a, big_b, x, y, xd, yd, fr: float, basis=None) 
     dxd_dag = a * yd * yd / ab + (big_a / r3) * (a * af * x / opb - y * y / big_b)
     dyd_dag = -a * xd * yd / ab + (big_a / r3) * (a * af * y / opb + x * y / big_b)
 
-    def col(p, q, vec_p, vec_q):
-        return p[..., None] * vec_p + q[..., None] * vec_q
-
-    r = col(x, y, f, g)
-    v = col(xd, yd, f, g)
-    k = (2.0 / (1.0 + chi * chi + psi * psi))[..., None]
-    fr_psi, fr_chi = (fr * psi)[..., None], (fr * chi)[..., None]
-    columns_r = [
-        -(2.0 / (3.0 * n))[..., None] * r,                                            # n
-        col(dx_daf, dy_daf, f, g),                                                    # a_f
-        col(dx_dag, dy_dag, f, g),                                                    # a_g
-        k * (fr_psi * (y[..., None] * f - x[..., None] * g) - x[..., None] * w),      # χ
-        k * (fr_chi * (x[..., None] * g - y[..., None] * f) + fr * y[..., None] * w),  # ψ
-        v / n[..., None],                                                             # λ
-    ]
-    columns_v = [
-        (1.0 / (3.0 * n))[..., None] * v,
-        col(dxd_daf, dyd_daf, f, g),
-        col(dxd_dag, dyd_dag, f, g),
-        k * (fr_psi * (yd[..., None] * f - xd[..., None] * g) - xd[..., None] * w),
-        k * (fr_chi * (xd[..., None] * g - yd[..., None] * f) + fr * yd[..., None] * w),
-        -(n * a**3 / r3)[..., None] * r,
-    ]
-    top = np.stack(columns_r, axis=-1)        # (..., 3, 6)
-    bottom = np.stack(columns_v, axis=-1)
-    return np.concatenate([top, bottom], axis=-2)
+    # each column is p f̂ + q ĝ + s ŵ: the (p, q, s) of the r rows and of the v rows, then one
+    # product with the basis [f̂ ĝ ŵ]
+    k = 2.0 / (1.0 + chi * chi + psi * psi)
+    kpsi, kchi = k * fr * psi, k * fr * chi
+    zero = np.zeros_like(x)
+    c_n, c_l, c_ll = -2.0 / (3.0 * n), 1.0 / n, -n * a**3 / r3
+    coef = np.stack([
+        # n            a_f      a_g      χ            ψ            λ
+        c_n * x,       dx_daf,  dx_dag,  kpsi * y,    -kchi * y,   c_l * xd,     # along f̂ (r)
+        c_n * y,       dy_daf,  dy_dag,  -kpsi * x,   kchi * x,    c_l * yd,     # along ĝ (r)
+        zero,          zero,    zero,    -k * x,      k * fr * y,  zero,         # along ŵ (r)
+        -0.5 * c_n * xd, dxd_daf, dxd_dag, kpsi * yd, -kchi * yd,  c_ll * x,     # along f̂ (v)
+        -0.5 * c_n * yd, dyd_daf, dyd_dag, -kpsi * xd, kchi * xd,  c_ll * y,     # along ĝ (v)
+        zero,          zero,    zero,    -k * xd,     k * fr * yd, zero,         # along ŵ (v)
+    ], axis=-1).reshape(x.shape + (2, 3, 6))
+    basis_m = np.stack([f, g, w], axis=-1)[..., None, :, :]        # (..., 1, 3, 3)
+    return (basis_m @ coef).reshape(x.shape + (6, 6))
 
 
 def to_cartesian_with_jacobian(elements, dt=0.0, mu: float = MU_EARTH, fr: float = 1.0):
