@@ -143,7 +143,8 @@ def test_console_example_prints_what_readme_shows(block, tmp_path):
             actual.pop()
         assert _matches(expected, actual), (
             f"README.md:{block.line}: `{command}` (exit {rc}) printed:\n" + "\n".join(actual)
-            + "\n--- README shows:\n" + "\n".join(expected))
+            + "\n--- README shows:\n" + "\n".join(expected)
+            + "\n(if the tool's change is intended, put its output in README.md)")
 
 
 def _sh_rmm_lines() -> list[tuple[int, str]]:
