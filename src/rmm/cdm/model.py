@@ -27,13 +27,15 @@ PERIAPSIS_ALTITUDE in m (CDM: km), LEAD_TIME_REQD_BEFORE_TCA in s (CDM: hours).
 
 from __future__ import annotations
 
+import math
+import re
 from datetime import datetime
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, create_model
 
-from rmm.cdm.keywords import scalar_specs
+from rmm.cdm.keywords import COV_KEYS, RELSV_KEYS, ROW_KEYS, STATE_KEYS, XYZ_KEYS, scalar_specs
 
 _new = object.__new__
 _setattr = object.__setattr__
@@ -46,7 +48,7 @@ _PY_TYPE = {"str": str, "float": float, "int": int, "intlist": list[int], "time"
 class _Section(BaseModel):
     """Base: numpy fields allowed; equality compares arrays by value."""
 
-    model_config = ConfigDict(arbitrary_types_allowed=True)
+    model_config = ConfigDict(arbitrary_types_allowed=True, defer_build=True)
     _raw: dict = PrivateAttr(default_factory=dict)    # keyword -> value text in the standard unit
     _nan: frozenset = PrivateAttr(default=frozenset())  # keywords sent as NaN
     _empty: frozenset = PrivateAttr(default=frozenset())  # optional keywords sent empty
@@ -162,9 +164,22 @@ for _m in (ObjectSegment, Cdm):
 
 
 def _own_hbr(comments: list[str]) -> float | None:
-    from rmm.cdm.builder import comment_hbr
-
     return comment_hbr(comments)
+
+
+_HBR = re.compile(r"^HBR\s*[=:]\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+                  r"\s*(?:\[\s*(\w+)\s*\])?", re.IGNORECASE)
+def comment_hbr(comments: list[str]) -> float | None:
+    """HBR [m] from a CARA-style comment `HBR = 10 [m]` (km converted; no unit means m)."""
+    for text in comments:
+        if text[:3].upper() != "HBR":
+            continue
+        m = _HBR.match(text)
+        if m:
+            value = float(m.group(1)) * (1e3 if (m.group(2) or "").lower() == "km" else 1.0)
+            if math.isfinite(value):
+                return value
+    return None
 
 
 def _element(field: str, index, row: str | None = None):
@@ -179,8 +194,6 @@ def _element(field: str, index, row: str | None = None):
 def _add_keyword_properties() -> None:
     """One read-only snake_case attribute per array keyword too: relative.relative_position_r,
     data.x (m), data.x_dot (m/s), data.cr_r, data.cdrg_r, data.cx_x, ... (SI, None if absent)."""
-    from rmm.cdm.keywords import COV_KEYS, RELSV_KEYS, ROW_KEYS, STATE_KEYS, XYZ_KEYS
-
     tri = [(i, j) for i in range(9) for j in range(i + 1)]
     for k, kw in enumerate(RELSV_KEYS):
         field = "relative_position_rtn" if k < 3 else "relative_velocity_rtn"

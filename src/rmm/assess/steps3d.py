@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from rmm.assess.result import McSummary, Nc3dSummary
 from rmm.errors import RmmError
 from rmm.risk.multistep import (
     Cutoffs,
@@ -41,6 +42,8 @@ from rmm.risk.multistep import (
     recommend,
     zero_velocity_covariance,
 )
+from rmm.risk.nc3d import nc3d
+from rmm.risk.usage import UsageCutoffs, usage_violations_many
 
 
 def apply_3d_many(assessments: list, r1, v1, cov1, r2, v2, cov2, settings) -> None:
@@ -126,7 +129,6 @@ def _usage_many(events: list[tuple], hbr: list[float], vs) -> list:
     event i's UsageViolations or the RmmError it raised."""
     if not events:
         return []
-    from rmm.risk.usage import UsageCutoffs, usage_violations_many
     cut = UsageCutoffs(extended=vs.usage_extended, offset=vs.usage_offset,
                        inaccurate=vs.usage_inaccurate)
     stacked = [np.stack([ev[j] for ev in events]) for j in range(6)]
@@ -163,8 +165,6 @@ def _fill_usage(a, uv, vs) -> str | None:
 
 def _nc3d(a, inputs: tuple, window: str | None):
     """The curvilinear 3-D Nc (rmm.risk.nc3d imports scipy: only here)."""
-    from rmm.risk.nc3d import nc3d
-
     try:
         return nc3d(*inputs, a.hbr_m, window=window)
     except RmmError as exc:
@@ -176,7 +176,6 @@ def _nc3d(a, inputs: tuple, window: str | None):
 
 def _with_nc3d(a, e: Evidence, res, window: str | None, cut: Cutoffs) -> Evidence:
     """a.nc3d and a.pc.nc3d* from the result, the 3-D indicators; the evidence with them."""
-    from rmm.assess import Nc3dSummary
 
     if res is None:
         return e
@@ -214,7 +213,6 @@ def _montecarlo(a, inputs: tuple, res, why: str, settings) -> McEvidence | None:
     when the 3-D Nc had violations or did not converge; the Monte Carlo's own default window
     (Coppola's bounds within ±P/4) without a 3-D result. Sized for ~400 hits at the larger of
     the 2-D and 3-D values (montecarlo.samples = 0), capped at montecarlo.max_samples."""
-    from rmm.assess import McSummary
     from rmm.risk.montecarlo import montecarlo_pc, required_samples, sdmc_window
 
     m = settings.montecarlo

@@ -19,7 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rmm.assess import Assessment
+from rmm.assess.products import report_products
+from rmm.cdm import parse_cdm, read_cdm
 from rmm.errors import ConfigError, DeliveryError, RmmError
+from rmm.pipeline.events import EventBook, pair_of
+from rmm.report.adapt import message_key
+from rmm.report.write import build_report_dir, publish_report_dir, report_input
 
 EXIT_DELIVERY = 3
 
@@ -46,32 +52,15 @@ class ReportRun:
         self.assessments.append(a)
 
     def events(self) -> list[list[Any]]:
-        """The assessed CDMs grouped by event: the same CONJUNCTION_ID; without one, the same
-        object pair with TCAs within batch.event_tca_tolerance_s of each other (chained)."""
-        from rmm.report.adapt import _dt
-
+        """The assessed CDMs grouped by event, by rmm.pipeline.events' rule (the one `rmm batch`
+        uses), in the order they were added."""
         tol = getattr(getattr(self.settings, "batch", None), "event_tca_tolerance_s", 300.0)
-        by_id: dict[str, list[Any]] = {}
-        by_pair: dict[tuple, list[Any]] = {}
+        book = EventBook(tol)
         for a in self.assessments:
-            if not (a.assessed and a.encounter is not None):
-                continue
-            if a.conjunction_id:
-                by_id.setdefault(a.conjunction_id, []).append(a)
-            else:
-                by_pair.setdefault(tuple(o.designator for o in a.objects), []).append(a)
-        groups = list(by_id.values())
-        for items in by_pair.values():
-            items.sort(key=lambda a: _dt(a.tca).timestamp() if a.tca else 0.0)
-            current = [items[0]]
-            for prev, a in zip(items, items[1:], strict=False):
-                if prev.tca and a.tca and (_dt(a.tca) - _dt(prev.tca)).total_seconds() <= tol:
-                    current.append(a)
-                else:
-                    groups.append(current)
-                    current = [a]
-            groups.append(current)
-        return groups
+            if a.assessed and a.encounter is not None:
+                pair = pair_of([{"designator": o.designator, "name": o.name} for o in a.objects])
+                book.add(a, a.conjunction_id, pair, a.tca)
+        return book.groups()
 
     def finish(self, code: int) -> int:
         """Write (and send) the reports; returns the exit code (3 when a delivery failed)."""
@@ -127,16 +116,14 @@ class BuiltReport:
 
 def build_report(a: Any, group: list[Any], out_dir: Path, settings: Any, *, lenient: bool = False,
                  data: bytes | None = None, parallel: bool = False) -> BuiltReport:
-    """Everything the report of CDM `a` shows, computed and written to a hidden folder beside
-    OUT_DIR/<id>/: the CDM read again (or parsed from `data`, its bytes) for the along-track
-    paths and the conjunction, the maneuver sweeps, the figures, the summaries. `group`: the
-    event's assessments (`a` among them) for history.png. Runs in any process."""
-    from rmm.report.write import build_report_dir, report_input
-
+    """The report of CDM `a`, built in a hidden folder beside OUT_DIR/<id>/: the CDM read again
+    (or parsed from `data`, its bytes) once, its maneuver products computed
+    (rmm.assess.products.report_products), then handed to the report, which draws and writes
+    them. `group`: the event's assessments (`a` among them) for history.png. Runs in any
+    process (the batch's workers included)."""
     res = _read_cdm(a, settings, lenient, data)
-    man = _maneuvers(a, res, settings) if res is not None else None
-    inp = report_input(a, man, group if len(group) > 1 else None,
-                       cdm=res.cdm if res is not None else None)
+    man, along = report_products(a, res, settings) if res is not None else (None, None)
+    inp = report_input(a, man, group if len(group) > 1 else None, along_track=along)
     try:
         tmp, target = build_report_dir(inp, out_dir, settings, parallel=parallel)
     except OSError as exc:
@@ -146,8 +133,6 @@ def build_report(a: Any, group: list[Any], out_dir: Path, settings: Any, *, leni
 
 def publish(built: BuiltReport) -> Path:
     """Put a built report in place of the event's folder, as a whole (one writer at a time)."""
-    from rmm.report.write import publish_report_dir
-
     try:
         return publish_report_dir(built.tmp, built.target)
     except OSError as exc:
@@ -155,8 +140,6 @@ def publish(built: BuiltReport) -> Path:
 
 
 def _read_cdm(a: Any, settings: Any, lenient: bool, data: bytes | None):
-    from rmm.cdm import parse_cdm, read_cdm
-
     try:
         if data is not None:
             return parse_cdm(data, name=str(a.file), lenient=lenient)
@@ -164,25 +147,6 @@ def _read_cdm(a: Any, settings: Any, lenient: bool, data: bytes | None):
     except (RmmError, OSError) as exc:
         a.warnings.append(f"report: CDM not re-read, no maneuver sweep: {exc}")
         return None
-
-
-def _maneuvers(a: Any, res: Any, settings: Any) -> Any | None:
-    """The maneuver products, or None (with the reason in the report's flags)."""
-    from rmm.report.adapt import plan_maneuvers, recheck_maneuvers
-
-    try:
-        from rmm.maneuver.from_cdm import conjunction_from_read
-
-        cc = conjunction_from_read(res, a.file, settings, hbr_override=a.hbr_m)
-        products = plan_maneuvers(cc.conjunction, settings)
-        recheck_maneuvers(products, a, cc.conjunction, cc.cov6, settings)
-        return products
-    except (ImportError, RmmError) as exc:
-        a.warnings.append(f"report: no maneuver sweep: {exc}")
-    except Exception as exc:  # a bug in the sweep must not cost the rest of the report
-        a.warnings.append(f"report: no maneuver sweep (internal error, a bug, please report "
-                          f"it): {type(exc).__name__}: {exc}")
-    return None
 
 
 # --------------------------------------------------------------------------- rmm batch's reports
@@ -202,8 +166,6 @@ def render_job(job: ReportJob) -> BuiltReport:
     """A batch worker's side: build the report of one alerting CDM (not yet in place). The CDM is
     read again; when its bytes no longer have the SHA-256 that was assessed, the report is built
     from the assessment alone (no maneuver sweep) and says why."""
-    from rmm.assess import Assessment
-
     group = [Assessment.from_json(h) for h in job.history]
     a = group[-1]
     data = None
@@ -227,8 +189,6 @@ def render_job(job: ReportJob) -> BuiltReport:
 
 
 def _build_without_cdm(a: Any, group: list[Any], job: ReportJob) -> BuiltReport:
-    from rmm.report.write import build_report_dir, report_input
-
     inp = report_input(a, None, group if len(group) > 1 else None)
     try:
         tmp, target = build_report_dir(inp, Path(job.out_dir), job.settings)
@@ -238,7 +198,7 @@ def _build_without_cdm(a: Any, group: list[Any], job: ReportJob) -> BuiltReport:
 
 
 class BatchReports:
-    """`rmm batch`'s report stage (rmm.pipeline.run_batch `reports=`): the parent decides which
+    """`rmm batch`'s report stage (rmm.pipeline.batch.run_batch `reports=`): the parent decides which
     CDMs get a report (`job`), a worker renders it (`render`), the parent puts it in place in
     input order and mails it (`publish`).
 
@@ -280,7 +240,5 @@ class BatchReports:
 
 
 def _key(result: dict) -> tuple:
-    from rmm.report.adapt import message_key
-
     return message_key(result.get("message_id"), result.get("originator"),
                        result.get("creation_date"), result.get("file"))

@@ -30,7 +30,7 @@ import numpy as np
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
 
-__all__ = ["propagate", "propagate_stm", "stm", "stumpff", "orbit_period"]
+__all__ = ["propagate", "propagate_stm", "stm", "stumpff", "orbit_period", "orbit_terms", "delta_sma"]
 
 _CHUNK = 8192          # elements per chunk (arrays of this length stay in L1/L2 cache)
 _FIXED_STEPS = 2       # Laguerre steps every case takes
@@ -141,10 +141,16 @@ def _orbit_scalars(r0, v0, mu, check=True):
     return rn, rv / math.sqrt(mu), alpha
 
 
-def orbit_period(r0, v0, mu=MU_EARTH) -> np.ndarray:
-    """Orbital period [s] of elliptic states (...,3); GeometryError for non-elliptic ones."""
+def orbit_period(r0, v0, mu=MU_EARTH, *, open_orbits: str = "raise") -> np.ndarray:
+    """Orbital period [s] of elliptic states (...,3), 2π/(√μ α^1.5) with α = 1/a: rmm's one
+    orbital period. Non-elliptic (or non-finite) states raise GeometryError, or give NaN with
+    `open_orbits="nan"` (for callers that refuse such events one by one)."""
     r0 = np.asarray(r0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
+    if open_orbits == "nan":
+        _, _, alpha = _orbit_scalars(r0, v0, mu, check=False)
+        with np.errstate(invalid="ignore"):
+            return np.where(alpha > 0.0, _TWO_PI / (math.sqrt(mu) * alpha * np.sqrt(alpha)), np.nan)
     _, _, alpha = _orbit_scalars(r0, v0, mu)
     return _TWO_PI / (math.sqrt(mu) * alpha * np.sqrt(alpha))
 
@@ -425,3 +431,38 @@ def propagate_stm(r0, v0, dt, mu: float = MU_EARTH):
     phi[:, :3, :] += rv0[:, :, None] * grad_f[:, None, :] + vv0[:, :, None] * grad_g[:, None, :]
     phi[:, 3:, :] += rv0[:, :, None] * grad_fd[:, None, :] + vv0[:, :, None] * grad_gd[:, None, :]
     return rt.reshape(shape + (3,)), vt.reshape(shape + (3,)), phi.reshape(shape + (6, 6))
+
+
+# ------------------------------------------------------------------------------------------------
+# Orbit quantities the maneuver sweep needs besides `propagate`: the terms of Kepler's equation
+# in eccentric-anomaly-difference form (for the warm start of the forward propagation) and ΔSMA.
+#
+#     n·Δt = ΔE + e·sinE0·(1 − cos ΔE) − e·cosE0·sin ΔE,   e·sinE0 = r0·v0/√(μa),  e·cosE0 = 1 − r0/a
+# and, differenced from Kepler's equation M = E − e·sinE, ΔE = n·Δt + e·sinE1 − e·sinE0, which gives
+# the anomaly change of a post-burn arc to ~1e-5 rad from the unperturbed end point.  The universal
+# anomaly of `propagate` is χ = √a·ΔE for elliptic orbits.
+
+
+def orbit_terms(r0: np.ndarray, v0: np.ndarray, mu: float = MU_EARTH):
+    """(|r0|, 1/a, n, e·sinE0, e·cosE0) of the state(s); GeometryError if not elliptic."""
+    rn = np.linalg.norm(r0, axis=-1)
+    inv_a = 2.0 / rn - np.einsum("...i,...i->...", v0, v0) / mu
+    if np.any(~(inv_a > 0.0)):
+        raise GeometryError("orbit is not elliptic (energy >= 0): two-body propagation refused")
+    n = np.sqrt(mu * inv_a**3)
+    esin = np.einsum("...i,...i->...", r0, v0) * np.sqrt(inv_a / mu)
+    ecos = 1.0 - rn * inv_a
+    return rn, inv_a, n, esin, ecos
+
+
+def delta_sma(v: np.ndarray, dv_vec: np.ndarray, r: np.ndarray, mu: float = MU_EARTH):
+    """Change of semi-major axis from adding dv_vec to v at position r (vis-viva, McKinley eq. 3).
+
+    Written as Δ(1/a) = −(2 v·Δv + |Δv|²)/μ so that a 1 mm/s burn is not lost in rounding.
+    """
+    rn = np.linalg.norm(r, axis=-1)
+    inv_a = 2.0 / rn - np.einsum("...i,...i->...", v, v) / mu
+    d_inv_a = -(2.0 * np.einsum("...i,...i->...", v, dv_vec)
+                + np.einsum("...i,...i->...", dv_vec, dv_vec)) / mu
+    a = 1.0 / inv_a
+    return -a * a * d_inv_a / (1.0 + a * d_inv_a)
