@@ -481,7 +481,9 @@ def test_outputs_are_the_plain_encoding_of_the_results(inbox: Path, tmp_path: Pa
     alerts = sum(bool(w["alert"]) for w in expected.values())
     assert got[-1] == f"found 6  processed 5  alerts {alerts}  errors 1  skipped 1"
     # stderr: each result's warnings (geo_slow's 3-D step has some), then the broken file's error
-    warned = [f"warning  {w}" for want in expected.values() for w in want["warnings"] or ()]
+    # each names its CDM: read deviations start with FILE:LINE, assessment warnings get FILE:
+    warned = [f"warning  {w if w.startswith(want['file']) else want['file'] + ': ' + w}"
+              for want in expected.values() for w in want["warnings"] or ()]
     lines = log.stderr.splitlines()
     assert sorted(x for x in lines if x.startswith("warning")) == sorted(warned)
     assert [x.split("  ")[0] for x in lines if not x.startswith("warning")] == ["error"]

@@ -46,7 +46,7 @@ class _ProgressBar:
                                         f"Pc={pc_text}", markup=False, highlight=False,
                                         soft_wrap=True)
         for w in result.get("warnings") or ():
-            self.progress.console.print(f"warning  {w}", style="yellow", markup=False,
+            self.progress.console.print(f"warning  {_located(result, w)}", style="yellow", markup=False,
                                         highlight=False, soft_wrap=True)
         self.progress.advance(self.task)
 
@@ -63,6 +63,14 @@ def _warn(line: str) -> None:
     print(f"rmm: warning: {line}", file=sys.stderr, flush=True)
 
 
+def _located(result: dict, line: str) -> str:
+    """`line` with the result's file in front unless it names it already (read deviations do:
+    FILE:LINE: KEY: text; assessment warnings do not), so that every batch log line says which
+    CDM it is about."""
+    file = str(result.get("file") or "")
+    return line if not file or line.startswith(file) else f"{file}: {line}"
+
+
 def _json_line(text: str) -> None:
     """`--json`: the result as one line, the text of its results file (run_batch's `on_json`;
     the same as json.dumps(result, sort_keys=True), not encoded a second time)."""
@@ -75,14 +83,13 @@ def _log_printer():
     def log(result: dict) -> None:
         if result.get("error"):
             err = str(result["error"])  # usually "FILE:LINE: KEY: reason" already
-            text = err if err.startswith(str(result["file"])) else f"{result['file']}: {err}"
-            print(f"error  {text}", file=sys.stderr, flush=True)
+            print(f"error  {_located(result, err)}", file=sys.stderr, flush=True)
         else:
             pc_text = fmt.pc((result.get("pc") or {}).get("recommended"))
             tag = "ALERT" if result.get("alert") else "ok   "
             print(f"{tag}  {result['file']}  {result.get('message_id')}  Pc={pc_text}", flush=True)
         for w in result.get("warnings") or ():  # read deviations and assessment warnings
-            print(f"warning  {w}", file=sys.stderr, flush=True)
+            print(f"warning  {_located(result, w)}", file=sys.stderr, flush=True)
 
     return log
 
