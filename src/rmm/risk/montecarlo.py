@@ -20,7 +20,8 @@ Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
    not in contact at t_a. Pairs already in contact at t_a are counted apart (CARA's Pc_0,
    `contact_at_start`), not as hits. The minimum over the window is certified: one minimum
    (convexity proven from the TCA states) found by safeguarded Newton, or a time grid with a
-   Lipschitz check for slow encounters.
+   Lipschitz check for slow encounters, whose pairs that a bound on coarser grids proves to stay
+   above the HBR skip the fine grid (their distance is then only an upper bound, > HBR).
 4. The window [s from TCA]. Explicit (`window`; the caller passes the 3-D Nc's conjunction
    interval widened as SDMC does, `sdmc_window`), or by default the Coppola bounds clipped to
    ±P_min/4 (`default_window`). Whatever the window, it is never narrower than the spread of

@@ -208,9 +208,9 @@ class Orbits:
             self._newton(target, first=-dl)
         self.t = np.array(t, dtype=float)
 
-    def state(self):
+    def state(self, accel: bool = True):
         """Position, velocity and gravitational acceleration at the current times: nine arrays
-        (x, y, z of r, then of v, then of a) [m, m/s, m/s²]."""
+        (x, y, z of r, then of v, then of a) [m, m/s, m/s²]; accel=False: r and v only."""
         s, c = self.s, self.c
         dd = 1.0 - self.af * c - self.ag * s               # |r| / a
         rx = self.ux * c + self.wx * s + self.ox
@@ -220,6 +220,8 @@ class Orbits:
         vx = k * (self.wx * c - self.ux * s)
         vy = k * (self.wy * c - self.uy * s)
         vz = k * (self.wz * c - self.uz * s)
+        if not accel:
+            return rx, ry, rz, vx, vy, vz
         rn = self.a * dd
         g = -self.mu / (rn * rn * rn)
         return rx, ry, rz, vx, vy, vz, g * rx, g * ry, g * rz

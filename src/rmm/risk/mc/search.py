@@ -27,6 +27,17 @@ For a pair, dr(t) = r2 − r1, d(t) = |dr|, g(t) = dr·dv = (d²)'/2, g' = |dv|�
   d(t) >= (d_a + d_b - V h) / 2; intervals whose bound is below the HBR (for pairs not already
   hits) are bisected with two-body moves until cleared or a point closer than the HBR is found.
   Hit/miss is thereby decided rigorously (up to 40 halvings for exactly grazing pairs).
+* Pruning before the grid (`far_pairs`, Monte Carlo runs only): most slow pairs never come near
+  the HBR. Each is first sampled on every 4th grid point, and `interval_bound` gives a
+  certified lower bound of d between neighbouring points: the Lipschitz bound above with the
+  two ends' estimates averaged (|dv| <= (v̄ + L H d̄/2) / (1 − L H²/4)), or, where larger, a
+  second-order bound on d² from g at both ends and f'' >= 2 (w² − L D²). A pair whose bound
+  exceeds 1.001 HBR on every interval cannot be a hit and skips the fine grid (its distance is
+  then the smallest sampled one: an upper bound of its minimum, above the HBR); the others are
+  tried again on every 2nd point, and what remains takes the fine grid unchanged. Pairs whose
+  smallest sample lies at a window edge always take the fine grid (their own closest approach
+  beyond the edge is looked for by the caller). So the hits, their times and every diagnostic
+  of a hit are those of the fine grid; only far pairs' distances and times are coarser.
 * First contact (`first_contact`, hits only, for the diagnostics): certified pairs by bracketed
   Newton on d² − HBR²; others on a grid of the same step, then bisection.
 """
@@ -45,6 +56,8 @@ _GRID_MIN_STEPS = 8
 _BISECT_LEVELS = 40            # interval halvings of the slow-path Lipschitz check
 _GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: ~60 MB peak
 _FAR_MARGIN = 0.25             # a far pair stops when its error bound is < this x (d - HBR)
+_PRUNE_STRIDES = (4, 2)        # coarse grids (in fine steps) on which slow pairs may be cleared
+_PRUNE_MARGIN = 1e-3           # cleared only when the bound exceeds (1 + this) x HBR
 
 
 # ------------------------------------------------------------------------------------------------
@@ -252,9 +265,11 @@ def _speed_distance(o1, o2, t):
             np.sqrt(dvx * dvx + dvy * dvy + dvz * dvz))
 
 
-def grid_min(o1, o2, window, hbr, lip_run, step):
+def grid_min(o1, o2, window, hbr, lip_run, step, prune=True):
     """Minimum distance over the window by a time grid, refinement of every local minimum and a
     Lipschitz check between grid points (module docstring). Orbits of the pairs at any time.
+    prune: pairs that `far_pairs` proves stay above the HBR (with its margin) on coarser grids
+    skip the fine grid; their distance is then only an upper bound of their minimum (> HBR).
     Returns (dist, t_min)."""
     t0, t1 = window
     k = max(_GRID_MIN_STEPS, math.ceil((t1 - t0) / step))
@@ -262,9 +277,19 @@ def grid_min(o1, o2, window, hbr, lip_run, step):
     m = o1.n.shape[0]
     out_d = np.empty(m)
     out_t = np.empty(m)
+    todo = np.arange(m)
+    if prune:                  # coarse grids first, on larger sub-batches (fewer rows each)
+        far = np.zeros(m, bool)
+        per = max(1, _GRID_CELLS // _grid_rows(k, _PRUNE_STRIDES[0]).size)
+        for s in range(0, m, per):
+            sel = np.arange(s, min(m, s + per))
+            f, fd, ft = far_pairs(o1.take(sel), o2.take(sel), grid, hbr)
+            far[sel] = f
+            out_d[sel[f]], out_t[sel[f]] = fd[f], ft[f]
+        todo = np.flatnonzero(~far)
     per = max(1, _GRID_CELLS // (k + 1))
-    for s in range(0, m, per):
-        sel = np.arange(s, min(m, s + per))
+    for s in range(0, todo.size, per):
+        sel = todo[s:s + per]
         a, b = o1.take(sel), o2.take(sel)
         mb = sel.size
         dg = np.empty((k + 1, mb))
@@ -297,6 +322,116 @@ def grid_min(o1, o2, window, hbr, lip_run, step):
         out_d[sel] = dmin
         out_t[sel] = tmn
     return out_d, out_t
+
+
+def _grid_rows(k, stride):
+    """Indices 0, stride, 2 stride, ... of a grid of k intervals, k included."""
+    return np.unique(np.r_[np.arange(0, k + 1, stride), k])
+
+
+def _sample_grid(o1, o2, times):
+    """|dr|, |dv| and g = dr·dv of each pair at each time (rows; times increasing)."""
+    d, v, g = (np.empty((times.size, o1.n.shape[0])) for _ in range(3))
+    for i, t in enumerate(times):
+        o1.advance(t)
+        o2.advance(t)
+        s1, s2 = o1.state(accel=False), o2.state(accel=False)
+        drx, dry, drz, dvx, dvy, dvz = (s2[j] - s1[j] for j in range(6))
+        d[i] = np.sqrt(drx * drx + dry * dry + drz * drz)
+        v[i] = np.sqrt(dvx * dvx + dvy * dvy + dvz * dvz)
+        g[i] = drx * dvx + dry * dvy + drz * dvz
+    return d, v, g
+
+
+def interval_bound(d, v, g, t, lip, rho, target=np.inf):
+    """Certified lower bound of the distance on each interval [t_i, t_i+1] (rows) of each pair
+    (columns) from d = |dr|, v = |dv|, g = dr·dv at the interval ends; lip, rho: (m,) per-pair
+    gravity-gradient bound L and the radius it holds to (chords <= rho, module docstring).
+
+    With H the length, v̄, d̄ the end means and |da| <= L |dr|: |dv| <= V = (v̄ + L H d̄ / 2) /
+    (1 − L H² / 4) and |dr| <= D = d̄ + V H / 2 on the interval (each is below the mean of its
+    bounds from the two ends), so d >= (d_a + d_b − V H) / 2 (Lipschitz). Where that is below
+    `target`, the second-order bound (`_parabola_bound`) is taken when larger. −inf where
+    L H² / 4 >= 3/4 or D > rho (no bound)."""
+    h = np.broadcast_to(np.diff(t)[:, None], (t.size - 1, d.shape[1]))
+    da, db, va, vb = d[:-1], d[1:], v[:-1], v[1:]
+    lh = lip * h
+    den = 1.0 - 0.25 * lh * h
+    vbar = 0.5 * (va + vb)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        vmax = np.where(den > 0.25, (vbar + 0.25 * lh * (da + db)) / den, np.inf)
+        lin = 0.5 * (da + db - vmax * h)
+        dmax = 0.5 * (da + db + vmax * h)
+    valid = np.isfinite(vmax) & (dmax <= rho)
+    bound = np.where(valid, lin, -np.inf)
+    i = np.nonzero(valid & (lin < target))
+    if i[0].size:
+        sec = _parabola_bound(da[i], db[i], g[:-1][i], g[1:][i], h[i], vbar[i], lh[i], dmax[i])
+        bound[i] = np.maximum(lin[i], sec)
+    return bound
+
+
+def _parabola_bound(da, db, ga, gb, h, vbar, lh, dmax):
+    """Second-order lower bound of d on intervals (interval_bound's quantities): f = d² has
+    f' = 2 g and f'' = 2 |dv|² + 2 dr·da >= 2 K, K = w² − L D², w = max(0, v̄ − L D H / 2) a
+    lower bound of |dv| (as V above it); so f >= max(p_a, p_b), the Taylor parabolas from both
+    ends, whose minimum over [0, H] lies at an end, at their crossing or at a vertex."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        w = np.maximum(vbar - 0.5 * lh * dmax, 0.0)
+        kk = w * w - (lh / h) * dmax * dmax
+        fa, fb = da * da, db * db
+
+        def para(s):                          # max of the two Taylor parabolas at s in [0, h]
+            u = h - s
+            return np.maximum(fa + 2.0 * ga * s + kk * s * s, fb - 2.0 * gb * u + kk * u * u)
+
+        cross = -(fa - fb + 2.0 * gb * h - kk * h * h) / (2.0 * (ga - gb + kk * h))
+        low = np.minimum(fa, fb)
+        for s in (cross, -ga / kk, h - gb / kk):              # crossing, vertices
+            ok = (s > 0) & (s < h)
+            low = np.where(ok, np.minimum(low, para(np.where(ok, s, 0.0))), low)
+    return np.sqrt(np.maximum(low, 0.0))
+
+
+def far_pairs(o1, o2, grid, hbr):
+    """Pairs proven to stay above the HBR over the whole grid span without the fine grid (the
+    orbits are moved). On every _PRUNE_STRIDES[0]-th grid point, then on the halved stride for
+    the pairs not yet cleared, `interval_bound` must exceed (1 + _PRUNE_MARGIN) HBR on every
+    interval (the margin covers the fine search's 1e-6 HBR tolerance and rounding). Pairs whose
+    smallest sampled distance lies at an end of the span are never cleared: the caller's
+    own-closest-approach step treats window-edge minima apart, so they keep the fine grid.
+    Returns (far mask, smallest sampled distance, its time); both meaningful where far."""
+    k = grid.size - 1
+    m = o1.n.shape[0]
+    rho = np.maximum(np.minimum(o1.rp, o2.rp), 1.0)
+    lip = o1.mu * lipschitz(rho)
+    far = np.zeros(m, bool)
+    out_d = np.full(m, np.inf)
+    out_t = np.zeros(m)
+    live = np.arange(m)
+    limit = (1.0 + _PRUNE_MARGIN) * hbr
+    rows = _grid_rows(k, _PRUNE_STRIDES[0])
+    d, v, g = _sample_grid(o1, o2, grid[rows])
+    for level, stride in enumerate(_PRUNE_STRIDES):
+        if level:
+            new = np.setdiff1d(_grid_rows(k, stride), rows)
+            dn, vn, gn = _sample_grid(o1, o2, grid[new])
+            rows, order = np.unique(np.r_[rows, new], return_index=True)
+            d, v, g = (np.concatenate([x, y])[order] for x, y in ((d, dn), (v, vn), (g, gn)))
+        bound = interval_bound(d, v, g, grid[rows], lip[live], rho[live], limit)
+        j = d.argmin(axis=0)
+        ok = (bound.min(axis=0) >= limit) & (j > 0) & (j < rows.size - 1)
+        cols = np.flatnonzero(ok)
+        far[live[cols]] = True
+        out_d[live[cols]] = d[j[cols], cols]
+        out_t[live[cols]] = grid[rows[j[cols]]]
+        rest = np.flatnonzero(~ok)
+        if rest.size == 0 or level == len(_PRUNE_STRIDES) - 1:
+            break
+        live = live[rest]
+        d, v, g = d[:, rest], v[:, rest], g[:, rest]
+        o1, o2 = o1.take(rest), o2.take(rest)
+    return far, out_d, out_t
 
 
 def _update_min(dmin, tmin, jj, d, td):
@@ -381,7 +516,7 @@ def window_min(o1, o2, window, hbr, setup, far_exit=True):
         dist[i], tmin[i], t_own[i], d_own[i] = newton_min(
             o1.take(i), o2.take(i), window[0], window[1], hbr, lip, far_exit, rel, own=True)
     j = np.flatnonzero(~fast)
-    dj, tj = grid_min(o1.take(j), o2.take(j), window, hbr, lip, step)
+    dj, tj = grid_min(o1.take(j), o2.take(j), window, hbr, lip, step, prune=far_exit)
     dist[j], tmin[j], t_own[j] = dj, tj, tj
     d_own[j] = np.where((tj <= window[0]) | (tj >= window[1]), -np.inf, dj)
     return dist, tmin, ~fast, t_own, d_own
