@@ -166,12 +166,13 @@ class Orbits:
                 setattr(o, k, getattr(self, k)[idx])
         return o
 
-    def _newton(self, target, first=None) -> None:
+    def _newton(self, target, first=None, full=_KEPLER_FULL) -> None:
         """Newton on F + a_g cos F − a_f sin F = target from the current F (each sample until its
-        own remaining error is below _KEPLER_TOL). first: the first residual if known."""
+        own remaining error is below _KEPLER_TOL). first: the first residual if known; full:
+        the steps taken on the whole arrays before the stragglers are picked out."""
         f, s, c, af, ag = self.f, self.s, self.c, self.af, self.ag
         d = None
-        for k in range(_KEPLER_FULL):
+        for k in range(full):
             res = f + ag * c - af * s - target if (k or first is None) else first
             d = res / (ag * s + af * c - 1.0)           # −K/K'
             s, c = rotate(s, c, d, small=k > 0)
@@ -189,8 +190,9 @@ class Orbits:
             todo = todo[self.kappa[todo] * di * di > _KEPLER_TOL]
         self.f, self.s, self.c = f, s, c
 
-    def advance(self, t) -> None:
-        """Move every sample to its time t (array or scalar) [s from TCA]."""
+    def advance(self, t, full: int = _KEPLER_FULL) -> None:
+        """Move every sample to its time t (array or scalar) [s from TCA]. full: Newton steps on
+        the whole arrays (3 pays for moves of ~0.4 rad, where most samples need a third)."""
         t = np.broadcast_to(np.asarray(t, dtype=float), self.n.shape)
         dl = self.n * (t - self.t)                   # change of mean longitude
         target = self.lam + self.n * t
@@ -203,9 +205,9 @@ class Orbits:
             if ecc.size:               # e > 0.3: the bracketed solve
                 fi[ecc] = solve_kepler(lam[ecc], af[ecc], ag[ecc])
             self.f[i], self.s[i], self.c[i] = fi, np.sin(fi), np.cos(fi)
-            self._newton(target)
+            self._newton(target, full=full)
         else:                          # the current F solves Kepler for λ(t_now): residual −dl
-            self._newton(target, first=-dl)
+            self._newton(target, first=-dl, full=full)
         self.t = np.array(t, dtype=float)
 
     def state(self, accel: bool = True):

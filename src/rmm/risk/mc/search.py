@@ -58,6 +58,7 @@ _GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: 
 _FAR_MARGIN = 0.25             # a far pair stops when its error bound is < this x (d - HBR)
 _PRUNE_STRIDES = (4, 2)        # coarse grids (in fine steps) on which slow pairs may be cleared
 _PRUNE_MARGIN = 1e-3           # cleared only when the bound exceeds (1 + this) x HBR
+_COARSE_KEPLER_STEPS = 3       # whole-array Newton steps per coarse move (~0.4 rad)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -333,8 +334,8 @@ def _sample_grid(o1, o2, times):
     """|dr|, |dv| and g = dr·dv of each pair at each time (rows; times increasing)."""
     d, v, g = (np.empty((times.size, o1.n.shape[0])) for _ in range(3))
     for i, t in enumerate(times):
-        o1.advance(t)
-        o2.advance(t)
+        o1.advance(t, full=_COARSE_KEPLER_STEPS)
+        o2.advance(t, full=_COARSE_KEPLER_STEPS)
         s1, s2 = o1.state(accel=False), o2.state(accel=False)
         drx, dry, drz, dvx, dvy, dvz = (s2[j] - s1[j] for j in range(6))
         d[i] = np.sqrt(drx * drx + dry * dry + drz * drz)
