@@ -7,7 +7,9 @@ same run, on:
   * a debris-like crossing (15 km/s, in-track sigma 100 km, radial/cross-track 1 km: the hits
     are ~250 km down-track, the window is widened to them),
   * a slow LEO shallow-angle encounter (~10 m/s, +-200 s) and a GEO drift encounter (cm/s,
-    +-2 h): the grid path.
+    +-2 h): the grid path; then the grid path on the scale of fixtures/cdm/geo_slow.kvn (GEO,
+    most of an orbit) and formation_pair.kvn (LEO formation, ~1 orbit) with and without the
+    pruning of far pairs (rmm.risk.mc.search.far_pairs), same seed: same hits asserted.
 Per core = pairs / CPU second of one worker (process time: what one core delivers even when the
 shared machine gives the process less than a full core); wall = pairs / elapsed second.
 Scaling: the same run with 1 and 2 worker threads, and with two processes of one thread each
@@ -93,7 +95,29 @@ def geo_slow():
     return (r1, v1, c, r2, v2, c.copy()), 20.0, (-7200.0, 7200.0)
 
 
-CASES = {"leo_fast": leo_fast, "debris": debris, "leo_slow": leo_slow, "geo_slow": geo_slow}
+def geo_orbit():
+    """GEO drift over most of an orbit (-7.2 h .. +15.5 h), HBR 10 m: the window and scale of
+    fixtures/cdm/geo_slow.kvn under the SDMC rule (whole segment)."""
+    case, _, _ = geo_slow()
+    return case, 10.0, (-25800.0, 55700.0)
+
+
+def formation():
+    """LEO formation (closed relative ellipse ~100 m, slow drift), window ~1 orbit, HBR 10 m:
+    the scale of fixtures/cdm/formation_pair.kvn."""
+    r = 7000e3
+    n = np.sqrt(MU / r**3)
+    r1, v1 = np.array([r, 0.0, 0.0]), np.array([0.0, n * r, 0.0])
+    r2 = r1 + np.array([100.0, 0.0, 0.0])
+    v2 = v1 + np.array([0.0, -2.0 * n * 100.0 + 0.01, 80.0 * n])
+    c = np.zeros((6, 6))
+    c[:3, :3] = np.diag([20.0, 60.0, 20.0]) ** 2
+    c[3:, 3:] = np.diag([0.02, 0.02, 0.02]) ** 2
+    return (r1, v1, c, r2, v2, c.copy()), 10.0, (-1400.0, 3800.0)
+
+
+CASES = {"leo_fast": leo_fast, "debris": debris, "leo_slow": leo_slow, "geo_slow": geo_slow,
+         "geo_orbit": geo_orbit, "formation": formation}
 
 
 def loop_baseline(case, hbr, window, n, seed=0):
@@ -179,6 +203,29 @@ def fixed_share(name):
     return best(256, 40) / best(mc.BLOCK, 6)
 
 
+def pruning(name, n, seed=1):
+    """CPU pairs/s of the slow path with and without the far-pair pruning
+    (rmm.risk.mc.search.far_pairs; switched off by replacing it with 'no pair is far'), same
+    seed and pairs: (with, without, result with, result without)."""
+    from rmm.risk.mc import search
+
+    real = search.far_pairs
+
+    def none_far(o1, o2, grid, hbr):
+        m = o1.n.shape[0]
+        return np.zeros(m, bool), np.full(m, np.inf), np.zeros(m)
+
+    _, with_cpu, res = timed(name, n, seed=seed)
+    search.far_pairs = none_far
+    try:
+        _, without_cpu, ref = timed(name, n, seed=seed)
+    finally:
+        search.far_pairs = real
+    assert (res.hits, res.contact_at_start, res.hits_near_edges) == (
+        ref.hits, ref.contact_at_start, ref.hits_near_edges), (res, ref)
+    return with_cpu, without_cpu, res, ref
+
+
 def row(label, n, wall, cpu, res, extra=""):
     print(f"{label:44s} {n:9d} {res.hits:6d} {res.estimate:10.3e} "
           f"[{res.ci95[0]:.2e},{res.ci95[1]:.2e}] {wall:10.4g} {cpu:10.4g}  {extra}")
@@ -209,6 +256,17 @@ def main(n_fast=2_000_000):
     wall, cpu, res = timed("geo_slow", ng)
     row("GEO drift cm/s +-2 h, equinoctial", ng, wall, cpu, res, f"grid path {res.slow_path_pairs}")
 
+    slow = {}
+    for name, label in (("leo_slow", "slow LEO ~10 m/s +-200 s"),
+                        ("geo_orbit", "GEO drift, -7 h..+15 h"),
+                        ("formation", "LEO formation, ~1 orbit")):
+        n = max(n_fast // 16, 1000)
+        with_cpu, without_cpu, res, ref = pruning(name, n)
+        slow[name] = (with_cpu, without_cpu)
+        row(f"{label}, pruned", n, res.pairs_per_s, with_cpu, res)
+        row(f"{label}, fine grid only", n, ref.pairs_per_s, without_cpu, ref,
+            f"pruning {with_cpu / without_cpu:.2f}x, same hits")
+
     w1, _, r1 = timed("leo_fast", n_fast, workers=1, reps=2)
     w2, c2, r2 = timed("leo_fast", n_fast, workers=2, reps=2)
     assert r1.hits == r2.hits
@@ -230,6 +288,9 @@ def main(n_fast=2_000_000):
     print(f"RESULT mc_equinoctial_vs_loop {eq_cpu / loop:.4g} x")
     print(f"RESULT mc_equinoctial_fixed_share {100 * f:.3g} %")
     print(f"RESULT montecarlo_pairs_per_s {eq_wall:.4g} 1/s")
+    for name, (with_cpu, without_cpu) in slow.items():
+        print(f"RESULT mc_slow_{name}_pairs_per_s_per_core {with_cpu:.4g} 1/s")
+        print(f"RESULT mc_slow_{name}_pruning_speedup {with_cpu / without_cpu:.3g} x")
 
 
 if __name__ == "__main__":
