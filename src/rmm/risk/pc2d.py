@@ -54,8 +54,9 @@ from functools import cache
 import numpy as np
 
 from rmm.errors import CovarianceError, GeometryError
+from rmm.risk import _ndtr as special
 
-__all__ = ["foster", "chan", "invalid_reason", "principal_axes", "negative_variance"]
+__all__ = ["foster", "chan", "invalid_reason", "negative_variance"]
 
 _CHUNK = 8192
 
@@ -143,20 +144,6 @@ def _eig2(c11, c22, c12):
 def _principal(cov):
     """_eig2 of (n, 2, 2) arrays (the off-diagonal averaged)."""
     return _eig2(cov[:, 0, 0], cov[:, 1, 1], 0.5 * (cov[:, 0, 1] + cov[:, 1, 0]))
-
-
-def principal_axes(cov_xy):
-    """Principal axes of (..., 2, 2) covariances: (sigma_major, sigma_minor, angle) with angle [rad]
-    from the x axis to the major axis; sigma_minor is NaN for a negative eigenvalue."""
-    cov = np.asarray(cov_xy, dtype=float)
-    if cov.ndim < 2 or cov.shape[-2:] != (2, 2):
-        raise CovarianceError(f"cov_xy must have shape (..., 2, 2), got {cov.shape}")
-    shape = cov.shape[:-2]
-    lam1, lam2, c, s = _principal(cov.reshape(-1, 2, 2))
-    with np.errstate(invalid="ignore"):
-        s1 = np.sqrt(lam1)
-        s2 = np.sqrt(lam2)
-    return s1.reshape(shape), s2.reshape(shape), np.arctan2(s, c).reshape(shape)
 
 
 def negative_variance(cov_xy):
@@ -288,15 +275,23 @@ def _log_tail_bound(n, u, rho):
 
 
 def _order_table():
-    """int8 table [iu, ir] -> series class, with a last row/column meaning 'quadrature'."""
+    """int8 table [iu, ir] -> series class, with a last row/column meaning 'quadrature'.
+
+    Each cell gets the lowest order whose tail bound meets _SERIES_TOL: the orders are tried from
+    the lowest up, each on the cells still undecided (built at every import: most cells settle
+    at low orders, so this costs a third of trying every order on every cell)."""
     gu = 10.0 ** np.arange(_TAB_LO, _TAB_HI_U + _TAB_STEP, _TAB_STEP)
     gr = 10.0 ** np.arange(_TAB_LO, _TAB_HI_R + _TAB_STEP, _TAB_STEP)
     uu, rr = np.meshgrid(gu, gr, indexing="ij")
+    u, r = uu.ravel(), rr.ravel()
+    cls = np.full(u.size, _C_QUAD, dtype=np.int8)
+    todo = np.arange(u.size)
+    for i, n in enumerate(_SERIES_ORDERS):
+        ok = _log_tail_bound(n, u[todo], r[todo]) <= math.log(_SERIES_TOL)
+        cls[todo[ok]] = i
+        todo = todo[~ok]
     tab = np.full((gu.size + 1, gr.size + 1), _C_QUAD, dtype=np.int8)
-    inner = tab[:-1, :-1]
-    for i in range(_N_SERIES - 1, -1, -1):
-        ok = _log_tail_bound(_SERIES_ORDERS[i], uu, rr) <= math.log(_SERIES_TOL)
-        inner[ok] = i
+    tab[:-1, :-1] = cls.reshape(uu.shape)
     return tab
 
 
@@ -470,8 +465,6 @@ def _log_f_narrow(h, tm):
 def _log_f(c, mx, s1):
     """log[Phi((c-mx)/s1) - Phi((-c-mx)/s1)] for c >= 0, mx >= 0 (inner integral across the chord),
     in a form without cancellation: a midpoint expansion for narrow chords, log-space for tails."""
-    from rmm.risk import _ndtr as special  # math.erfc for small arrays: no scipy on the CLI path
-
     t1 = (c - mx) / s1
     t2 = (-c - mx) / s1
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -24,7 +24,7 @@ import numpy as np
 
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
-from rmm.kepler import orbit_period
+from rmm.geometry.kepler import orbit_period
 from rmm.risk.nc3d import window as nc3d_window
 
 __all__ = ["coppola_bounds", "default_window", "encounter_segment", "required_samples",
@@ -107,7 +107,7 @@ def encounter_segment(r1, v1, r2, v2, tau_m: float = 0.0, mu: float = MU_EARTH):
     rmm.risk.nc3d.window.segment_search) with the Cartesian Kepler propagation of the states
     (no element singularity near retrograde equatorial orbits), the maxima refined to P0·1e-5
     (finer than CARA's P0/100); ∓P0/2 when a bracketing maximum is missing (P0 = min(P1, P2))."""
-    from rmm.kepler import propagate
+    from rmm.geometry.kepler import propagate
 
     r1, v1, r2, v2 = (np.asarray(x, float) for x in (r1, v1, r2, v2))
     p1, p2 = orbit_period(np.stack([r1, r2]), np.stack([v1, v2]), mu)

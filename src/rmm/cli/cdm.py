@@ -11,7 +11,11 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from rmm.cli import app
+from rmm import fmt
+from rmm.cdm import read_cdm, to_kvn, to_xml
+from rmm.cdm.write import layout
+from rmm.cli.app import app
+from rmm.config import CdmSettings
 from rmm.errors import CdmError, RmmError
 from rmm.fsutil import atomic_write_text
 
@@ -24,9 +28,6 @@ def _err(line: str) -> None:
 
 
 def _read(path: Path, lenient: bool):
-    from rmm.cdm import read_cdm
-    from rmm.config import CdmSettings
-
     result = read_cdm(path, lenient=lenient, max_bytes=CdmSettings().max_file_bytes)
     for w in result.warnings:
         _err(f"warning: {w}")
@@ -58,23 +59,12 @@ def validate(
 def _assess_reads(path: Path) -> str:
     """Whether the lenient reading of `rmm assess` (and maneuver, batch) takes a file that the
     strict reading refused, as a note for the refusal's line."""
-    from rmm.cdm import read_cdm
-    from rmm.config import CdmSettings
-
     try:
         res = read_cdm(path, lenient=True, max_bytes=CdmSettings().max_file_bytes)
     except RmmError:
         return " (rmm assess refuses it too)"
     n = len(res.warnings)
     return f" (rmm assess reads this file, with {'a warning' if n == 1 else f'{n} warnings'})"
-
-
-def _fmt_m(v: float | None, unit: str = "m") -> str:
-    """Millimetres for lengths and speeds from 1 up; 4 significant digits below (GEO relative
-    speeds of a few cm/s or less: 0.0008989 m/s, not 0.001 m/s)."""
-    if v is None:
-        return "-"
-    return f"{v:.3f} {unit}" if abs(v) >= 1 or v == 0 else f"{v:.4g} {unit}"
 
 
 def _text(v) -> str:
@@ -89,8 +79,8 @@ def summary(cdm, name: str) -> str:
     lines = [f"{name}: CDM {h.version}  id {h.message_id}  from {h.originator}  "
              f"created {h.creation_date.isoformat().replace('+00:00', 'Z')}",
              f"  TCA                {r.tca.isoformat().replace('+00:00', 'Z')}",
-             f"  miss distance      {_fmt_m(r.miss_distance)}",
-             f"  relative speed     {_fmt_m(r.relative_speed, 'm/s')}"]
+             f"  miss distance      {fmt.length(r.miss_distance, missing='-')}",
+             f"  relative speed     {fmt.speed(r.relative_speed, missing='-')}"]
     if r.relative_position_rtn is not None:
         p = np.round(r.relative_position_rtn, 3) + 0.0
         lines.append(f"  relative pos RTN   [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m")
@@ -137,8 +127,6 @@ def _json_value(v):
 
 def to_json_dict(cdm) -> dict:
     """`rmm show --json`: CDM keywords as in the standard, values in the standard's units."""
-    from rmm.cdm.write import layout
-
     out: dict = {}
     for name, part, comments, entries in layout(cdm):
         section: dict = {}
@@ -181,8 +169,6 @@ def convert(
     lenient: bool = typer.Option(False, "--lenient", help=LENIENT_HELP),
 ) -> None:
     """Convert a CDM between KVN and XML (lossless: KVN -> XML -> KVN gives the same model)."""
-    from rmm.cdm import to_kvn, to_xml
-
     fmt = to.strip().lower()
     if fmt not in ("xml", "kvn"):
         _err(f"rmm: --to {to!r}: expected xml or kvn")

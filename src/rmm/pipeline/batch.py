@@ -13,7 +13,7 @@
 - Workers assess chunks of files (`rmm.assess.assess_files`: one array call per step across the
   chunk); outputs and state are written by the parent in input order, so results are identical
   to a serial run (and to `rmm assess` of the same file).
-- Inputs are only ever read, and only regular files among them (rmm.inbox): the output and
+- Inputs are only ever read, and only regular files among them (rmm.pipeline.inbox): the output and
   state folders are never scanned, even inside the inbox.
 - Every failure a user can cause (a path that cannot be used, a state file that is not one) is
   an RmmError: one line naming the path, with what to do where there is something to do.
@@ -40,16 +40,26 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rmm.assess import Assessment, assess_files
+from rmm.config import load_config
 from rmm.errors import RmmError
+from rmm.fmt import parse_iso
 from rmm.fsutil import tidy_folder, usable_dir, write_atomically
-from rmm.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: still imported from here)
+from rmm.pipeline.events import event_key, is_pair_event, nearest_event, pair_of
+from rmm.pipeline.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: still imported from here)
     CDM_SUFFIXES,
     NotRegularFile,
+    check_inbox,
     find_cdm_files,
     folder_id,
     read_regular,
     regular_or_kind,
 )
+from rmm.risk import montecarlo  # noqa: F401  (see below)
+
+# rmm.assess and what it computes with are imported above, and with them the Monte Carlo, which
+# rmm.assess imports only for an event that needs one: forked workers inherit all of them instead
+# of importing them again (~0.1 s CPU per worker).
 
 # json.dumps(x, sort_keys=True) is _JSON.encode(x) (dumps builds this encoder on every call)
 _JSON = json.JSONEncoder(sort_keys=True)
@@ -193,18 +203,15 @@ class StateStore:
         if event_key:
             pair = object_ids(result)
             tca_text = result.get("tca")
-            if pair in self._pairs and tca_text and tca_text not in self._pairs[pair]:
-                self._pairs[pair][tca_text] = (event_key, parse_time(tca_text))
+            if (pair in self._pairs and tca_text and tca_text not in self._pairs[pair]
+                    and is_pair_event(event_key)):
+                self._pairs[pair][tca_text] = (event_key, parse_iso(tca_text))
 
     def find_event(self, object1: str, object2: str, tca: dt.datetime,
                    tolerance_s: float) -> str | None:
-        """The key of a known event of the same pair whose TCA is within the tolerance."""
-        best = None
-        for key, tca_known in self._pair_events(object1, object2).values():
-            gap = abs((tca_known - tca).total_seconds())
-            if gap <= tolerance_s and (best is None or gap < best[0]):
-                best = (gap, key)
-        return best[1] if best else None
+        """The key of a known event of the same pair (without CONJUNCTION_ID) whose TCA is within
+        the tolerance, the nearest (rmm.pipeline.events)."""
+        return nearest_event(self._pair_events(object1, object2).values(), tca, tolerance_s)
 
     def _pair_events(self, object1: str, object2: str) -> dict[str, tuple[str, dt.datetime]]:
         """{TCA text: (first event key with it, parsed TCA)} of a pair, read once per run and kept
@@ -216,8 +223,8 @@ class StateStore:
             known = {}
             for key, tca_text in self.db.execute(
                     "SELECT event_key, tca FROM events WHERE object1=? AND object2=?", pair):
-                if tca_text not in known:
-                    known[tca_text] = (key, parse_time(tca_text))
+                if tca_text not in known and is_pair_event(key):
+                    known[tca_text] = (key, parse_iso(tca_text))
             self._pairs[pair] = known
         return known
 
@@ -265,10 +272,6 @@ def state_error(path: Path, exc: sqlite3.Error) -> RmmError:
     if name.startswith("SQLITE_FULL"):
         return RmmError(f"{path}: state file: cannot write it: the disk is full")
     return RmmError(f"{path}: state file: {why}")
-
-
-def parse_time(text: str) -> dt.datetime:
-    return dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -337,8 +340,6 @@ class BatchSummary:
 
 @functools.lru_cache(maxsize=4)
 def _settings(config_path: str | None):
-    from rmm.config import load_config
-
     return load_config(config_path)
 
 
@@ -351,8 +352,6 @@ def assess_chunk(path_texts: list[str], config_path: str | None,
                  lenient: bool = False) -> list[dict]:
     """Worker: assess a chunk of files together (rmm.assess.assess_files), JSON results in order
     (element i is `assess_path(path_texts[i])`; never raises for bad input)."""
-    from rmm.assess import Assessment, assess_files
-
     # the scan read only regular files, but a file can be replaced by a FIFO since: look again
     # (non-blocking) right before the reader's plain open, which would wait for a writer
     odd = {k: kind for k, p in enumerate(path_texts) if (kind := regular_or_kind(p))}
@@ -363,23 +362,16 @@ def assess_chunk(path_texts: list[str], config_path: str | None,
 
 
 def event_key_for(result: dict, store: StateStore, tolerance_s: float) -> str | None:
-    """CONJUNCTION_ID when present, else a known event of the same pair and TCA, else a new key."""
+    """The event of one result by rmm.pipeline.events' rule, against the events in the store."""
     if result.get("error"):
         return None
-    if result.get("conjunction_id"):
-        return f"cid:{result['conjunction_id']}"
-    o1, o2 = object_ids(result)
-    tca = result.get("tca")
-    if not (o1 and o2 and tca):
-        return None
-    known = store.find_event(o1, o2, parse_time(tca), tolerance_s)
-    return known or f"pair:{o1}|{o2}|{tca}"
+    return event_key(result.get("conjunction_id"), object_ids(result), result.get("tca"),
+                     lambda pair, tca: store.find_event(*pair, tca, tolerance_s))
 
 
 def object_ids(result: dict) -> tuple[str | None, str | None]:
     """Designators (else names) of object 1 and object 2 of an assessment."""
-    objects = result.get("objects") or [{}, {}]
-    return tuple((o.get("designator") or o.get("name")) for o in objects[:2])
+    return pair_of(result.get("objects"))
 
 
 def plan(inbox: Path, store: StateStore, *, skip: tuple[Path, ...] = (),
@@ -418,8 +410,6 @@ def check_paths(inbox: Path, out: Path, state_path: Path) -> tuple[Path, ...]:
     """Check the inbox, the output folder (created when missing) and the state file's place
     before anything is done; return the folders of ours that the inbox scan must not enter (the
     output and state folders, when they lie inside the inbox). RmmError naming the path."""
-    from rmm.inbox import check_inbox
-
     check_inbox(inbox)
     if folder_id(out) == folder_id(inbox):  # before usable_dir writes its probe into it
         raise RmmError(f"{out}: output folder: is the inbox itself; give the outputs a folder of "
@@ -466,7 +456,7 @@ def run_batch(inbox: Path, out: Path, *, state_path: Path | None = None,
     skipped entry of the inbox, a leftover that could not be removed); they are also kept in
     `summary.warnings`.
 
-    `reports` (rmm.report.run.BatchReports): the report stage, rendered by the same worker pool
+    `reports` (rmm.pipeline.reports.BatchReports): the report stage, rendered by the same worker pool
     as the assessment; see `_Finisher.chunk`. Use it or `write_outputs`, not both."""
     inbox, out = Path(inbox), Path(out)
     state_path = Path(state_path) if state_path else out / "rmm-state.sqlite"
@@ -588,10 +578,8 @@ class _WorkerPool:
             return done
         if self.executor is None:
             context = _pool_context()
-            if context.get_start_method() == "fork":
-                _preload_worker_modules()
-                if self.frozen:
-                    gc.freeze()  # the preloaded modules too, in the parent and the workers
+            if context.get_start_method() == "fork" and self.frozen:
+                gc.freeze()  # the imported modules too, in the parent and the workers
             self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
         return self.executor.submit(fn, *args)
 
@@ -619,18 +607,6 @@ def _pool_context():
     return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
-def _preload_worker_modules() -> None:
-    """Import, before the workers are forked, the modules rmm.assess imports on first use (the
-    CDM reader, its compiled parts, the Pc and nc3d code): each worker then inherits them instead
-    of importing them again (~0.1 s CPU per worker). Only a saving: a module missing here is
-    imported by the worker as before."""
-    import importlib
-
-    for name in ("rmm.cdm", "rmm.encounter", "rmm.frames", "rmm.risk.maxpc", "rmm.risk.pc2d",
-                 "rmm.assess3d", "rmm.risk.usage", "rmm.risk.nc3d", "rmm.risk.montecarlo"):
-        importlib.import_module(name)
-
-
 class _Finisher:
     """The parent's side: outputs, then state, then the per-file callback, for each chunk."""
 
@@ -643,7 +619,7 @@ class _Finisher:
         self.results_dir = out / "results"
         self.results_folder = str(self.results_dir)
         self.pending: list[tuple[dict, str]] = []  # (result, its JSON text), not yet committed
-        self.reports = None  # rmm.report.run.BatchReports, or None
+        self.reports = None  # rmm.pipeline.reports.BatchReports, or None
         self.pool: _WorkerPool | None = None
 
     def chunk(self, items: list[WorkItem], results: list[dict]) -> None:
@@ -660,7 +636,7 @@ class _Finisher:
 
     def _chunk_with_reports(self, items: list[WorkItem], results: list[dict]) -> None:
         """The report stage: the chunk's files are recorded in order once to learn their event
-        keys and histories and which of them get a report (rmm.report.run.BatchReports.job),
+        keys and histories and which of them get a report (rmm.pipeline.reports.BatchReports.job),
         that pass is rolled back, the reports are handed to the worker pool all at once, and
         the files are recorded again in order: each report is put in place (and mailed) when
         its worker has built it, and the rows up to it are committed right after, as the serial
