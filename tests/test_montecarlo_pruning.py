@@ -1,6 +1,6 @@
-"""The slow-path pruning of rmm.risk.mc.search (coarse grids with certified lower bounds):
-the bound against dense Kepler propagation (rmm.kepler, not the Monte Carlo's orbits), and the
-Monte Carlo's hits with the pruning against the same run without it."""
+"""The slow-path pruning of rmm.risk.mc.search (coarse grids with certified lower bounds): the
+bound against dense Kepler propagation (rmm.geometry.kepler, not the Monte Carlo's orbits), and
+the Monte Carlo's hits with the pruning against the same run without it."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rmm.constants import MU_EARTH
-from rmm.kepler import propagate
+from rmm.geometry.kepler import propagate
 from rmm.risk.mc import search
 from rmm.risk.montecarlo import montecarlo_pc, sampling_factor
 
@@ -58,7 +58,7 @@ def _samples(case, n, seed):
 
 
 def _relative(r1, v1, r2, v2, t):
-    """|dr|, |dv|, dr·dv at times t (k,) for each pair (k, n), by rmm.kepler."""
+    """|dr|, |dv|, dr·dv at times t (k,) for each pair (k, n), by rmm.geometry.kepler."""
     ra, va = propagate(r1, v1, t[:, None])
     rb, vb = propagate(r2, v2, t[:, None])
     dr, dv = rb - ra, vb - va
