@@ -466,10 +466,19 @@ def _run_task(task) -> _Tally:
 _POOL: dict = {}
 
 
+def _shutdown_pools() -> None:
+    """Close the kept pools before the interpreter tears its modules down (a pool left to the
+    garbage collector at exit prints 'Exception ignored ... weakref_cb')."""
+    for pool in _POOL.values():
+        pool.shutdown(wait=True, cancel_futures=True)
+    _POOL.clear()
+
+
 def _process_pool(workers: int):
-    """A pool of `workers` processes (fork), kept for the next runs."""
+    """A pool of `workers` processes (fork), kept for the next runs, closed at exit."""
     pool = _POOL.get(workers)
     if pool is None:
+        import atexit
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
@@ -477,6 +486,8 @@ def _process_pool(workers: int):
             old.shutdown(wait=False, cancel_futures=True)
         _POOL.clear()
         pool = _POOL[workers] = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
+        atexit.unregister(_shutdown_pools)
+        atexit.register(_shutdown_pools)
     return pool
 
 
