@@ -19,56 +19,27 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
+import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from rmm.cdm import read_cdm
 from rmm.errors import RmmError
-from rmm.geometry.frames import cov_rtn_to_inertial, pair_in_inertial
 from rmm.risk import nc3d_cartesian
 from rmm.risk.nc3d import nc3d
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support: the one way bench reaches test helpers
+from support.cdm_mix import best_cpu, cdm_mix  # noqa: E402
 
 
 def events():
-    """[(name, (r1, v1, c1, r2, v2, c2), hbr)] of the mix (module doc)."""
-    out = []
-    sources = [(p, False, 10.0) for p in sorted((ROOT / "fixtures" / "cdm").glob("*.kvn"))]
-    sources += [(p, True, 20.0) for p in sorted((ROOT / "tests" / "data" / "cara").glob("*.cdm"))]
-    for path, lenient, default_hbr in sources:
-        try:
-            cdm = read_cdm(path, lenient=lenient).cdm
-            o1, o2 = cdm.object1, cdm.object2
-            c1, c2 = o1.data.covariance_rtn, o2.data.covariance_rtn
-            if c1 is None or c2 is None or not np.any(c1[:3, :3]) or not np.any(c2[:3, :3]):
-                continue
-            r1, v1, r2, v2 = pair_in_inertial(o1.data.state, o1.metadata.ref_frame,
-                                              o2.data.state, o2.metadata.ref_frame)
-        except RmmError as exc:
-            print(f"skipped {path.name}: {exc}")
-            continue
-        if not np.linalg.norm(v2 - v1) > 0.0:
-            continue
-        states = (r1, v1, cov_rtn_to_inertial(c1, r1, v1), r2, v2, cov_rtn_to_inertial(c2, r2, v2))
-        hbr = cdm.comment_hbr if cdm.comment_hbr is not None else default_hbr
-        out.append((path.name, states, float(hbr)))
-    return out
-
-
-def cpu(fn, repeat):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        try:
-            out = fn()
-        except RmmError as exc:
-            out = exc
-        best = min(best, time.process_time() - t0)
-    return out, best
+    """[(name, (r1, v1, c1, r2, v2, c2), hbr)] of the mix (module doc): both objects with a
+    position covariance and a non-zero relative speed."""
+    return [(path.name, st, hbr) for path, st, hbr in cdm_mix()
+            if np.any(st[2][:3, :3]) and np.any(st[5][:3, :3])
+            and np.linalg.norm(st[3] - st[1]) > 0.0]
 
 
 def main() -> None:
@@ -85,8 +56,8 @@ def main() -> None:
     for name, st, hbr in mix:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res, t_new = cpu(lambda st=st, hbr=hbr: nc3d(*st, hbr), args.repeat)
-            cart, t_old = cpu(lambda st=st, hbr=hbr: nc3d_cartesian.nc3d(*st, hbr), args.repeat)
+            res, t_new = best_cpu(lambda st=st, hbr=hbr: nc3d(*st, hbr), args.repeat)
+            cart, t_old = best_cpu(lambda st=st, hbr=hbr: nc3d_cartesian.nc3d(*st, hbr), args.repeat)
         new.append(t_new)
         old.append(t_old)
         if isinstance(res, RmmError):

@@ -20,20 +20,19 @@ import argparse
 import json
 import math
 import statistics
-import time
+import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from rmm.cdm import read_cdm
 from rmm.errors import RmmError
-from rmm.geometry.frames import cov_rtn_to_inertial, pair_in_inertial
 from rmm.risk.nc3d import nc3d
 from rmm.risk.usage import usage_violations, usage_violations_many
 
 ROOT = Path(__file__).resolve().parents[1]
-CARA = ROOT / "tests" / "data" / "cara"
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support: the one way bench reaches test helpers
+from support.cdm_mix import CARA, best_cpu, cdm_mix  # noqa: E402
 
 
 def cara_reference():
@@ -47,37 +46,8 @@ def cara_reference():
 
 
 def events():
-    out = []
-    sources = [(p, False, 10.0) for p in sorted((ROOT / "fixtures" / "cdm").glob("*.kvn"))]
-    sources += [(p, True, 20.0) for p in sorted(CARA.glob("*.cdm"))]
-    for path, lenient, default_hbr in sources:
-        try:
-            cdm = read_cdm(path, lenient=lenient).cdm
-            o1, o2 = cdm.object1, cdm.object2
-            c1, c2 = o1.data.covariance_rtn, o2.data.covariance_rtn
-            if c1 is None or c2 is None:
-                continue
-            r1, v1, r2, v2 = pair_in_inertial(o1.data.state, o1.metadata.ref_frame,
-                                              o2.data.state, o2.metadata.ref_frame)
-        except RmmError as exc:
-            print(f"skipped {path.name}: {exc}")
-            continue
-        states = (r1, v1, cov_rtn_to_inertial(c1, r1, v1), r2, v2, cov_rtn_to_inertial(c2, r2, v2))
-        hbr = cdm.comment_hbr if cdm.comment_hbr is not None else default_hbr
-        out.append((path.stem, states, float(hbr)))
-    return out
-
-
-def cpu(fn, repeat):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        try:
-            out = fn()
-        except RmmError as exc:
-            out = exc
-        best = min(best, time.process_time() - t0)
-    return out, best
+    """[(name, (r1, v1, c1, r2, v2, c2), hbr)] of the mix (module doc), every event kept."""
+    return [(path.stem, st, hbr) for path, st, hbr in cdm_mix()]
 
 
 def fmt(x, spec=".3g"):
@@ -100,9 +70,9 @@ def main() -> None:
     for name, st, hbr in mix:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            u, dt = cpu(lambda st=st, hbr=hbr: usage_violations(*st, hbr), args.repeat)
+            u, dt = best_cpu(lambda st=st, hbr=hbr: usage_violations(*st, hbr), args.repeat)
             if not args.no_nc3d:
-                _, dt_nc = cpu(lambda st=st, hbr=hbr: nc3d(*st, hbr), 1)
+                _, dt_nc = best_cpu(lambda st=st, hbr=hbr: nc3d(*st, hbr), 1)
                 t_nc.append(dt_nc)
         t_uv.append(dt)
         pc2, pc3 = ref.get(name, (None, None))
@@ -121,12 +91,12 @@ def main() -> None:
         return [np.array([e[1][k] for e in evs]) for k in range(6)] + [np.array([e[2] for e in evs])]
 
     cols = columns(mix)
-    _, t_many = cpu(lambda: usage_violations_many(*cols), args.repeat)
+    _, t_many = best_cpu(lambda: usage_violations_many(*cols), args.repeat)
     fast = [e for e in mix if e[0].startswith("leo_") and "zero" not in e[0]] * 10
     if fast:
         fcols = columns(fast)
-        _, t_fast = cpu(lambda: usage_violations_many(*fcols), args.repeat)
-        _, t_fast1 = cpu(lambda: [usage_violations(*e[1], e[2]) for e in fast], 1)
+        _, t_fast = best_cpu(lambda: usage_violations_many(*fcols), args.repeat)
+        _, t_fast1 = best_cpu(lambda: [usage_violations(*e[1], e[2]) for e in fast], 1)
     med, worst = statistics.median(t_uv), max(t_uv)
     print(f"\n{len(mix)} events; usage_violations CPU per event: median {1e3 * med:.1f} ms, "
           f"worst {1e3 * worst:.1f} ms ({mix[int(np.argmax(t_uv))][0]})"
