@@ -28,12 +28,16 @@ import multiprocessing as mp
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from rmm.constants import MU_EARTH as MU
 from rmm.geometry.kepler import propagate
 from rmm.risk.montecarlo import montecarlo_pc, sampling_factor
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support: the one way
+from support import mc_cases  # noqa: E402                                # bench reaches test helpers
 
 
 def leo_fast():
@@ -84,15 +88,7 @@ def leo_slow():
 
 
 def geo_slow():
-    r = 42164e3
-    v = np.sqrt(MU / r)
-    r1, v1 = np.array([r, 0.0, 0.0]), np.array([0.0, v, 0.0])
-    r2 = r1 + np.array([0.0, 30.0, 20.0])
-    v2 = v1 + np.array([0.01, -0.02, 0.005])
-    c = np.zeros((6, 6))
-    c[:3, :3] = np.diag([40.0, 150.0, 40.0]) ** 2
-    c[3:, 3:] = np.diag([0.005, 0.003, 0.005]) ** 2
-    return (r1, v1, c, r2, v2, c.copy()), 20.0, (-7200.0, 7200.0)
+    return mc_cases.geo_slow(), 20.0, (-7200.0, 7200.0)
 
 
 def geo_orbit():
@@ -105,15 +101,7 @@ def geo_orbit():
 def formation():
     """LEO formation (closed relative ellipse ~100 m, slow drift), window ~1 orbit, HBR 10 m:
     the scale of fixtures/cdm/formation_pair.kvn."""
-    r = 7000e3
-    n = np.sqrt(MU / r**3)
-    r1, v1 = np.array([r, 0.0, 0.0]), np.array([0.0, n * r, 0.0])
-    r2 = r1 + np.array([100.0, 0.0, 0.0])
-    v2 = v1 + np.array([0.0, -2.0 * n * 100.0 + 0.01, 80.0 * n])
-    c = np.zeros((6, 6))
-    c[:3, :3] = np.diag([20.0, 60.0, 20.0]) ** 2
-    c[3:, 3:] = np.diag([0.02, 0.02, 0.02]) ** 2
-    return (r1, v1, c, r2, v2, c.copy()), 10.0, (-1400.0, 3800.0)
+    return mc_cases.formation_leo(), 10.0, (-1400.0, 3800.0)
 
 
 CASES = {"leo_fast": leo_fast, "debris": debris, "leo_slow": leo_slow, "geo_slow": geo_slow,

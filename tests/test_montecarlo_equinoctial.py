@@ -27,27 +27,11 @@ from rmm.risk.montecarlo import (
     required_samples,
     sdmc_window,
 )
+from support.mc_cases import leo_crossing as _leo
 from support.mc_reference import debris_case, debris_pc_quadrature
 from test_equinoctial import random_states
 
 MU = MU_EARTH
-
-
-def _leo(miss=(30.0, 10.0), sig=(50.0, 200.0, 40.0), angle_deg=60.0, sig_v=0.01):
-    """Two circular LEO orbits crossing at angle_deg, miss vector in the encounter plane."""
-    r = 7000e3
-    v = np.sqrt(MU / r)
-    r1 = np.array([r, 0.0, 0.0])
-    v1 = np.array([0.0, v, 0.0])
-    a = np.radians(angle_deg)
-    v2 = np.array([0.0, v * np.cos(a), v * np.sin(a)])
-    z = (v2 - v1) / np.linalg.norm(v2 - v1)
-    x = np.array([1.0, 0.0, 0.0])
-    r2 = r1 + miss[0] * x + miss[1] * np.cross(z, x)
-    c = np.zeros((6, 6))
-    c[:3, :3] = np.diag(np.square(sig))
-    c[3:, 3:] = np.eye(3) * sig_v**2
-    return r1, v1, c, r2, v2, c.copy()
 
 
 # ------------------------------------------------------------------------------------------------

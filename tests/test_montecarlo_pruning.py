@@ -13,34 +13,10 @@ from rmm.constants import MU_EARTH
 from rmm.geometry.kepler import propagate
 from rmm.risk.mc import search
 from rmm.risk.montecarlo import montecarlo_pc, sampling_factor
+from support.mc_cases import formation_leo as _formation_leo
+from support.mc_cases import geo_slow as _geo_slow
 
 MU = MU_EARTH
-
-
-def _geo_slow():
-    """GEO co-located pair drifting at cm/s (as tests/test_montecarlo.py)."""
-    r = 42164e3
-    v = np.sqrt(MU / r)
-    r1, v1 = np.array([r, 0.0, 0.0]), np.array([0.0, v, 0.0])
-    r2 = r1 + np.array([0.0, 30.0, 20.0])
-    v2 = v1 + np.array([0.01, -0.02, 0.005])
-    c = np.zeros((6, 6))
-    c[:3, :3] = np.diag([40.0, 150.0, 40.0]) ** 2
-    c[3:, 3:] = np.diag([0.005, 0.003, 0.005]) ** 2
-    return r1, v1, c, r2, v2, c.copy()
-
-
-def _formation_leo():
-    """LEO formation on a closed relative ellipse with a slow drift (as test_montecarlo.py)."""
-    r = 7000e3
-    n = np.sqrt(MU / r**3)
-    r1, v1 = np.array([r, 0.0, 0.0]), np.array([0.0, n * r, 0.0])
-    r2 = r1 + np.array([100.0, 0.0, 0.0])
-    v2 = v1 + np.array([0.0, -2.0 * n * 100.0 + 0.01, 80.0 * n])
-    c = np.zeros((6, 6))
-    c[:3, :3] = np.diag([20.0, 60.0, 20.0]) ** 2
-    c[3:, 3:] = np.diag([0.02, 0.02, 0.02]) ** 2
-    return r1, v1, c, r2, v2, c.copy()
 
 
 CASES = {"geo": (_geo_slow, (-25000.0, 50000.0), 20.0),
