@@ -32,30 +32,15 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXTURES = ROOT / "fixtures" / "cdm"
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support: the one way bench reaches test helpers
+from support.generators import FIXTURES, moved  # noqa: E402
+
 # the fixtures whose Pc is at or above the default alert threshold with margin (not leo_event_2,
 # 1.7e-5, or leo_long_along_track, 3.7e-5: a few metres move them below it)
 ALERTING = ["cdm2_hbr", "formation_pair", "geo_slow", "leo_event_3", "leo_head_on",
             "leo_high_pc", "leo_itrf", "leo_no_secondary_cov", "leo_shallow_angle"]
-STATE_LINE = re.compile(r"^(\s*[XYZ]\s*=\s*)([-+0-9.eE]+)(.*)$")
 TARGET_S = 30.0
 TARGET_CPU_S = 0.5
-
-
-def perturbed(text: str, rng: random.Random, message_id: str, jitter_km: float) -> str:
-    """`text` with a new MESSAGE_ID and object 2's X/Y/Z moved by up to ±jitter_km."""
-    out, in_object2 = [], False
-    for line in text.splitlines():
-        key = line.split("=", 1)[0].strip()
-        if key == "MESSAGE_ID":
-            line = f"MESSAGE_ID = {message_id}"
-        elif key == "OBJECT":
-            in_object2 = "OBJECT2" in line
-        elif in_object2 and (m := STATE_LINE.match(line)):
-            line = f"{m.group(1)}{float(m.group(2)) + rng.uniform(-jitter_km, jitter_km):.6f}" \
-                   f"{m.group(3)}"
-        out.append(line)
-    return "\n".join(out) + "\n"
 
 
 def make_inbox(folder: Path, n: int, jitter_m: float) -> None:
@@ -63,7 +48,8 @@ def make_inbox(folder: Path, n: int, jitter_m: float) -> None:
     texts = [(FIXTURES / f"{name}.kvn").read_text() for name in ALERTING]
     folder.mkdir(parents=True)
     for i in range(n):
-        text = perturbed(texts[i % len(texts)], rng, f"BENCH-REPORT-{i:04d}", jitter_m / 1000)
+        jitter = [rng.uniform(-jitter_m / 1000, jitter_m / 1000) for _ in range(3)]  # X, Y, Z [km]
+        text = moved(texts[i % len(texts)], f"BENCH-REPORT-{i:04d}", jitter)
         (folder / f"cdm_{i:04d}.kvn").write_text(text)
 
 

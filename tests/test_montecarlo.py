@@ -10,6 +10,7 @@ from rmm.constants import MU_EARTH
 from rmm.errors import CovarianceError, GeometryError
 from rmm.geometry.kepler import propagate
 from rmm.risk.montecarlo import clopper_pearson, min_distance, montecarlo_pc, sampling_factor
+from support.mc_cases import cartesian_samples as _samples
 from support.mc_cases import formation_leo as _formation_leo
 from support.mc_cases import geo_slow as _geo_slow
 from support.mc_cases import leo_crossing as _fast_leo
@@ -120,16 +121,6 @@ def _brute_min(r1, v1, r2, v2, window, n_grid):
                               options={"xatol": 1e-9 * max(1.0, hi - lo)})
         out[j] = min(out[j], res.fun)
     return out
-
-
-def _samples(case, n, seed):
-    r1, v1, c1, r2, v2, c2 = case
-    rng = np.random.default_rng(seed)
-    f1, _, _ = sampling_factor(c1, "1")
-    f2, _, _ = sampling_factor(c2, "2")
-    x1 = np.concatenate([r1, v1]) + rng.standard_normal((n, 6)) @ f1.T
-    x2 = np.concatenate([r2, v2]) + rng.standard_normal((n, 6)) @ f2.T
-    return x1[:, :3], x1[:, 3:], x2[:, :3], x2[:, 3:]
 
 
 @pytest.mark.parametrize("kind", ["fast", "fast_offset_window", "geo_slow", "formation"])

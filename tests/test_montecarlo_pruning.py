@@ -12,7 +12,8 @@ import pytest
 from rmm.constants import MU_EARTH
 from rmm.geometry.kepler import propagate
 from rmm.risk.mc import search
-from rmm.risk.montecarlo import montecarlo_pc, sampling_factor
+from rmm.risk.montecarlo import montecarlo_pc
+from support.mc_cases import cartesian_samples as _samples
 from support.mc_cases import formation_leo as _formation_leo
 from support.mc_cases import geo_slow as _geo_slow
 
@@ -21,16 +22,6 @@ MU = MU_EARTH
 
 CASES = {"geo": (_geo_slow, (-25000.0, 50000.0), 20.0),
          "formation": (_formation_leo, (-1500.0, 4000.0), 25.0)}
-
-
-def _samples(case, n, seed):
-    r1, v1, c1, r2, v2, c2 = case
-    rng = np.random.default_rng(seed)
-    f1, _, _ = sampling_factor(c1, "1")
-    f2, _, _ = sampling_factor(c2, "2")
-    x1 = np.concatenate([r1, v1]) + rng.standard_normal((n, 6)) @ f1.T
-    x2 = np.concatenate([r2, v2]) + rng.standard_normal((n, 6)) @ f2.T
-    return x1[:, :3], x1[:, 3:], x2[:, :3], x2[:, 3:]
 
 
 def _relative(r1, v1, r2, v2, t):

@@ -30,15 +30,20 @@ def perturbed(text: str, rng: random.Random, message_id: str) -> str:
     move = [rng.uniform(-0.3, 0.3) for _ in range(3)]
     along = sum(x * y for x, y in zip(move, dv, strict=True)) / sum(y * y for y in dv)
     move = [x - along * y for x, y in zip(move, dv, strict=True)]
+    return moved(text, message_id, move)
+
+
+def moved(text: str, message_id: str, move_km) -> str:
+    """`text` with a new MESSAGE_ID and object 2's X, Y, Z moved by move_km (3 values) [km]."""
     out, in_object2, axis = [], False, 0
-    for line in lines:
+    for line in text.splitlines():
         key = line.split("=", 1)[0].strip()
         if key == "MESSAGE_ID":
             line = f"MESSAGE_ID = {message_id}"
         elif key == "OBJECT":
             in_object2 = "OBJECT2" in line
         elif in_object2 and (m := STATE_LINE.match(line)):
-            line = f"{m.group(1)}{float(m.group(2)) + move[axis]:.6f}{m.group(3)}"
+            line = f"{m.group(1)}{float(m.group(2)) + move_km[axis]:.6f}{m.group(3)}"
             axis += 1
         out.append(line)
     return "\n".join(out) + "\n"

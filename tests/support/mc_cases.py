@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from rmm.constants import MU_EARTH as MU
+from rmm.risk.montecarlo import sampling_factor
 
 
 def leo_crossing(miss=(30.0, 10.0), sig=(50.0, 200.0, 40.0), angle_deg=60.0, sig_v=0.01):
@@ -51,3 +52,14 @@ def formation_leo():
     c[:3, :3] = np.diag([20.0, 60.0, 20.0]) ** 2
     c[3:, 3:] = np.diag([0.02, 0.02, 0.02]) ** 2
     return r1, v1, c, r2, v2, c.copy()
+
+
+def cartesian_samples(case, n, seed):
+    """n Cartesian Gaussian samples of each object of `case` at TCA: (r1, v1, r2, v2), (n, 3)."""
+    r1, v1, c1, r2, v2, c2 = case
+    rng = np.random.default_rng(seed)
+    f1, _, _ = sampling_factor(c1, "1")
+    f2, _, _ = sampling_factor(c2, "2")
+    x1 = np.concatenate([r1, v1]) + rng.standard_normal((n, 6)) @ f1.T
+    x2 = np.concatenate([r2, v2]) + rng.standard_normal((n, 6)) @ f2.T
+    return x1[:, :3], x1[:, 3:], x2[:, :3], x2[:, 3:]
