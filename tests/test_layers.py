@@ -25,7 +25,8 @@ SRC = ROOT / "src"
 # The ground floor holds what every layer may use (errors, constants, settings, number formats,
 # atomic files); rmm.cli is the top, and nothing imports rmm.api (the library's front door).
 LAYERS = [
-    ("rmm", "rmm.errors", "rmm.constants", "rmm.config", "rmm.fmt", "rmm.fsutil"),
+    ("rmm", "rmm.errors", "rmm.constants", "rmm.config", "rmm.fmt", "rmm.fsutil",
+     "rmm.procs"),
     ("rmm.cdm",),
     ("rmm.geometry",),
     ("rmm.risk",),

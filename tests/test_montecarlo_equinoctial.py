@@ -130,7 +130,8 @@ def test_retrograde_factor_and_near_equatorial_retrograde_orbit():
 def test_reproducible_for_a_seed_whatever_the_worker_count():
     case = _leo(miss=(5.0, 5.0))
     runs = [montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=100_000, seed=9,
-                          workers=w, batch=b) for w, b in ((1, 1 << 15), (2, 1 << 15), (2, 5000))]
+                          workers=w, batch=b, parallel="threads")
+            for w, b in ((1, 1 << 15), (2, 1 << 15), (2, 5000))]
     a = runs[0]
     assert a.hits > 150 and a.workers == 1 and runs[1].workers == 2
     for b in runs[1:]:
@@ -142,6 +143,37 @@ def test_reproducible_for_a_seed_whatever_the_worker_count():
                       workers=2, parallel="processes")
     assert (p.hits, p.contact_at_start, p.min_distance_min, p.tca_spread) == (
         a.hits, a.contact_at_start, a.min_distance_min, a.tca_spread)
+
+
+def _auto_in_a_pool_worker(case):
+    res = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=40_000, seed=9, workers=2)
+    return res.workers, res.hits
+
+
+def test_auto_parallel_runs_serially_inside_a_pool_worker_or_beside_threads():
+    """parallel="auto" forks its pool only from the main process of a single-threaded program:
+    a pool worker (an `rmm batch --workers N` worker) and a process with other threads run it
+    serially, with the same hits (a pool this process already keeps is reused: no fork)."""
+    import multiprocessing as mp
+    import threading
+    from concurrent.futures import ProcessPoolExecutor
+
+    case = _leo(miss=(5.0, 5.0))
+    serial = montecarlo_pc(*case, hbr=10.0, window=(-2.0, 2.0), n_samples=40_000, seed=9,
+                           workers=1)
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as pool:
+        assert pool.submit(_auto_in_a_pool_worker, case).result() == (1, serial.hits)
+    from rmm.risk import montecarlo
+
+    montecarlo._KeptPool.close()          # a kept pool is reused without a fork: none here
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert _auto_in_a_pool_worker(case) == (1, serial.hits)
+    finally:
+        stop.set()
+        other.join()
 
 
 def test_first_contacts_split_by_window_and_contact_at_start():

@@ -275,7 +275,8 @@ class MonteCarloSettings(Section):
                                    "(for comparison: wrong on long in-track uncertainties)")
     seed: int = Field(1, ge=0, description="random seed (fixed, so a re-run reproduces)")
     batch: int = Field(32_768, ge=1, description="sample pairs per batch (bounds memory)")
-    workers: int = Field(0, ge=0, description="threads; 0 = min(CPU count, 4)")
+    workers: int = Field(0, ge=0, description="forked processes; 0 = min(CPU count, 4); one "
+                                              "inside a batch worker or beside other threads")
     resolve: bool = Field(True, description="run it where the 2-D and 3-D values disagree "
                                             "(false: the larger value and a warning)")
     auto: bool = Field(False, description="run the Monte Carlo without --mc when Pc >= auto_min_pc")

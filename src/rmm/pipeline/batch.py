@@ -55,6 +55,7 @@ from rmm.pipeline.inbox import (  # noqa: F401  (CDM_SUFFIXES, find_cdm_files: s
     read_regular,
     regular_or_kind,
 )
+from rmm.procs import fork_is_safe
 from rmm.risk import montecarlo  # noqa: F401  (see below)
 
 # rmm.assess and what it computes with are imported above, and with them the Monte Carlo, which
@@ -598,11 +599,9 @@ def _pool_context():
     that loaded Orekit's JVM) a forked child can deadlock on a lock another thread held at the
     fork (seen: both workers asleep on a futex): the workers then come from a forkserver."""
     import multiprocessing as mp
-    import sys
-    import threading
 
     methods = mp.get_all_start_methods()
-    if "fork" in methods and threading.active_count() == 1 and "_jpype" not in sys.modules:
+    if fork_is_safe():
         return mp.get_context("fork")
     return mp.get_context("forkserver" if "forkserver" in methods else "spawn")
 

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from rmm.config import Settings
 from rmm.fsutil import atomic_write_bytes, atomic_write_text, recover_dir, replace_dir, temp_sibling_dir
+from rmm.procs import fork_is_safe
 from rmm.report.model import ReportInput
 
 STALE_TMP_S = 600.0  # hidden temp build folders older than this are from a crashed run
@@ -68,40 +69,22 @@ def _render(job_dpi):
         return name, None, f"{type(exc).__name__}: {exc}"
 
 
-def _safe_to_fork() -> bool:
-    """No other Python thread runs and no JVM is loaded (jpype: dozens of native threads).
-
-    A child forked while another thread holds a lock can deadlock (seen under pytest-xdist in a
-    worker that had started a JVM for the Orekit tests). numpy's BLAS threads are idle pools with
-    fork handlers and do not count.
-    """
-    import sys
-    import threading
-
-    return threading.active_count() == 1 and "_jpype" not in sys.modules
-
-
 def render_figures(inp: ReportInput, dpi: int = 100, workers: int = 1,
                    errors: dict[str, str] | None = None) -> dict[str, bytes]:
     """PNG bytes per file name. With workers > 1 (and fork available) figures render in parallel.
     Figures that failed are left out and their error put in `errors`."""
-    import threading
-
     import matplotlib.backends.backend_agg  # noqa: F401  imported once, before any fork
     import matplotlib.figure  # noqa: F401
 
     jobs = [(j, dpi) for j in _jobs(inp)]
     workers = min(workers, len(jobs), os.cpu_count() or 1)
-    # fork only a single-threaded process: a child forked while another thread holds a lock (an
-    # import, logging, an SMTP or test-runner thread) can deadlock. Else render serially.
-    if workers > 1 and threading.active_count() == 1:
+    if workers > 1 and fork_is_safe():          # else serially (rmm.procs: when a fork is safe)
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        if "fork" in mp.get_all_start_methods():
-            with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
-                results = list(pool.map(_render, jobs))
-            return _collect(results, errors)
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
+            results = list(pool.map(_render, jobs))
+        return _collect(results, errors)
     return _collect([_render(j) for j in jobs], errors)
 
 

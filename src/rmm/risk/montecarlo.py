@@ -44,6 +44,13 @@ Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
    PCG64). Blocks do not depend on the worker count and the hit decision for a pair depends on
    that pair only, so a seed gives the same hits with any number of threads or processes
    (`parallel`) and any batch size (tests/test_montecarlo*.py check it).
+7. Parallel: processes, not threads. The work is many short numpy operations on arrays of a
+   batch, so threads spend their time handing the GIL over: on geo_slow.kvn two threads took
+   more wall time than one (6.0–6.7 s against 4.7–5.6 s) and twice the CPU. `parallel="auto"`
+   (the default) forks a kept pool of processes (~2x on two cores) where that is safe — the main
+   process of a program with one thread — and runs serially anywhere else: in a pool worker
+   (`rmm batch --workers N` already keeps every core busy with one CDM each; nested pools would
+   only fight for them) or beside other threads (a fork there can deadlock).
 
 Speed (bench/montecarlo.py, one worker, CPU time): ~1.5e6 sample pairs per second on a fast LEO
 crossing, ~1.3e6 on the debris-like case, ~1e5 on slow (grid-path) encounters with many near
@@ -68,6 +75,7 @@ import numpy as np
 from rmm.constants import MU_EARTH
 from rmm.errors import GeometryError
 from rmm.geometry.equinoctial import from_cartesian
+from rmm.procs import fork_is_safe, in_pool_worker
 from rmm.risk.mc.memory import keep_heap
 from rmm.risk.mc.orbits import Orbits
 from rmm.risk.mc.sampling import CartesianSampler, EquinoctialSampler, sampling_factor
@@ -337,7 +345,7 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
                   pc_hint: float | None = None, max_samples: int = CARA_MAX_SAMPLES,
                   limits: tuple[float, float] | None = None,
                   cover_closest_approaches: bool = True,
-                  parallel: str = "threads") -> MonteCarloResult:
+                  parallel: str = "auto") -> MonteCarloResult:
     """Two-body Monte Carlo probability of collision (module docstring).
 
     r1, v1, r2, v2: (3,) mean states at TCA [m, m/s], inertial frame; cov1, cov2: (6,6) inertial
@@ -350,16 +358,18 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
     [T_A, T_B]; pass nc3d's segment when there is one).
     cover_closest_approaches: widen the window to the samples' own closest approaches (step 4);
     False keeps the window as given (reported in window_covers).
-    workers: threads or processes (parallel = "threads" | "processes"; None or 0 = min(cpu
-    count, 4)); batch: pairs processed at once within a block (memory ~2 kB x batch per worker).
+    workers: processes or threads (parallel = "auto" | "processes" | "threads"; None or 0 =
+    min(cpu count, 4)); "auto": processes where a fork is safe, else one (module doc, 7);
+    batch: pairs processed at once within a block (memory ~2 kB x batch per worker).
     The result depends only on the seed, the inputs and n_samples."""
     r1, v1 = _check_state(r1, v1, "object 1")
     r2, v2 = _check_state(r2, v2, "object 2")
     hbr = float(hbr)
     if not (math.isfinite(hbr) and hbr > 0):
         raise GeometryError(f"hard-body radius must be positive, got {hbr}")
-    if parallel not in ("threads", "processes"):
-        raise GeometryError(f"parallel must be 'threads' or 'processes', got {parallel!r}")
+    if parallel not in ("auto", "threads", "processes"):
+        raise GeometryError(f"parallel must be 'auto', 'threads' or 'processes', got "
+                            f"{parallel!r}")
     if sampling not in ("equinoctial", "cartesian"):
         raise GeometryError(f"sampling must be 'equinoctial' or 'cartesian', got {sampling!r}")
     sampler = EquinoctialSampler if sampling == "equinoctial" else CartesianSampler
@@ -379,6 +389,10 @@ def montecarlo_pc(r1, v1, cov1, r2, v2, cov2, hbr: float,
     if n_samples < 1 or batch < 1:
         raise GeometryError("n_samples and batch must be positive")
     workers = min(os.cpu_count() or 1, 4) if not workers else max(1, int(workers))
+    if parallel == "auto":
+        parallel = "processes" if workers > 1 and can_fork_pool(workers) else "serial"
+        if parallel == "serial":
+            workers = 1
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (1 << 63))
     seed = int(seed)
@@ -444,7 +458,7 @@ def _run_all(blocks, ctx, window, workers, parallel) -> _Tally:
     if workers == 1 or len(blocks) <= 1:
         parts = [_run_block(j, nb, ctx, window) for j, nb in blocks]
     elif parallel == "processes":
-        pool = _process_pool(workers)
+        pool = _KeptPool.get(workers)
         tasks = [(j, nb, ctx, window) for j, nb in blocks]
         parts = list(pool.map(_run_task, tasks, chunksize=max(1, len(tasks) // (4 * workers))))
     else:
@@ -458,37 +472,55 @@ def _run_all(blocks, ctx, window, workers, parallel) -> _Tally:
     return total
 
 
+def can_fork_pool(workers: int) -> bool:
+    """A pool of `workers` forked processes is safe and useful here (rmm.procs): this process is
+    not a pool worker itself (which also inherits its parent's kept pool object, not the pool),
+    and it already keeps that pool or may fork one."""
+    if in_pool_worker():
+        return False
+    return _KeptPool.has(workers) or fork_is_safe()
+
+
 def _run_task(task) -> _Tally:
     keep_heap()
     return _run_block(*task)
 
 
-_POOL: dict = {}
+class _KeptPool:
+    """The one pool of forked processes this process keeps for its next runs (closed at exit);
+    `pid` is the process that made it: a forked child inherits the object, not the pool."""
 
+    pool = None
+    workers = 0
+    pid = 0
 
-def _shutdown_pools() -> None:
-    """Close the kept pools before the interpreter tears its modules down (a pool left to the
-    garbage collector at exit prints 'Exception ignored ... weakref_cb')."""
-    for pool in _POOL.values():
-        pool.shutdown(wait=True, cancel_futures=True)
-    _POOL.clear()
-
-
-def _process_pool(workers: int):
-    """A pool of `workers` processes (fork), kept for the next runs, closed at exit."""
-    pool = _POOL.get(workers)
-    if pool is None:
+    @classmethod
+    def get(cls, workers: int):
+        """The kept pool of `workers` processes, made (fork) when there is none of that size."""
+        if cls.pool is not None and cls.pid == os.getpid() and cls.workers == workers:
+            return cls.pool
         import atexit
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        for old in _POOL.values():
-            old.shutdown(wait=False, cancel_futures=True)
-        _POOL.clear()
-        pool = _POOL[workers] = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
-        atexit.unregister(_shutdown_pools)
-        atexit.register(_shutdown_pools)
-    return pool
+        cls.close(wait=False)
+        cls.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
+        cls.workers, cls.pid = workers, os.getpid()
+        atexit.unregister(cls.close)
+        atexit.register(cls.close)
+        return cls.pool
+
+    @classmethod
+    def has(cls, workers: int) -> bool:
+        return cls.pool is not None and cls.pid == os.getpid() and cls.workers == workers
+
+    @classmethod
+    def close(cls, wait: bool = True) -> None:
+        """Close the kept pool before the interpreter tears its modules down (a pool left to
+        the garbage collector at exit prints 'Exception ignored ... weakref_cb')."""
+        if cls.pool is not None and cls.pid == os.getpid():
+            cls.pool.shutdown(wait=wait, cancel_futures=True)
+        cls.pool, cls.workers, cls.pid = None, 0, 0
 
 
 def min_distance(r1, v1, r2, v2, window: tuple[float, float], hbr: float = 1.0,
