@@ -164,16 +164,23 @@ def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
     every pixel is opaque (the figures are), else RGBA; rows unfiltered, zlib level 1.
 
     What matplotlib's savefig does through Pillow, without Pillow's per-row adaptive filter
-    search: 12 ms instead of 25 ms for a 1000 x 950 figure, and ~15 % smaller (the figures are
+    search: 9 ms instead of 25 ms for a 1000 x 950 figure, and ~15 % smaller (the figures are
     large flat areas, which zlib alone compresses well). Lossless either way: tests decode it.
     """
     rgba = np.ascontiguousarray(rgba, dtype=np.uint8)
     h, w, _ = rgba.shape
     opaque = bool(np.all(rgba[..., 3] == 255))
-    pixels = rgba[..., :3] if opaque else rgba
-    raw = np.empty((h, 1 + w * pixels.shape[2]), dtype=np.uint8)
+    channels = 3 if opaque else 4
+    raw = np.empty((h, 1 + w * channels), dtype=np.uint8)
     raw[:, 0] = 0  # filter type None on every row
-    raw[:, 1:] = pixels.reshape(h, -1)
+    # the pixels written straight into the rows, one channel at a time: a copy of the RGB
+    # view as a whole (3 of every 4 bytes) is a slow strided loop in numpy (6 ms against 1 ms
+    # for a 1000 x 800 figure)
+    pixels = raw[:, 1:].reshape(h, w, channels)  # splitting the last axis: a view of the rows
+    if not np.may_share_memory(pixels, raw):
+        raise AssertionError("png_bytes: the row view is a copy")
+    for c in range(channels):
+        pixels[..., c] = rgba[..., c]
     ppm = round(dpi / 0.0254)
     return b"".join([
         b"\x89PNG\r\n\x1a\n",
