@@ -16,8 +16,10 @@ result.json state the same numbers.
 
 from __future__ import annotations
 
+import base64
 import html
 import json
+import random
 from datetime import UTC, datetime
 from email.message import EmailMessage
 from email.utils import format_datetime, make_msgid
@@ -266,9 +268,33 @@ def summary_eml(s: dict[str, Any], figures: dict[str, bytes], *, sender: str | N
     msg.add_alternative(summary_html(s, names, cids=cids), subtype="html")
     html_part = msg.get_payload()[1]
     for n in names:
-        html_part.add_related(figures[n], maintype="image", subtype="png", cid=cids[n],
-                              filename=n, disposition="inline")
+        _add_png(html_part, figures[n], n, cids[n])
     if result is not None:
         msg.add_attachment(result.encode("utf-8"), maintype="application", subtype="json",
                            filename="result.json")
+    _set_boundaries(msg)
     return msg.as_bytes()
+
+
+def _add_png(html_part: EmailMessage, data: bytes, name: str, cid: str) -> None:
+    """The PNG `data` as an inline part related to `html_part`: what `add_related(data, "image",
+    "png", ...)` writes (base64 in lines of 76 characters), encoded in one call: the email
+    package encodes 57 bytes per Python call, 15 ms for a report's four figures."""
+    html_part.add_related(b"", maintype="image", subtype="png", cid=cid, filename=name,
+                          disposition="inline")
+    html_part.get_payload()[-1].set_payload(base64.encodebytes(data).decode("ascii"))
+
+
+def _set_boundaries(msg: EmailMessage) -> None:
+    """Every multipart's boundary, chosen the way email.generator chooses it (15 '=', 19 random
+    digits, '=='), one that occurs in no part's headers or body. Left to the generator, the
+    search is a regular expression over the whole encoded message at each nesting level
+    (17 ms for a report with four figures)."""
+    texts = [str(p.get_payload()) + "".join(f"{k}: {v}" for k, v in p.items())
+             for p in msg.walk() if not p.is_multipart()]
+    for part in msg.walk():
+        if part.is_multipart():
+            boundary = None
+            while boundary is None or any(boundary in t for t in texts):
+                boundary = "=" * 15 + f"{random.randrange(2**63 - 1):019d}" + "=="
+            part.set_boundary(boundary)
