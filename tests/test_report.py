@@ -322,6 +322,50 @@ def test_small_hbr_field_matches_aida_eqs_4_to_6():
         assert pc == pytest.approx(expect, rel=1e-10)
 
 
+def _rotated_cov(sx: float, sy: float, deg: float) -> np.ndarray:
+    a = np.radians(deg)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return rot @ np.diag([sx**2, sy**2]) @ rot.T
+
+
+@pytest.mark.parametrize("hbr", [5.0, 20.0])
+def test_pc_contour_ellipses_are_level_sets_of_the_field(hbr):
+    """Each contour drawn as the ellipse l^2 = pc_level_l2(level): the field of eqs. 4-6 on that
+    ellipse (points in any direction) is the level, on both sides of l^2 = 2 (eqs. 5 and 4)."""
+    from rmm.report.figures import pc_level_l2, principal_axes, small_hbr_pc_field
+
+    cov = _rotated_cov(50.0, 400.0, 30.0)
+    smaj, smin, ang = principal_axes(cov)
+    levels = 10.0 ** np.arange(-12.0, 0.0)
+    l2 = pc_level_l2(levels, hbr, smaj, smin)
+    assert np.any(l2 < 2.0) and np.any(l2 > 2.0)  # levels on both sides: eqs. 5 and 4
+    t = np.linspace(0.0, 2 * np.pi, 13)
+    a = np.radians(ang)
+    for level, k2 in zip(levels, l2, strict=True):
+        u = np.sqrt(k2) * np.stack([smaj * np.cos(t), smin * np.sin(t)])  # principal axes
+        x = np.cos(a) * u[0] - np.sin(a) * u[1]
+        y = np.sin(a) * u[0] + np.cos(a) * u[1]
+        pc, _ = small_hbr_pc_field(x, y, cov, hbr)
+        assert pc == pytest.approx(np.full_like(pc, level), rel=1e-9)
+
+
+@pytest.mark.parametrize("box", [((-300.0, 300.0), (-900.0, 900.0)),  # the origin in view
+                                 ((-4000.0, 4000.0), (-9000.0, 9000.0)),
+                                 ((150.0, 700.0), (-200.0, 1500.0))])  # the origin outside
+def test_view_levels_are_the_decades_of_the_field_in_view(box):
+    """The decade levels chosen from the box's corners and edges against the field evaluated on
+    a dense grid over the box (the rule of the contouring the ellipses replace)."""
+    from rmm.report.figures import small_hbr_pc_field, view_pc_levels
+
+    cov, hbr = _rotated_cov(40.0, 300.0, 20.0), 10.0
+    gx, gy = np.meshgrid(np.linspace(*box[0], 801), np.linspace(*box[1], 801))
+    pc, _ = small_hbr_pc_field(gx, gy, cov, hbr)
+    v = pc[(pc > 0) & (pc < 1)]
+    hi = int(np.floor(np.log10(v.max()))) if pc.max() < 1 else -1
+    lo = max(int(np.ceil(np.log10(v.min()))), hi - 7)
+    assert list(view_pc_levels(box, cov, hbr)) == pytest.approx(list(10.0 ** np.arange(lo, hi + 1)))
+
+
 def test_replaced_reports_are_purged_after_the_grace_period(tmp_path):
     from rmm.report import write as w
 

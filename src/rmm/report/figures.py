@@ -67,18 +67,42 @@ def log10_pc(pc, floor: float = PC_FLOOR) -> np.ndarray:
         return np.log10(np.where(np.isnan(pc), np.nan, np.maximum(pc, floor)))
 
 
-def log_levels(values: np.ndarray, max_decades: int = 8) -> np.ndarray:
-    """Decade levels 10^k covering the finite positive values, at most `max_decades` of them."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v) & (v > 0)]
-    if v.size == 0:
+def pc_level_l2(levels, hbr: float, sigma_x: float, sigma_y: float) -> np.ndarray:
+    """l^2 of the small-HBR Pc levels: the level sets of the field are the ellipses l^2 = const
+    (Aida eq. 6), so each Pc contour is an exact covariance ellipse of l = sqrt(l^2) sigma.
+
+    Aida eq. 5 inverted, l^2 = R^2 / (e sx sy Pc), where that is below 2; else Aida eq. 4
+    inverted, l^2 = -2 ln(2 sx sy Pc / R^2). The two meet at l^2 = 2, Pc = R^2 / (2 e sx sy).
+    """
+    pc = np.asarray(levels, dtype=float)
+    with np.errstate(divide="ignore"):
+        l2_max = hbr**2 / (math.e * sigma_x * sigma_y * pc)  # Aida eq. 5
+        l2_density = -2.0 * np.log(2.0 * sigma_x * sigma_y * pc / hbr**2)  # Aida eq. 4
+    return np.where(l2_max < 2.0, l2_max, l2_density)
+
+
+def view_pc_levels(box, cov_xy: np.ndarray, hbr: float, max_decades: int = 8) -> np.ndarray:
+    """Decade levels 10^k < 1 of the small-HBR Pc field within the view `box` (m), at most
+    `max_decades` of them, the highest first kept: from the lowest Pc in view to the highest.
+
+    l^2 is a convex quadratic: its largest value over the box is at a corner (the lowest Pc),
+    its smallest is 0 where the box holds the origin, else on an edge (the highest Pc).
+    """
+    (x0, x1), (y0, y1) = box
+    a, b, c = cov_xy[0, 0], 0.5 * (cov_xy[0, 1] + cov_xy[1, 0]), cov_xy[1, 1]
+    corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
+    # on an edge x = const, l^2 is smallest at y = b x / a; on y = const at x = b y / c
+    nearest = [[x, np.clip(b * x / a, y0, y1)] for x in (x0, x1)]
+    nearest += [[np.clip(b * y / c, x0, x1), y] for y in (y0, y1)]
+    if x0 <= 0.0 <= x1 and y0 <= 0.0 <= y1:
+        nearest.append([0.0, 0.0])
+    pc, _ = small_hbr_pc_field(*np.concatenate([corners, nearest]).T, cov_xy, hbr)
+    lowest, highest = float(pc[:4].min()), float(pc[4:].max())
+    if not (np.isfinite(lowest) and lowest < 1.0):
         return np.array([])
-    v = v[v < 1.0]  # the field is clipped at 1: no level there
-    if v.size == 0:
-        return np.array([])
-    hi = math.floor(math.log10(v.max()))
-    lo = max(math.ceil(math.log10(v.min())), hi - max_decades + 1)
-    return 10.0 ** np.arange(lo, hi + 1)
+    hi = math.floor(math.log10(highest)) if highest < 1.0 else -1
+    lo = math.ceil(math.log10(lowest)) if lowest > 0.0 else hi - max_decades + 1
+    return 10.0 ** np.arange(max(lo, hi - max_decades + 1), hi + 1)
 
 
 # --------------------------------------------------------------------------- matplotlib helpers
@@ -322,34 +346,39 @@ def _draw_encounter_background(ax, miss_xy, cov_xy, hbr, box, div, *, points_per
 
     Returns the legend handles it created.
     """
+    from matplotlib import colormaps
+    from matplotlib.collections import PatchCollection
     from matplotlib.colors import LogNorm
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Ellipse, Patch
 
     if cax is not None:
         cax.set_visible(False)  # shown by _level_bar when there are contour levels
-    (x0, x1), (y0, y1) = box
-    gx = np.linspace(x0, x1, 240)  # ~2.5 px per cell on the plot: smooth contour lines
-    gy = np.linspace(y0, y1, 240)
-    X, Y = np.meshgrid(gx, gy)
-    pc, l2 = small_hbr_pc_field(X, Y, cov_xy, hbr)
-    handles = []
-    ax.contourf(X / div, Y / div, l2, levels=[0.0, 2.0], colors=["#f6c89f"], alpha=0.55, zorder=0)
-    handles.append(Patch(facecolor="#f6c89f", alpha=0.55,
-                         label="max-Pc region, l² < 2 (Aida eq. 5)"))
-    levels = log_levels(pc)
-    if levels.size >= 2:
-        cs = ax.contour(X / div, Y / div, np.ma.masked_less_equal(pc, 0.0), levels=levels,
-                        cmap="viridis",
-                        norm=LogNorm(levels[0], levels[-1]), linewidths=1.1, zorder=1)
-        if cax is not None:
-            _level_bar(cax, levels, cs.get_edgecolor())
-        handles.append(Line2D([], [], color="#3b528b", lw=1.1,
-                              label="Pc contours (decades, Aida eqs. 4–6)"))
     smaj, smin, ang = principal_axes(cov_xy)
+    handles = []
+
+    def ellipse(l2: float, **style):  # the covariance ellipse l^2 = const (Aida eq. 6)
+        k = math.sqrt(l2)
+        return Ellipse((0, 0), 2 * k * smaj / div, 2 * k * smin / div, angle=ang, **style)
+
+    if smin > 0.0:
+        ax.add_patch(ellipse(2.0, fc="#f6c89f", alpha=0.55, lw=0, zorder=0))
+        handles.append(Patch(facecolor="#f6c89f", alpha=0.55,
+                             label="max-Pc region, l² < 2 (Aida eq. 5)"))
+        levels = view_pc_levels(box, cov_xy, hbr)
+        if levels.size >= 2:
+            # the Pc contours: exact ellipses, one collection (no contouring of a grid)
+            colors = colormaps["viridis"](LogNorm(levels[0], levels[-1])(levels))
+            rings = [ellipse(l2) for l2 in pc_level_l2(levels, hbr, smaj, smin)]
+            ax.add_collection(PatchCollection(rings, facecolors="none", edgecolors=colors,
+                                              linewidths=1.1, zorder=1, gid="pc_contours"),
+                              autolim=False)
+            if cax is not None:
+                _level_bar(cax, levels, colors)
+            handles.append(Line2D([], [], color="#3b528b", lw=1.1,
+                                  label="Pc contours (decades, Aida eqs. 4–6)"))
     for n, ls in ((1, "-"), (3, "--")):
-        ax.add_patch(Ellipse((0, 0), 2 * n * smaj / div, 2 * n * smin / div, angle=ang,
-                             fill=False, ec="#444444", ls=ls, lw=1.3, zorder=2))
+        ax.add_patch(ellipse(n * n, fill=False, ec="#444444", ls=ls, lw=1.3, zorder=2))
         handles.append(Line2D([], [], color="#444444", ls=ls, lw=1.3,
                               label=f"combined covariance {n}σ"))
     # the primary's cross fits inside the hard-body circle, which is drawn over it: a small
