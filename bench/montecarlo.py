@@ -192,12 +192,13 @@ def fixed_share(name):
 
 
 def pruning(name, n, seed=1):
-    """CPU pairs/s of the slow path with and without the far-pair pruning
-    (rmm.risk.mc.search.far_pairs; switched off by replacing it with 'no pair is far'), same
-    seed and pairs: (with, without, result with, result without)."""
+    """CPU pairs/s of the slow path with and without the pruning of far pairs (the separation
+    bound, rmm.risk.mc.separation, and the coarse grids, rmm.risk.mc.search.far_pairs; switched
+    off by replacing them with 'no bound' and 'no pair is far'), same seed and pairs: (with,
+    without, result with, result without)."""
     from rmm.risk.mc import search
 
-    real = search.far_pairs
+    real_far, real_bound = search.far_pairs, search.separation_bound
 
     def none_far(o1, o2, grid, hbr):
         m = o1.n.shape[0]
@@ -205,10 +206,11 @@ def pruning(name, n, seed=1):
 
     _, with_cpu, res = timed(name, n, seed=seed)
     search.far_pairs = none_far
+    search.separation_bound = lambda o1, o2: np.full(o1.n.shape[0], -np.inf)
     try:
         _, without_cpu, ref = timed(name, n, seed=seed)
     finally:
-        search.far_pairs = real
+        search.far_pairs, search.separation_bound = real_far, real_bound
     assert (res.hits, res.contact_at_start, res.hits_near_edges) == (
         ref.hits, ref.contact_at_start, ref.hits_near_edges), (res, ref)
     return with_cpu, without_cpu, res, ref

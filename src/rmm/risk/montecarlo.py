@@ -20,8 +20,11 @@ Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
    not in contact at t_a. Pairs already in contact at t_a are counted apart (CARA's Pc_0,
    `contact_at_start`), not as hits. The minimum over the window is certified: one minimum
    (convexity proven from the TCA states) found by safeguarded Newton, or a time grid with a
-   Lipschitz check for slow encounters, whose pairs that a bound on coarser grids proves to stay
-   above the HBR skip the fine grid (their distance is then only an upper bound, > HBR).
+   Lipschitz check for slow encounters. Slow pairs that a bound from the two orbits' radial and
+   cross-track separation (rmm.risk.mc.separation) keeps above the HBR at all times skip the
+   grid (their distance is then that lower bound, > HBR), and those that a bound on coarser
+   grids proves to stay above the HBR skip the fine grid (their distance is then an upper
+   bound, > HBR).
 4. The window [s from TCA]. Explicit (`window`; the caller passes the 3-D Nc's conjunction
    interval widened as SDMC does, `sdmc_window`), or by default the Coppola bounds clipped to
    ±P_min/4 (`default_window`). Whatever the window, it is never narrower than the spread of
@@ -111,8 +114,9 @@ class MonteCarloResult:
     window_widened, window_covers (every pair that comes within the HBR at its own closest
     approach has it inside the window and none is in contact at its start; False = the count may
     miss such pairs: the widening stopped at `limits` or was switched off), limits (never widened
-    beyond), passes (runs over the samples, > 1 after a widening), tca_spread (range of all valid
-    samples' own closest-approach times), tca_spread_hits (of the pairs within the HBR there).
+    beyond), passes (runs over the samples, > 1 after a widening), tca_spread (range of the valid
+    samples' own closest-approach times, where located: slow pairs the separation bound keeps
+    away from the HBR have none), tca_spread_hits (of the pairs within the HBR there).
     Sampling: sampling ("equinoctial" | "cartesian"), cov_repaired (negative eigenvalues of Q, or
     of the Cartesian correlation matrix, set to 0), cov_min_eig (smallest eigenvalue of the
     correlation matrix of Q, resp. of the Cartesian covariance, before the clip).

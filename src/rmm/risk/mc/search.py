@@ -27,17 +27,22 @@ For a pair, dr(t) = r2 − r1, d(t) = |dr|, g(t) = dr·dv = (d²)'/2, g' = |dv|�
   d(t) >= (d_a + d_b - V h) / 2; intervals whose bound is below the HBR (for pairs not already
   hits) are bisected with two-body moves until cleared or a point closer than the HBR is found.
   Hit/miss is thereby decided rigorously (up to 40 halvings for exactly grazing pairs).
-* Pruning before the grid (`far_pairs`, Monte Carlo runs only): most slow pairs never come near
-  the HBR. Each is first sampled on every 4th grid point, and `interval_bound` gives a
-  certified lower bound of d between neighbouring points: the Lipschitz bound above with the
-  two ends' estimates averaged (|dv| <= (v̄ + L H d̄/2) / (1 − L H²/4)), or, where larger, a
-  second-order bound on d² from g at both ends and f'' >= 2 (w² − L D²). A pair whose bound
-  exceeds 1.001 HBR on every interval cannot be a hit and skips the fine grid (its distance is
-  then the smallest sampled one: an upper bound of its minimum, above the HBR); the others are
-  tried again on every 2nd point, and what remains takes the fine grid unchanged. Pairs whose
-  smallest sample lies at a window edge always take the fine grid (their own closest approach
-  beyond the edge is looked for by the caller). So the hits, their times and every diagnostic
-  of a hit are those of the fine grid; only far pairs' distances and times are coarser.
+* Pruning before the grid (Monte Carlo runs only): most slow pairs never come near the HBR.
+  First, without moving the orbits, `separation_bound` (rmm.risk.mc.separation) bounds each
+  pair's distance from below at all times from the radial/cross-track separation of the two
+  orbits; a pair whose bound exceeds 1.001 HBR cannot be a hit at any time (nor have its own
+  closest approach within the HBR) and skips the grid (its distance is then that lower bound,
+  its time NaN: not located). Then (`far_pairs`) each remaining pair is sampled on every 4th
+  grid point, and `interval_bound` gives a certified lower bound of d between neighbouring
+  points: the Lipschitz bound above with the two ends' estimates averaged (|dv| <= (v̄ + L H d̄/2)
+  / (1 − L H²/4)), or, where larger, a second-order bound on d² from g at both ends and
+  f'' >= 2 (w² − L D²). A pair whose bound exceeds 1.001 HBR on every interval cannot be a hit
+  and skips the fine grid (its distance is then the smallest sampled one: an upper bound of its
+  minimum, above the HBR); the others are tried again on every 2nd point, and what remains
+  takes the fine grid unchanged. Pairs whose smallest sample lies at a window edge always take
+  the fine grid (their own closest approach beyond the edge is looked for by the caller). So
+  the hits, their times and every diagnostic of a hit are those of the fine grid; only far
+  pairs' distances and times are coarser (or, for the first pruning, a lower bound and NaN).
 * First contact (`first_contact`, hits only, for the diagnostics): certified pairs by bracketed
   Newton on d² − HBR²; others on a grid of the same step, then bisection.
 """
@@ -49,6 +54,7 @@ import math
 import numpy as np
 
 from rmm.geometry.kepler import orbit_period
+from rmm.risk.mc.separation import separation_bound
 
 _NEWTON_STEPS = 30
 _GRID_PER_ORBIT = 64
@@ -269,8 +275,10 @@ def _speed_distance(o1, o2, t):
 def grid_min(o1, o2, window, hbr, lip_run, step, prune=True):
     """Minimum distance over the window by a time grid, refinement of every local minimum and a
     Lipschitz check between grid points (module docstring). Orbits of the pairs at any time.
-    prune: pairs that `far_pairs` proves stay above the HBR (with its margin) on coarser grids
-    skip the fine grid; their distance is then only an upper bound of their minimum (> HBR).
+    prune: pairs that `separation_bound` proves stay above the HBR (with _PRUNE_MARGIN) at all
+    times skip the grid: their distance is that lower bound (> HBR) and their time NaN (not
+    located); then pairs that `far_pairs` proves stay above the HBR on coarser grids skip the
+    fine grid: their distance is only an upper bound of their minimum (> HBR).
     Returns (dist, t_min)."""
     t0, t1 = window
     k = max(_GRID_MIN_STEPS, math.ceil((t1 - t0) / step))
@@ -279,15 +287,20 @@ def grid_min(o1, o2, window, hbr, lip_run, step, prune=True):
     out_d = np.empty(m)
     out_t = np.empty(m)
     todo = np.arange(m)
-    if prune:                  # coarse grids first, on larger sub-batches (fewer rows each)
-        far = np.zeros(m, bool)
+    if prune:
+        low = separation_bound(o1, o2)
+        clear = low >= (1.0 + _PRUNE_MARGIN) * hbr
+        out_d[clear], out_t[clear] = low[clear], np.nan
+        todo = np.flatnonzero(~clear)
+        # coarse grids next, on larger sub-batches (fewer rows each)
+        far = np.zeros(todo.size, bool)
         per = max(1, _GRID_CELLS // _grid_rows(k, _PRUNE_STRIDES[0]).size)
-        for s in range(0, m, per):
-            sel = np.arange(s, min(m, s + per))
+        for s in range(0, todo.size, per):
+            sel = todo[s:s + per]
             f, fd, ft = far_pairs(o1.take(sel), o2.take(sel), grid, hbr)
-            far[sel] = f
+            far[s:s + per] = f
             out_d[sel[f]], out_t[sel[f]] = fd[f], ft[f]
-        todo = np.flatnonzero(~far)
+        todo = todo[~far]
     per = max(1, _GRID_CELLS // (k + 1))
     for s in range(0, todo.size, per):
         sel = todo[s:s + per]
@@ -499,7 +512,8 @@ def _lipschitz_check(o1, o2, grid, dg, vg, dmin, tmin, lip, hbr):
 def window_min(o1, o2, window, hbr, setup, far_exit=True):
     """Minimum distance over the window of each pair (Orbits at TCA). Returns (dist, t_min,
     slow mask, t_own, d_own) with newton_min's own-closest-approach estimates (grid pairs: the
-    window minimum, d_own = −inf when it lies at an edge). The orbits are moved."""
+    window minimum, d_own = −inf when it lies at an edge; NaN times for grid pairs that the
+    separation bound keeps above the HBR at all times, see grid_min). The orbits are moved."""
     rho, lip, step = setup
     st1, st2 = o1.state(), o2.state()
     tau = max(abs(window[0]), abs(window[1]))
