@@ -87,6 +87,37 @@ def test_orbits_move_like_kepler_propagate():
     assert np.max(np.abs(warm.f - cold.f)) < 1e-13 and f0.shape == (3000,)
 
 
+@pytest.mark.parametrize("ecc, with_mean", [(0.01, True), (0.7, True), (0.01, False)])
+def test_states_at_many_times_like_kepler_propagate(ecc, with_mean):
+    """Orbits.states_at (every sample at many times at once; Kepler started from the mean
+    orbit's F at each time, or per sample without a mean) against universal variables, LEO and
+    HEO (e = 0.7), 5 % of the samples a radian of λ away from the mean (they start afresh),
+    times common to all samples and per sample, up to two orbits away; and a sample's states do
+    not depend on the other samples of the call (bit for bit)."""
+    n0 = math.sqrt(MU / (8000e3 if ecc < 0.5 else 26000e3) ** 3)
+    base = np.array([n0, 0.6 * ecc, 0.8 * ecc, 0.2, -0.1, 2.0])
+    rng = np.random.default_rng(7)
+    sig = np.array([1e-6 * n0, 1e-4, 1e-4, 1e-4, 1e-4, 1e-3])
+    els = base[:, None] + sig[:, None] * rng.standard_normal((6, 3000))
+    els[5, ::20] += 1.0
+    o = Orbits.from_elements(els, 1.0, mean=base if with_mean else None)
+    r0, v0 = eq.to_cartesian(els.T)
+    period = 2.0 * math.pi / n0
+    scale = np.linalg.norm(r0, axis=-1)
+    common = np.linspace(-1.3, 2.1, 9) * period
+    own = common[:, None] + 0.05 * period * rng.standard_normal((9, 3000))
+    for times in (common, own):
+        st = o.states_at(times)
+        rk, vk = propagate(r0, v0, times if times.ndim == 2 else times[:, None])
+        err_r = np.linalg.norm(np.stack(st[:3], -1) - rk, axis=-1) / scale
+        err_v = np.linalg.norm(np.stack(st[3:], -1) - vk, axis=-1) / np.linalg.norm(vk, axis=-1)
+        assert err_r.max() < 1e-12 and err_v.max() < 1e-11, (err_r.max(), err_v.max())
+        idx = np.arange(5, 3000, 7)
+        sub = o.take(idx).states_at(times if times.ndim == 1 else times[:, idx])
+        assert all(np.array_equal(a[:, idx], b) for a, b in zip(st, sub, strict=True))
+    assert o.t.max() == 0.0                            # the orbits were not moved
+
+
 def test_samples_have_the_element_gaussian_and_clip_negative_eigenvalues():
     r1, v1, c1, _, _, _ = _leo(sig=(80.0, 3000.0, 60.0), sig_v=0.05)
     s = EquinoctialSampler(r1, v1, c1, "object 1")

@@ -23,6 +23,15 @@ costs no trigonometric call. Newton stops for each sample on its own when the re
 operation is element by element: the result for a sample does not depend on which other samples
 share its arrays (so not on batch size or worker count).
 
+Many times at once (`states_at`, the grid searches): every sample at each of k times, (k, n)
+arrays, without moving the orbits. At each time the mean orbit's F̄ (one solve per time, shared
+by all samples: the orbits keep the mean elements as `ref`) is the start; the first Newton step
+from it uses its sin and cos as scalars, moves each sample by about its own λ − λ̄ (~1e-5 rad for
+the slow encounters' metre-level spreads) and needs the small-angle series only; a second step
+on the whole arrays and the same per-sample test as above finish. A sample whose first step
+exceeds 0.5 rad starts afresh from its own λ. The start is the same function of the time for
+every sample, so each sample's result depends on its elements and the time only.
+
 Arrays are one per coordinate ("structure of arrays"): numpy's element-wise loops over contiguous
 float64 run several times faster than einsum over (n, 3) rows.
 """
@@ -60,28 +69,27 @@ def _horner(coef, u):
 
 
 def rotate(s, c, d, small: bool = False):
-    """sin and cos of F + d from s = sin F, c = cos F (arrays), without trigonometric calls
-    for |d| <= 0.5. small: most |d| are below 1e-3 (Newton's polishing steps), where
-    sin d = d − d³/6 and cos d − 1 = −d²/2 + d⁴/24 are exact to 1e-17; larger ones are redone
-    with the full series. Each sample's result depends on its own d only. Returns (s', c')."""
+    """sin and cos of F + d from s = sin F, c = cos F (arrays broadcasting with d, of any
+    shape), without trigonometric calls for |d| <= 0.5. small: most |d| are below 1e-3
+    (Newton's polishing steps), where sin d = d − d³/6 and cos d − 1 = −d²/2 + d⁴/24 are exact
+    to 1e-17; larger ones are redone with the full series. Each sample's result depends on its
+    own d only. Returns (s', c')."""
     u = d * d
     if small:
         sd = d - d * u * (1.0 / 6.0)
         cm = u * (u * (1.0 / 24.0) - 0.5)
         fix = np.abs(d) > _SMALL_MAX
         if fix.any():
-            i = np.flatnonzero(fix)
-            ui = u[i]
-            sd[i] = d[i] + d[i] * _horner(_S, ui)
-            cm[i] = _horner(_C, ui)
+            di, ui = d[fix], u[fix]
+            sd[fix] = di + di * _horner(_S, ui)
+            cm[fix] = _horner(_C, ui)
     else:
         sd = d + d * _horner(_S, u)           # sin d
         cm = _horner(_C, u)                    # cos d − 1
     big = np.abs(d) > _TAYLOR_MAX
     if big.any():
-        i = np.flatnonzero(big)
-        sd[i] = np.sin(d[i])
-        cm[i] = np.cos(d[i]) - 1.0
+        sd[big] = np.sin(d[big])
+        cm[big] = np.cos(d[big]) - 1.0
     return s + (s * cm + c * sd), c + (c * cm - s * sd)
 
 
@@ -100,22 +108,44 @@ def _semi_major_axis(n, mu, ref):
     return a
 
 
+def _mean_kepler(ref, times):
+    """F of the mean orbit ref = (λ̄, n̄, ā_f, ā_g) at the times (any shape): a start for the
+    samples' own Newton, which decides their accuracy. Below e = 0.3 four Newton steps from the
+    first-order start (converged to rounding for e <= 0.1), no bookkeeping; above, the
+    bracketed solve."""
+    lam0, n, af, ag = ref
+    lam = lam0 + n * times
+    if af * af + ag * ag > 0.09:
+        return solve_kepler(lam, af, ag)
+    f = lam + af * np.sin(lam) - ag * np.cos(lam)
+    for _ in range(4):
+        s, c = np.sin(f), np.cos(f)
+        f = f - (f + ag * c - af * s - lam) / (1.0 - ag * s - af * c)
+    return f
+
+
 class Orbits:
     """n two-body orbits (one per sample) at a current time t each (per sample).
 
     Built from elements E (6, n) = (n, a_f, a_g, χ, ψ, λ) at TCA with retrograde factor fr;
     `valid` marks samples whose elements describe an ellipse (n > 0, a_f² + a_g² < 1, finite);
-    invalid ones are dropped by the caller (`take`)."""
+    invalid ones are dropped by the caller (`take`). ref: (λ̄, n̄, ā_f, ā_g) of the mean orbit the
+    samples were drawn around (the start of `states_at`'s Kepler solves), or None."""
 
     __slots__ = ("n", "af", "ag", "lam", "ux", "uy", "uz", "wx", "wy", "wz", "ox", "oy", "oz",
-                 "a", "rp", "kappa", "t", "f", "s", "c", "mu")
+                 "a", "rp", "kappa", "t", "f", "s", "c", "mu", "ref")
+    _SHARED = ("mu", "ref")            # run constants, not per sample
 
     @classmethod
-    def from_elements(cls, el, fr: float, mu: float = MU_EARTH, f_ref=None, a_ref=None):
+    def from_elements(cls, el, fr: float, mu: float = MU_EARTH, f_ref=None, a_ref=None,
+                      mean=None):
         """Orbits at TCA (t = 0). f_ref: (F, sin F, cos F) of the mean orbit at TCA, the start of
         every sample's Kepler solve (None: solved per sample from F = λ); a_ref: (n, a) of the
-        mean orbit, the start of a = (μ/n²)^(1/3) by Newton (None: numpy's cbrt)."""
+        mean orbit, the start of a = (μ/n²)^(1/3) by Newton (None: numpy's cbrt); mean: the mean
+        orbit's elements (6,), kept as `ref` (None: each `states_at` solve starts per sample)."""
         o = cls()
+        o.ref = None if mean is None else (float(mean[5]), float(mean[0]), float(mean[1]),
+                                           float(mean[2]))
         n, af, ag, chi, psi, lam = (np.ascontiguousarray(el[k], dtype=float) for k in range(6))
         o.n, o.af, o.ag, o.lam, o.mu = n, af, ag, lam, mu
         e2 = af * af + ag * ag
@@ -160,10 +190,8 @@ class Orbits:
     def take(self, idx) -> Orbits:
         o = Orbits()
         for k in self.__slots__:
-            if k == "mu":
-                o.mu = self.mu
-            else:
-                setattr(o, k, getattr(self, k)[idx])
+            v = getattr(self, k)
+            setattr(o, k, v if k in self._SHARED else v[idx])
         return o
 
     def _newton(self, target, first=None, full=_KEPLER_FULL) -> None:
@@ -190,9 +218,8 @@ class Orbits:
             todo = todo[self.kappa[todo] * di * di > _KEPLER_TOL]
         self.f, self.s, self.c = f, s, c
 
-    def advance(self, t, full: int = _KEPLER_FULL) -> None:
-        """Move every sample to its time t (array or scalar) [s from TCA]. full: Newton steps on
-        the whole arrays (3 pays for moves of ~0.4 rad, where most samples need a third)."""
+    def advance(self, t) -> None:
+        """Move every sample to its time t (array or scalar) [s from TCA]."""
         t = np.broadcast_to(np.asarray(t, dtype=float), self.n.shape)
         dl = self.n * (t - self.t)                   # change of mean longitude
         target = self.lam + self.n * t
@@ -205,10 +232,76 @@ class Orbits:
             if ecc.size:               # e > 0.3: the bracketed solve
                 fi[ecc] = solve_kepler(lam[ecc], af[ecc], ag[ecc])
             self.f[i], self.s[i], self.c[i] = fi, np.sin(fi), np.cos(fi)
-            self._newton(target, full=full)
+            self._newton(target)
         else:                          # the current F solves Kepler for λ(t_now): residual −dl
-            self._newton(target, first=-dl, full=full)
+            self._newton(target, first=-dl)
         self.t = np.array(t, dtype=float)
+
+    def states_at(self, times):
+        """Position and velocity of every sample at each of the times, six arrays (k, n) (x, y,
+        z of r, then of v) [m, m/s]; times: (k,) common to all samples, or (k, n) [s from TCA].
+        The orbits' current state is left as it is (module docstring: "Many times at once")."""
+        s, c = self._solve_at(np.asarray(times, dtype=float))
+        dd = 1.0 - self.af * c - self.ag * s                  # |r| / a
+        k = self.n / dd
+        return (self.ux * c + self.wx * s + self.ox,
+                self.uy * c + self.wy * s + self.oy,
+                self.uz * c + self.wz * s + self.oz,
+                k * (self.wx * c - self.ux * s),
+                k * (self.wy * c - self.uy * s),
+                k * (self.wz * c - self.uz * s))
+
+    def _solve_at(self, times):
+        """sin F, cos F (k, n) solving Kepler for every sample at each time (states_at)."""
+        af, ag, n = self.af, self.ag, self.n.shape[0]
+        common = times.ndim == 1
+        target = self.lam + self.n * (times[:, None] if common else times)
+        if self.ref is None:                  # no mean orbit: each sample starts on its own
+            f0 = self._fresh_start(target, af, ag, self.kappa)
+        else:                                 # the mean orbit's F at each time
+            f0 = _mean_kepler(self.ref, times)
+            if common:
+                f0 = f0[:, None]
+        s0, c0 = np.sin(f0), np.cos(f0)
+        # Newton's first step from the start (for the mean start: its own λ difference, first
+        # order), then _KEPLER_FULL − 1 more on the whole arrays, then the stragglers
+        d = (f0 + ag * c0 - af * s0 - target) / (ag * s0 + af * c0 - 1.0)
+        s, c = rotate(s0, c0, d, small=True)
+        f = f0 + d
+        far = np.abs(d) > _BIG_STEP           # far from the mean: a fresh start of its own
+        if far.any():
+            i = np.nonzero(far)
+            j = i[1]
+            fi = self._fresh_start(target[i], af[j], ag[j], self.kappa[j])
+            f[i], s[i], c[i], d[i] = fi, np.sin(fi), np.cos(fi), np.inf
+        for _ in range(_KEPLER_FULL - 1):
+            d = (f + ag * c - af * s - target) / (ag * s + af * c - 1.0)
+            s, c = rotate(s, c, d, small=True)
+            f = f + d
+        shape = target.shape
+        ff, sf, cf, tf = (np.ascontiguousarray(x).reshape(-1) for x in (f, s, c, target))
+        todo = np.flatnonzero(np.ascontiguousarray(self.kappa * d * d) > _KEPLER_TOL)
+        for _ in range(_KEPLER_MAX):
+            if todo.size == 0:
+                break
+            j = todo % n
+            fi, si, ci, afi, agi = ff[todo], sf[todo], cf[todo], af[j], ag[j]
+            di = (fi + agi * ci - afi * si - tf[todo]) / (agi * si + afi * ci - 1.0)
+            si, ci = rotate(si, ci, di, small=True)
+            ff[todo], sf[todo], cf[todo] = fi + di, si, ci
+            todo = todo[self.kappa[j] * di * di > _KEPLER_TOL]
+        return sf.reshape(shape), cf.reshape(shape)
+
+    @staticmethod
+    def _fresh_start(lam, af, ag, kappa):
+        """A start of Kepler's equation for λ (arrays of one shape): first order in e, or the
+        bracketed solve above e = 0.3 (Newton then converges from anywhere: module docstring)."""
+        f = lam + af * np.sin(lam) - ag * np.cos(lam)
+        ecc = np.broadcast_to(kappa > _KAPPA_STARTER, f.shape)
+        if ecc.any():
+            af, ag = (np.broadcast_to(x, f.shape) for x in (af, ag))
+            f[ecc] = solve_kepler(lam[ecc], af[ecc], ag[ecc])
+        return f
 
     def state(self, accel: bool = True):
         """Position, velocity and gravitational acceleration at the current times: nine arrays

@@ -139,7 +139,7 @@ class EquinoctialSampler:
 
     def orbits(self, el) -> Orbits:
         """Orbits at TCA of valid element samples (6, m)."""
-        return Orbits.from_elements(el, self.fr, self.mu, self.f_ref, self.a_ref)
+        return Orbits.from_elements(el, self.fr, self.mu, self.f_ref, self.a_ref, self.mean)
 
 
 class CartesianSampler:
@@ -149,7 +149,7 @@ class CartesianSampler:
         self.mu = mu
         self.fr = retrograde_factor(r, v)
         self.x = np.concatenate([np.asarray(r, float), np.asarray(v, float)])
-        mean = from_cartesian(r, v, mu, self.fr)
+        self.mean = mean = from_cartesian(r, v, mu, self.fr)
         if not np.all(np.isfinite(mean)):
             raise GeometryError(f"{name}: state is not on an ellipse (hyperbolic, parabolic or "
                                 "rectilinear): no equinoctial elements")
@@ -165,7 +165,7 @@ class CartesianSampler:
         return np.ascontiguousarray(from_cartesian(x[:3].T, x[3:].T, self.mu, self.fr).T)
 
     def orbits(self, el) -> Orbits:
-        return Orbits.from_elements(el, self.fr, self.mu, self.f_ref, self.a_ref)
+        return Orbits.from_elements(el, self.fr, self.mu, self.f_ref, self.a_ref, self.mean)
 
 
 def _combine(mean, factor, rng, nb):

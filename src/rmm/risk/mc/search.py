@@ -44,7 +44,7 @@ For a pair, dr(t) = r2 − r1, d(t) = |dr|, g(t) = dr·dv = (d²)'/2, g' = |dv|�
   the hits, their times and every diagnostic of a hit are those of the fine grid; only far
   pairs' distances and times are coarser (or, for the first pruning, a lower bound and NaN).
 * First contact (`first_contact`, hits only, for the diagnostics): certified pairs by bracketed
-  Newton on d² − HBR²; others on a grid of the same step, then bisection.
+  Newton on d² − HBR²; others on a grid of the same step, then an 8-ary search.
 """
 
 from __future__ import annotations
@@ -64,7 +64,8 @@ _GRID_CELLS = 1 << 18          # (grid points x pairs) per slow-path sub-batch: 
 _FAR_MARGIN = 0.25             # a far pair stops when its error bound is < this x (d - HBR)
 _PRUNE_STRIDES = (4, 2)        # coarse grids (in fine steps) on which slow pairs may be cleared
 _PRUNE_MARGIN = 1e-3           # cleared only when the bound exceeds (1 + this) x HBR
-_COARSE_KEPLER_STEPS = 3       # whole-array Newton steps per coarse move (~0.4 rad)
+_ROW_CELLS = 1 << 15           # (times x pairs) per Orbits.states_at call of the grid path
+_ENTRY_SPLIT, _ENTRY_LEVELS = 8, 10    # first contact on the grid path: 8^10 = 2^30 refinement
 
 
 # ------------------------------------------------------------------------------------------------
@@ -306,16 +307,7 @@ def grid_min(o1, o2, window, hbr, lip_run, step, prune=True):
         sel = todo[s:s + per]
         a, b = o1.take(sel), o2.take(sel)
         mb = sel.size
-        dg = np.empty((k + 1, mb))
-        vg = np.empty((k + 1, mb))
-        g = np.empty((k + 1, mb))
-        for i, t in enumerate(grid):
-            a.advance(t)
-            b.advance(t)
-            drx, dry, drz, dvx, dvy, dvz = relative(a, b)[:6]
-            dg[i] = np.sqrt(drx * drx + dry * dry + drz * drz)
-            vg[i] = np.sqrt(dvx * dvx + dvy * dvy + dvz * dvz)
-            g[i] = drx * dvx + dry * dvy + drz * dvz
+        dg, vg, g = _sample_grid(a, b, grid)
         jmin = dg.argmin(axis=0)
         cols = np.arange(mb)
         dmin = dg[jmin, cols]                                 # every grid point is a candidate
@@ -344,16 +336,19 @@ def _grid_rows(k, stride):
 
 
 def _sample_grid(o1, o2, times):
-    """|dr|, |dv| and g = dr·dv of each pair at each time (rows; times increasing)."""
-    d, v, g = (np.empty((times.size, o1.n.shape[0])) for _ in range(3))
-    for i, t in enumerate(times):
-        o1.advance(t, full=_COARSE_KEPLER_STEPS)
-        o2.advance(t, full=_COARSE_KEPLER_STEPS)
-        s1, s2 = o1.state(accel=False), o2.state(accel=False)
+    """|dr|, |dv| and g = dr·dv of each pair at each time (rows), by Orbits.states_at on a few
+    rows at a time (~_ROW_CELLS values per array: small pair sets take many rows per call, large
+    ones stay in cache). The orbits are not moved."""
+    m = o1.n.shape[0]
+    d, v, g = (np.empty((times.size, m)) for _ in range(3))
+    rows = max(1, _ROW_CELLS // max(m, 1))
+    for i in range(0, times.size, rows):
+        t = times[i:i + rows]
+        s1, s2 = o1.states_at(t), o2.states_at(t)
         drx, dry, drz, dvx, dvy, dvz = (s2[j] - s1[j] for j in range(6))
-        d[i] = np.sqrt(drx * drx + dry * dry + drz * drz)
-        v[i] = np.sqrt(dvx * dvx + dvy * dvy + dvz * dvz)
-        g[i] = drx * dvx + dry * dvy + drz * dvz
+        d[i:i + rows] = np.sqrt(drx * drx + dry * dry + drz * drz)
+        v[i:i + rows] = np.sqrt(dvx * dvx + dvy * dvy + dvz * dvz)
+        g[i:i + rows] = drx * dvx + dry * dvy + drz * dvz
     return d, v, g
 
 
@@ -531,7 +526,9 @@ def window_min(o1, o2, window, hbr, setup, far_exit=True):
         dist[i], tmin[i], t_own[i], d_own[i] = newton_min(
             o1.take(i), o2.take(i), window[0], window[1], hbr, lip, far_exit, rel, own=True)
     j = np.flatnonzero(~fast)
-    dj, tj = grid_min(o1.take(j), o2.take(j), window, hbr, lip, step, prune=far_exit)
+    if i.size:
+        o1, o2 = o1.take(j), o2.take(j)
+    dj, tj = grid_min(o1, o2, window, hbr, lip, step, prune=far_exit)
     dist[j], tmin[j], t_own[j] = dj, tj, tj
     d_own[j] = np.where((tj <= window[0]) | (tj >= window[1]), -np.inf, dj)
     return dist, tmin, ~fast, t_own, d_own
@@ -543,7 +540,8 @@ def first_contact(o1, o2, t_lo, t_hi, hbr, step, fast):
 
     fast pairs (certified convex: d decreases on [t_lo, t_hi]): Newton on d² − hbr² inside the
     bracket, from the straight-line entry time, until the steps are below 1e-9 s (at most 8). Other pairs:
-    a grid of the step (<= 64 points) finds the first sub-HBR grid point and bisection (30
+    a grid of the step (<= 64 points) finds the first sub-HBR grid point and an 8-ary search
+    (10 levels: the first of 7 interior points within the HBR, so the bracket shrinks as by 30
     halvings) the crossing before it; a dip below the HBR between grid points is found only if
     its width exceeds the grid step. Used for diagnostics; the hits are decided before."""
     n = o1.n.shape[0]
@@ -586,24 +584,28 @@ def _entry_newton(o1, o2, t_lo, t_hi, hbr):
 
 def _entry_grid(o1, o2, t_lo, t_hi, hbr, step):
     n = o1.n.shape[0]
+    cols = np.arange(n)
     span = np.maximum(t_hi - t_lo, 0.0)
     k = int(min(64, max(1, math.ceil(float(span.max()) / step))))
-    found = np.full(n, np.nan)
-    prev = np.full(n, float(t_lo))
-    t = t_hi
-    for f in np.linspace(0.0, 1.0, k + 1)[1:]:
-        t = t_lo + f * span
-        d = distance(o1, o2, t)
-        new = np.isnan(found) & (d <= hbr)
-        found[new] = t[new]
-        prev = np.where(np.isnan(found), t, prev)
-        if not np.isnan(found).any():
-            break
-    hi = np.where(np.isnan(found), t_hi, found)
-    lo = np.minimum(prev, hi)
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        inside = distance(o1, o2, mid) <= hbr
-        hi = np.where(inside, mid, hi)
-        lo = np.where(inside, lo, mid)
+    times = t_lo + np.linspace(0.0, 1.0, k + 1)[1:, None] * span         # (k, n)
+    inside = _distance_at(o1, o2, times) <= hbr
+    first = inside.argmax(axis=0)
+    some = inside[first, cols]
+    hi = np.where(some, times[first, cols], t_hi)
+    lo = np.where(some, np.where(first > 0, times[first - 1, cols], float(t_lo)), hi)
+    # 8-ary search (10 levels = 30 halvings): the first of 7 interior points within the HBR
+    frac = np.arange(1, _ENTRY_SPLIT)[:, None] / _ENTRY_SPLIT
+    for _ in range(_ENTRY_LEVELS):
+        pts = lo + frac * (hi - lo)                                       # (7, n)
+        inside = _distance_at(o1, o2, pts) <= hbr
+        j = np.where(inside.any(axis=0), inside.argmax(axis=0), _ENTRY_SPLIT - 1)
+        hi = np.where(j < _ENTRY_SPLIT - 1, pts[np.minimum(j, _ENTRY_SPLIT - 2), cols], hi)
+        lo = np.where(j > 0, pts[np.maximum(j - 1, 0), cols], lo)
     return hi
+
+
+def _distance_at(o1, o2, times):
+    """|r2 − r1| of each pair (columns) at times (k, n) (rows); the orbits are not moved."""
+    s1, s2 = o1.states_at(times), o2.states_at(times)
+    x, y, z = s2[0] - s1[0], s2[1] - s1[1], s2[2] - s1[2]
+    return np.sqrt(x * x + y * y + z * z)
