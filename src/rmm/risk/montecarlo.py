@@ -49,10 +49,11 @@ Hall et al. 2018, AAS 18-244, "CDM mode"; Hall et al. 2023, AAS 23-398, SDMC):
    (`parallel`) and any batch size (tests/test_montecarlo*.py check it).
 
 Speed (bench/montecarlo.py, one worker, CPU time): ~1.5e6 sample pairs per second on a fast LEO
-crossing, ~1.3e6 on the debris-like case, ~1e5 on slow (grid-path) encounters with many near
-pairs (GEO ±2 h, Pc 3 %) and ~1.6e5–2.2e5 on GEO drift over most of an orbit and a LEO formation
-(the far-pair pruning: 2.2–2.7x over the fine grid alone); the Cartesian sampling ~8e5 (each
-sample converted to elements). The heap is kept between blocks
+crossing, ~1.3e6 on the debris-like case, ~1.3e5 on slow (grid-path) encounters with many near
+pairs (GEO ±2 h, Pc 3 %) and ~3.6e5–6.7e5 on GEO drift over most of an orbit and a LEO formation
+(the separation bound and the coarse grids: 4.3–6.8x over the fine grid alone; the fixtures
+geo_slow and formation_pair, ~0.75e6 pairs each, in ~0.8 and ~1.0 s: bench/mc_slow.py); the
+Cartesian sampling ~8e5 (each sample converted to elements). The heap is kept between blocks
 (rmm.risk.mc.memory: glibc's trimming doubled the time).
 
 Assumptions: two-body motion about a point Earth (μ = 3.986004418e14 m³/s²) over the window;
