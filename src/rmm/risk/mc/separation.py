@@ -43,7 +43,7 @@ s = 2 |sin((F₂ − F₁)/2)| in [0, 2]:
 
        d >= P − a₁ e₁ min(2, (P + c₀) / (a₁ e₁ + b₁))     at every time t,
 
-   the coupling term being ~ e₁ (P + c₀): centimetres to a metre for close near-circular pairs.
+   the coupling term being ~ e₁ (P + c₀): ~0.2 m for the GEO fixture, ~1.6 m for the formation.
 
 The bound is that value less a rounding allowance of 1e-12 (a₁ + a₂) (the coefficients are
 formed from coordinates of size a to ~1e-16 relative: ~1e-8 m at GEO; the distance from the
