@@ -11,7 +11,11 @@ Measured in the same run, each a fresh `rmm batch` process on an empty output fo
     minus the CPU of the --no-reports run, over the number of reports rendered (the "report
     written" lines), so it includes each worker's first matplotlib import.
 
-    python bench/batch_reports.py [--n 100] [--jitter-m 20] [--repeat N]
+    python bench/batch_reports.py [--n 100] [--jitter-m 20] [--repeat N] [--without-mc]
+
+--without-mc leaves out the two scenarios whose decision runs the Monte Carlo (geo_slow,
+formation_pair: slow encounters whose 2-D and 3-D indicators fire), so the run measures the
+reports of the 7 others.
 
 With --repeat N the three runs are repeated N times, interleaved, and the least disturbed (min)
 wall time of each is used (the machine is shared: one busy neighbour doubles a run's wall time).
@@ -39,13 +43,15 @@ from support.generators import FIXTURES, moved  # noqa: E402
 # 1.7e-5, or leo_long_along_track, 3.7e-5: a few metres move them below it)
 ALERTING = ["cdm2_hbr", "formation_pair", "geo_slow", "leo_event_3", "leo_head_on",
             "leo_high_pc", "leo_itrf", "leo_no_secondary_cov", "leo_shallow_angle"]
+# the scenarios whose PcMultiStep decision runs the equinoctial Monte Carlo (rmm.risk.multistep)
+RUNS_MC = ["formation_pair", "geo_slow"]
 TARGET_S = 30.0
 TARGET_CPU_S = 0.5
 
 
-def make_inbox(folder: Path, n: int, jitter_m: float) -> None:
+def make_inbox(folder: Path, n: int, jitter_m: float, names: list[str]) -> None:
     rng = random.Random(2027)
-    texts = [(FIXTURES / f"{name}.kvn").read_text() for name in ALERTING]
+    texts = [(FIXTURES / f"{name}.kvn").read_text() for name in names]
     folder.mkdir(parents=True)
     for i in range(n):
         jitter = [rng.uniform(-jitter_m / 1000, jitter_m / 1000) for _ in range(3)]  # X, Y, Z [km]
@@ -80,10 +86,13 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--jitter-m", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--without-mc", action="store_true",
+                    help=f"leave out the scenarios that run the Monte Carlo ({', '.join(RUNS_MC)})")
     args = ap.parse_args()
+    names = [k for k in ALERTING if not (args.without_mc and k in RUNS_MC)]
     with tempfile.TemporaryDirectory(prefix="rmm-bench-batch-reports-") as tmp:
         inbox = Path(tmp) / "inbox"
-        make_inbox(inbox, args.n, args.jitter_m)
+        make_inbox(inbox, args.n, args.jitter_m, names)
         runs: dict[str, dict] = {}
         for _ in range(args.repeat):
             for label, workers, reports in (("2 workers, reports", 2, True),
@@ -97,7 +106,7 @@ def main() -> None:
     if two["alerts"] != args.n:
         sys.exit(f"bench: only {two['alerts']} of {args.n} CDMs alert; lower --jitter-m")
     load = os.getloadavg()[0]
-    print(f"{args.n} alerting CDMs ({len(ALERTING)} fixture events, object 2 moved by up to "
+    print(f"{args.n} alerting CDMs ({len(names)} fixture events, object 2 moved by up to "
           f"±{args.jitter_m:g} m); load average at the end {load:.2f} on {os.cpu_count()} CPUs "
           f"(shared machine: noisy)")
     if args.repeat > 1:
@@ -112,12 +121,13 @@ def main() -> None:
           f"target <= {TARGET_CPU_S:g} s")
     print(f"1 worker / 2 workers wall: {ratio:.2f}x; target 2 workers <= {TARGET_S:g} s: "
           f"{'met' if two['wall'] <= TARGET_S else 'NOT met'}")
-    print(f"RESULT batch_reports_100_2workers_s {two['wall'] * 100 / args.n:.2f} s"
+    tag = "_without_mc" if args.without_mc else ""
+    print(f"RESULT batch_reports{tag}_100_2workers_s {two['wall'] * 100 / args.n:.2f} s"
           + ("" if args.n == 100 else f" (scaled from {args.n} CDMs)"))
-    print(f"RESULT batch_reports_100_1worker_s {one['wall'] * 100 / args.n:.2f} s")
-    print(f"RESULT batch_reports_speedup_2_over_1 {ratio:.2f} x")
-    print(f"RESULT batch_reports_cpu_per_report_s {per2:.3f} s")
-    print(f"RESULT batch_reports_rendered {two['reports']} reports")
+    print(f"RESULT batch_reports{tag}_100_1worker_s {one['wall'] * 100 / args.n:.2f} s")
+    print(f"RESULT batch_reports{tag}_speedup_2_over_1 {ratio:.2f} x")
+    print(f"RESULT batch_reports{tag}_cpu_per_report_s {per2:.3f} s")
+    print(f"RESULT batch_reports{tag}_rendered {two['reports']} reports")
 
 
 if __name__ == "__main__":
