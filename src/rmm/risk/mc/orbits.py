@@ -124,6 +124,22 @@ def _mean_kepler(ref, times):
     return f
 
 
+def _polish(f, s, c, target, af, ag, kappa, todo) -> None:
+    """Newton on F + a_g cos F − a_f sin F = target at the flat positions `todo` of f, s, c,
+    target (in place), each until its remaining error κδ² is below _KEPLER_TOL. af, ag, kappa
+    are per sample: position p belongs to sample p mod n (the rows of a (k, n) array, flat)."""
+    n = af.shape[0]
+    for _ in range(_KEPLER_MAX):
+        if todo.size == 0:
+            return
+        j = todo % n
+        fi, si, ci, afi, agi = f[todo], s[todo], c[todo], af[j], ag[j]
+        di = (fi + agi * ci - afi * si - target[todo]) / (agi * si + afi * ci - 1.0)
+        si, ci = rotate(si, ci, di, small=True)
+        f[todo], s[todo], c[todo] = fi + di, si, ci
+        todo = todo[kappa[j] * di * di > _KEPLER_TOL]
+
+
 class Orbits:
     """n two-body orbits (one per sample) at a current time t each (per sample).
 
@@ -205,17 +221,8 @@ class Orbits:
             d = res / (ag * s + af * c - 1.0)           # −K/K'
             s, c = rotate(s, c, d, small=k > 0)
             f = f + d
-        todo = np.flatnonzero(self.kappa * d * d > _KEPLER_TOL)
-        for _ in range(_KEPLER_MAX):
-            if todo.size == 0:
-                break
-            fi, si, ci = f[todo], s[todo], c[todo]
-            afi, agi = af[todo], ag[todo]
-            res = fi + agi * ci - afi * si - target[todo]
-            di = res / (agi * si + afi * ci - 1.0)
-            si, ci = rotate(si, ci, di, small=True)
-            f[todo], s[todo], c[todo] = fi + di, si, ci
-            todo = todo[self.kappa[todo] * di * di > _KEPLER_TOL]
+        _polish(f, s, c, target, af, ag, self.kappa,
+                np.flatnonzero(self.kappa * d * d > _KEPLER_TOL))
         self.f, self.s, self.c = f, s, c
 
     def advance(self, t) -> None:
@@ -226,11 +233,7 @@ class Orbits:
         big = np.abs(dl) > _BIG_STEP
         if big.any():                  # long moves: a fresh start, then Newton polishes
             i = np.flatnonzero(big)
-            lam, af, ag = target[i], self.af[i], self.ag[i]
-            fi = lam + af * np.sin(lam) - ag * np.cos(lam)       # first order in e
-            ecc = np.flatnonzero(self.kappa[i] > _KAPPA_STARTER)
-            if ecc.size:               # e > 0.3: the bracketed solve
-                fi[ecc] = solve_kepler(lam[ecc], af[ecc], ag[ecc])
+            fi = self._fresh_start(target[i], self.af[i], self.ag[i], self.kappa[i])
             self.f[i], self.s[i], self.c[i] = fi, np.sin(fi), np.cos(fi)
             self._newton(target)
         else:                          # the current F solves Kepler for λ(t_now): residual −dl
@@ -253,7 +256,7 @@ class Orbits:
 
     def _solve_at(self, times):
         """sin F, cos F (k, n) solving Kepler for every sample at each time (states_at)."""
-        af, ag, n = self.af, self.ag, self.n.shape[0]
+        af, ag = self.af, self.ag
         common = times.ndim == 1
         target = self.lam + self.n * (times[:, None] if common else times)
         if self.ref is None:                  # no mean orbit: each sample starts on its own
@@ -280,16 +283,8 @@ class Orbits:
             f = f + d
         shape = target.shape
         ff, sf, cf, tf = (np.ascontiguousarray(x).reshape(-1) for x in (f, s, c, target))
-        todo = np.flatnonzero(np.ascontiguousarray(self.kappa * d * d) > _KEPLER_TOL)
-        for _ in range(_KEPLER_MAX):
-            if todo.size == 0:
-                break
-            j = todo % n
-            fi, si, ci, afi, agi = ff[todo], sf[todo], cf[todo], af[j], ag[j]
-            di = (fi + agi * ci - afi * si - tf[todo]) / (agi * si + afi * ci - 1.0)
-            si, ci = rotate(si, ci, di, small=True)
-            ff[todo], sf[todo], cf[todo] = fi + di, si, ci
-            todo = todo[self.kappa[j] * di * di > _KEPLER_TOL]
+        _polish(ff, sf, cf, tf, af, ag, self.kappa,
+                np.flatnonzero(np.ascontiguousarray(self.kappa * d * d) > _KEPLER_TOL))
         return sf.reshape(shape), cf.reshape(shape)
 
     @staticmethod
